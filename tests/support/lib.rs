@@ -1,1 +1,54 @@
-//! support
+//! Shared helpers of the workspace integration tests: running the Python
+//! reference oracles (in the venv `scripts/setup.sh all` creates) and reading
+//! their JSON.
+
+use anyhow::{bail, Context, Result};
+use std::path::PathBuf;
+use std::process::Command;
+
+/// The reference venv: `$CRL_REF_VENV` or `~/.cache/crl/ref-venv`.
+pub fn ref_venv() -> PathBuf {
+    std::env::var_os("CRL_REF_VENV").map(PathBuf::from).unwrap_or_else(|| {
+        let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
+        home.join(".cache/crl/ref-venv")
+    })
+}
+
+/// The repository's root folder.
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Runs `tests/python/<script>` with the reference venv's Python and returns stdout.
+/// A missing venv is an error (the tests need the oracle; they never skip).
+pub fn run_python(script: &str, args: &[&str]) -> Result<String> {
+    let python = ref_venv().join("bin/python");
+    if !python.exists() {
+        bail!("{} not found: run `scripts/setup.sh all` to create the reference venv", python.display());
+    }
+    let out = Command::new(&python)
+        .arg(repo_root().join("tests/python").join(script))
+        .args(args)
+        .output()
+        .with_context(|| format!("running {}", python.display()))?;
+    if !out.status.success() {
+        bail!("{script} {args:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
+    Ok(String::from_utf8(out.stdout)?)
+}
+
+/// Parses JSON lines.
+pub fn json_lines(text: &str) -> Result<Vec<serde_json::Value>> {
+    text.lines().filter(|l| !l.trim().is_empty()).map(|l| Ok(serde_json::from_str(l)?)).collect()
+}
+
+/// A JSON array of numbers as a Vec.
+pub fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default()
+}
+
+/// Largest absolute element-wise difference, and where it is.
+pub fn max_abs_diff(a: &[f64], b: &[f64]) -> (f64, usize) {
+    assert_eq!(a.len(), b.len(), "lengths differ");
+    a.iter().zip(b).enumerate().map(|(i, (x, y))| ((x - y).abs(), i)).fold((0.0, 0), |m, d| if d.0 > m.0 { d } else { m })
+}

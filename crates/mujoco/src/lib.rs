@@ -408,6 +408,20 @@ impl Simulation {
         /// Cartesian geom positions (ngeom x 3).
         geom_xpos_all, geom_xpos_all_mut, geom_xpos, ngeom * 3);
 
+    data_slice!(
+        /// Cartesian geom orientations as row-major 3x3 matrices (ngeom x 9).
+        geom_xmat_all, geom_xmat_all_mut, geom_xmat, ngeom * 9);
+    data_slice!(
+        /// Cartesian body orientations as row-major 3x3 matrices (nbody x 9).
+        xmat_all, xmat_all_mut, xmat, nbody * 9);
+
+    /// Row-major orientation matrix of a geom.
+    pub fn geom_xmat(&self, geom: usize) -> [f64; 9] {
+        let mut m = [0.0; 9];
+        m.copy_from_slice(&self.geom_xmat_all()[9 * geom..9 * geom + 9]);
+        m
+    }
+
     /// Cartesian position of a body's frame.
     pub fn xpos(&self, body: usize) -> [f64; 3] {
         vec3(&self.xpos_all()[3 * body..3 * body + 3])

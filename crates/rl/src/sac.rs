@@ -1,0 +1,624 @@
+//! Soft Actor-Critic as in the paper's code: multi-head tanh-Gaussian actor,
+//! twin Q critics with Polyak targets, auto-tuned entropy temperature, UTD 1
+//! in rounds (collect N steps, then N updates). Reads in the paper's order:
+//! critic targets, critic step, actor step, temperature step, target update.
+
+use std::collections::BTreeMap;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use crate::actor::{Actor, ActorSpec, Sampled};
+use crate::agent::{Agent, Metrics, RngState, Transition};
+use crate::buffer::{Batch, ReplayBuffer};
+use crate::linalg::{concat_cols, resize};
+use crate::nn::{polyak, Mlp, MlpConfig, ParamSpec, Tape};
+use crate::optim::{Adam, AdamConfig};
+use crate::weights::{self, vector_spec, Group, Loaded};
+use crate::{Result, RlError};
+
+/// SAC hyperparameters (defaults: the paper's code, FACTS.md section 1).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Actor trunk (paper: 256x256 ReLU).
+    pub actor: MlpConfig,
+    /// Critic trunk (paper: 256x256 ReLU).
+    pub critic: MlpConfig,
+    /// Number of actor heads, one per task (multi-head actor).
+    pub n_heads: usize,
+    /// Actor learning rate (Adam).
+    pub actor_lr: f32,
+    /// Critic learning rate (Adam).
+    pub critic_lr: f32,
+    /// Temperature learning rate (Adam on log alpha).
+    pub alpha_lr: f32,
+    /// Discount.
+    pub gamma: f32,
+    /// Polyak coefficient for the target critics.
+    pub tau: f32,
+    /// Minibatch size.
+    pub batch_size: usize,
+    /// Replay capacity (cleared at each task in the paper's protocol).
+    pub buffer_size: usize,
+    /// Env steps collected before the first update.
+    pub warmup_steps: u64,
+    /// Warm-up actions uniform in [-1, 1] instead of from the policy (paper: policy).
+    pub warmup_random_actions: bool,
+    /// Env steps per collect/update round (paper: 500 steps then 500 updates).
+    pub update_every_steps: u64,
+    /// Gradient updates per env step (update-to-data ratio).
+    pub utd_ratio: f32,
+    /// Actor (and temperature) step every this many critic steps.
+    pub policy_frequency: u64,
+    /// Target-network Polyak update every this many critic steps.
+    pub target_frequency: u64,
+    /// Learn the entropy temperature.
+    pub autotune_alpha: bool,
+    /// Initial log alpha (also the value it is reset to per task).
+    pub initial_log_alpha: f32,
+    /// Target entropy; `None` means `-act_dim` (= -4 on Meta-World).
+    pub target_entropy: Option<f32>,
+    /// Lower clip of the actor's log std.
+    pub log_std_min: f32,
+    /// Upper clip of the actor's log std.
+    pub log_std_max: f32,
+    /// InFeR: targets are this multiple of the initial network's aux outputs.
+    pub infer_scale: f32,
+    /// InFeR: weight of the auxiliary MSE loss.
+    pub infer_weight: f32,
+    /// Include the replay buffer in checkpoints (needed for exact resume and
+    /// for distillation from the buffer).
+    pub checkpoint_buffer: bool,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            actor: MlpConfig::relu(&[256, 256]),
+            critic: MlpConfig::relu(&[256, 256]),
+            n_heads: 1,
+            actor_lr: 3e-4,
+            critic_lr: 3e-4,
+            alpha_lr: 3e-4,
+            gamma: 0.99,
+            tau: 5e-3,
+            batch_size: 64,
+            buffer_size: 1_000_000,
+            warmup_steps: 10_000,
+            warmup_random_actions: false,
+            update_every_steps: 500,
+            utd_ratio: 1.0,
+            policy_frequency: 1,
+            target_frequency: 1,
+            autotune_alpha: true,
+            initial_log_alpha: 0.0,
+            target_entropy: Some(-4.0),
+            log_std_min: -20.0,
+            log_std_max: 2.0,
+            infer_scale: 10.0,
+            infer_weight: 1.0,
+            checkpoint_buffer: true,
+        }
+    }
+}
+
+/// Losses and diagnostics of one SAC update.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SacStats {
+    /// MSE of critic 1.
+    pub qf1_loss: f32,
+    /// MSE of critic 2.
+    pub qf2_loss: f32,
+    /// Mean Q1 on the batch.
+    pub qf1_values: f32,
+    /// Mean Q2 on the batch.
+    pub qf2_values: f32,
+    /// Actor loss (NaN-free 0 when the actor did not step).
+    pub actor_loss: f32,
+    /// Temperature.
+    pub alpha: f32,
+    /// Temperature loss.
+    pub alpha_loss: f32,
+    /// Mean log pi of the fresh actions.
+    pub log_pi: f32,
+    /// InFeR losses (actor + critics), 0 when off.
+    pub infer_loss: f32,
+}
+
+#[derive(Debug, Default)]
+struct Scratch {
+    batch: Batch,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    d1: Vec<f32>,
+    d2: Vec<f32>,
+    dx1: Vec<f32>,
+    dx2: Vec<f32>,
+    d_mean: Vec<f32>,
+    d_ls: Vec<f32>,
+    d_aux: Vec<f32>,
+    eps: Vec<f32>,
+    s: Sampled,
+    t1: Tape,
+    t2: Tape,
+    t_init: Tape,
+}
+
+/// A SAC learner.
+#[derive(Debug)]
+pub struct Sac {
+    /// Hyperparameters.
+    pub cfg: SacConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    /// The policy.
+    pub actor: Actor,
+    /// Q network layout (shared by both critics and their targets).
+    pub qnet: Mlp,
+    /// Critic 1 parameters.
+    pub q1: Vec<f32>,
+    /// Critic 2 parameters.
+    pub q2: Vec<f32>,
+    /// Target critic 1.
+    pub q1_targ: Vec<f32>,
+    /// Target critic 2.
+    pub q2_targ: Vec<f32>,
+    /// Frozen initial parameters for InFeR targets (actor, q1, q2).
+    infer_init: Option<(Vec<f32>, Vec<f32>, Vec<f32>)>,
+    /// log of the entropy temperature.
+    pub log_alpha: Vec<f32>,
+    actor_opt: Adam,
+    q1_opt: Adam,
+    q2_opt: Adam,
+    alpha_opt: Adam,
+    g_actor: Vec<f32>,
+    g_q1: Vec<f32>,
+    g_q2: Vec<f32>,
+    /// Replay buffer.
+    pub buffer: ReplayBuffer,
+    rng: ChaCha8Rng,
+    /// Current task (actor head).
+    pub task: usize,
+    /// Env steps recorded.
+    pub env_steps: u64,
+    /// Gradient updates done.
+    pub updates: u64,
+    sc: Scratch,
+}
+
+impl Sac {
+    /// A fresh learner for an env with these dimensions.
+    pub fn new(cfg: SacConfig, obs_dim: usize, act_dim: usize, seed: u64) -> Result<Self> {
+        if cfg.batch_size == 0 || cfg.update_every_steps == 0 || cfg.policy_frequency == 0 || cfg.target_frequency == 0 {
+            return Err(RlError::Config("sac: batch_size, update_every_steps, policy/target frequency must be > 0".into()));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let spec = ActorSpec {
+            obs_dim,
+            act_dim,
+            n_heads: cfg.n_heads,
+            mlp: cfg.actor.clone(),
+            log_std_min: cfg.log_std_min,
+            log_std_max: cfg.log_std_max,
+        };
+        let actor = Actor::new(spec, &mut rng)?;
+        let qnet = Mlp::new(obs_dim + act_dim, 1, 1, &cfg.critic)?;
+        let q1 = qnet.init(&mut rng);
+        let q2 = qnet.init(&mut rng);
+        let infer_init = (cfg.actor.infer_heads > 0 || cfg.critic.infer_heads > 0)
+            .then(|| (actor.params.clone(), q1.clone(), q2.clone()));
+        let na = actor.net.n_params();
+        let nq = qnet.n_params();
+        Ok(Self {
+            obs_dim,
+            act_dim,
+            actor_opt: Adam::new(AdamConfig::with_lr(cfg.actor_lr), na),
+            q1_opt: Adam::new(AdamConfig::with_lr(cfg.critic_lr), nq),
+            q2_opt: Adam::new(AdamConfig::with_lr(cfg.critic_lr), nq),
+            alpha_opt: Adam::new(AdamConfig::with_lr(cfg.alpha_lr), 1),
+            g_actor: vec![0.0; na],
+            g_q1: vec![0.0; nq],
+            g_q2: vec![0.0; nq],
+            buffer: ReplayBuffer::new(cfg.buffer_size, obs_dim, act_dim),
+            log_alpha: vec![cfg.initial_log_alpha],
+            q1_targ: q1.clone(),
+            q2_targ: q2.clone(),
+            actor,
+            qnet,
+            q1,
+            q2,
+            infer_init,
+            rng,
+            task: 0,
+            env_steps: 0,
+            updates: 0,
+            sc: Scratch::default(),
+            cfg,
+        })
+    }
+
+    /// Current temperature.
+    pub fn alpha(&self) -> f32 {
+        self.log_alpha[0].exp()
+    }
+
+    fn target_entropy(&self) -> f32 {
+        self.cfg.target_entropy.unwrap_or(-(self.act_dim as f32))
+    }
+
+    /// Switches the actor head to `task`. Per the paper's protocol a new task
+    /// resets the temperature (and its optimiser) and clears the buffer, as
+    /// configured; networks are kept (fine-tuning) unless the caller rebuilds.
+    pub fn set_task(&mut self, task: usize) -> Result<()> {
+        if task >= self.cfg.n_heads {
+            return Err(RlError::Config(format!("task {task} >= n_heads {}", self.cfg.n_heads)));
+        }
+        self.task = task;
+        self.log_alpha[0] = self.cfg.initial_log_alpha;
+        self.alpha_opt.reset();
+        self.buffer.clear();
+        Ok(())
+    }
+
+    fn infer_mse(
+        scale: f32,
+        weight: f32,
+        aux: &[f32],
+        aux0: &[f32],
+        d_aux: &mut Vec<f32>,
+    ) -> f32 {
+        resize(d_aux, aux.len());
+        let n = aux.len() as f32;
+        let mut loss = 0.0;
+        for ((d, a), a0) in d_aux.iter_mut().zip(aux).zip(aux0) {
+            let e = a - scale * a0;
+            loss += e * e;
+            *d = 2.0 * weight * e / n;
+        }
+        weight * loss / n
+    }
+
+    /// One gradient update on a minibatch from the buffer.
+    pub fn update(&mut self) -> Result<SacStats> {
+        let b = self.cfg.batch_size;
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let task = self.task;
+        let gamma = self.cfg.gamma;
+        let mut sc = std::mem::take(&mut self.sc);
+        self.buffer.sample_into(b, &mut self.rng, &mut sc.batch);
+        let mut st = SacStats { alpha: self.alpha(), ..Default::default() };
+        let alpha = st.alpha;
+
+        // Critic targets: y = r + gamma (1 - done) (min Q_targ(s', a') - alpha log pi(a'|s')).
+        self.actor.gaussian(&sc.batch.next_obs, b, task);
+        fill_normal(&mut self.rng, &mut sc.eps, b * a);
+        self.actor.squash(&sc.eps, &mut sc.s);
+        concat_cols(&sc.batch.next_obs, o, &sc.s.action, a, b, &mut sc.x);
+        self.qnet.forward(&self.q1_targ, &sc.x, b, 0, &mut sc.t1);
+        self.qnet.forward(&self.q2_targ, &sc.x, b, 0, &mut sc.t2);
+        resize(&mut sc.y, b);
+        for i in 0..b {
+            let next_v = sc.t1.out[i].min(sc.t2.out[i]) - alpha * sc.s.logp[i];
+            sc.y[i] = sc.batch.reward[i] + gamma * (1.0 - sc.batch.terminated[i]) * next_v;
+        }
+
+        // Critic step: MSE of each critic against y.
+        concat_cols(&sc.batch.obs, o, &sc.batch.action, a, b, &mut sc.x);
+        for (which, (params, grads, opt)) in
+            [(&mut self.q1, &mut self.g_q1, &mut self.q1_opt), (&mut self.q2, &mut self.g_q2, &mut self.q2_opt)]
+                .into_iter()
+                .enumerate()
+        {
+            self.qnet.forward(params, &sc.x, b, 0, &mut sc.t1);
+            resize(&mut sc.d1, b);
+            let (mut loss, mut mean_q) = (0.0f32, 0.0f32);
+            for i in 0..b {
+                let e = sc.t1.out[i] - sc.y[i];
+                loss += e * e;
+                mean_q += sc.t1.out[i];
+                sc.d1[i] = 2.0 * e / b as f32;
+            }
+            loss /= b as f32;
+            mean_q /= b as f32;
+            let mut d_aux = None;
+            if let Some((_, q1i, q2i)) = &self.infer_init {
+                if self.qnet.infer_heads() > 0 {
+                    let init = if which == 0 { q1i } else { q2i };
+                    self.qnet.forward(init, &sc.x, b, 0, &mut sc.t_init);
+                    st.infer_loss +=
+                        Self::infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &sc.t1.aux, &sc.t_init.aux, &mut sc.d_aux);
+                    d_aux = Some(sc.d_aux.as_slice());
+                }
+            }
+            grads.fill(0.0);
+            self.qnet.backward(params, &mut sc.t1, &sc.d1, d_aux, Some(grads), None);
+            opt.step(params, grads);
+            if which == 0 {
+                st.qf1_loss = loss;
+                st.qf1_values = mean_q;
+            } else {
+                st.qf2_loss = loss;
+                st.qf2_values = mean_q;
+            }
+        }
+
+        self.updates += 1;
+        if self.updates % self.cfg.policy_frequency == 0 {
+            // Actor step: minimise E[alpha log pi(a|s) - min Q(s, a)], a ~ pi(s) reparameterised.
+            self.actor.gaussian(&sc.batch.obs, b, task);
+            fill_normal(&mut self.rng, &mut sc.eps, b * a);
+            self.actor.squash(&sc.eps, &mut sc.s);
+            concat_cols(&sc.batch.obs, o, &sc.s.action, a, b, &mut sc.x);
+            self.qnet.forward(&self.q1, &sc.x, b, 0, &mut sc.t1);
+            self.qnet.forward(&self.q2, &sc.x, b, 0, &mut sc.t2);
+            resize(&mut sc.d1, b);
+            resize(&mut sc.d2, b);
+            let inv_b = 1.0 / b as f32;
+            let mut loss = 0.0f32;
+            for i in 0..b {
+                let (q1, q2) = (sc.t1.out[i], sc.t2.out[i]);
+                let use1 = q1 <= q2;
+                sc.d1[i] = if use1 { -inv_b } else { 0.0 };
+                sc.d2[i] = if use1 { 0.0 } else { -inv_b };
+                loss += alpha * sc.s.logp[i] - q1.min(q2);
+            }
+            st.actor_loss = loss * inv_b;
+            let w = o + a;
+            resize(&mut sc.dx1, b * w);
+            resize(&mut sc.dx2, b * w);
+            self.qnet.backward(&self.q1, &mut sc.t1, &sc.d1, None, None, Some(&mut sc.dx1));
+            self.qnet.backward(&self.q2, &mut sc.t2, &sc.d2, None, None, Some(&mut sc.dx2));
+            resize(&mut sc.d_mean, b * a);
+            resize(&mut sc.d_ls, b * a);
+            let mut sum_logp = 0.0f32;
+            for i in 0..b {
+                sum_logp += sc.s.logp[i];
+                for j in 0..a {
+                    let k = i * a + j;
+                    let da = sc.dx1[i * w + o + j] + sc.dx2[i * w + o + j];
+                    let act = sc.s.action[k];
+                    // d/du of [alpha/b * log pi] is alpha/b * 2 tanh(u) (the tanh correction).
+                    let du = da * (1.0 - act * act) + alpha * inv_b * 2.0 * act;
+                    sc.d_mean[k] = du;
+                    sc.d_ls[k] = du * self.actor.log_std[k].exp() * sc.eps[k] - alpha * inv_b;
+                }
+            }
+            st.log_pi = sum_logp * inv_b;
+            let mut d_aux = None;
+            if let Some((a0, _, _)) = &self.infer_init {
+                if self.actor.net.infer_heads() > 0 {
+                    self.actor.net.forward(a0, &sc.batch.obs, b, task, &mut sc.t_init);
+                    st.infer_loss += Self::infer_mse(
+                        self.cfg.infer_scale,
+                        self.cfg.infer_weight,
+                        &self.actor.tape.aux,
+                        &sc.t_init.aux,
+                        &mut sc.d_aux,
+                    );
+                    d_aux = Some(sc.d_aux.as_slice());
+                }
+            }
+            self.g_actor.fill(0.0);
+            self.actor.backward_gaussian(&sc.d_mean, &sc.d_ls, d_aux, &mut self.g_actor);
+            self.actor_opt.step(&mut self.actor.params, &self.g_actor);
+
+            // Temperature step: minimise -log_alpha * (log pi + target_entropy).
+            if self.cfg.autotune_alpha {
+                let m = st.log_pi + self.target_entropy();
+                st.alpha_loss = -self.log_alpha[0] * m;
+                self.alpha_opt.step(&mut self.log_alpha, &[-m]);
+            }
+        }
+
+        if self.updates % self.cfg.target_frequency == 0 {
+            polyak(&mut self.q1_targ, &self.q1, self.cfg.tau);
+            polyak(&mut self.q2_targ, &self.q2, self.cfg.tau);
+        }
+        self.sc = sc;
+        for (what, v) in [("qf1_loss", st.qf1_loss), ("qf2_loss", st.qf2_loss), ("actor_loss", st.actor_loss), ("alpha", self.alpha())] {
+            if !v.is_finite() {
+                return Err(RlError::Diverged { what, update: self.updates });
+            }
+        }
+        Ok(st)
+    }
+
+    fn groups(&self) -> Vec<(String, &[ParamSpec], &[f32])> {
+        let a = self.actor.net.specs();
+        let q = self.qnet.specs();
+        let mut g: Vec<(String, &[ParamSpec], &[f32])> = vec![
+            ("actor".into(), a, &self.actor.params),
+            ("qf1".into(), q, &self.q1),
+            ("qf2".into(), q, &self.q2),
+            ("qf1_target".into(), q, &self.q1_targ),
+            ("qf2_target".into(), q, &self.q2_targ),
+            ("opt.actor.m".into(), a, &self.actor_opt.m),
+            ("opt.actor.v".into(), a, &self.actor_opt.v),
+            ("opt.qf1.m".into(), q, &self.q1_opt.m),
+            ("opt.qf1.v".into(), q, &self.q1_opt.v),
+            ("opt.qf2.m".into(), q, &self.q2_opt.m),
+            ("opt.qf2.v".into(), q, &self.q2_opt.v),
+        ];
+        if let Some((a0, q10, q20)) = &self.infer_init {
+            g.push(("infer_init.actor".into(), a, a0));
+            g.push(("infer_init.qf1".into(), q, q10));
+            g.push(("infer_init.qf2".into(), q, q20));
+        }
+        g
+    }
+}
+
+fn fill_normal(rng: &mut ChaCha8Rng, v: &mut Vec<f32>, n: usize) {
+    v.clear();
+    v.extend((0..n).map(|_| rng.sample::<f32, _>(StandardNormal)));
+}
+
+#[derive(Serialize, Deserialize)]
+struct SacState {
+    env_steps: u64,
+    updates: u64,
+    task: usize,
+    adam_t: [u64; 4],
+    alpha_m: f32,
+    alpha_v: f32,
+    rng: RngState,
+    buffer_len: Option<usize>,
+    buffer_cursor: usize,
+}
+
+impl Agent for Sac {
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+    fn act(&mut self, obs: &[f32]) -> Result<Vec<f32>> {
+        crate::agent::check_len("observation", obs, self.obs_dim)?;
+        crate::agent::check_finite("observation", obs, self.env_steps + 1)?;
+        if self.env_steps < self.cfg.warmup_steps && self.cfg.warmup_random_actions {
+            return Ok((0..self.act_dim).map(|_| self.rng.random_range(-1.0..=1.0)).collect());
+        }
+        self.actor.gaussian(obs, 1, self.task);
+        let mut s = std::mem::take(&mut self.sc.s);
+        fill_normal(&mut self.rng, &mut self.sc.eps, self.act_dim);
+        self.actor.squash(&self.sc.eps, &mut s);
+        let out = s.action.clone();
+        self.sc.s = s;
+        Ok(out)
+    }
+    fn act_deterministic(&mut self, obs: &[f32], action: &mut [f32]) {
+        self.actor.act_deterministic(obs, self.task, action);
+    }
+    fn observe(&mut self, tr: &Transition<'_>) -> Result<Option<Metrics>> {
+        tr.validate(self.obs_dim, self.act_dim, self.env_steps + 1)?;
+        self.buffer.push(tr.obs, tr.action, tr.reward, tr.next_obs, tr.terminated);
+        self.env_steps += 1;
+        if self.env_steps < self.cfg.warmup_steps || self.env_steps % self.cfg.update_every_steps != 0 {
+            return Ok(None);
+        }
+        let n = ((self.cfg.update_every_steps as f32) * self.cfg.utd_ratio).round().max(1.0) as usize;
+        let mut acc = [0.0f64; 8];
+        for _ in 0..n {
+            let s = self.update()?;
+            for (x, v) in acc.iter_mut().zip([
+                s.qf1_loss, s.qf2_loss, s.qf1_values, s.qf2_values, s.actor_loss, s.alpha_loss, s.log_pi, s.infer_loss,
+            ]) {
+                *x += v as f64 / n as f64;
+            }
+        }
+        let mut m = BTreeMap::new();
+        for (k, v) in [
+            "losses/qf1_loss",
+            "losses/qf2_loss",
+            "losses/qf1_values",
+            "losses/qf2_values",
+            "losses/actor_loss",
+            "losses/alpha_loss",
+            "losses/log_pi",
+            "losses/infer_loss",
+        ]
+        .iter()
+        .zip(acc)
+        {
+            m.insert(k.to_string(), v);
+        }
+        m.insert("losses/qf_loss".into(), (acc[0] + acc[1]) / 2.0);
+        m.insert("losses/alpha".into(), self.alpha() as f64);
+        m.insert("charts/updates".into(), self.updates as f64);
+        Ok(Some(m))
+    }
+    fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+    fn rng(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+    fn config_json(&self) -> Result<serde_json::Value> {
+        Ok(serde_json::json!({"algo": "sac", "sac": self.cfg, "obs_dim": self.obs_dim, "act_dim": self.act_dim}))
+    }
+    fn save_state(&self) -> Result<(Vec<u8>, serde_json::Value)> {
+        let mut groups_owned = self.groups();
+        let la = vector_spec("log_alpha", 1);
+        groups_owned.push(("sac".into(), &la, &self.log_alpha));
+        let (bo, ba, b1) = (
+            vec![ParamSpec { name: "obs".into(), shape: vec![self.buffer.len(), self.obs_dim], offset: 0 }],
+            vec![ParamSpec { name: "action".into(), shape: vec![self.buffer.len(), self.act_dim], offset: 0 }],
+            vec![ParamSpec { name: "x".into(), shape: vec![self.buffer.len()], offset: 0 }],
+        );
+        let bn = vec![ParamSpec { name: "next_obs".into(), shape: vec![self.buffer.len(), self.obs_dim], offset: 0 }];
+        if self.cfg.checkpoint_buffer {
+            groups_owned.push(("buffer".into(), &bo, &self.buffer.obs));
+            groups_owned.push(("buffer".into(), &ba, &self.buffer.action));
+            groups_owned.push(("buffer.reward".into(), &b1, &self.buffer.reward));
+            groups_owned.push(("buffer".into(), &bn, &self.buffer.next_obs));
+            groups_owned.push(("buffer.terminated".into(), &b1, &self.buffer.terminated));
+        }
+        let groups: Vec<Group<'_>> =
+            groups_owned.iter().map(|(p, s, v)| Group { prefix: p.as_str(), specs: s, values: v }).collect();
+        let bytes = weights::to_bytes(&groups, BTreeMap::new())?;
+        let state = SacState {
+            env_steps: self.env_steps,
+            updates: self.updates,
+            task: self.task,
+            adam_t: [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t],
+            alpha_m: self.alpha_opt.m[0],
+            alpha_v: self.alpha_opt.v[0],
+            rng: RngState::capture(&self.rng),
+            buffer_len: self.cfg.checkpoint_buffer.then(|| self.buffer.len()),
+            buffer_cursor: self.buffer.cursor,
+        };
+        Ok((bytes, serde_json::to_value(state)?))
+    }
+    fn load_state(&mut self, tensors: &[u8], state: &serde_json::Value) -> Result<()> {
+        let st: SacState = serde_json::from_value(state.clone())?;
+        let l = Loaded::parse(tensors)?;
+        let a = self.actor.net.specs().to_vec();
+        let q = self.qnet.specs().to_vec();
+        {
+            let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
+                ("actor", &a, &mut self.actor.params),
+                ("qf1", &q, &mut self.q1),
+                ("qf2", &q, &mut self.q2),
+                ("qf1_target", &q, &mut self.q1_targ),
+                ("qf2_target", &q, &mut self.q2_targ),
+                ("opt.actor.m", &a, &mut self.actor_opt.m),
+                ("opt.actor.v", &a, &mut self.actor_opt.v),
+                ("opt.qf1.m", &q, &mut self.q1_opt.m),
+                ("opt.qf1.v", &q, &mut self.q1_opt.v),
+                ("opt.qf2.m", &q, &mut self.q2_opt.m),
+                ("opt.qf2.v", &q, &mut self.q2_opt.v),
+            ];
+            if let Some((a0, q10, q20)) = &mut self.infer_init {
+                groups.push(("infer_init.actor", &a, a0));
+                groups.push(("infer_init.qf1", &q, q10));
+                groups.push(("infer_init.qf2", &q, q20));
+            }
+            l.fill(&mut groups, false)?;
+        }
+        self.log_alpha = l.tensor("sac.log_alpha", &[1])?;
+        self.buffer.clear();
+        if let Some(n) = st.buffer_len {
+            self.buffer.obs = l.tensor("buffer.obs", &[n, self.obs_dim])?;
+            self.buffer.action = l.tensor("buffer.action", &[n, self.act_dim])?;
+            self.buffer.reward = l.tensor("buffer.reward.x", &[n])?;
+            self.buffer.next_obs = l.tensor("buffer.next_obs", &[n, self.obs_dim])?;
+            self.buffer.terminated = l.tensor("buffer.terminated.x", &[n])?;
+            self.buffer.cursor = st.buffer_cursor;
+        }
+        self.env_steps = st.env_steps;
+        self.updates = st.updates;
+        self.task = st.task;
+        [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t] = st.adam_t;
+        self.alpha_opt.m[0] = st.alpha_m;
+        self.alpha_opt.v[0] = st.alpha_v;
+        self.rng = st.rng.restore()?;
+        Ok(())
+    }
+    fn policy_safetensors(&self) -> Result<Vec<u8>> {
+        self.actor.to_safetensors()
+    }
+}

@@ -1,0 +1,125 @@
+//! Flat parameter vectors in and out as safetensors bytes, with name, shape
+//! and dtype validation.
+
+use std::collections::{BTreeMap, HashMap};
+
+use safetensors::tensor::{Dtype, TensorView};
+use safetensors::SafeTensors;
+
+use crate::nn::ParamSpec;
+use crate::{Result, RlError};
+
+/// One named group of tensors: a prefix, the specs and the values.
+#[derive(Debug)]
+pub struct Group<'a> {
+    /// Prefix joined to each spec name with a dot (e.g. `actor`).
+    pub prefix: &'a str,
+    /// Tensor layout.
+    pub specs: &'a [ParamSpec],
+    /// Flat values.
+    pub values: &'a [f32],
+}
+
+fn full_name(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() {
+        name.to_string()
+    } else {
+        format!("{prefix}.{name}")
+    }
+}
+
+/// Serialises groups (plus string metadata) to safetensors bytes.
+pub fn to_bytes(groups: &[Group<'_>], metadata: BTreeMap<String, String>) -> Result<Vec<u8>> {
+    let mut bytes: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+    for g in groups {
+        for s in g.specs {
+            let vals = &g.values[s.offset..s.offset + s.len()];
+            let mut b = Vec::with_capacity(vals.len() * 4);
+            for v in vals {
+                b.extend_from_slice(&v.to_le_bytes());
+            }
+            bytes.push((full_name(g.prefix, &s.name), s.shape.clone(), b));
+        }
+    }
+    let views = bytes
+        .iter()
+        .map(|(n, shape, b)| Ok((n.clone(), TensorView::new(Dtype::F32, shape.clone(), b)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let meta: HashMap<String, String> = metadata.into_iter().collect();
+    Ok(safetensors::serialize(views, Some(meta))?)
+}
+
+/// Parsed safetensors bytes.
+#[derive(Debug)]
+pub struct Loaded<'a> {
+    st: SafeTensors<'a>,
+    /// String metadata.
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl<'a> Loaded<'a> {
+    /// Parses bytes.
+    pub fn parse(bytes: &'a [u8]) -> Result<Self> {
+        let (_, meta) = SafeTensors::read_metadata(bytes)?;
+        let metadata = meta.metadata().clone().unwrap_or_default().into_iter().collect();
+        Ok(Self { st: SafeTensors::deserialize(bytes)?, metadata })
+    }
+
+    /// A metadata value, or a typed error naming it.
+    pub fn meta(&self, key: &str) -> Result<&str> {
+        self.metadata.get(key).map(|s| s.as_str()).ok_or_else(|| RlError::Metadata(format!("key `{key}` missing")))
+    }
+
+    /// Names of all tensors, sorted.
+    pub fn names(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.st.names().into_iter().cloned().collect();
+        v.sort();
+        v
+    }
+
+    /// Reads one tensor, checking dtype and shape.
+    pub fn tensor(&self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+        let t = self.st.tensor(name).map_err(|_| RlError::MissingTensor { name: name.to_string() })?;
+        if t.dtype() != Dtype::F32 {
+            return Err(RlError::DtypeMismatch { name: name.to_string(), found: format!("{:?}", t.dtype()) });
+        }
+        if t.shape() != shape {
+            return Err(RlError::ShapeMismatch { name: name.to_string(), expected: shape.to_vec(), found: t.shape().to_vec() });
+        }
+        Ok(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    }
+
+    /// Fills each group's values from the file, validating every tensor.
+    /// With `exact`, tensors in the file that no group names are an error.
+    pub fn fill(&self, groups: &mut [(&str, &[ParamSpec], &mut [f32])], exact: bool) -> Result<()> {
+        let mut expected = std::collections::BTreeSet::new();
+        // Validate everything before writing anything, so a bad file changes nothing.
+        let mut staged = Vec::new();
+        for (prefix, specs, _) in groups.iter() {
+            for s in specs.iter() {
+                let n = full_name(prefix, &s.name);
+                staged.push(self.tensor(&n, &s.shape)?);
+                expected.insert(n);
+            }
+        }
+        if exact {
+            if let Some(extra) = self.names().into_iter().find(|n| !expected.contains(n)) {
+                return Err(RlError::UnexpectedTensor { name: extra });
+            }
+        }
+        let mut it = staged.into_iter();
+        for (_, specs, values) in groups.iter_mut() {
+            for s in specs.iter() {
+                if let Some(v) = it.next() {
+                    values[s.offset..s.offset + s.len()].copy_from_slice(&v);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Specs for a single vector tensor, used for small state (log alpha, PPO log std).
+pub fn vector_spec(name: &str, len: usize) -> Vec<ParamSpec> {
+    vec![ParamSpec { name: name.to_string(), shape: vec![len], offset: 0 }]
+}

@@ -1,0 +1,325 @@
+//! `crl env ...`: tools to use and compare the Meta-World environment.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use metaworld::{SawyerEnv, ACT_DIM};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::io::{BufRead, BufWriter, Write};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, Subcommand)]
+pub enum EnvCommand {
+    /// List the known tasks.
+    Tasks,
+    /// Roll out a task for a goal and an action sequence; one JSON line per step.
+    Rollout(RolloutArgs),
+    /// Run a task's scripted expert policy and print its success rate over N goals.
+    Scripted(ScriptedArgs),
+    /// Env steps/s here vs Python Meta-World on the same random actions, and the raw mj_step ceiling.
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct GoalArgs {
+    /// Task name (e.g. push, faucet-open; -v2/-v3 suffixes are accepted).
+    #[arg(long)]
+    task: String,
+    /// Goal vector (Meta-World's rand_vec) as JSON, e.g. from MT1(name, seed).train_tasks[k].
+    #[arg(long, conflicts_with = "goal_seed")]
+    goal: Option<String>,
+    /// Sample the goal from this seed instead.
+    #[arg(long, default_value_t = 0)]
+    goal_seed: u64,
+    /// Meta-World asset directory (default: $CRL_METAWORLD_ASSETS or the setup cache).
+    #[arg(long)]
+    assets: Option<PathBuf>,
+    /// Hide the goal in the observation (zeros), as a partially observable task.
+    #[arg(long)]
+    hide_goal: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RolloutArgs {
+    #[command(flatten)]
+    goal: GoalArgs,
+    /// File of actions, one JSON array of 4 numbers per line; `-` reads stdin.
+    #[arg(long, default_value = "-")]
+    actions: String,
+    /// Also write the full simulator state on every line.
+    #[arg(long)]
+    with_state: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ScriptedArgs {
+    /// Task name.
+    #[arg(long)]
+    task: String,
+    /// Number of goals (episodes).
+    #[arg(long, default_value_t = 50)]
+    goals: usize,
+    /// Seed of the goal sampler.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Use these goal vectors instead (a JSON list of rand_vecs, e.g. from the Python oracle).
+    #[arg(long)]
+    goals_file: Option<PathBuf>,
+    #[arg(long)]
+    assets: Option<PathBuf>,
+    /// Print one JSON object instead of a table line.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Tasks to benchmark (default: all).
+    #[arg(long, value_delimiter = ',')]
+    tasks: Vec<String>,
+    /// Env steps per measurement.
+    #[arg(long, default_value_t = 5000)]
+    steps: usize,
+    /// Python interpreter with metaworld==3.1.1 (default: the reference venv); `none` skips Python.
+    #[arg(long)]
+    python: Option<String>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    assets: Option<PathBuf>,
+}
+
+pub fn run(cmd: EnvCommand) -> Result<()> {
+    match cmd {
+        EnvCommand::Tasks => {
+            for name in metaworld::task_names() {
+                println!("{name}");
+            }
+            Ok(())
+        }
+        EnvCommand::Rollout(a) => rollout(a),
+        EnvCommand::Scripted(a) => scripted(a),
+        EnvCommand::Bench(a) => bench(a),
+    }
+}
+
+fn make_env(task: &str, assets: Option<&PathBuf>, hide_goal: bool) -> Result<SawyerEnv> {
+    let dir = assets.cloned().unwrap_or_else(metaworld::assets::assets_dir);
+    let config = metaworld::EnvConfig { goal_visible: !hide_goal, ..Default::default() };
+    metaworld::make_with(task, &dir, config).with_context(|| format!("making task {task}"))
+}
+
+fn env_for_goal(g: &GoalArgs) -> Result<SawyerEnv> {
+    let mut env = make_env(&g.task, g.assets.as_ref(), g.hide_goal)?;
+    match &g.goal {
+        Some(json) => {
+            let v: Vec<f64> = serde_json::from_str(json).context("--goal must be a JSON list of numbers")?;
+            env.set_goal(&v)?;
+        }
+        None => {
+            env.sample_goal(&mut ChaCha8Rng::seed_from_u64(g.goal_seed));
+        }
+    }
+    Ok(env)
+}
+
+#[derive(Serialize)]
+struct StepLine<'a> {
+    step: usize,
+    obs: &'a [f64],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reward: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    success: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    truncated: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    info: Option<&'a metaworld::Info>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    state: Option<metaworld::EnvState>,
+}
+
+fn rollout(a: RolloutArgs) -> Result<()> {
+    let mut env = env_for_goal(&a.goal)?;
+    let reader: Box<dyn BufRead> = if a.actions == "-" {
+        Box::new(std::io::stdin().lock())
+    } else {
+        Box::new(std::io::BufReader::new(
+            std::fs::File::open(&a.actions).with_context(|| format!("opening {}", a.actions))?,
+        ))
+    };
+    let mut out = BufWriter::new(std::io::stdout().lock());
+    let obs = env.reset()?;
+    let state = a.with_state.then(|| env.state());
+    let line = StepLine { step: 0, obs: &obs, reward: None, success: None, truncated: None, info: None, state };
+    serde_json::to_writer(&mut out, &line)?;
+    writeln!(out)?;
+    for (i, text) in reader.lines().enumerate() {
+        let text = text?;
+        if text.trim().is_empty() {
+            continue;
+        }
+        let action: Vec<f64> =
+            serde_json::from_str(&text).with_context(|| format!("action line {}: expected a JSON list", i + 1))?;
+        let step = env.step(&action).with_context(|| format!("action line {}", i + 1))?;
+        let state = a.with_state.then(|| env.state());
+        let line = StepLine {
+            step: env.curr_path_length(),
+            obs: &step.obs,
+            reward: Some(step.reward),
+            success: Some(step.info.success),
+            truncated: Some(step.truncated),
+            info: Some(&step.info),
+            state,
+        };
+        serde_json::to_writer(&mut out, &line)?;
+        writeln!(out)?;
+        if step.truncated {
+            break;
+        }
+    }
+    out.flush()?;
+    Ok(())
+}
+
+/// Runs the scripted policy for one episode; the step of first success, if any.
+pub fn scripted_episode(env: &mut SawyerEnv, policy: &dyn metaworld::policies::Policy) -> Result<Option<usize>> {
+    let mut obs = env.reset()?;
+    loop {
+        let step = env.step(&policy.act(&obs))?;
+        if step.info.success {
+            return Ok(Some(env.curr_path_length()));
+        }
+        if step.truncated {
+            return Ok(None);
+        }
+        obs = step.obs;
+    }
+}
+
+fn scripted(a: ScriptedArgs) -> Result<()> {
+    let mut env = make_env(&a.task, a.assets.as_ref(), false)?;
+    let policy = metaworld::policies::scripted(&a.task)?;
+    let goals: Vec<Vec<f64>> = match &a.goals_file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            serde_json::from_str(&text).context("goals file must be a JSON list of goal vectors")?
+        }
+        None => {
+            let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+            (0..a.goals).map(|_| env.sample_goal(&mut rng)).collect()
+        }
+    };
+    if goals.is_empty() {
+        bail!("no goals to run");
+    }
+    let mut firsts = Vec::with_capacity(goals.len());
+    for g in &goals {
+        env.set_goal(g)?;
+        firsts.push(scripted_episode(&mut env, policy.as_ref())?);
+    }
+    let rate = firsts.iter().filter(|f| f.is_some()).count() as f64 / goals.len() as f64;
+    if a.json {
+        println!("{}", serde_json::json!({"task": env.name(), "success_rate": rate, "first_success": firsts}));
+    } else {
+        println!("{:<28} scripted success {:>5.1}% over {} goals", env.name(), 100.0 * rate, goals.len());
+    }
+    Ok(())
+}
+
+fn default_python() -> String {
+    let venv = std::env::var("CRL_REF_VENV").map(PathBuf::from).unwrap_or_else(|_| {
+        let home = std::env::var("HOME").unwrap_or_else(|_| ".".into());
+        PathBuf::from(home).join(".cache/crl/ref-venv")
+    });
+    venv.join("bin/python").display().to_string()
+}
+
+fn oracle_script() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/mw_oracle.py")
+}
+
+fn bench(a: BenchArgs) -> Result<()> {
+    let tasks: Vec<String> = if a.tasks.is_empty() {
+        metaworld::task_names().into_iter().map(String::from).collect()
+    } else {
+        a.tasks.clone()
+    };
+    let python = a.python.clone().unwrap_or_else(default_python);
+    let use_python = python != "none";
+    if use_python && !std::path::Path::new(&python).exists() {
+        bail!("{python} not found: run `scripts/setup.sh all` for the reference venv, or pass --python none");
+    }
+    println!(
+        "{:<24} {:>12} {:>12} {:>8} {:>14} {:>10}",
+        "task", "rust st/s", "python st/s", "ratio", "mj ceiling", "of ceiling"
+    );
+    for task in &tasks {
+        let mut env = make_env(task, a.assets.as_ref(), false)?;
+        env.sample_goal(&mut ChaCha8Rng::seed_from_u64(a.seed));
+        let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
+        let actions: Vec<[f64; ACT_DIM]> =
+            (0..a.steps).map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0))).collect();
+        let rust = rust_steps_per_sec(&mut env, &actions)?;
+        let ceiling = ceiling_steps_per_sec(&mut env, &actions)?;
+        let py = if use_python { Some(python_steps_per_sec(&python, task, a.steps, a.seed)?) } else { None };
+        let (py_s, ratio) = match py {
+            Some(p) => (format!("{p:.0}"), format!("{:.2}x", rust / p)),
+            None => ("-".into(), "-".into()),
+        };
+        println!(
+            "{:<24} {:>12.0} {:>12} {:>8} {:>14.0} {:>9.0}%",
+            env.name(),
+            rust,
+            py_s,
+            ratio,
+            ceiling,
+            100.0 * rust / ceiling
+        );
+    }
+    println!("(steps/s on one core; ceiling = the same 5 x mj_step + mj_forward with no Meta-World logic)");
+    Ok(())
+}
+
+fn rust_steps_per_sec(env: &mut SawyerEnv, actions: &[[f64; ACT_DIM]]) -> Result<f64> {
+    env.reset()?;
+    let t0 = Instant::now();
+    for act in actions {
+        if env.step(act)?.truncated {
+            env.reset()?;
+        }
+    }
+    Ok(actions.len() as f64 / t0.elapsed().as_secs_f64())
+}
+
+/// The raw MuJoCo cost of an env step on the same model and states: the mocap
+/// moves by the action, then 5 x mj_step + mj_forward, with no Meta-World logic.
+fn ceiling_steps_per_sec(env: &mut SawyerEnv, actions: &[[f64; ACT_DIM]]) -> Result<f64> {
+    env.reset()?;
+    let start = env.state();
+    let mut elapsed = 0.0;
+    for (i, act) in actions.iter().enumerate() {
+        if i % metaworld::MAX_PATH_LENGTH == 0 {
+            env.restore(&start)?; // not timed, like resets above
+        }
+        let t0 = Instant::now();
+        env.physics_only_step(act);
+        elapsed += t0.elapsed().as_secs_f64();
+    }
+    Ok(actions.len() as f64 / elapsed)
+}
+
+fn python_steps_per_sec(python: &str, task: &str, steps: usize, seed: u64) -> Result<f64> {
+    let out = std::process::Command::new(python)
+        .arg(oracle_script())
+        .args(["bench", task, "--steps", &steps.to_string(), "--seed", &seed.to_string()])
+        .output()
+        .with_context(|| format!("running {python}"))?;
+    if !out.status.success() {
+        bail!("python bench failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    v["steps_per_sec"].as_f64().context("python bench printed no steps_per_sec")
+}

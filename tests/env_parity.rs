@@ -1,0 +1,179 @@
+//! Parity of the Rust Meta-World with Python Meta-World 3.1.1 (MuJoCo 3.3.0).
+//!
+//! MuJoCo 2.2.2 (ours) and 3.3.0 (Python's) integrate slightly differently, so two
+//! kinds of comparison keep code differences apart from physics differences:
+//!
+//! 1. State injection (tight). For every step of a Python trajectory we load
+//!    Python's simulator state (qpos, qvel, mocap, solver warm start, and the
+//!    values Meta-World fixes at reset) into our env, run `mj_forward`, and compute
+//!    the observation and reward. Forward kinematics is the same computation in
+//!    both MuJoCo versions, so any difference above float rounding is a bug in
+//!    our task code. Tolerance 1e-9 on every observation value and on the reward
+//!    (rounding is ~1e-15; rewards divide by margins of ~0.01, amplifying it
+//!    to ~1e-12 at most).
+//!
+//! 2. Whole trajectories (loose). The physics difference shows up from the first
+//!    step (the hand-settling reset already differs by ~1 cm), and contacts make
+//!    open-loop replays diverge chaotically, so: (a) under Python's random actions
+//!    replayed open loop the hand stays within `HAND_GAP_M` of Python's; (b) our
+//!    scripted policy, closed loop, succeeds on the same goals as Python's and at
+//!    nearly the same step.
+
+use crl_tests::{floats, json_lines, max_abs_diff, run_python};
+use metaworld::EnvState;
+use std::collections::BTreeMap;
+
+fn goals(task: &str, n: usize) -> Vec<Vec<f64>> {
+    let text = run_python("mw_oracle.py", &["goals", task, "--n", &n.to_string()]).expect("oracle goals");
+    serde_json::from_str(&text).expect("goals json")
+}
+
+fn python_rollout(task: &str, goal: &[f64], policy: &str, steps: usize) -> Vec<serde_json::Value> {
+    let goal = serde_json::to_string(goal).expect("json");
+    let text = run_python(
+        "mw_oracle.py",
+        &["rollout", task, "--rand-vec", &goal, "--policy", policy, "--steps", &steps.to_string()],
+    )
+    .expect("oracle rollout");
+    json_lines(&text).expect("rollout json")
+}
+
+/// Python's state JSON as our EnvState, keeping the task fields our task declares.
+fn env_state(v: &serde_json::Value, task_keys: &[String]) -> EnvState {
+    let arr3 = |k: &str| -> [f64; 3] {
+        let f = floats(&v[k]);
+        [f[0], f[1], f[2]]
+    };
+    let mut task = BTreeMap::new();
+    for k in task_keys {
+        let value = v["task"].get(k).unwrap_or_else(|| panic!("Python env has no attribute {k}"));
+        task.insert(k.clone(), floats(value));
+    }
+    EnvState {
+        qpos: floats(&v["qpos"]),
+        qvel: floats(&v["qvel"]),
+        mocap_pos: floats(&v["mocap_pos"]),
+        mocap_quat: floats(&v["mocap_quat"]),
+        qacc_warmstart: floats(&v["qacc_warmstart"]),
+        act: floats(&v["act"]),
+        ctrl: floats(&v["ctrl"]),
+        curr_path_length: v["curr_path_length"].as_u64().expect("len") as usize,
+        prev_obs: floats(&v["prev_obs"]),
+        rand_vec: floats(&v["rand_vec"]),
+        init_tcp: arr3("init_tcp"),
+        init_left_pad: arr3("init_left_pad"),
+        init_right_pad: arr3("init_right_pad"),
+        obj_init_pos: arr3("obj_init_pos"),
+        target_pos: arr3("target_pos"),
+        task,
+    }
+}
+
+const OBS_TOL: f64 = 1e-9;
+const REWARD_TOL: f64 = 1e-9;
+
+fn check_injected(task: &str, lines: &[serde_json::Value]) {
+    let mut env = metaworld::make(task).expect("make");
+    env.set_goal(&floats(&lines[0]["state"]["rand_vec"])).expect("goal");
+    env.reset().expect("reset");
+    let task_keys: Vec<String> = env.state().task.keys().cloned().collect();
+    let mut success_mismatch = 0;
+    for line in &lines[1..] {
+        let step = line["step"].as_u64().expect("step");
+        env.restore(&env_state(&line["state"], &task_keys)).expect("restore");
+        let ours = env.evaluate_current(&floats(&line["action"])).expect("evaluate");
+        let (d, i) = max_abs_diff(&ours.obs, &floats(&line["obs"]));
+        assert!(d <= OBS_TOL, "{task} step {step}: observation[{i}] differs by {d:e} after state injection");
+        let py_reward = line["reward"].as_f64().expect("reward");
+        assert!(
+            (ours.reward - py_reward).abs() <= REWARD_TOL,
+            "{task} step {step}: reward {} vs Python {py_reward}",
+            ours.reward
+        );
+        let py_success = line["info"]["success"].as_bool().expect("success");
+        if ours.info.success != py_success {
+            success_mismatch += 1;
+        }
+        let py_truncated = line["truncated"].as_bool().expect("truncated");
+        assert_eq!(ours.truncated, py_truncated, "{task} step {step}: truncated");
+    }
+    assert_eq!(success_mismatch, 0, "{task}: success differs on {success_mismatch} injected states");
+}
+
+/// Replays Python's actions open loop from reset; the largest hand gap (m).
+fn replay_hand_gap(task: &str, lines: &[serde_json::Value]) -> f64 {
+    let mut env = metaworld::make(task).expect("make");
+    env.set_goal(&floats(&lines[0]["state"]["rand_vec"])).expect("goal");
+    let obs = env.reset().expect("reset");
+    let mut gap = max_abs_diff(&obs[..3], &floats(&lines[0]["obs"])[..3]).0;
+    for line in &lines[1..] {
+        let step = env.step(&floats(&line["action"])).expect("step");
+        gap = gap.max(max_abs_diff(&step.obs[..3], &floats(&line["obs"])[..3]).0);
+    }
+    gap
+}
+
+/// Our scripted policy, closed loop, on the same goal: the step of first success.
+fn our_scripted_first_success(task: &str, goal: &[f64]) -> Option<u64> {
+    let mut env = metaworld::make(task).expect("make");
+    let policy = metaworld::policies::scripted(task).expect("policy");
+    env.set_goal(goal).expect("goal");
+    let mut obs = env.reset().expect("reset");
+    loop {
+        let step = env.step(&policy.act(&obs)).expect("step");
+        if step.info.success {
+            return Some(env.curr_path_length() as u64);
+        }
+        if step.truncated {
+            return None;
+        }
+        obs = step.obs;
+    }
+}
+
+fn python_first_success(lines: &[serde_json::Value]) -> Option<u64> {
+    lines.iter().find(|l| l["info"]["success"].as_bool() == Some(true)).and_then(|l| l["step"].as_u64())
+}
+
+fn parity(task: &str) {
+    for goal in goals(task, 2) {
+        let scripted = python_rollout(task, &goal, "scripted", 500);
+        check_injected(task, &scripted);
+        let random = python_rollout(task, &goal, "random", 100);
+        check_injected(task, &random);
+
+        // Open loop under random actions the hand moves freely (few contacts): the
+        // gap is the weld/arm dynamics difference between the MuJoCo versions.
+        let gap = replay_hand_gap(task, &random);
+        // Closed loop the scripted policy corrects the physics difference, so both
+        // environments must succeed on the same goals at nearly the same time.
+        let ours = our_scripted_first_success(task, &goal);
+        let py = python_first_success(&scripted);
+        eprintln!("{task}: random-action hand gap {gap:.4} m; scripted first success ours {ours:?}, python {py:?}");
+        assert!(gap < HAND_GAP_M, "{task}: hand {gap:.3} m from Python's under the same random actions");
+        match (ours, py) {
+            (Some(a), Some(b)) => assert!(
+                a.abs_diff(b) <= FIRST_SUCCESS_SLACK_STEPS.max(b / 4),
+                "{task}: scripted success at step {a}, Python at {b}"
+            ),
+            (None, None) => {}
+            _ => panic!("{task}: scripted success differs on goal {goal:?}: ours {ours:?}, python {py:?}"),
+        }
+    }
+}
+
+/// Open-loop hand gap bound: measured 0.01-0.02 m over 100 random steps.
+const HAND_GAP_M: f64 = 0.04;
+/// Closed-loop first-success slack: 25 steps or a quarter of Python's time.
+const FIRST_SUCCESS_SLACK_STEPS: u64 = 25;
+
+macro_rules! parity_tests {
+    ($($name:ident => $task:literal),* $(,)?) => {
+        $(#[test] fn $name() { parity($task); })*
+    };
+}
+
+parity_tests! {
+    faucet_open => "faucet-open",
+    push => "push",
+}
