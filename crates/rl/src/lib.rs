@@ -1,5 +1,32 @@
-pub fn mm(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], c: &mut [f32]) {
-    unsafe {
-        gemm::gemm(m, n, k, c.as_mut_ptr(), 1, n as isize, false, a.as_ptr(), 1, k as isize, b.as_ptr(), 1, n as isize, 0.0, 1.0, false, false, false, gemm::Parallelism::None);
-    }
-}
+//! RL core of the project: SAC and PPO with the paper's code defaults on
+//! hand-written fused CPU networks (candle stays as the reference/GPU path),
+//! a columnar replay buffer, evaluation, safetensors weights and resumable
+//! checkpoints. Environment-agnostic: anything implementing [`Env`] trains.
+
+pub mod actor;
+pub mod agent;
+pub mod buffer;
+pub mod candle_ref;
+pub mod checkpoint;
+pub mod env;
+pub mod error;
+pub mod eval;
+pub mod linalg;
+pub mod nn;
+pub mod optim;
+pub mod ppo;
+pub mod sac;
+pub mod train;
+pub mod weights;
+
+pub use actor::{Actor, ActorSpec, Sampled};
+pub use agent::{Agent, Metrics, RngState, Transition};
+pub use buffer::{Batch, ReplayBuffer, Rollout};
+pub use env::{Env, EnvError, PointMass, PointMassConfig, Step};
+pub use error::{Result, RlError};
+pub use eval::{evaluate, EvalResult};
+pub use nn::{Activation, LayerNormMode, Mlp, MlpConfig, ParamSpec, Tape};
+pub use optim::{Adam, AdamConfig};
+pub use ppo::{Ppo, PpoConfig};
+pub use sac::{Sac, SacConfig, SacStats};
+pub use train::{build_agent, train, train_agent, AlgoConfig, TrainOptions, TrainSummary};

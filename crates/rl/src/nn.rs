@@ -234,7 +234,7 @@ impl Mlp {
     /// layer-norm gains 1, biases 0.
     pub fn init(&self, rng: &mut impl rand::Rng) -> Vec<f32> {
         let mut p = vec![0.0f32; self.n_params];
-        let mut uni = |p: &mut [f32], fan_in: usize, rng: &mut dyn rand::RngCore| {
+        let uni = |p: &mut [f32], fan_in: usize, rng: &mut dyn rand::RngCore| {
             let bound = 1.0 / (fan_in as f32).sqrt();
             for v in p.iter_mut() {
                 *v = (rand::Rng::random::<f32>(rng) * 2.0 - 1.0) * bound;

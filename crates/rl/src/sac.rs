@@ -307,102 +307,32 @@ impl Sac {
 
         // Critic step: MSE of each critic against y.
         concat_cols(&sc.batch.obs, o, &sc.batch.action, a, b, &mut sc.x);
-        for (which, (params, grads, opt)) in
-            [(&mut self.q1, &mut self.g_q1, &mut self.q1_opt), (&mut self.q2, &mut self.g_q2, &mut self.q2_opt)]
-                .into_iter()
-                .enumerate()
-        {
-            self.qnet.forward(params, &sc.x, b, 0, &mut sc.t1);
-            resize(&mut sc.d1, b);
-            let (mut loss, mut mean_q) = (0.0f32, 0.0f32);
-            for i in 0..b {
-                let e = sc.t1.out[i] - sc.y[i];
-                loss += e * e;
-                mean_q += sc.t1.out[i];
-                sc.d1[i] = 2.0 * e / b as f32;
-            }
-            loss /= b as f32;
-            mean_q /= b as f32;
-            let mut d_aux = None;
-            if let Some((_, q1i, q2i)) = &self.infer_init {
-                if self.qnet.infer_heads() > 0 {
-                    let init = if which == 0 { q1i } else { q2i };
-                    self.qnet.forward(init, &sc.x, b, 0, &mut sc.t_init);
-                    st.infer_loss +=
-                        Self::infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &sc.t1.aux, &sc.t_init.aux, &mut sc.d_aux);
-                    d_aux = Some(sc.d_aux.as_slice());
-                }
-            }
-            grads.fill(0.0);
-            self.qnet.backward(params, &mut sc.t1, &sc.d1, d_aux, Some(grads), None);
-            opt.step(params, grads);
+        self.sc = sc;
+        for which in 0..2 {
+            let (loss, mean_q, infer) = self.critic_loss_grad(which)?;
+            st.infer_loss += infer;
             if which == 0 {
-                st.qf1_loss = loss;
-                st.qf1_values = mean_q;
+                self.q1_opt.step(&mut self.q1, &self.g_q1);
+                (st.qf1_loss, st.qf1_values) = (loss - infer, mean_q);
             } else {
-                st.qf2_loss = loss;
-                st.qf2_values = mean_q;
+                self.q2_opt.step(&mut self.q2, &self.g_q2);
+                (st.qf2_loss, st.qf2_values) = (loss - infer, mean_q);
             }
         }
 
         self.updates += 1;
         if self.updates % self.cfg.policy_frequency == 0 {
             // Actor step: minimise E[alpha log pi(a|s) - min Q(s, a)], a ~ pi(s) reparameterised.
-            self.actor.gaussian(&sc.batch.obs, b, task);
-            fill_normal(&mut self.rng, &mut sc.eps, b * a);
-            self.actor.squash(&sc.eps, &mut sc.s);
-            concat_cols(&sc.batch.obs, o, &sc.s.action, a, b, &mut sc.x);
-            self.qnet.forward(&self.q1, &sc.x, b, 0, &mut sc.t1);
-            self.qnet.forward(&self.q2, &sc.x, b, 0, &mut sc.t2);
-            resize(&mut sc.d1, b);
-            resize(&mut sc.d2, b);
-            let inv_b = 1.0 / b as f32;
-            let mut loss = 0.0f32;
-            for i in 0..b {
-                let (q1, q2) = (sc.t1.out[i], sc.t2.out[i]);
-                let use1 = q1 <= q2;
-                sc.d1[i] = if use1 { -inv_b } else { 0.0 };
-                sc.d2[i] = if use1 { 0.0 } else { -inv_b };
-                loss += alpha * sc.s.logp[i] - q1.min(q2);
-            }
-            st.actor_loss = loss * inv_b;
-            let w = o + a;
-            resize(&mut sc.dx1, b * w);
-            resize(&mut sc.dx2, b * w);
-            self.qnet.backward(&self.q1, &mut sc.t1, &sc.d1, None, None, Some(&mut sc.dx1));
-            self.qnet.backward(&self.q2, &mut sc.t2, &sc.d2, None, None, Some(&mut sc.dx2));
-            resize(&mut sc.d_mean, b * a);
-            resize(&mut sc.d_ls, b * a);
-            let mut sum_logp = 0.0f32;
-            for i in 0..b {
-                sum_logp += sc.s.logp[i];
-                for j in 0..a {
-                    let k = i * a + j;
-                    let da = sc.dx1[i * w + o + j] + sc.dx2[i * w + o + j];
-                    let act = sc.s.action[k];
-                    // d/du of [alpha/b * log pi] is alpha/b * 2 tanh(u) (the tanh correction).
-                    let du = da * (1.0 - act * act) + alpha * inv_b * 2.0 * act;
-                    sc.d_mean[k] = du;
-                    sc.d_ls[k] = du * self.actor.log_std[k].exp() * sc.eps[k] - alpha * inv_b;
-                }
-            }
-            st.log_pi = sum_logp * inv_b;
-            let mut d_aux = None;
-            if let Some((a0, _, _)) = &self.infer_init {
-                if self.actor.net.infer_heads() > 0 {
-                    self.actor.net.forward(a0, &sc.batch.obs, b, task, &mut sc.t_init);
-                    st.infer_loss += Self::infer_mse(
-                        self.cfg.infer_scale,
-                        self.cfg.infer_weight,
-                        &self.actor.tape.aux,
-                        &sc.t_init.aux,
-                        &mut sc.d_aux,
-                    );
-                    d_aux = Some(sc.d_aux.as_slice());
-                }
-            }
-            self.g_actor.fill(0.0);
-            self.actor.backward_gaussian(&sc.d_mean, &sc.d_ls, d_aux, &mut self.g_actor);
+            let mut eps = std::mem::take(&mut self.sc.eps);
+            fill_normal(&mut self.rng, &mut eps, b * a);
+            let obs = std::mem::take(&mut self.sc.batch.obs);
+            let r = self.actor_loss_grad(&obs, b, &eps, alpha);
+            self.sc.batch.obs = obs;
+            self.sc.eps = eps;
+            let (loss, log_pi, infer) = r?;
+            st.actor_loss = loss - infer;
+            st.log_pi = log_pi;
+            st.infer_loss += infer;
             self.actor_opt.step(&mut self.actor.params, &self.g_actor);
 
             // Temperature step: minimise -log_alpha * (log pi + target_entropy).
@@ -417,13 +347,119 @@ impl Sac {
             polyak(&mut self.q1_targ, &self.q1, self.cfg.tau);
             polyak(&mut self.q2_targ, &self.q2, self.cfg.tau);
         }
-        self.sc = sc;
         for (what, v) in [("qf1_loss", st.qf1_loss), ("qf2_loss", st.qf2_loss), ("actor_loss", st.actor_loss), ("alpha", self.alpha())] {
             if !v.is_finite() {
                 return Err(RlError::Diverged { what, update: self.updates });
             }
         }
         Ok(st)
+    }
+
+    /// Critic `which` (0 or 1): MSE against the targets in the scratch
+    /// (`sc.y`) on inputs `sc.x`; gradients into `g_q1`/`g_q2`. Returns
+    /// (loss, mean Q, InFeR loss).
+    fn critic_loss_grad(&mut self, which: usize) -> Result<(f32, f32, f32)> {
+        let sc = &mut self.sc;
+        let b = sc.y.len();
+        let (params, grads) = if which == 0 { (&self.q1, &mut self.g_q1) } else { (&self.q2, &mut self.g_q2) };
+        self.qnet.forward(params, &sc.x, b, 0, &mut sc.t1);
+        resize(&mut sc.d1, b);
+        let (mut loss, mut mean_q) = (0.0f32, 0.0f32);
+        for i in 0..b {
+            let e = sc.t1.out[i] - sc.y[i];
+            loss += e * e;
+            mean_q += sc.t1.out[i];
+            sc.d1[i] = 2.0 * e / b as f32;
+        }
+        loss /= b as f32;
+        mean_q /= b as f32;
+        let mut infer = 0.0;
+        let mut d_aux = None;
+        if let Some((_, q1i, q2i)) = &self.infer_init {
+            if self.qnet.infer_heads() > 0 {
+                let init = if which == 0 { q1i } else { q2i };
+                self.qnet.forward(init, &sc.x, b, 0, &mut sc.t_init);
+                infer = Self::infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &sc.t1.aux, &sc.t_init.aux, &mut sc.d_aux);
+                d_aux = Some(sc.d_aux.as_slice());
+            }
+        }
+        grads.fill(0.0);
+        self.qnet.backward(params, &mut sc.t1, &sc.d1, d_aux, Some(grads), None);
+        Ok((loss + infer, mean_q, infer))
+    }
+
+    /// Critic loss and gradient of critic `which` for explicit inputs
+    /// (`obs`, `action`) and targets `y` (used by tests and tools).
+    pub fn critic_loss_and_grad(&mut self, which: usize, obs: &[f32], action: &[f32], y: &[f32]) -> Result<(f32, &[f32])> {
+        let b = y.len();
+        concat_cols(obs, self.obs_dim, action, self.act_dim, b, &mut self.sc.x);
+        self.sc.y.clear();
+        self.sc.y.extend_from_slice(y);
+        let (loss, _, _) = self.critic_loss_grad(which)?;
+        Ok((loss, if which == 0 { &self.g_q1 } else { &self.g_q2 }))
+    }
+
+    /// Actor loss `mean(alpha log pi(a|s) - min(Q1, Q2)(s, a))` (+ InFeR) with
+    /// a = tanh(mean + std * eps), and its gradient into the actor gradient
+    /// buffer (see [`Sac::actor_grads`]). Returns (loss, mean log pi, InFeR loss).
+    pub fn actor_loss_grad(&mut self, obs: &[f32], b: usize, eps: &[f32], alpha: f32) -> Result<(f32, f32, f32)> {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let task = self.task;
+        let sc = &mut self.sc;
+        self.actor.gaussian(obs, b, task);
+        self.actor.squash(eps, &mut sc.s);
+        concat_cols(obs, o, &sc.s.action, a, b, &mut sc.x);
+        self.qnet.forward(&self.q1, &sc.x, b, 0, &mut sc.t1);
+        self.qnet.forward(&self.q2, &sc.x, b, 0, &mut sc.t2);
+        resize(&mut sc.d1, b);
+        resize(&mut sc.d2, b);
+        let inv_b = 1.0 / b as f32;
+        let mut loss = 0.0f32;
+        for i in 0..b {
+            let (q1, q2) = (sc.t1.out[i], sc.t2.out[i]);
+            let use1 = q1 <= q2;
+            sc.d1[i] = if use1 { -inv_b } else { 0.0 };
+            sc.d2[i] = if use1 { 0.0 } else { -inv_b };
+            loss += alpha * sc.s.logp[i] - q1.min(q2);
+        }
+        loss *= inv_b;
+        let w = o + a;
+        resize(&mut sc.dx1, b * w);
+        resize(&mut sc.dx2, b * w);
+        self.qnet.backward(&self.q1, &mut sc.t1, &sc.d1, None, None, Some(&mut sc.dx1));
+        self.qnet.backward(&self.q2, &mut sc.t2, &sc.d2, None, None, Some(&mut sc.dx2));
+        resize(&mut sc.d_mean, b * a);
+        resize(&mut sc.d_ls, b * a);
+        let mut sum_logp = 0.0f32;
+        for i in 0..b {
+            sum_logp += sc.s.logp[i];
+            for j in 0..a {
+                let k = i * a + j;
+                let da = sc.dx1[i * w + o + j] + sc.dx2[i * w + o + j];
+                let act = sc.s.action[k];
+                // d/du of [alpha/b * log pi] is alpha/b * 2 tanh(u) (the tanh correction).
+                let du = da * (1.0 - act * act) + alpha * inv_b * 2.0 * act;
+                sc.d_mean[k] = du;
+                sc.d_ls[k] = du * self.actor.log_std[k].exp() * eps[k] - alpha * inv_b;
+            }
+        }
+        let mut infer = 0.0;
+        let mut d_aux = None;
+        if let Some((a0, _, _)) = &self.infer_init {
+            if self.actor.net.infer_heads() > 0 {
+                self.actor.net.forward(a0, obs, b, task, &mut sc.t_init);
+                infer = Self::infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &self.actor.tape.aux, &sc.t_init.aux, &mut sc.d_aux);
+                d_aux = Some(sc.d_aux.as_slice());
+            }
+        }
+        self.g_actor.fill(0.0);
+        self.actor.backward_gaussian(&sc.d_mean, &sc.d_ls, d_aux, &mut self.g_actor);
+        Ok((loss + infer, sum_logp * inv_b, infer))
+    }
+
+    /// Gradient buffer filled by the last [`Sac::actor_loss_grad`].
+    pub fn actor_grads(&self) -> &[f32] {
+        &self.g_actor
     }
 
     fn groups(&self) -> Vec<(String, &[ParamSpec], &[f32])> {

@@ -72,7 +72,7 @@ impl<'a> Loaded<'a> {
 
     /// Names of all tensors, sorted.
     pub fn names(&self) -> Vec<String> {
-        let mut v: Vec<String> = self.st.names().into_iter().cloned().collect();
+        let mut v: Vec<String> = self.st.names().into_iter().map(|s| s.to_string()).collect();
         v.sort();
         v
     }

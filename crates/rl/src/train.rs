@@ -1,0 +1,272 @@
+//! The `train` entry point: one task, one algorithm, a step budget, a seed.
+//! Prints progress, writes CleanRL-named JSON-lines metrics
+//! (`metrics.jsonl`), evaluates periodically, and leaves a resumable
+//! checkpoint (`checkpoint/`) and the deployable policy (`policy.safetensors`).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rand::RngCore;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{Agent, Metrics, Transition};
+use crate::checkpoint;
+use crate::env::Env;
+use crate::eval::{evaluate, EvalResult};
+use crate::ppo::{Ppo, PpoConfig};
+use crate::sac::{Sac, SacConfig};
+use crate::{Result, RlError};
+
+/// Which algorithm, with its hyperparameters.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "algo", rename_all = "snake_case")]
+pub enum AlgoConfig {
+    /// Soft Actor-Critic.
+    Sac(SacConfig),
+    /// Proximal Policy Optimisation.
+    Ppo(PpoConfig),
+}
+
+/// Options of a training run (not part of the algorithm's fingerprint).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainOptions {
+    /// Env-step budget (total, including steps before a resume).
+    pub total_steps: u64,
+    /// Seed of networks, exploration noise and reset seeds.
+    pub seed: u64,
+    /// Output directory (metrics, checkpoint, policy).
+    pub out_dir: PathBuf,
+    /// Evaluate every this many env steps (at the next episode boundary); 0 = only at the end.
+    pub eval_every_steps: u64,
+    /// Episodes per evaluation.
+    pub eval_episodes: usize,
+    /// Seed of the evaluation resets (fixed so evaluations are comparable).
+    pub eval_seed: u64,
+    /// Safety cap on evaluation episode length.
+    pub eval_max_steps: usize,
+    /// Print progress every this many env steps.
+    pub log_every_steps: u64,
+    /// Resume from `out_dir/checkpoint` if it exists.
+    pub resume: bool,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        Self {
+            total_steps: 100_000,
+            seed: 0,
+            out_dir: PathBuf::from("runs/rl"),
+            eval_every_steps: 100_000,
+            eval_episodes: 50,
+            eval_seed: 1_000_000,
+            eval_max_steps: 10_000,
+            log_every_steps: 10_000,
+            resume: false,
+        }
+    }
+}
+
+/// What a run ended with.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TrainSummary {
+    /// Env steps done in total.
+    pub env_steps: u64,
+    /// Final deterministic evaluation.
+    pub final_eval: EvalResult,
+    /// Wall-clock seconds of this invocation.
+    pub elapsed_secs: f64,
+    /// Env steps per second of this invocation.
+    pub sps: f64,
+    /// Where the checkpoint was written.
+    pub checkpoint_dir: PathBuf,
+}
+
+/// Builds the learner for an env of these dimensions.
+pub fn build_agent(algo: &AlgoConfig, obs_dim: usize, act_dim: usize, seed: u64) -> Result<Box<dyn Agent>> {
+    Ok(match algo {
+        AlgoConfig::Sac(c) => Box::new(Sac::new(c.clone(), obs_dim, act_dim, seed)?),
+        AlgoConfig::Ppo(c) => Box::new(Ppo::new(c.clone(), obs_dim, act_dim, seed)?),
+    })
+}
+
+/// Trains a fresh (or resumed) learner built from `algo` on `env`.
+pub fn train(env: &mut dyn Env, algo: &AlgoConfig, opts: &TrainOptions) -> Result<TrainSummary> {
+    let mut agent = build_agent(algo, env.obs_dim(), env.act_dim(), opts.seed)?;
+    train_agent(env, agent.as_mut(), opts)
+}
+
+struct MetricsLog {
+    file: std::fs::File,
+    path: PathBuf,
+}
+
+impl MetricsLog {
+    fn open(path: &Path, append: bool) -> Result<Self> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .write(true)
+            .append(append)
+            .truncate(!append)
+            .open(path)
+            .map_err(|e| RlError::io(path, e))?;
+        Ok(Self { file, path: path.to_path_buf() })
+    }
+    fn write(&mut self, step: u64, m: &Metrics) -> Result<()> {
+        let mut obj = serde_json::Map::new();
+        obj.insert("global_step".into(), step.into());
+        for (k, v) in m {
+            obj.insert(k.clone(), serde_json::json!(v));
+        }
+        let line = serde_json::Value::Object(obj).to_string();
+        writeln!(self.file, "{line}").map_err(|e| RlError::io(&self.path, e))
+    }
+}
+
+#[derive(Serialize, Deserialize, Default)]
+struct TrainerState {
+    episodes: u64,
+}
+
+fn eval_metrics(r: &EvalResult) -> Metrics {
+    let mut m = Metrics::new();
+    m.insert("eval/success_rate".into(), r.success_rate);
+    m.insert("eval/mean_return".into(), r.mean_return);
+    m.insert("eval/mean_length".into(), r.mean_length);
+    m
+}
+
+/// Trains an existing learner (used by `train` and by callers that prepare
+/// the learner themselves, e.g. continual-learning methods).
+pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions) -> Result<TrainSummary> {
+    if env.obs_dim() != agent.obs_dim() || env.act_dim() != agent.act_dim() {
+        return Err(RlError::Config(format!(
+            "env is obs {} act {}, learner is obs {} act {}",
+            env.obs_dim(),
+            env.act_dim(),
+            agent.obs_dim(),
+            agent.act_dim()
+        )));
+    }
+    std::fs::create_dir_all(&opts.out_dir).map_err(|e| RlError::io(&opts.out_dir, e))?;
+    let ckpt_dir = opts.out_dir.join("checkpoint");
+    let mut ts = TrainerState::default();
+    let resumed = opts.resume && checkpoint::exists(&ckpt_dir);
+    if resumed {
+        let t = checkpoint::load(&ckpt_dir, agent)?;
+        ts = serde_json::from_value(t)?;
+        tracing::info!(env_steps = agent.env_steps(), "resumed from checkpoint");
+    }
+    let mut log = MetricsLog::open(&opts.out_dir.join("metrics.jsonl"), resumed)?;
+    let start = Instant::now();
+    let start_steps = agent.env_steps();
+    let every = opts.eval_every_steps;
+    let mut next_eval = if every > 0 { (agent.env_steps() / every + 1) * every } else { u64::MAX };
+    let mut next_log = (agent.env_steps() / opts.log_every_steps.max(1) + 1) * opts.log_every_steps.max(1);
+    let mut obs: Option<Vec<f32>> = None;
+    let (mut ep_ret, mut ep_len, mut ep_success) = (0.0f64, 0u64, false);
+    let mut last_losses = Metrics::new();
+    let mut recent_success: Vec<bool> = Vec::new();
+    let act_dim = agent.act_dim();
+    while agent.env_steps() < opts.total_steps {
+        let o = match obs.take() {
+            Some(o) => o,
+            None => {
+                let seed = agent.rng().next_u64();
+                env.reset(seed).map_err(RlError::Env)?
+            }
+        };
+        let action = agent.act(&o)?;
+        let s = env.step(&action).map_err(RlError::Env)?;
+        let m = agent.observe(&Transition {
+            obs: &o,
+            action: &action,
+            reward: s.reward,
+            next_obs: &s.obs,
+            terminated: s.terminated,
+            truncated: s.truncated,
+        })?;
+        let step = agent.env_steps();
+        let sps = (step - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        if let Some(mut m) = m {
+            m.insert("charts/SPS".into(), sps);
+            log.write(step, &m)?;
+            last_losses = m;
+        }
+        ep_ret += s.reward as f64;
+        ep_len += 1;
+        ep_success |= s.success;
+        if s.terminated || s.truncated {
+            ts.episodes += 1;
+            let mut m = Metrics::new();
+            m.insert("charts/episodic_return".into(), ep_ret);
+            m.insert("charts/episodic_length".into(), ep_len as f64);
+            m.insert("charts/success".into(), ep_success as u8 as f64);
+            log.write(step, &m)?;
+            recent_success.push(ep_success);
+            if recent_success.len() > 20 {
+                recent_success.remove(0);
+            }
+            (ep_ret, ep_len, ep_success) = (0.0, 0, false);
+            if step >= next_eval {
+                let r = evaluate(
+                    env,
+                    &mut |o, a| agent.act_deterministic(o, a),
+                    opts.eval_episodes,
+                    opts.eval_seed,
+                    opts.eval_max_steps,
+                )?;
+                log.write(step, &eval_metrics(&r))?;
+                tracing::info!(step, success_rate = r.success_rate, mean_return = r.mean_return, "eval");
+                while next_eval <= step {
+                    next_eval += every;
+                }
+            }
+        } else {
+            obs = Some(s.obs);
+        }
+        if step >= next_log {
+            next_log += opts.log_every_steps.max(1);
+            let sr = recent_success.iter().filter(|x| **x).count() as f64 / recent_success.len().max(1) as f64;
+            let get = |k: &str| last_losses.get(k).copied().unwrap_or(f64::NAN);
+            tracing::info!(
+                step,
+                sps = format!("{sps:.0}"),
+                train_success = format!("{sr:.2}"),
+                qf1_loss = format!("{:.4}", get("losses/qf1_loss")),
+                actor_loss = format!("{:.4}", get("losses/actor_loss")),
+                policy_loss = format!("{:.4}", get("losses/policy_loss")),
+                alpha = format!("{:.4}", get("losses/alpha")),
+                "progress"
+            );
+        }
+    }
+    let _ = act_dim;
+    let final_eval = evaluate(
+        env,
+        &mut |o, a| agent.act_deterministic(o, a),
+        opts.eval_episodes,
+        opts.eval_seed,
+        opts.eval_max_steps,
+    )?;
+    log.write(agent.env_steps(), &eval_metrics(&final_eval))?;
+    checkpoint::save(&ckpt_dir, agent, serde_json::to_value(&ts)?)?;
+    let pp = opts.out_dir.join("policy.safetensors");
+    std::fs::write(&pp, agent.policy_safetensors()?).map_err(|e| RlError::io(&pp, e))?;
+    let elapsed = start.elapsed().as_secs_f64();
+    let summary = TrainSummary {
+        env_steps: agent.env_steps(),
+        final_eval,
+        elapsed_secs: elapsed,
+        sps: (agent.env_steps() - start_steps) as f64 / elapsed.max(1e-9),
+        checkpoint_dir: ckpt_dir,
+    };
+    tracing::info!(
+        env_steps = summary.env_steps,
+        success_rate = final_eval.success_rate,
+        sps = format!("{:.0}", summary.sps),
+        "done"
+    );
+    Ok(summary)
+}
