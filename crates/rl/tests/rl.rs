@@ -1,0 +1,476 @@
+//! Integration tests of the RL core, one module per concern.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rl::*;
+
+fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+fn randn(r: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+    (0..n).map(|_| r.sample::<f32, _>(rand_distr::StandardNormal)).collect()
+}
+
+/// Central finite differences of `f` at a sample of coordinates of `x`,
+/// compared with `grad`.
+fn check_fd(name: &str, x: &mut [f32], grad: &[f32], mut f: impl FnMut(&[f32]) -> f32, samples: usize, seed: u64) {
+    let mut r = rng(seed);
+    let h = 3e-3f32;
+    let mut worst = 0.0f32;
+    let mut nonzero = 0;
+    for _ in 0..samples {
+        let i = r.random_range(0..x.len());
+        let x0 = x[i];
+        x[i] = x0 + h;
+        let fp = f(x);
+        x[i] = x0 - h;
+        let fm = f(x);
+        x[i] = x0;
+        let fd = (fp - fm) / (2.0 * h);
+        let err = (fd - grad[i]).abs() / (2e-3 + 3e-2 * grad[i].abs().max(fd.abs()));
+        worst = worst.max(err);
+        if grad[i].abs() > 1e-6 {
+            nonzero += 1;
+        }
+        assert!(err <= 1.0, "{name}: coord {i}: finite difference {fd}, analytic {}", grad[i]);
+    }
+    assert!(nonzero > samples / 4, "{name}: gradient is mostly zero ({nonzero}/{samples})");
+    let _ = worst;
+}
+
+fn small_sac(cfg_mod: impl FnOnce(&mut SacConfig)) -> SacConfig {
+    let mut c = SacConfig {
+        actor: MlpConfig::relu(&[64, 64]),
+        critic: MlpConfig::relu(&[64, 64]),
+        batch_size: 64,
+        buffer_size: 100_000,
+        warmup_steps: 1_000,
+        update_every_steps: 50,
+        target_entropy: None,
+        ..SacConfig::default()
+    };
+    cfg_mod(&mut c);
+    c
+}
+
+/// Gradients of the hand-written backward passes against finite differences.
+mod grad {
+    use super::*;
+
+    #[test]
+    fn mlp_backward_matches_finite_differences() {
+        let variants = [
+            (Activation::Relu, LayerNormMode::None, 0),
+            (Activation::Tanh, LayerNormMode::All, 0),
+            (Activation::LeakyRelu, LayerNormMode::First, 3),
+            (Activation::CRelu, LayerNormMode::None, 2),
+            (Activation::CRelu, LayerNormMode::All, 0),
+        ];
+        for (vi, (act, ln, infer)) in variants.into_iter().enumerate() {
+            let cfg = MlpConfig { hidden: vec![16, 12], activation: act, layer_norm: ln, infer_heads: infer };
+            let net = Mlp::new(5, 3, 2, &cfg).unwrap();
+            let mut r = rng(vi as u64);
+            let mut p = net.init(&mut r);
+            // Non-trivial layer-norm affine parameters.
+            for s in net.specs() {
+                if s.name.contains("ln_") {
+                    for v in &mut p[s.offset..s.offset + s.len()] {
+                        *v += 0.3 * r.sample::<f32, _>(rand_distr::StandardNormal);
+                    }
+                }
+            }
+            let b = 7;
+            let mut x = randn(&mut r, b * 5);
+            let wo = randn(&mut r, b * 3);
+            let wa = randn(&mut r, b * infer);
+            let head = 1;
+            let loss = |net: &Mlp, p: &[f32], x: &[f32], t: &mut Tape| {
+                net.forward(p, x, b, head, t);
+                let mut l: f32 = t.out.iter().zip(&wo).map(|(a, b)| a * b).sum();
+                l += t.aux.iter().zip(&wa).map(|(a, b)| a * b).sum::<f32>();
+                l
+            };
+            let mut t = Tape::default();
+            loss(&net, &p, &x, &mut t);
+            let mut g = vec![0.0; net.n_params()];
+            let mut dx = vec![0.0; b * 5];
+            net.backward(&p, &mut t, &wo, (infer > 0).then_some(&wa[..]), Some(&mut g), Some(&mut dx));
+            let name = format!("{act:?}/{ln:?}/infer{infer}");
+            let xc = x.clone();
+            check_fd(&format!("{name} params"), &mut p.clone(), &g, |pp| loss(&net, pp, &xc, &mut Tape::default()), 150, 1);
+            let pc = p.clone();
+            check_fd(&format!("{name} input"), &mut x, &dx, |xx| loss(&net, &pc, xx, &mut Tape::default()), 30, 2);
+            // The other head got no gradient.
+            let hw = net.specs().iter().find(|s| s.name == "head.w").unwrap();
+            let per_head = hw.len() / 2;
+            assert!(g[hw.offset..hw.offset + per_head].iter().all(|v| *v == 0.0), "{name}: unused head has gradient");
+        }
+    }
+
+    fn sac_with_data(cfg: SacConfig) -> (Sac, Vec<f32>, Vec<f32>, Vec<f32>) {
+        let mut sac = Sac::new(cfg, 6, 3, 7).unwrap();
+        let mut r = rng(9);
+        let b = 16;
+        let obs = randn(&mut r, b * 6);
+        let act: Vec<f32> = randn(&mut r, b * 3).iter().map(|v| v.tanh()).collect();
+        let y = randn(&mut r, b);
+        // Move the critics away from their init so both critics are selected by the min.
+        for v in sac.q2.iter_mut() {
+            *v += 0.05 * r.sample::<f32, _>(rand_distr::StandardNormal);
+        }
+        (sac, obs, act, y)
+    }
+
+    #[test]
+    fn critic_loss_gradient_matches_finite_differences() {
+        for infer in [0, 4] {
+            let cfg = small_sac(|c| {
+                c.critic = MlpConfig { infer_heads: infer, ..MlpConfig::tanh(&[32, 32]) };
+            });
+            let (mut sac, obs, act, y) = sac_with_data(cfg);
+            if infer > 0 {
+                // InFeR targets are 10x the init outputs: perturb so the aux loss has a gradient.
+                for v in sac.q1.iter_mut() {
+                    *v *= 1.1;
+                }
+            }
+            let (_, g) = sac.critic_loss_and_grad(0, &obs, &act, &y).unwrap();
+            let g = g.to_vec();
+            let mut p = sac.q1.clone();
+            check_fd(
+                &format!("critic infer{infer}"),
+                &mut p,
+                &g,
+                |pp| {
+                    sac.q1.copy_from_slice(pp);
+                    sac.critic_loss_and_grad(0, &obs, &act, &y).unwrap().0
+                },
+                150,
+                3,
+            );
+        }
+    }
+
+    #[test]
+    fn actor_loss_gradient_matches_finite_differences() {
+        for (act, infer) in [(Activation::Tanh, 0), (Activation::LeakyRelu, 3)] {
+            let cfg = small_sac(|c| {
+                c.actor = MlpConfig { infer_heads: infer, ..MlpConfig { activation: act, ..MlpConfig::relu(&[32, 32]) } };
+                c.critic = MlpConfig::tanh(&[32, 32]);
+            });
+            let (mut sac, obs, _, _) = sac_with_data(cfg);
+            if infer > 0 {
+                for v in sac.actor.params.iter_mut() {
+                    *v *= 1.1;
+                }
+            }
+            let b = obs.len() / 6;
+            let eps = randn(&mut rng(11), b * 3);
+            let alpha = 0.3;
+            sac.actor_loss_grad(&obs, b, &eps, alpha).unwrap();
+            let g = sac.actor_grads().to_vec();
+            let mut p = sac.actor.params.clone();
+            check_fd(
+                &format!("actor {act:?} infer{infer}"),
+                &mut p,
+                &g,
+                |pp| {
+                    sac.actor.params.copy_from_slice(pp);
+                    sac.actor_loss_grad(&obs, b, &eps, alpha).unwrap().0
+                },
+                200,
+                4,
+            );
+        }
+    }
+
+    #[test]
+    fn log_prob_matches_closed_form() {
+        // log pi(a) for a = tanh(u), u ~ N(m, s): N(u; m, s) / prod(1 - tanh(u)^2).
+        let spec = ActorSpec { obs_dim: 2, act_dim: 2, n_heads: 1, mlp: MlpConfig::relu(&[8]), log_std_min: -20.0, log_std_max: 2.0 };
+        let mut actor = Actor::new(spec, &mut rng(1)).unwrap();
+        let obs = [0.3f32, -0.7];
+        actor.gaussian(&obs, 1, 0);
+        let eps = [0.5f32, -1.2];
+        let mut s = Sampled::default();
+        actor.squash(&eps, &mut s);
+        let mut expect = 0.0f64;
+        for j in 0..2 {
+            let (m, ls) = (actor.mean[j] as f64, actor.log_std[j] as f64);
+            let u = m + ls.exp() * eps[j] as f64;
+            expect += -0.5 * (eps[j] as f64).powi(2) - ls - 0.5 * (2.0 * std::f64::consts::PI).ln() - (1.0 - u.tanh().powi(2)).ln();
+        }
+        assert!((s.logp[0] as f64 - expect).abs() < 1e-4, "{} vs {expect}", s.logp[0]);
+    }
+}
+
+/// The learners solve the built-in point-mass task.
+mod learn {
+    use super::*;
+
+    fn opts(dir: &std::path::Path, total: u64, seed: u64) -> TrainOptions {
+        TrainOptions {
+            total_steps: total,
+            seed,
+            out_dir: dir.to_path_buf(),
+            eval_every_steps: 0,
+            eval_episodes: 20,
+            log_every_steps: 1_000_000,
+            ..TrainOptions::default()
+        }
+    }
+
+    #[test]
+    fn sac_solves_point_mass() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut env = PointMass::new(PointMassConfig::default());
+        let algo = AlgoConfig::Sac(small_sac(|_| {}));
+        let s = train(&mut env, &algo, &opts(dir.path(), 6_000, 1)).unwrap();
+        assert!(s.final_eval.success_rate >= 0.9, "SAC success {}", s.final_eval.success_rate);
+        let metrics = std::fs::read_to_string(dir.path().join("metrics.jsonl")).unwrap();
+        for key in ["charts/episodic_return", "charts/SPS", "losses/qf1_loss", "losses/actor_loss", "losses/alpha", "eval/success_rate"] {
+            assert!(metrics.contains(key), "metrics lack {key}");
+        }
+        assert!(dir.path().join("policy.safetensors").is_file());
+    }
+
+    #[test]
+    fn ppo_solves_point_mass() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut env = PointMass::new(PointMassConfig::default());
+        let algo = AlgoConfig::Ppo(PpoConfig {
+            policy: MlpConfig::tanh(&[64, 64]),
+            value: MlpConfig::tanh(&[64, 64]),
+            steps_per_iteration: 2_000,
+            epochs: 10,
+            minibatch_size: 64,
+            ..PpoConfig::default()
+        });
+        let s = train(&mut env, &algo, &opts(dir.path(), 60_000, 2)).unwrap();
+        assert!(s.final_eval.success_rate >= 0.9, "PPO success {}", s.final_eval.success_rate);
+        assert!(std::fs::read_to_string(dir.path().join("metrics.jsonl")).unwrap().contains("losses/policy_loss"));
+    }
+
+    #[test]
+    fn terminal_states_are_not_bootstrapped() {
+        // With terminate_on_success the learner still solves the task (targets use (1 - terminated)).
+        let dir = tempfile::tempdir().unwrap();
+        let mut env = PointMass::new(PointMassConfig { terminate_on_success: true, ..PointMassConfig::default() });
+        let algo = AlgoConfig::Sac(small_sac(|_| {}));
+        let s = train(&mut env, &algo, &opts(dir.path(), 5_000, 3)).unwrap();
+        assert!(s.final_eval.success_rate >= 0.9, "SAC success {}", s.final_eval.success_rate);
+    }
+
+    /// CReLU, InFeR and LayerNorm variants: parameters (including LN gains)
+    /// change and the critic regression loss decreases.
+    #[test]
+    fn variants_train() {
+        let variants = [
+            ("crelu", MlpConfig { activation: Activation::CRelu, ..MlpConfig::relu(&[64, 64]) }),
+            ("infer", MlpConfig { infer_heads: 10, ..MlpConfig::relu(&[64, 64]) }),
+            ("layernorm", MlpConfig { layer_norm: LayerNormMode::All, ..MlpConfig::relu(&[64, 64]) }),
+        ];
+        for (name, mlp) in variants {
+            let cfg = small_sac(|c| {
+                c.critic = mlp.clone();
+                c.critic_lr = 1e-3;
+            });
+            let mut sac = Sac::new(cfg, 4, 2, 5).unwrap();
+            let mut r = rng(5);
+            let b = 64;
+            let obs = randn(&mut r, b * 4);
+            let act = randn(&mut r, b * 2);
+            let y: Vec<f32> = (0..b).map(|i| obs[i * 4] * 2.0 - act[i * 2]).collect();
+            let before = sac.q1.clone();
+            let first = sac.critic_loss_and_grad(0, &obs, &act, &y).unwrap().0;
+            let mut opt = Adam::new(AdamConfig::with_lr(1e-3), sac.q1.len());
+            let mut last = first;
+            for _ in 0..300 {
+                let (l, g) = sac.critic_loss_and_grad(0, &obs, &act, &y).unwrap();
+                let g = g.to_vec();
+                last = l;
+                opt.step(&mut sac.q1, &g);
+            }
+            assert!(last < 0.2 * first, "{name}: loss {first} -> {last}");
+            for s in sac.qnet.specs() {
+                let changed = (s.offset..s.offset + s.len()).any(|i| sac.q1[i] != before[i]);
+                assert!(changed, "{name}: tensor {} did not change", s.name);
+            }
+        }
+    }
+}
+
+/// Weights in and out as safetensors bytes, with validation.
+mod weights {
+    use super::*;
+
+    fn actor(hidden: &[usize], heads: usize) -> Actor {
+        let spec = ActorSpec {
+            obs_dim: 39,
+            act_dim: 4,
+            n_heads: heads,
+            mlp: MlpConfig::relu(hidden),
+            log_std_min: -20.0,
+            log_std_max: 2.0,
+        };
+        Actor::new(spec, &mut rng(0)).unwrap()
+    }
+
+    #[test]
+    fn roundtrip_and_rebuild_from_bytes() {
+        let a = actor(&[32, 32], 3);
+        let bytes = a.to_safetensors().unwrap();
+        let mut b = actor(&[32, 32], 3);
+        b.params.fill(0.0);
+        b.load_safetensors(&bytes).unwrap();
+        assert_eq!(a.params, b.params);
+        let c = Actor::from_safetensors(&bytes).unwrap();
+        assert_eq!(c.spec, a.spec);
+        assert_eq!(c.params, a.params);
+    }
+
+    #[test]
+    fn rejects_wrong_shapes_names_and_garbage() {
+        let bytes = actor(&[32, 32], 3).to_safetensors().unwrap();
+        let mut wrong_width = actor(&[32, 16], 3);
+        let before = wrong_width.params.clone();
+        match wrong_width.load_safetensors(&bytes) {
+            Err(RlError::ShapeMismatch { name, expected, found }) => {
+                assert_eq!(name, "actor.l1.w");
+                assert_eq!(expected, vec![32, 16]);
+                assert_eq!(found, vec![32, 32]);
+            }
+            other => panic!("expected shape mismatch, got {other:?}"),
+        }
+        assert_eq!(wrong_width.params, before, "a rejected file must change nothing");
+        let mut deeper = actor(&[32, 32, 32], 3);
+        assert!(matches!(deeper.load_safetensors(&bytes), Err(RlError::MissingTensor { name }) if name == "actor.l2.w"));
+        let mut shallower = actor(&[32], 3);
+        let e = shallower.load_safetensors(&bytes).unwrap_err();
+        assert!(matches!(e, RlError::ShapeMismatch { .. } | RlError::UnexpectedTensor { .. }), "{e}");
+        let mut fewer_heads = actor(&[32, 32], 2);
+        let e = fewer_heads.load_safetensors(&bytes).unwrap_err();
+        assert!(e.to_string().contains("actor.head.w"), "{e}");
+        assert!(matches!(actor(&[32, 32], 3).load_safetensors(b"not a safetensors file"), Err(RlError::Safetensors(_))));
+    }
+}
+
+/// Checkpoints resume exactly and reject other configs.
+mod checkpoints {
+    use super::*;
+
+    fn opts(dir: &std::path::Path, total: u64) -> TrainOptions {
+        TrainOptions {
+            total_steps: total,
+            seed: 4,
+            out_dir: dir.to_path_buf(),
+            eval_every_steps: 1_000,
+            eval_episodes: 2,
+            log_every_steps: 1_000_000,
+            resume: true,
+            ..TrainOptions::default()
+        }
+    }
+
+    fn cfg() -> SacConfig {
+        small_sac(|c| {
+            c.actor = MlpConfig::relu(&[32, 32]);
+            c.critic = MlpConfig::relu(&[32, 32]);
+            c.warmup_steps = 500;
+        })
+    }
+
+    #[test]
+    fn resume_continues_identically() {
+        let algo = AlgoConfig::Sac(cfg());
+        let straight = tempfile::tempdir().unwrap();
+        train(&mut PointMass::new(PointMassConfig::default()), &algo, &opts(straight.path(), 2_000)).unwrap();
+        let split = tempfile::tempdir().unwrap();
+        train(&mut PointMass::new(PointMassConfig::default()), &algo, &opts(split.path(), 1_000)).unwrap();
+        train(&mut PointMass::new(PointMassConfig::default()), &algo, &opts(split.path(), 2_000)).unwrap();
+        let a = std::fs::read(straight.path().join("checkpoint/state.safetensors")).unwrap();
+        let b = std::fs::read(split.path().join("checkpoint/state.safetensors")).unwrap();
+        assert!(a == b, "resumed run diverged from the uninterrupted one");
+        // And the same seed gives the same result (determinism).
+        let again = tempfile::tempdir().unwrap();
+        train(&mut PointMass::new(PointMassConfig::default()), &algo, &opts(again.path(), 2_000)).unwrap();
+        assert!(a == std::fs::read(again.path().join("checkpoint/state.safetensors")).unwrap());
+    }
+
+    #[test]
+    fn other_config_is_rejected_naming_the_field() {
+        let dir = tempfile::tempdir().unwrap();
+        let algo = AlgoConfig::Sac(cfg());
+        train(&mut PointMass::new(PointMassConfig::default()), &algo, &opts(dir.path(), 600)).unwrap();
+        let mut other = cfg();
+        other.batch_size = 32;
+        let e = train(&mut PointMass::new(PointMassConfig::default()), &AlgoConfig::Sac(other), &opts(dir.path(), 700))
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, RlError::ConfigMismatch(_)), "{msg}");
+        assert!(msg.contains("sac.batch_size: checkpoint 64, current 32"), "{msg}");
+    }
+}
+
+/// Non-finite observations or rewards stop the run, naming the step.
+mod nan {
+    use super::*;
+
+    struct PoisonAt {
+        inner: PointMass,
+        t: u64,
+        at: u64,
+        reward: bool,
+    }
+
+    impl Env for PoisonAt {
+        fn obs_dim(&self) -> usize {
+            4
+        }
+        fn act_dim(&self) -> usize {
+            2
+        }
+        fn reset(&mut self, seed: u64) -> std::result::Result<Vec<f32>, EnvError> {
+            self.inner.reset(seed)
+        }
+        fn step(&mut self, a: &[f32]) -> std::result::Result<Step, EnvError> {
+            let mut s = self.inner.step(a)?;
+            self.t += 1;
+            if self.t == self.at {
+                if self.reward {
+                    s.reward = f32::INFINITY;
+                } else {
+                    s.obs[1] = f32::NAN;
+                }
+            }
+            Ok(s)
+        }
+    }
+
+    #[test]
+    fn non_finite_observation_or_reward_is_reported_with_its_step() {
+        for (reward, what) in [(false, "next observation"), (true, "reward")] {
+            let dir = tempfile::tempdir().unwrap();
+            let mut env = PoisonAt { inner: PointMass::new(PointMassConfig::default()), t: 0, at: 137, reward };
+            for algo in [AlgoConfig::Sac(small_sac(|_| {})), AlgoConfig::Ppo(PpoConfig::default())] {
+                env.t = 0;
+                let o = TrainOptions { total_steps: 1_000, out_dir: dir.path().to_path_buf(), ..TrainOptions::default() };
+                match train(&mut env, &algo, &o) {
+                    Err(RlError::NonFinite { what: w, step }) => {
+                        assert_eq!((w, step), (what, 137));
+                    }
+                    other => panic!("expected NonFinite, got {other:?}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn observe_rejects_nan_before_storing() {
+        let mut sac = Sac::new(small_sac(|_| {}), 4, 2, 0).unwrap();
+        let tr = Transition { obs: &[0.0, f32::NAN, 0.0, 0.0], action: &[0.0, 0.0], reward: 0.0, next_obs: &[0.0; 4], terminated: false, truncated: false };
+        assert!(matches!(sac.observe(&tr), Err(RlError::NonFinite { what: "observation", step: 1 })));
+        assert!(sac.buffer.is_empty());
+    }
+}

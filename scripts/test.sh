@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# All tests, from a fresh Debian 12 machine: installs what they need (apt
+# packages, Meta-World assets, the Python reference venv), then runs the
+# workspace tests in release mode (the RL and physics tests are too slow unoptimised).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+scripts/setup.sh all
+cargo test --workspace --release --locked "$@"
