@@ -13,7 +13,7 @@
 //!    to ~1e-12 at most).
 //!
 //! 2. Whole trajectories (loose). The physics difference shows up from the first
-//!    step (the hand-settling reset already differs by ~1 cm), and contacts make
+//!    step (the hand-settling reset already differs by ~2 mm), and contacts make
 //!    open-loop replays diverge chaotically, so: (a) under Python's random actions
 //!    replayed open loop the hand stays within `HAND_GAP_M` of Python's; (b) our
 //!    scripted policy, closed loop, succeeds on the same goals as Python's and at
@@ -162,8 +162,9 @@ fn parity(task: &str) {
     }
 }
 
-/// Open-loop hand gap bound: measured 0.01-0.02 m over 100 random steps.
-const HAND_GAP_M: f64 = 0.04;
+/// Open-loop hand gap bound: measured 1.4-1.6 mm over 100 random steps (12-14 mm
+/// before the weld torquescale correction, see metaworld::env::WELD_TORQUESCALE_MUJOCO_2_2).
+const HAND_GAP_M: f64 = 0.01;
 /// Closed-loop first-success slack: 25 steps or a quarter of Python's time.
 const FIRST_SUCCESS_SLACK_STEPS: u64 = 25;
 
@@ -176,4 +177,10 @@ macro_rules! parity_tests {
 parity_tests! {
     faucet_open => "faucet-open",
     push => "push",
+    sweep => "sweep",
+    sweep_into => "sweep-into",
+    push_wall => "push-wall",
+    button_press_topdown => "button-press-topdown",
+    window_open => "window-open",
+    button_press_wall => "button-press-wall",
 }

@@ -54,4 +54,10 @@ macro_rules! scripted_tests {
 scripted_tests! {
     faucet_open => "faucet-open",
     push => "push",
+    sweep => "sweep",
+    sweep_into => "sweep-into",
+    push_wall => "push-wall",
+    button_press_topdown => "button-press-topdown",
+    window_open => "window-open",
+    button_press_wall => "button-press-wall",
 }

@@ -72,6 +72,17 @@ pub struct TaskSpec {
     pub goal_high: [f64; 3],
 }
 
+/// The weld's torquescale. Meta-World 3 sets 5, tuned on MuJoCo >= 3.0.1,
+/// where torquescale multiplies both the rotational residual and its Jacobian:
+/// for a soft weld whose regulariser scales with the Jacobian (diagApprox) that
+/// leaves the constraint almost unchanged. MuJoCo 2.2.2 multiplies only the
+/// Jacobian (fixed upstream in 3.0.1, commit 86d9c84e "Fix bug in implementation
+/// of torquescale"), which divides the rotational stiffness by torquescale.
+/// With 1.0 the 2.2.2 weld behaves as Meta-World's does on 3.x: the hand after
+/// reset lands 2 mm from Python's instead of 12 mm, and the push expert succeeds
+/// on 50/50 goals instead of 47/50 (tests/env_parity.rs, tests/scripted_success.rs).
+pub const WELD_TORQUESCALE_MUJOCO_2_2: f64 = 1.0;
+
 /// Up to two objects' (position, quaternion) for the observation's object block.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Objects {
@@ -239,13 +250,15 @@ impl EnvCore {
         Ok(core)
     }
 
-    /// Meta-World's weld set-up: the mocap body drags the hand with these parameters.
+    /// Meta-World's weld set-up: the mocap body drags the hand with these
+    /// parameters (anchor 0, relative pose identity, torquescale; see
+    /// [`WELD_TORQUESCALE_MUJOCO_2_2`] for the one value that differs).
     fn reset_mocap_welds(&mut self) {
         let model = self.sim.model_mut();
         if model.nmocap() == 0 {
             return;
         }
-        let weld = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0];
+        let weld = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, WELD_TORQUESCALE_MUJOCO_2_2];
         for i in 0..model.neq() {
             if model.eq_is_weld(i) {
                 model.eq_data_mut()[i * mujoco::NEQDATA..(i + 1) * mujoco::NEQDATA].copy_from_slice(&weld);

@@ -102,3 +102,31 @@ pub fn softplus(x: f32) -> f32 {
         x.exp().ln_1p()
     }
 }
+
+/// e^x with Cody-Waite range reduction and a degree-6 polynomial (relative
+/// error ~2e-7). Branch-free, so loops over it vectorise (libm's is a call).
+#[inline(always)]
+pub fn fast_exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    const ROUND: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
+    let x = x.clamp(-87.0, 88.0);
+    let n = (x * LOG2E + ROUND) - ROUND;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.0 / 720.0;
+    let p = p * r + 1.0 / 120.0;
+    let p = p * r + 1.0 / 24.0;
+    let p = p * r + 1.0 / 6.0;
+    let p = p * r + 0.5;
+    let p = p * r + 1.0;
+    let p = p * r + 1.0;
+    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
+/// tanh(x) via [`fast_exp`] (absolute error ~3e-7); vectorisable, unlike libm's `tanhf`.
+#[inline(always)]
+pub fn fast_tanh(x: f32) -> f32 {
+    let e = fast_exp(-2.0 * x.abs());
+    ((1.0 - e) / (1.0 + e)).copysign(x)
+}

@@ -316,7 +316,7 @@ impl Mlp {
                 }
                 Activation::Tanh => {
                     for (o, v) in h.iter_mut().zip(u.iter()) {
-                        *o = v.tanh();
+                        *o = crate::linalg::fast_tanh(*v);
                     }
                 }
                 Activation::CRelu => {
@@ -399,18 +399,18 @@ impl Mlp {
             let h = &tape.xs[i + 1];
             match self.cfg.activation {
                 Activation::Relu => {
-                    for j in 0..batch * l.lin {
-                        g2[j] = if u[j] > 0.0 { g1[j] } else { 0.0 };
+                    for ((d, &uu), &g) in g2.iter_mut().zip(u.iter()).zip(g1.iter()) {
+                        *d = if uu > 0.0 { g } else { 0.0 };
                     }
                 }
                 Activation::LeakyRelu => {
-                    for j in 0..batch * l.lin {
-                        g2[j] = if u[j] > 0.0 { g1[j] } else { 0.01 * g1[j] };
+                    for ((d, &uu), &g) in g2.iter_mut().zip(u.iter()).zip(g1.iter()) {
+                        *d = if uu > 0.0 { g } else { 0.01 * g };
                     }
                 }
                 Activation::Tanh => {
-                    for j in 0..batch * l.lin {
-                        g2[j] = g1[j] * (1.0 - h[j] * h[j]);
+                    for ((d, &hh), &g) in g2.iter_mut().zip(h.iter()).zip(g1.iter()) {
+                        *d = g * (1.0 - hh * hh);
                     }
                 }
                 Activation::CRelu => {

@@ -16,9 +16,10 @@ fn randn(r: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
 /// compared with `grad`.
 fn check_fd(name: &str, x: &mut [f32], grad: &[f32], mut f: impl FnMut(&[f32]) -> f32, samples: usize, seed: u64) {
     let mut r = rng(seed);
-    let h = 3e-3f32;
-    let mut worst = 0.0f32;
+    let h = 1e-3f32;
     let mut nonzero = 0;
+    let mut kinks = 0;
+    let f0 = f(x);
     for _ in 0..samples {
         let i = r.random_range(0..x.len());
         let x0 = x[i];
@@ -27,16 +28,22 @@ fn check_fd(name: &str, x: &mut [f32], grad: &[f32], mut f: impl FnMut(&[f32]) -
         x[i] = x0 - h;
         let fm = f(x);
         x[i] = x0;
+        // A ReLU kink or a min() switch inside [x - h, x + h] makes the two
+        // one-sided slopes disagree; such coordinates say nothing, skip them.
+        let (left, right) = ((f0 - fm) / h, (fp - f0) / h);
+        if (left - right).abs() > 0.05 * left.abs().max(right.abs()) + 2e-3 {
+            kinks += 1;
+            continue;
+        }
         let fd = (fp - fm) / (2.0 * h);
         let err = (fd - grad[i]).abs() / (2e-3 + 3e-2 * grad[i].abs().max(fd.abs()));
-        worst = worst.max(err);
         if grad[i].abs() > 1e-6 {
             nonzero += 1;
         }
         assert!(err <= 1.0, "{name}: coord {i}: finite difference {fd}, analytic {}", grad[i]);
     }
+    assert!(kinks <= samples / 10, "{name}: {kinks}/{samples} coordinates at kinks");
     assert!(nonzero > samples / 4, "{name}: gradient is mostly zero ({nonzero}/{samples})");
-    let _ = worst;
 }
 
 fn small_sac(cfg_mod: impl FnOnce(&mut SacConfig)) -> SacConfig {
@@ -252,14 +259,32 @@ mod learn {
         assert!(std::fs::read_to_string(dir.path().join("metrics.jsonl")).unwrap().contains("losses/policy_loss"));
     }
 
+    /// Terminal transitions get no bootstrap (Q -> r); truncated ones do
+    /// (the buffer stores only `terminated`, so Q -> r / (1 - gamma)).
     #[test]
-    fn terminal_states_are_not_bootstrapped() {
-        // With terminate_on_success the learner still solves the task (targets use (1 - terminated)).
-        let dir = tempfile::tempdir().unwrap();
-        let mut env = PointMass::new(PointMassConfig { terminate_on_success: true, ..PointMassConfig::default() });
-        let algo = AlgoConfig::Sac(small_sac(|_| {}));
-        let s = train(&mut env, &algo, &opts(dir.path(), 5_000, 3)).unwrap();
-        assert!(s.final_eval.success_rate >= 0.9, "SAC success {}", s.final_eval.success_rate);
+    fn terminal_states_are_not_bootstrapped_truncations_are() {
+        for (terminated, lo, hi) in [(true, 0.9, 1.1), (false, 5.0, 15.0)] {
+            let cfg = small_sac(|c| {
+                c.autotune_alpha = false;
+                c.initial_log_alpha = -30.0;
+                c.gamma = 0.9;
+                c.tau = 0.05;
+                c.critic_lr = 1e-3;
+            });
+            let mut sac = Sac::new(cfg, 4, 2, 0).unwrap();
+            let mut r = rng(1);
+            for _ in 0..256 {
+                let o = randn(&mut r, 4);
+                let o2 = randn(&mut r, 4);
+                let a = [r.random_range(-1.0f32..1.0), r.random_range(-1.0f32..1.0)];
+                sac.buffer.push(&o, &a, 1.0, &o2, terminated);
+            }
+            for _ in 0..1500 {
+                sac.update().unwrap();
+            }
+            let q = sac.update().unwrap().qf1_values;
+            assert!(q > lo && q < hi, "terminated={terminated}: Q = {q}, expected in ({lo}, {hi})");
+        }
     }
 
     /// CReLU, InFeR and LayerNorm variants: parameters (including LN gains)
@@ -472,5 +497,72 @@ mod nan {
         let tr = Transition { obs: &[0.0, f32::NAN, 0.0, 0.0], action: &[0.0, 0.0], reward: 0.0, next_obs: &[0.0; 4], terminated: false, truncated: false };
         assert!(matches!(sac.observe(&tr), Err(RlError::NonFinite { what: "observation", step: 1 })));
         assert!(sac.buffer.is_empty());
+    }
+}
+
+/// Kernels below the networks.
+mod kernels {
+    #[test]
+    fn fast_tanh_matches_libm() {
+        let mut worst = 0.0f32;
+        for i in -20_000..=20_000 {
+            let x = i as f32 * 1e-3;
+            worst = worst.max((rl::linalg::fast_tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst < 2e-6, "max |fast_tanh - tanh| = {worst}");
+    }
+
+    #[test]
+    fn matmul_transposes_match_naive() {
+        let (m, k, n) = (5, 7, 3);
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let at: Vec<f32> = (0..k * m).map(|i| a[(i % m) * k + i / m]).collect();
+        let bt: Vec<f32> = (0..n * k).map(|i| b[(i % k) * n + i / k]).collect();
+        let mut want = vec![0.0f32; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                want[i * n + j] = (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum();
+            }
+        }
+        for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
+            let mut c = vec![1.0f32; m * n];
+            rl::linalg::matmul(m, k, n, if ta { &at } else { &a }, ta, if tb { &bt } else { &b }, tb, &mut c, true);
+            for (x, w) in c.iter().zip(&want) {
+                assert!((x - 1.0 - w).abs() < 1e-5, "ta={ta} tb={tb}: {x} vs {}", w + 1.0);
+            }
+        }
+    }
+}
+
+/// The candle implementation of the actor agrees with the fused kernels.
+mod candle_oracle {
+    use super::*;
+
+    #[test]
+    fn fused_actor_forward_matches_candle() {
+        for (act, ln) in [(Activation::Relu, LayerNormMode::None), (Activation::CRelu, LayerNormMode::All), (Activation::Tanh, LayerNormMode::First)] {
+            let spec = ActorSpec {
+                obs_dim: 39,
+                act_dim: 4,
+                n_heads: 3,
+                mlp: MlpConfig { hidden: vec![64, 32], activation: act, layer_norm: ln, infer_heads: 0 },
+                log_std_min: -20.0,
+                log_std_max: 2.0,
+            };
+            let mut actor = Actor::new(spec, &mut rng(3)).unwrap();
+            let b = 9;
+            let obs = randn(&mut rng(4), b * 39);
+            actor.gaussian(&obs, b, 2);
+            let dev = candle_core::Device::Cpu;
+            let ca = rl::candle_ref::CandleActor::from_actor(&actor, &dev).unwrap();
+            let t = candle_core::Tensor::from_slice(&obs, (b, 39), &dev).unwrap();
+            let (m, ls) = ca.forward(&t, 2).unwrap();
+            let m: Vec<f32> = m.flatten_all().unwrap().to_vec1().unwrap();
+            let ls: Vec<f32> = ls.flatten_all().unwrap().to_vec1().unwrap();
+            for (x, y) in actor.mean.iter().zip(&m).chain(actor.log_std.iter().zip(&ls)) {
+                assert!((x - y).abs() < 1e-4, "{act:?}/{ln:?}: fused {x} vs candle {y}");
+            }
+        }
     }
 }

@@ -253,8 +253,8 @@ fn bench(a: BenchArgs) -> Result<()> {
         bail!("{python} not found: run `scripts/setup.sh all` for the reference venv, or pass --python none");
     }
     println!(
-        "{:<24} {:>12} {:>12} {:>8} {:>14} {:>10}",
-        "task", "rust st/s", "python st/s", "ratio", "mj ceiling", "of ceiling"
+        "{:<24} {:>11} {:>11} {:>7} {:>14} {:>11} {:>10}",
+        "task", "rust st/s", "python st/s", "ratio", "rust step-only", "mj ceiling", "of ceiling"
     );
     for task in &tasks {
         let mut env = make_env(task, a.assets.as_ref(), false)?;
@@ -262,7 +262,7 @@ fn bench(a: BenchArgs) -> Result<()> {
         let mut rng = ChaCha8Rng::seed_from_u64(a.seed);
         let actions: Vec<[f64; ACT_DIM]> =
             (0..a.steps).map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0))).collect();
-        let rust = rust_steps_per_sec(&mut env, &actions)?;
+        let (rust, rust_steps_only) = rust_steps_per_sec(&mut env, &actions)?;
         let ceiling = ceiling_steps_per_sec(&mut env, &actions)?;
         let py = if use_python { Some(python_steps_per_sec(&python, task, a.steps, a.seed)?) } else { None };
         let (py_s, ratio) = match py {
@@ -270,28 +270,40 @@ fn bench(a: BenchArgs) -> Result<()> {
             None => ("-".into(), "-".into()),
         };
         println!(
-            "{:<24} {:>12.0} {:>12} {:>8} {:>14.0} {:>9.0}%",
+            "{:<24} {:>11.0} {:>11} {:>7} {:>14.0} {:>11.0} {:>9.0}%",
             env.name(),
             rust,
             py_s,
             ratio,
+            rust_steps_only,
             ceiling,
-            100.0 * rust / ceiling
+            100.0 * rust_steps_only / ceiling
         );
     }
-    println!("(steps/s on one core; ceiling = the same 5 x mj_step + mj_forward with no Meta-World logic)");
+    println!(
+        "steps/s on one core, same random actions. rust/python include resets (every 500 steps, \
+         50 hand-settling steps each); step-only vs ceiling excludes them: the ceiling is the same \
+         5 x mj_step + mj_forward with no Meta-World logic."
+    );
     Ok(())
 }
 
-fn rust_steps_per_sec(env: &mut SawyerEnv, actions: &[[f64; ACT_DIM]]) -> Result<f64> {
+/// Steps/s including resets (as the Python figure is measured) and of the
+/// steps alone (what the MuJoCo ceiling measures).
+fn rust_steps_per_sec(env: &mut SawyerEnv, actions: &[[f64; ACT_DIM]]) -> Result<(f64, f64)> {
     env.reset()?;
+    let mut stepping = 0.0;
     let t0 = Instant::now();
     for act in actions {
-        if env.step(act)?.truncated {
+        let t = Instant::now();
+        let truncated = env.step(act)?.truncated;
+        stepping += t.elapsed().as_secs_f64();
+        if truncated {
             env.reset()?;
         }
     }
-    Ok(actions.len() as f64 / t0.elapsed().as_secs_f64())
+    let n = actions.len() as f64;
+    Ok((n / t0.elapsed().as_secs_f64(), n / stepping))
 }
 
 /// The raw MuJoCo cost of an env step on the same model and states: the mocap

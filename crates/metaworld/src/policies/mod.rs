@@ -5,8 +5,14 @@
 use crate::env::{Obs, ACT_DIM};
 use crate::error::{Error, Result};
 
+mod button_press_topdown;
+mod button_press_wall;
 mod faucet_open;
 mod push;
+mod push_wall;
+mod sweep;
+mod sweep_into;
+mod window_open;
 
 /// A scripted policy: observation in, action out.
 pub trait Policy: Send + Sync + std::fmt::Debug {
@@ -42,6 +48,12 @@ type MakePolicy = fn() -> Box<dyn Policy>;
 static POLICIES: &[(&str, MakePolicy)] = &[
     ("faucet-open", || Box::new(faucet_open::FaucetOpen)),
     ("push", || Box::new(push::Push)),
+    ("sweep", || Box::new(sweep::Sweep)),
+    ("sweep-into", || Box::new(sweep_into::SweepInto)),
+    ("push-wall", || Box::new(push_wall::PushWall)),
+    ("button-press-topdown", || Box::new(button_press_topdown::ButtonPressTopdown)),
+    ("window-open", || Box::new(window_open::WindowOpen)),
+    ("button-press-wall", || Box::new(button_press_wall::ButtonPressWall)),
 ];
 
 /// The scripted policy of a task.

@@ -4,8 +4,14 @@
 use crate::env::{Task, TaskSpec};
 use crate::error::Result;
 
+mod button_press_topdown;
+mod button_press_wall;
 mod faucet_open;
 mod push;
+mod push_wall;
+mod sweep;
+mod sweep_into;
+mod window_open;
 
 /// Builds a task's state (model ids) from its loaded model.
 pub type MakeTask = fn(&mujoco::Model) -> Result<Box<dyn Task>>;
@@ -27,4 +33,10 @@ macro_rules! entry {
 pub static REGISTRY: &[Entry] = &[
     entry!(faucet_open::FaucetOpen),
     entry!(push::Push),
+    entry!(sweep::Sweep),
+    entry!(sweep_into::SweepInto),
+    entry!(push_wall::PushWall),
+    entry!(button_press_topdown::ButtonPressTopdown),
+    entry!(window_open::WindowOpen),
+    entry!(button_press_wall::ButtonPressWall),
 ];

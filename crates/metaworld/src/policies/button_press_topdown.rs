@@ -1,0 +1,15 @@
+use super::{action, hand, move_towards, obj1, xy_dist, Policy};
+use crate::env::{Obs, ACT_DIM};
+
+#[derive(Debug)]
+pub struct ButtonPressTopdown;
+
+impl Policy for ButtonPressTopdown {
+    fn act(&self, obs: &Obs) -> [f64; ACT_DIM] {
+        let pos = hand(obs);
+        let button = obj1(obs);
+        // Hover over the button, then press straight down.
+        let to = if xy_dist(pos, button) > 0.04 { [button[0], button[1], button[2] + 0.1] } else { button };
+        action(move_towards(pos, to, 25.0), 1.0)
+    }
+}

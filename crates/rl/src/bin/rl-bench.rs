@@ -1,0 +1,208 @@
+//! `rl-bench`: SAC update and PPO epoch throughput of this crate against the
+//! equivalent PyTorch CPU script (`crates/rl/bench/sac_torch.py`), measured
+//! in the same run with the same thread count, printed with ratios.
+//!
+//! The PyTorch side runs in its own venv (default `~/.cache/crl/torch-venv`),
+//! created with `pip install torch` on first use. CI does not run this.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Parser;
+use rand::{Rng, SeedableRng};
+use rl::{Agent, MlpConfig, Ppo, PpoConfig, Sac, SacConfig};
+
+/// Benchmark SAC/PPO updates against PyTorch on CPU.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    /// Batch sizes for the SAC update.
+    #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
+    batches: Vec<usize>,
+    /// Hidden widths (both actor and critics).
+    #[arg(long, value_delimiter = ',', default_value = "256,256")]
+    hidden: Vec<usize>,
+    /// Seconds per measurement.
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+    /// Threads (this crate's kernels are single-threaded; PyTorch is pinned to the same).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Skip the PyTorch side.
+    #[arg(long)]
+    no_torch: bool,
+    /// Only the SAC update (for profiling).
+    #[arg(long)]
+    sac_only: bool,
+    /// Python interpreter with torch; default: the managed venv (created if missing).
+    #[arg(long)]
+    python: Option<PathBuf>,
+}
+
+const OBS: usize = 39;
+const ACT: usize = 4;
+
+fn sac_updates_per_sec(batch: usize, hidden: &[usize], seconds: f64) -> anyhow::Result<f64> {
+    let cfg = SacConfig {
+        actor: MlpConfig::relu(hidden),
+        critic: MlpConfig::relu(hidden),
+        batch_size: batch,
+        ..SacConfig::default()
+    };
+    let mut sac = Sac::new(cfg, OBS, ACT, 0)?;
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    for _ in 0..10_000 {
+        let o: Vec<f32> = (0..OBS).map(|_| r.random_range(-1.0..1.0)).collect();
+        let n: Vec<f32> = (0..OBS).map(|_| r.random_range(-1.0..1.0)).collect();
+        let a: Vec<f32> = (0..ACT).map(|_| r.random_range(-1.0..1.0)).collect();
+        sac.buffer.push(&o, &a, r.random_range(-1.0..1.0), &n, false);
+    }
+    for _ in 0..20 {
+        sac.update()?;
+    }
+    let t0 = Instant::now();
+    let mut n = 0u64;
+    while t0.elapsed().as_secs_f64() < seconds {
+        sac.update()?;
+        n += 1;
+    }
+    Ok(n as f64 / t0.elapsed().as_secs_f64())
+}
+
+fn actor_b1_us(hidden: &[usize]) -> anyhow::Result<f64> {
+    let cfg = SacConfig { actor: MlpConfig::relu(hidden), critic: MlpConfig::relu(hidden), ..SacConfig::default() };
+    let mut sac = Sac::new(cfg, OBS, ACT, 0)?;
+    let obs = vec![0.1f32; OBS];
+    let mut a = [0.0f32; ACT];
+    for _ in 0..1000 {
+        sac.act_deterministic(&obs, &mut a);
+    }
+    let iters = 100_000;
+    let t0 = Instant::now();
+    for _ in 0..iters {
+        sac.act_deterministic(std::hint::black_box(&obs), &mut a);
+    }
+    Ok(t0.elapsed().as_secs_f64() / iters as f64 * 1e6)
+}
+
+fn ppo_epoch_secs() -> anyhow::Result<f64> {
+    let n = 15_000;
+    let cfg = PpoConfig { epochs: 1, steps_per_iteration: n, ..PpoConfig::default() };
+    let mut ppo = Ppo::new(cfg, OBS, ACT, 0)?;
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let mut fill = |ppo: &mut Ppo| {
+        let ro = &mut ppo.rollout;
+        ro.clear();
+        for _ in 0..n {
+            ro.obs.extend((0..OBS).map(|_| r.random_range(-1.0f32..1.0)));
+            ro.action.extend((0..ACT).map(|_| r.random_range(-1.0f32..1.0)));
+            ro.logp.push(-5.0 + r.random_range(-1.0f32..1.0));
+            ro.value.push(r.random_range(-1.0f32..1.0));
+            ro.reward.push(r.random_range(-1.0f32..1.0));
+            ro.next_value.push(r.random_range(-1.0f32..1.0));
+            ro.episode_end.push(if r.random_range(0..500) == 0 { 1.0 } else { 0.0 });
+        }
+    };
+    fill(&mut ppo);
+    ppo.update()?;
+    let reps = 3;
+    let mut total = 0.0;
+    for _ in 0..reps {
+        fill(&mut ppo);
+        let t0 = Instant::now();
+        ppo.update()?;
+        total += t0.elapsed().as_secs_f64();
+    }
+    Ok(total / reps as f64)
+}
+
+fn torch_python(explicit: Option<PathBuf>) -> anyhow::Result<PathBuf> {
+    if let Some(p) = explicit {
+        return Ok(p);
+    }
+    let home = std::env::var_os("HOME").context("HOME not set")?;
+    let venv = Path::new(&home).join(".cache/crl/torch-venv");
+    let py = venv.join("bin/python");
+    let has_torch = py.is_file() && Command::new(&py).args(["-c", "import torch"]).status().map(|s| s.success()).unwrap_or(false);
+    if !has_torch {
+        eprintln!("creating {} and installing torch from PyPI (large download, first run only)", venv.display());
+        let st = Command::new("python3").arg("-m").arg("venv").arg(&venv).status().context("running python3 -m venv")?;
+        if !st.success() {
+            bail!("python3 -m venv {} failed", venv.display());
+        }
+        let st = Command::new(venv.join("bin/pip")).args(["install", "torch", "numpy"]).status().context("running pip")?;
+        if !st.success() {
+            bail!("pip install torch failed");
+        }
+    }
+    Ok(py)
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    if args.threads != 1 {
+        bail!("this crate's kernels are single-threaded; compare at --threads 1");
+    }
+    println!("rl-bench: obs {OBS}, act {ACT}, hidden {:?}, {} thread", args.hidden, args.threads);
+    let mut ours = Vec::new();
+    for &b in &args.batches {
+        let u = sac_updates_per_sec(b, &args.hidden, args.seconds)?;
+        eprintln!("  ours: SAC batch {b}: {u:.1} updates/s");
+        ours.push(u);
+    }
+    if args.sac_only {
+        return Ok(());
+    }
+    let b1 = actor_b1_us(&args.hidden)?;
+    let ppo = ppo_epoch_secs()?;
+    let torch = if args.no_torch {
+        None
+    } else {
+        let py = torch_python(args.python.clone())?;
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/sac_torch.py");
+        let batches = args.batches.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(",");
+        let hidden = args.hidden.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(",");
+        let out = Command::new(&py)
+            .arg(&script)
+            .args(["--threads", &args.threads.to_string(), "--batches", &batches, "--hidden", &hidden])
+            .args(["--seconds", &args.seconds.to_string()])
+            .env("OMP_NUM_THREADS", args.threads.to_string())
+            .env("MKL_NUM_THREADS", args.threads.to_string())
+            .output()
+            .with_context(|| format!("running {}", script.display()))?;
+        if !out.status.success() {
+            bail!("torch script failed: {}", String::from_utf8_lossy(&out.stderr));
+        }
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("torch script output")?;
+        Some(v)
+    };
+    println!("{:<28} {:>12} {:>12} {:>8}", "measurement", "rl (ours)", "pytorch", "ratio");
+    for (i, &b) in args.batches.iter().enumerate() {
+        let t = torch.as_ref().and_then(|v| v["sac_updates_per_sec"][b.to_string()].as_f64());
+        let ratio = t.map(|t| format!("{:.2}x", ours[i] / t)).unwrap_or_else(|| "-".into());
+        let ts = t.map(|t| format!("{t:.1}")).unwrap_or_else(|| "-".into());
+        println!("{:<28} {:>12.1} {:>12} {:>8}", format!("SAC updates/s, batch {b}"), ours[i], ts, ratio);
+    }
+    let t_b1 = torch.as_ref().and_then(|v| v["actor_b1_us"].as_f64());
+    println!(
+        "{:<28} {:>12.2} {:>12} {:>8}",
+        "actor batch-1 forward, us",
+        b1,
+        t_b1.map(|t| format!("{t:.2}")).unwrap_or_else(|| "-".into()),
+        t_b1.map(|t| format!("{:.2}x", t / b1)).unwrap_or_else(|| "-".into())
+    );
+    let t_ppo = torch.as_ref().and_then(|v| v["ppo_epoch_secs"].as_f64());
+    println!(
+        "{:<28} {:>12.3} {:>12} {:>8}",
+        "PPO epoch (15k, mb 128), s",
+        ppo,
+        t_ppo.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into()),
+        t_ppo.map(|t| format!("{:.2}x", t / ppo)).unwrap_or_else(|| "-".into())
+    );
+    if let Some(v) = &torch {
+        println!("pytorch {} with {} thread(s)", v["torch"], v["threads"]);
+    }
+    Ok(())
+}
