@@ -5,6 +5,8 @@ use std::path::PathBuf;
 pub enum Error {
     #[error("unknown task {name:?}; known tasks: {}", known.join(", "))]
     UnknownTask { name: String, known: Vec<&'static str> },
+    #[error("unknown task set {name:?}; known sets: {}", known.join(", "))]
+    UnknownSet { name: String, known: Vec<&'static str> },
     #[error(
         "Meta-World assets not found at {path} ({why}). Fetch them with `scripts/setup.sh assets` \
          (it unpacks metaworld/assets/ from the metaworld==3.1.1 wheel on PyPI), or point \

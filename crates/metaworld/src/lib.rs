@@ -17,6 +17,7 @@ pub mod env;
 mod error;
 pub mod policies;
 pub mod reward;
+pub mod sets;
 pub mod tasks;
 
 pub use env::{EnvConfig, EnvState, Info, Obs, SawyerEnv, Step, Task, TaskSpec, ACT_DIM, MAX_PATH_LENGTH, OBS_DIM};

@@ -8,10 +8,13 @@ use crate::actor::Actor;
 use crate::nn::{Activation, LayerNormMode};
 use crate::Result;
 
+/// One hidden layer: weight, bias, optional layer-norm (gain, bias).
+type LayerTensors = (Tensor, Tensor, Option<(Tensor, Tensor)>);
+
 /// An [`Actor`]'s weights as candle tensors on a device.
 #[derive(Debug)]
 pub struct CandleActor {
-    layers: Vec<(Tensor, Tensor, Option<(Tensor, Tensor)>)>,
+    layers: Vec<LayerTensors>,
     heads_w: Tensor,
     heads_b: Tensor,
     activation: Activation,

@@ -162,13 +162,12 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
     let start = Instant::now();
     let start_steps = agent.env_steps();
     let every = opts.eval_every_steps;
-    let mut next_eval = if every > 0 { (agent.env_steps() / every + 1) * every } else { u64::MAX };
+    let mut next_eval = agent.env_steps().checked_div(every).map_or(u64::MAX, |q| (q + 1) * every);
     let mut next_log = (agent.env_steps() / opts.log_every_steps.max(1) + 1) * opts.log_every_steps.max(1);
     let mut obs: Option<Vec<f32>> = None;
     let (mut ep_ret, mut ep_len, mut ep_success) = (0.0f64, 0u64, false);
     let mut last_losses = Metrics::new();
     let mut recent_success: Vec<bool> = Vec::new();
-    let act_dim = agent.act_dim();
     while agent.env_steps() < opts.total_steps {
         let o = match obs.take() {
             Some(o) => o,
@@ -242,7 +241,6 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
             );
         }
     }
-    let _ = act_dim;
     let final_eval = evaluate(
         env,
         &mut |o, a| agent.act_deterministic(o, a),

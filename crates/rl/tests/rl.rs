@@ -1,4 +1,5 @@
 //! Integration tests of the RL core, one module per concern.
+#![allow(clippy::unwrap_used)] // tests may unwrap
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

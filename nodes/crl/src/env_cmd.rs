@@ -20,6 +20,34 @@ pub enum EnvCommand {
     Scripted(ScriptedArgs),
     /// Env steps/s here vs Python Meta-World on the same random actions, and the raw mj_step ceiling.
     Bench(BenchArgs),
+    /// List the named task sets (easy, hard, random, the 8 groups, cw10, cw20, mt50).
+    Sets {
+        /// Seed of the Random sequence's shuffle.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Per task: scripted success here vs Python (same 50 MT1 goals) and steps/s here vs
+    /// Python; writes the table into a README between task-table markers.
+    Report(ReportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Task set to report (default: every implemented task).
+    #[arg(long)]
+    set: Option<String>,
+    /// Goals per task for the scripted success rates.
+    #[arg(long, default_value_t = 50)]
+    goals: usize,
+    /// Env steps per speed measurement.
+    #[arg(long, default_value_t = 3000)]
+    steps: usize,
+    /// README to update (the table goes between `<!-- task-table:start -->` and `<!-- task-table:end -->`).
+    #[arg(long, default_value = "crates/metaworld/README.md")]
+    readme: PathBuf,
+    /// Python interpreter with metaworld==3.1.1 (default: the reference venv).
+    #[arg(long)]
+    python: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -76,9 +104,12 @@ pub struct ScriptedArgs {
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// Tasks to benchmark (default: all).
+    /// Tasks to benchmark (default: all implemented tasks).
     #[arg(long, value_delimiter = ',')]
     tasks: Vec<String>,
+    /// Benchmark a named set instead (e.g. hard).
+    #[arg(long, conflicts_with = "tasks")]
+    set: Option<String>,
     /// Env steps per measurement.
     #[arg(long, default_value_t = 5000)]
     steps: usize,
@@ -102,6 +133,16 @@ pub fn run(cmd: EnvCommand) -> Result<()> {
         EnvCommand::Rollout(a) => rollout(a),
         EnvCommand::Scripted(a) => scripted(a),
         EnvCommand::Bench(a) => bench(a),
+        EnvCommand::Sets { seed } => {
+            for name in metaworld::sets::SET_NAMES.iter().chain(metaworld::sets::GROUPS.iter().map(|(g, _)| g)) {
+                let tasks = metaworld::sets::resolve(name, seed)?;
+                let missing = metaworld::sets::missing_tasks(&tasks);
+                let note = if missing.is_empty() { String::new() } else { format!("  (not yet implemented: {})", missing.join(", ")) };
+                println!("{name:<8} {}{note}", tasks.join(" "));
+            }
+            Ok(())
+        }
+        EnvCommand::Report(a) => report(a),
     }
 }
 
@@ -242,10 +283,10 @@ fn oracle_script() -> PathBuf {
 }
 
 fn bench(a: BenchArgs) -> Result<()> {
-    let tasks: Vec<String> = if a.tasks.is_empty() {
-        metaworld::task_names().into_iter().map(String::from).collect()
-    } else {
-        a.tasks.clone()
+    let tasks: Vec<String> = match (&a.set, a.tasks.is_empty()) {
+        (Some(set), _) => metaworld::sets::resolve(set, a.seed)?.into_iter().map(String::from).collect(),
+        (None, true) => metaworld::task_names().into_iter().map(String::from).collect(),
+        (None, false) => a.tasks.clone(),
     };
     let python = a.python.clone().unwrap_or_else(default_python);
     let use_python = python != "none";
@@ -334,4 +375,78 @@ fn python_steps_per_sec(python: &str, task: &str, steps: usize, seed: u64) -> Re
     }
     let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
     v["steps_per_sec"].as_f64().context("python bench printed no steps_per_sec")
+}
+
+fn run_oracle(python: &str, args: &[&str]) -> Result<serde_json::Value> {
+    let out = std::process::Command::new(python)
+        .arg(oracle_script())
+        .args(args)
+        .output()
+        .with_context(|| format!("running {python}"))?;
+    if !out.status.success() {
+        bail!("oracle {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    Ok(serde_json::from_slice(&out.stdout)?)
+}
+
+fn report(a: ReportArgs) -> Result<()> {
+    let python = a.python.clone().unwrap_or_else(default_python);
+    let tasks: Vec<&str> = match &a.set {
+        Some(set) => {
+            let tasks = metaworld::sets::resolve(set, 0)?;
+            tasks.into_iter().filter(|t| metaworld::entry(t).is_ok()).collect()
+        }
+        None => metaworld::task_names(),
+    };
+    let mut rows = vec![
+        "| task | scripted success here | scripted success Python | steps/s here | steps/s Python | speed ratio |".to_string(),
+        "|---|---:|---:|---:|---:|---:|".to_string(),
+    ];
+    for task in tasks {
+        eprintln!("[report] {task}");
+        let py = run_oracle(&python, &["scripted", task, "--n", &a.goals.to_string()])?;
+        let goals: Vec<Vec<f64>> = py["episodes"]
+            .as_array()
+            .context("oracle gave no episodes")?
+            .iter()
+            .map(|e| serde_json::from_value(e["rand_vec"].clone()))
+            .collect::<std::result::Result<_, _>>()?;
+        let mut env = make_env(task, None, false)?;
+        let policy = metaworld::policies::scripted(task)?;
+        let mut ours = 0usize;
+        for g in &goals {
+            env.set_goal(g)?;
+            ours += usize::from(scripted_episode(&mut env, policy.as_ref())?.is_some());
+        }
+        let ours_rate = ours as f64 / goals.len() as f64;
+        let py_rate = py["success_rate"].as_f64().context("no success_rate")?;
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let actions: Vec<[f64; ACT_DIM]> =
+            (0..a.steps).map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0))).collect();
+        env.set_goal(&goals[0])?;
+        let (speed, _) = rust_steps_per_sec(&mut env, &actions)?;
+        let py_speed = python_steps_per_sec(&python, task, a.steps, 0)?;
+        rows.push(format!(
+            "| {task} | {:.0}% | {:.0}% | {speed:.0} | {py_speed:.0} | {:.2}x |",
+            100.0 * ours_rate,
+            100.0 * py_rate,
+            speed / py_speed
+        ));
+    }
+    let table = rows.join("\n");
+    let (start, end) = ("<!-- task-table:start -->", "<!-- task-table:end -->");
+    let text = std::fs::read_to_string(&a.readme).with_context(|| format!("reading {}", a.readme.display()))?;
+    let (Some(i), Some(j)) = (text.find(start), text.find(end)) else {
+        bail!("{} has no {start} ... {end} markers", a.readme.display());
+    };
+    let command = format!(
+        "Generated by `crl env report --goals {} --steps {}` on {} (one core per process).",
+        a.goals,
+        a.steps,
+        std::env::consts::ARCH
+    );
+    let new = format!("{}{start}\n{command}\n\n{table}\n{}", &text[..i], &text[j..]);
+    std::fs::write(&a.readme, new)?;
+    println!("{table}");
+    Ok(())
 }
