@@ -113,6 +113,18 @@ fn replay_hand_gap(task: &str, lines: &[serde_json::Value]) -> f64 {
     gap
 }
 
+/// Largest difference of our reset observation from Python's, after a reset to
+/// another goal first (so model edits left by an earlier goal would show).
+fn reset_gap(task: &str, line: &serde_json::Value) -> f64 {
+    let mut env = metaworld::make(task).expect("make");
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(99);
+    env.sample_goal(&mut rng);
+    env.reset().expect("reset");
+    env.set_goal(&floats(&line["state"]["rand_vec"])).expect("goal");
+    let obs = env.reset().expect("reset");
+    max_abs_diff(&obs, &floats(&line["obs"])).0
+}
+
 /// Our scripted policy, closed loop, on the same goal: the step of first success.
 fn our_scripted_first_success(task: &str, goal: &[f64]) -> Option<u64> {
     let mut env = metaworld::make(task).expect("make");
@@ -145,6 +157,10 @@ fn parity(task: &str) {
         // Open loop under random actions the hand moves freely (few contacts): the
         // gap is the weld/arm dynamics difference between the MuJoCo versions.
         let gap = replay_hand_gap(task, &random);
+        // The reset observation (objects placed from the goal, hand settled) differs
+        // only by the settling physics.
+        let reset_gap = reset_gap(task, &random[0]);
+        assert!(reset_gap < HAND_GAP_M, "{task}: reset observation {reset_gap:.4} from Python's");
         // Closed loop the scripted policy corrects the physics difference, so both
         // environments must succeed on the same goals at nearly the same time.
         let ours = our_scripted_first_success(task, &goal);
@@ -176,6 +192,15 @@ macro_rules! parity_tests {
 
 parity_tests! {
     faucet_open => "faucet-open",
+    faucet_close => "faucet-close",
+    door_close => "door-close",
+    door_open => "door-open",
+    door_lock => "door-lock",
+    door_unlock => "door-unlock",
+    handle_press => "handle-press",
+    handle_press_side => "handle-press-side",
+    handle_pull => "handle-pull",
+    handle_pull_side => "handle-pull-side",
     push => "push",
     sweep => "sweep",
     sweep_into => "sweep-into",
@@ -183,4 +208,13 @@ parity_tests! {
     button_press_topdown => "button-press-topdown",
     window_open => "window-open",
     button_press_wall => "button-press-wall",
+    button_press => "button-press",
+    button_press_topdown_wall => "button-press-topdown-wall",
+    plate_slide => "plate-slide",
+    plate_slide_back => "plate-slide-back",
+    plate_slide_back_side => "plate-slide-back-side",
+    plate_slide_side => "plate-slide-side",
+    push_back => "push-back",
+    window_close => "window-close",
+    shelf_place => "shelf-place",
 }

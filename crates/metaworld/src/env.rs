@@ -463,6 +463,8 @@ pub struct SawyerEnv {
     task: Box<dyn Task>,
     config: EnvConfig,
     rand_vec: Option<Vec<f64>>,
+    /// The goal whose model edits are in place (see `reset`).
+    model_goal: Option<Vec<f64>>,
     prev_obs: [f64; FRAME_DIM],
     curr_path_length: usize,
     is_reset: bool,
@@ -481,6 +483,7 @@ impl SawyerEnv {
             task,
             config,
             rand_vec: None,
+            model_goal: None,
             prev_obs: [0.0; FRAME_DIM],
             curr_path_length: 0,
             is_reset: false,
@@ -567,8 +570,15 @@ impl SawyerEnv {
             }
         };
         self.curr_path_length = 0;
-        // Python runs reset_model() once before mj_resetData and once after; only
-        // the second one's effects survive the data reset, so we run it once.
+        // Python runs reset_model() before mj_resetData and again after it. The data
+        // reset undoes the first run's physics, but its model edits (bodies and
+        // sites placed from the goal) stay, and the second run's hand reset happens
+        // with them in place. With the goal unchanged since the last reset those
+        // edits are already there, so the first run is only needed for a new goal.
+        if self.model_goal.as_deref() != Some(rand_vec.as_slice()) {
+            self.task.reset(&mut self.core, &rand_vec)?;
+            self.model_goal = Some(rand_vec.clone());
+        }
         self.core.sim.reset();
         self.task.reset(&mut self.core, &rand_vec)?;
         let obs = self.observe(); // unclipped, as Meta-World's reset returns it

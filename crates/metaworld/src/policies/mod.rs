@@ -5,13 +5,31 @@
 use crate::env::{Obs, ACT_DIM};
 use crate::error::{Error, Result};
 
+mod button_press;
 mod button_press_topdown;
+mod button_press_topdown_wall;
 mod button_press_wall;
+mod door_close;
+mod door_lock;
+mod door_open;
+mod door_unlock;
+mod faucet_close;
 mod faucet_open;
+mod handle_press;
+mod handle_press_side;
+mod handle_pull;
+mod handle_pull_side;
+mod plate_slide;
+mod plate_slide_back;
+mod plate_slide_back_side;
+mod plate_slide_side;
 mod push;
+mod push_back;
 mod push_wall;
+mod shelf_place;
 mod sweep;
 mod sweep_into;
+mod window_close;
 mod window_open;
 
 /// A scripted policy: observation in, action out.
@@ -47,6 +65,15 @@ type MakePolicy = fn() -> Box<dyn Policy>;
 
 static POLICIES: &[(&str, MakePolicy)] = &[
     ("faucet-open", || Box::new(faucet_open::FaucetOpen)),
+    ("faucet-close", || Box::new(faucet_close::FaucetClose)),
+    ("door-close", || Box::new(door_close::DoorClose)),
+    ("door-open", || Box::new(door_open::DoorOpen)),
+    ("door-lock", || Box::new(door_lock::DoorLock)),
+    ("door-unlock", || Box::new(door_unlock::DoorUnlock)),
+    ("handle-press", || Box::new(handle_press::HandlePress)),
+    ("handle-press-side", || Box::new(handle_press_side::HandlePressSide)),
+    ("handle-pull", || Box::new(handle_pull::HandlePull)),
+    ("handle-pull-side", || Box::new(handle_pull_side::HandlePullSide)),
     ("push", || Box::new(push::Push)),
     ("sweep", || Box::new(sweep::Sweep)),
     ("sweep-into", || Box::new(sweep_into::SweepInto)),
@@ -54,6 +81,15 @@ static POLICIES: &[(&str, MakePolicy)] = &[
     ("button-press-topdown", || Box::new(button_press_topdown::ButtonPressTopdown)),
     ("window-open", || Box::new(window_open::WindowOpen)),
     ("button-press-wall", || Box::new(button_press_wall::ButtonPressWall)),
+    ("button-press", || Box::new(button_press::ButtonPress)),
+    ("button-press-topdown-wall", || Box::new(button_press_topdown_wall::ButtonPressTopdownWall)),
+    ("plate-slide", || Box::new(plate_slide::PlateSlide)),
+    ("plate-slide-back", || Box::new(plate_slide_back::PlateSlideBack)),
+    ("plate-slide-back-side", || Box::new(plate_slide_back_side::PlateSlideBackSide)),
+    ("plate-slide-side", || Box::new(plate_slide_side::PlateSlideSide)),
+    ("push-back", || Box::new(push_back::PushBack)),
+    ("window-close", || Box::new(window_close::WindowClose)),
+    ("shelf-place", || Box::new(shelf_place::ShelfPlace)),
 ];
 
 /// The scripted policy of a task.

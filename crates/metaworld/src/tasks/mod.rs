@@ -4,13 +4,31 @@
 use crate::env::{Task, TaskSpec};
 use crate::error::Result;
 
+mod button_press;
 mod button_press_topdown;
+mod button_press_topdown_wall;
 mod button_press_wall;
+mod door_close;
+mod door_lock;
+mod door_open;
+mod door_unlock;
+mod faucet_close;
 mod faucet_open;
+mod handle_press;
+mod handle_press_side;
+mod handle_pull;
+mod handle_pull_side;
+mod plate_slide;
+mod plate_slide_back;
+mod plate_slide_back_side;
+mod plate_slide_side;
 mod push;
+mod push_back;
 mod push_wall;
+mod shelf_place;
 mod sweep;
 mod sweep_into;
+mod window_close;
 mod window_open;
 
 /// Builds a task's state (model ids) from its loaded model.
@@ -32,6 +50,15 @@ macro_rules! entry {
 /// Every task, in Meta-World's MT50 order where it has one.
 pub static REGISTRY: &[Entry] = &[
     entry!(faucet_open::FaucetOpen),
+    entry!(faucet_close::FaucetClose),
+    entry!(door_close::DoorClose),
+    entry!(door_open::DoorOpen),
+    entry!(door_lock::DoorLock),
+    entry!(door_unlock::DoorUnlock),
+    entry!(handle_press::HandlePress),
+    entry!(handle_press_side::HandlePressSide),
+    entry!(handle_pull::HandlePull),
+    entry!(handle_pull_side::HandlePullSide),
     entry!(push::Push),
     entry!(sweep::Sweep),
     entry!(sweep_into::SweepInto),
@@ -39,4 +66,13 @@ pub static REGISTRY: &[Entry] = &[
     entry!(button_press_topdown::ButtonPressTopdown),
     entry!(window_open::WindowOpen),
     entry!(button_press_wall::ButtonPressWall),
+    entry!(button_press::ButtonPress),
+    entry!(button_press_topdown_wall::ButtonPressTopdownWall),
+    entry!(plate_slide::PlateSlide),
+    entry!(plate_slide_back::PlateSlideBack),
+    entry!(plate_slide_back_side::PlateSlideBackSide),
+    entry!(plate_slide_side::PlateSlideSide),
+    entry!(push_back::PushBack),
+    entry!(window_close::WindowClose),
+    entry!(shelf_place::ShelfPlace),
 ];

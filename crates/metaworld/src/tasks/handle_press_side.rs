@@ -1,0 +1,56 @@
+//! handle-press-side: press down the handle of the box turned sideways.
+use super::handle_press::HandleBox;
+use crate::env::{EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use crate::error::Result;
+
+pub static SPEC: TaskSpec = TaskSpec {
+    name: "handle-press-side",
+    xml: "sawyer_handle_press_sideways.xml",
+    hand_low: [-0.5, 0.40, 0.05],
+    hand_high: [0.5, 1.0, 0.5],
+    mocap_low: None,
+    mocap_high: None,
+    hand_init_pos: [0.0, 0.6, 0.2],
+    rand_low: &[-0.35, 0.65, -0.001],
+    rand_high: &[-0.25, 0.75, 0.001],
+    goal_low: [-0.5, 0.40, 0.05],
+    goal_high: [0.5, 1.0, 0.5],
+};
+
+#[derive(Debug)]
+pub struct HandlePressSide {
+    handle: HandleBox,
+}
+
+impl HandlePressSide {
+    pub fn new(model: &mujoco::Model) -> Result<Self> {
+        Ok(HandlePressSide { handle: HandleBox::new(model)? })
+    }
+}
+
+impl Task for HandlePressSide {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
+        self.handle.reset(core, rand_vec);
+        Ok(())
+    }
+
+    fn objects(&self, core: &EnvCore) -> Objects {
+        self.handle.objects(core)
+    }
+
+    fn evaluate(&mut self, core: &EnvCore, _obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
+        self.handle.evaluate(core)
+    }
+
+    fn state(&self) -> Vec<(&'static str, Vec<f64>)> {
+        self.handle.state()
+    }
+
+    fn set_state_field(&mut self, name: &str, value: &[f64]) -> bool {
+        self.handle.set_state_field(name, value)
+    }
+}

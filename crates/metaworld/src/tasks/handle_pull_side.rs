@@ -1,0 +1,107 @@
+//! handle-pull-side: pull up the handle of the box turned sideways.
+use crate::env::{dist, vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use crate::error::Result;
+use crate::reward::{hamacher_product, tolerance, Sigmoid};
+
+pub static SPEC: TaskSpec = TaskSpec {
+    name: "handle-pull-side",
+    xml: "sawyer_handle_press_sideways.xml",
+    hand_low: [-0.5, 0.40, 0.05],
+    hand_high: [0.5, 1.0, 0.5],
+    mocap_low: None,
+    mocap_high: None,
+    hand_init_pos: [0.0, 0.6, 0.2],
+    rand_low: &[-0.35, 0.65, 0.0],
+    rand_high: &[-0.25, 0.75, 0.0],
+    goal_low: [-0.5, 0.40, 0.05],
+    goal_high: [0.5, 1.0, 0.5],
+};
+
+const TARGET_RADIUS: f64 = 0.05;
+
+#[derive(Debug)]
+pub struct HandlePullSide {
+    box_body: usize,
+    handle_site: usize,
+    goal_site: usize,
+}
+
+impl HandlePullSide {
+    pub fn new(model: &mujoco::Model) -> Result<Self> {
+        Ok(HandlePullSide {
+            box_body: model.body_id("box")?,
+            handle_site: model.site_id("handleCenter")?,
+            goal_site: model.site_id("goalPull")?,
+        })
+    }
+
+    fn set_box_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
+        let b = self.box_body;
+        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
+    }
+}
+
+impl Task for HandlePullSide {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
+        // Python's reset runs reset_model once before mj_resetData too; its move
+        // of the box (a model edit) is in force during the hand reset.
+        self.set_box_pos(core, vec3(rand_vec));
+        core.reset_hand(50);
+        self.set_box_pos(core, vec3(rand_vec));
+        // `_set_obj_xyz`: the handle's slide joint (qpos[9]) starts pressed down.
+        core.sim.qpos_mut()[9] = -0.1;
+        core.sim.qvel_mut()[9] = 0.0;
+        core.sim.forward();
+        core.target_pos = core.site_pos(self.goal_site);
+        // The object's start is the handle's centre, not the box.
+        core.obj_init_pos = core.site_pos(self.handle_site);
+        Ok(())
+    }
+
+    fn objects(&self, core: &EnvCore) -> Objects {
+        Objects::one(core.site_pos(self.handle_site), [0.0; 4])
+    }
+
+    fn evaluate(&mut self, core: &EnvCore, obs: &Obs, action: &[f64; ACT_DIM]) -> (f64, Info) {
+        let obj = [obs[4], obs[5], obs[6]];
+        let target = core.target_pos;
+        let target_to_obj = dist(obj, target);
+        let target_to_obj_init = dist(core.obj_init_pos, target);
+        let in_place = tolerance(target_to_obj, (0.0, TARGET_RADIUS), target_to_obj_init, Sigmoid::LongTail);
+        let object_grasped = core.gripper_caging_reward(
+            action,
+            obj,
+            Caging {
+                pad_success_thresh: 0.06,
+                obj_radius: 0.032,
+                object_reach_radius: 0.01,
+                xz_thresh: 0.01,
+                high_density: true,
+                ..Caging::default()
+            },
+        );
+        let mut reward = hamacher_product(object_grasped, in_place);
+        let tcp_opened = obs[3];
+        let tcp_to_obj = dist(obj, core.tcp_center());
+        if tcp_to_obj < 0.035 && tcp_opened > 0.0 && obj[2] - 0.01 > core.obj_init_pos[2] {
+            reward += 1.0 + 5.0 * in_place;
+        }
+        if target_to_obj < TARGET_RADIUS {
+            reward = 10.0;
+        }
+        let info = Info {
+            success: target_to_obj <= 0.08,
+            near_object: f64::from(tcp_to_obj <= 0.05),
+            grasp_success: f64::from(tcp_opened > 0.0 && obj[2] - 0.03 > core.obj_init_pos[2]),
+            grasp_reward: object_grasped,
+            in_place_reward: in_place,
+            obj_to_target: target_to_obj,
+            unscaled_reward: reward,
+        };
+        (reward, info)
+    }
+}
