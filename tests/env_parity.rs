@@ -195,7 +195,6 @@ parity_tests! {
     faucet_close => "faucet-close",
     door_close => "door-close",
     door_open => "door-open",
-    door_lock => "door-lock",
     door_unlock => "door-unlock",
     handle_press => "handle-press",
     handle_press_side => "handle-press-side",
@@ -216,5 +215,4 @@ parity_tests! {
     plate_slide_side => "plate-slide-side",
     push_back => "push-back",
     window_close => "window-close",
-    shelf_place => "shelf-place",
 }

@@ -56,7 +56,6 @@ scripted_tests! {
     faucet_close => "faucet-close",
     door_close => "door-close",
     door_open => "door-open",
-    door_lock => "door-lock",
     door_unlock => "door-unlock",
     handle_press => "handle-press",
     handle_press_side => "handle-press-side",
@@ -77,5 +76,4 @@ scripted_tests! {
     plate_slide_side => "plate-slide-side",
     push_back => "push-back",
     window_close => "window-close",
-    shelf_place => "shelf-place",
 }

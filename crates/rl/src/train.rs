@@ -218,6 +218,9 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
                 )?;
                 log.write(step, &eval_metrics(&r))?;
                 tracing::info!(step, success_rate = r.success_rate, mean_return = r.mean_return, "eval");
+                // Checkpoint at every evaluation (an episode boundary, so a resumed
+                // SAC run continues exactly): long runs survive being stopped.
+                checkpoint::save(&ckpt_dir, agent, serde_json::to_value(&ts)?)?;
                 while next_eval <= step {
                     next_eval += every;
                 }

@@ -2,6 +2,7 @@
 //! logging; each subcommand is a function in its own module returning `Result`.
 
 mod env_cmd;
+mod train_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -19,11 +20,17 @@ enum Command {
         #[command(subcommand)]
         command: env_cmd::EnvCommand,
     },
+    /// Train one task from scratch with SAC or PPO (metrics, checkpoint, policy weights).
+    Train(train_cmd::TrainArgs),
 }
 
 fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt().with_env_filter(
+        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+    ).with_writer(std::io::stderr).init();
     let cli = Cli::parse();
     match cli.command {
         Command::Env { command } => env_cmd::run(command),
+        Command::Train(args) => train_cmd::run(args),
     }
 }

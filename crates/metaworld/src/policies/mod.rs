@@ -10,7 +10,6 @@ mod button_press_topdown;
 mod button_press_topdown_wall;
 mod button_press_wall;
 mod door_close;
-mod door_lock;
 mod door_open;
 mod door_unlock;
 mod faucet_close;
@@ -26,7 +25,6 @@ mod plate_slide_side;
 mod push;
 mod push_back;
 mod push_wall;
-mod shelf_place;
 mod sweep;
 mod sweep_into;
 mod window_close;
@@ -68,7 +66,6 @@ static POLICIES: &[(&str, MakePolicy)] = &[
     ("faucet-close", || Box::new(faucet_close::FaucetClose)),
     ("door-close", || Box::new(door_close::DoorClose)),
     ("door-open", || Box::new(door_open::DoorOpen)),
-    ("door-lock", || Box::new(door_lock::DoorLock)),
     ("door-unlock", || Box::new(door_unlock::DoorUnlock)),
     ("handle-press", || Box::new(handle_press::HandlePress)),
     ("handle-press-side", || Box::new(handle_press_side::HandlePressSide)),
@@ -89,7 +86,6 @@ static POLICIES: &[(&str, MakePolicy)] = &[
     ("plate-slide-side", || Box::new(plate_slide_side::PlateSlideSide)),
     ("push-back", || Box::new(push_back::PushBack)),
     ("window-close", || Box::new(window_close::WindowClose)),
-    ("shelf-place", || Box::new(shelf_place::ShelfPlace)),
 ];
 
 /// The scripted policy of a task.

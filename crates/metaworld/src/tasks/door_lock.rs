@@ -79,7 +79,9 @@ impl Task for DoorLock {
             (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
         };
         let tcp_to_obj = scaled_norm(obj, tcp);
-        let tcp_to_obj_init = scaled_norm(obj, core.init_left_pad);
+        // Python's init_left_pad is a view of the pad's current position
+        // (`get_body_com` returns `data.body(..).xpos`), so this equals tcp_to_obj.
+        let tcp_to_obj_init = scaled_norm(obj, core.left_pad());
         let obj_to_target = (core.target_pos[2] - obj[2]).abs();
         let tcp_opened = obs[3].max(0.0);
         let near_lock = tolerance(tcp_to_obj, (0.0, 0.01), tcp_to_obj_init, Sigmoid::LongTail);

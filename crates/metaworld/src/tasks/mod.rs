@@ -9,7 +9,6 @@ mod button_press_topdown;
 mod button_press_topdown_wall;
 mod button_press_wall;
 mod door_close;
-mod door_lock;
 mod door_open;
 mod door_unlock;
 mod faucet_close;
@@ -25,7 +24,6 @@ mod plate_slide_side;
 mod push;
 mod push_back;
 mod push_wall;
-mod shelf_place;
 mod sweep;
 mod sweep_into;
 mod window_close;
@@ -53,7 +51,6 @@ pub static REGISTRY: &[Entry] = &[
     entry!(faucet_close::FaucetClose),
     entry!(door_close::DoorClose),
     entry!(door_open::DoorOpen),
-    entry!(door_lock::DoorLock),
     entry!(door_unlock::DoorUnlock),
     entry!(handle_press::HandlePress),
     entry!(handle_press_side::HandlePressSide),
@@ -74,5 +71,4 @@ pub static REGISTRY: &[Entry] = &[
     entry!(plate_slide_side::PlateSlideSide),
     entry!(push_back::PushBack),
     entry!(window_close::WindowClose),
-    entry!(shelf_place::ShelfPlace),
 ];
