@@ -7,6 +7,16 @@ use crl_tests::{floats, run_python};
 const GOALS: usize = 50;
 const MAX_GAP: f64 = 0.05;
 
+/// Tasks where the gap is a measured physics difference, with its own bound.
+/// shelf-place: Python (MuJoCo 3.3) drops the block on 3 of the 50 goals
+/// (goals 3, 11, 20: the hand-block height gap grows from 0.047 to 0.07-0.28 m on
+/// the way to the shelf) while MuJoCo 2.2.2 holds it, so ours is 100% and Python
+/// 94%. All 1,500 states of those three Python runs, injected into our env, give
+/// observations within 3.3e-15 and rewards within 1.3e-15 of Python's with no
+/// success mismatch, so the task code is exact; the grip is the physics. Bound:
+/// 8 points (the measured 6 plus one goal).
+const PHYSICS_EXCEPTIONS: &[(&str, f64)] = &[("shelf-place", 0.08)];
+
 fn success_rates(task: &str) -> (f64, f64) {
     let text = run_python("mw_oracle.py", &["scripted", task, "--n", &GOALS.to_string()]).expect("oracle");
     let py: serde_json::Value = serde_json::from_str(&text).expect("json");
@@ -35,13 +45,14 @@ fn success_rates(task: &str) -> (f64, f64) {
 
 fn check(task: &str) {
     let (ours, py) = success_rates(task);
+    let max_gap = PHYSICS_EXCEPTIONS.iter().find(|(t, _)| *t == task).map_or(MAX_GAP, |(_, g)| *g);
     eprintln!("{task}: scripted success ours {:.0}%, python {:.0}%", 100.0 * ours, 100.0 * py);
     assert!(
-        (ours - py).abs() <= MAX_GAP + 1e-12,
+        (ours - py).abs() <= max_gap + 1e-12,
         "{task}: scripted success {:.0}% vs Python's {:.0}% (allowed gap {:.0} points)",
         100.0 * ours,
         100.0 * py,
-        100.0 * MAX_GAP
+        100.0 * max_gap
     );
 }
 
@@ -76,4 +87,6 @@ scripted_tests! {
     plate_slide_side => "plate-slide-side",
     push_back => "push-back",
     window_close => "window-close",
+    shelf_place => "shelf-place",
+    door_lock => "door-lock",
 }

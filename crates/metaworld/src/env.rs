@@ -161,9 +161,6 @@ pub struct EnvCore {
     pub mocap_high: [f64; 3],
     /// Gripper centre right after the hand reset.
     pub init_tcp: [f64; 3],
-    /// Pad positions when the model was loaded.
-    pub init_left_pad: [f64; 3],
-    pub init_right_pad: [f64; 3],
     pub obj_init_pos: [f64; 3],
     /// The goal position (`_target_pos`).
     pub target_pos: [f64; 3],
@@ -238,15 +235,11 @@ impl EnvCore {
             mocap_low: spec.mocap_low.unwrap_or(spec.hand_low),
             mocap_high: spec.mocap_high.unwrap_or(spec.hand_high),
             init_tcp: [0.0; 3],
-            init_left_pad: [0.0; 3],
-            init_right_pad: [0.0; 3],
             obj_init_pos: [0.0; 3],
             target_pos: [0.0; 3],
         };
         core.reset_mocap_welds();
         core.sim.forward();
-        core.init_left_pad = core.body_com(core.ids.left_pad);
-        core.init_right_pad = core.body_com(core.ids.right_pad);
         Ok(core)
     }
 
@@ -307,6 +300,9 @@ impl EnvCore {
     pub fn hand_pos(&self) -> [f64; 3] {
         self.sim.xpos(self.ids.hand)
     }
+    /// The left pad's position. Meta-World's `init_left_pad`/`init_right_pad` are
+    /// numpy views of these live positions (gymnasium's `get_body_com` does not
+    /// copy), so rewards that read the "initial" pads read these.
     pub fn left_pad(&self) -> [f64; 3] {
         self.body_com(self.ids.left_pad)
     }
@@ -431,8 +427,6 @@ pub struct EnvState {
     pub prev_obs: Vec<f64>,
     pub rand_vec: Vec<f64>,
     pub init_tcp: [f64; 3],
-    pub init_left_pad: [f64; 3],
-    pub init_right_pad: [f64; 3],
     pub obj_init_pos: [f64; 3],
     pub target_pos: [f64; 3],
     /// Task-specific values, named as Meta-World's attributes.
@@ -657,8 +651,6 @@ impl SawyerEnv {
             prev_obs: self.prev_obs.to_vec(),
             rand_vec: self.rand_vec.clone().unwrap_or_default(),
             init_tcp: self.core.init_tcp,
-            init_left_pad: self.core.init_left_pad,
-            init_right_pad: self.core.init_right_pad,
             obj_init_pos: self.core.obj_init_pos,
             target_pos: self.core.target_pos,
             task: self.task.state().into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
@@ -700,8 +692,6 @@ impl SawyerEnv {
             sim.act_mut().copy_from_slice(&state.act);
         }
         self.core.init_tcp = state.init_tcp;
-        self.core.init_left_pad = state.init_left_pad;
-        self.core.init_right_pad = state.init_right_pad;
         self.core.obj_init_pos = state.obj_init_pos;
         self.core.target_pos = state.target_pos;
         for (name, value) in &state.task {

@@ -28,6 +28,8 @@ mod push_wall;
 mod sweep;
 mod sweep_into;
 mod window_close;
+mod shelf_place;
+mod door_lock;
 mod window_open;
 
 /// A scripted policy: observation in, action out.
@@ -86,6 +88,8 @@ static POLICIES: &[(&str, MakePolicy)] = &[
     ("plate-slide-side", || Box::new(plate_slide_side::PlateSlideSide)),
     ("push-back", || Box::new(push_back::PushBack)),
     ("window-close", || Box::new(window_close::WindowClose)),
+    ("shelf-place", || Box::new(shelf_place::ShelfPlace)),
+    ("door-lock", || Box::new(door_lock::DoorLock)),
 ];
 
 /// The scripted policy of a task.

@@ -20,6 +20,9 @@ pub static SPEC: TaskSpec = TaskSpec {
 };
 
 const TARGET_RADIUS: f64 = 0.05;
+/// The door's starting angle: Meta-World's rounded quarter turn (not exactly pi/2).
+#[allow(clippy::approx_constant)]
+const DOOR_OPEN_ANGLE: f64 = -1.5708;
 
 #[derive(Debug)]
 pub struct DoorClose {
@@ -39,7 +42,7 @@ impl Task for DoorClose {
 
     fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
         // The door starts open.
-        self.door.reset(core, rand_vec, [0.2, -0.2, 0.0], -1.5708);
+        self.door.reset(core, rand_vec, [0.2, -0.2, 0.0], DOOR_OPEN_ANGLE);
         Ok(())
     }
 

@@ -19,6 +19,9 @@ pub static SPEC: TaskSpec = TaskSpec {
 };
 
 const LOCK_LENGTH: f64 = 0.1;
+/// The lock's starting angle: Meta-World's rounded quarter turn (not exactly pi/2).
+#[allow(clippy::approx_constant)]
+const LOCK_DOWN_ANGLE: f64 = 1.5708;
 
 #[derive(Debug)]
 pub struct DoorUnlock {
@@ -56,7 +59,7 @@ impl Task for DoorUnlock {
         core.reset_hand(50);
         self.set_door_pos(core, vec3(rand_vec));
         // `_set_obj_xyz`: the lock joint (qpos[9]) starts turned down.
-        core.sim.qpos_mut()[9] = 1.5708;
+        core.sim.qpos_mut()[9] = LOCK_DOWN_ANGLE;
         core.sim.qvel_mut()[9] = 0.0;
         core.sim.forward();
         core.obj_init_pos = core.body_com(self.lock_link);

@@ -27,6 +27,8 @@ mod push_wall;
 mod sweep;
 mod sweep_into;
 mod window_close;
+mod shelf_place;
+mod door_lock;
 mod window_open;
 
 /// Builds a task's state (model ids) from its loaded model.
@@ -71,4 +73,6 @@ pub static REGISTRY: &[Entry] = &[
     entry!(plate_slide_side::PlateSlideSide),
     entry!(push_back::PushBack),
     entry!(window_close::WindowClose),
+    entry!(shelf_place::ShelfPlace),
+    entry!(door_lock::DoorLock),
 ];

@@ -55,8 +55,8 @@ pub(super) fn sweep_caging_reward(
     let right_pad = core.right_pad();
     let delta_left = left_pad[1] - obj_pos[1];
     let delta_right = obj_pos[1] - right_pad[1];
-    let right_margin = ((obj_pos[1] - core.init_right_pad[1]).abs() - pad_success_margin).abs();
-    let left_margin = ((obj_pos[1] - core.init_left_pad[1]).abs() - pad_success_margin).abs();
+    let right_margin = ((obj_pos[1] - core.right_pad()[1]).abs() - pad_success_margin).abs();
+    let left_margin = ((obj_pos[1] - core.left_pad()[1]).abs() - pad_success_margin).abs();
 
     let right_caging = tolerance(delta_right, (obj_radius, pad_success_margin), right_margin, Sigmoid::LongTail);
     let left_caging = tolerance(delta_left, (obj_radius, pad_success_margin), left_margin, Sigmoid::LongTail);
