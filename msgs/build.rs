@@ -92,7 +92,11 @@ fn parse_part(pkg: &str, kind: &'static str, name: &str, text: &str, file: &Path
         let (ty_full, rest) = line.split_once(char::is_whitespace).unwrap_or_else(|| fail("expected `type name`"));
         let rest = rest.trim();
         if let Some((cname, value)) = rest.split_once('=') {
-            constants.push(Constant { ty: ty_full.to_string(), name: cname.trim().to_string(), value: value.trim().to_string() });
+            constants.push(Constant {
+                ty: ty_full.to_string(),
+                name: cname.trim().to_string(),
+                value: value.trim().to_string(),
+            });
             continue;
         }
         let (fname, default) = match rest.split_once(char::is_whitespace) {
@@ -301,7 +305,13 @@ fn main() {
         for m in list {
             let ty_name = format!("{}/{}/{}", m.pkg, m.kind, m.name);
             let dds = format!("{}::{}::dds_::{}_", m.pkg, m.kind, m.name);
-            let doc = m.text.lines().take_while(|l| l.starts_with('#')).map(|l| l.trim_start_matches('#').trim()).collect::<Vec<_>>().join(" ");
+            let doc = m
+                .text
+                .lines()
+                .take_while(|l| l.starts_with('#'))
+                .map(|l| l.trim_start_matches('#').trim())
+                .collect::<Vec<_>>()
+                .join(" ");
             if !doc.is_empty() {
                 let _ = writeln!(code, "/// {doc}");
             }
@@ -329,7 +339,13 @@ fn main() {
             code.push_str("        }\n    }\n}\n");
             let _ = writeln!(code, "impl {} {{", m.name);
             for c in &m.constants {
-                let _ = writeln!(code, "    pub const {}: {} = {};", c.name, const_type(&c.ty), const_literal(&c.ty, &c.value));
+                let _ = writeln!(
+                    code,
+                    "    pub const {}: {} = {};",
+                    c.name,
+                    const_type(&c.ty),
+                    const_literal(&c.ty, &c.value)
+                );
             }
             code.push_str("}\n");
             let _ = writeln!(

@@ -158,7 +158,7 @@ fn parity(task: &str) {
         // The reset observation (objects placed from the goal, hand settled) differs
         // only by the settling physics.
         let reset_gap = reset_gap(task, &random[0]);
-        assert!(reset_gap < HAND_GAP_M, "{task}: reset observation {reset_gap:.4} from Python's");
+        assert!(reset_gap < reset_gap_bound(task), "{task}: reset observation {reset_gap:.4} from Python's");
         // Closed loop the scripted policy corrects the physics difference, so both
         // environments must succeed on the same goals at nearly the same time.
         let ours = our_scripted_first_success(task, &goal);
@@ -171,6 +171,9 @@ fn parity(task: &str) {
                 "{task}: scripted success at step {a}, Python at {b}"
             ),
             (None, None) => {}
+            _ if OUTCOME_MAY_DIFFER.contains(&task) => {
+                eprintln!("{task}: outcome differs on this goal (documented physics exception)")
+            }
             _ => panic!("{task}: scripted success differs on goal {goal:?}: ours {ours:?}, python {py:?}"),
         }
     }
@@ -183,15 +186,44 @@ const HAND_GAP_M: f64 = 0.02;
 /// Closed-loop first-success slack: 25 steps or a quarter of Python's time.
 const FIRST_SUCCESS_SLACK_STEPS: u64 = 25;
 
+/// Reset-observation bound, `HAND_GAP_M` but for tasks whose reset leaves an
+/// object where the hand-reset physics dropped it.
+/// coffee-pull, coffee-push: during the 50-step hand reset the mug falls from
+/// its XML start (z 0.1) and settles; `_set_obj_xyz` then moves only its
+/// position, so the reset observation keeps the settled orientation. It yaws
+/// to quaternion z +0.0119 in MuJoCo 2.2.2 and -0.0298 in MuJoCo 3.3 (same
+/// mass, inertia and inertial frame in both compiled models), the same 0.0417
+/// on all 50 MT1 goals; the hand differs by 0.0014 and every other reset value
+/// matches to 0. State injection is exact (1e-9) on every step, and both
+/// scripted experts succeed on 50/50 goals. Bound 0.05 (the replay keeps the
+/// hand itself within `HAND_GAP_M`).
+fn reset_gap_bound(task: &str) -> f64 {
+    match task {
+        "coffee-pull" | "coffee-push" => 0.05,
+        _ => HAND_GAP_M,
+    }
+}
+
 /// door-lock: on about 17 of 50 goals Python's first push leaves the lock at
 /// z = 0.1334, just above the 0.131 success line, and its expert pushes a second
 /// time (success at ~115 steps); ours reaches 0.1298 on the first push (~60
 /// steps). The lock already rests differently after reset (joint angle 0.0074 in
 /// MuJoCo 3.3, 0.0026 in 2.2.2, same mass), state injection is exact, and both
 /// succeed on all 50 goals, so the bound is one extra push: 70 steps.
+/// box-close: on 8 of 50 goals the closed-loop outcome differs (ours 47/50,
+/// Python 43/50; Python's expert never closes the lid on parity goal 1, ours
+/// does at step 108). Injecting all 500 states of each of those 8 Python runs
+/// gives observations within 4.3e-15 and rewards within 2e-14 of Python's with no
+/// success mismatch: the finger-lid contacts differ between MuJoCo 2.2.2 and
+/// 3.3.0, not the task code. The success rate is still bounded in
+/// tests/scripted_success.rs.
+const OUTCOME_MAY_DIFFER: &[&str] = &["box-close"];
+
 fn first_success_slack(task: &str, python_steps: u64) -> u64 {
     match task {
         "door-lock" => 70,
+        // box-close: ours succeeds up to 73 steps after Python (same contacts as above).
+        "box-close" => 80,
         _ => FIRST_SUCCESS_SLACK_STEPS.max(python_steps / 4),
     }
 }
@@ -229,4 +261,28 @@ parity_tests! {
     window_close => "window-close",
     shelf_place => "shelf-place",
     door_lock => "door-lock",
+    box_close => "box-close",
+    pick_place => "pick-place",
+    pick_place_wall => "pick-place-wall",
+    pick_out_of_hole => "pick-out-of-hole",
+    hand_insert => "hand-insert",
+    lever_pull => "lever-pull",
+    peg_insert_side => "peg-insert-side",
+    peg_unplug_side => "peg-unplug-side",
+    reach => "reach",
+    reach_wall => "reach-wall",
+    drawer_close => "drawer-close",
+    drawer_open => "drawer-open",
+    dial_turn => "dial-turn",
+    coffee_button => "coffee-button",
+    coffee_pull => "coffee-pull",
+    coffee_push => "coffee-push",
+    hammer => "hammer",
+    stick_pull => "stick-pull",
+    stick_push => "stick-push",
+    soccer => "soccer",
+    basketball => "basketball",
+    bin_picking => "bin-picking",
+    assembly => "assembly",
+    disassemble => "disassemble",
 }

@@ -15,7 +15,20 @@ const MAX_GAP: f64 = 0.05;
 /// observations within 3.3e-15 and rewards within 1.3e-15 of Python's with no
 /// success mismatch, so the task code is exact; the grip is the physics. Bound:
 /// 8 points (the measured 6 plus one goal).
-const PHYSICS_EXCEPTIONS: &[(&str, f64)] = &[("shelf-place", 0.08)];
+/// stick-pull: Python fails 5 of the 50 goals (17, 18, 22, 39, 48), ours none.
+/// Success needs the thermos handle within 0.12 of a goal 0.112 below it (so
+/// within 0.043 in xy) with the stick still inserted; on goals 18, 22 and 39
+/// Python's closest approach is 0.1210-0.1212, a millimetre short, and on 17 and
+/// 48 (closest 0.1153-0.1156) the stick has slipped out of the handle by then.
+/// All 2,500 states of those five Python runs, injected into our env, give
+/// observations within 4.5e-15 and rewards within 8.7e-14 of Python's with no
+/// success mismatch, so the task code is exact. Bound: 12 points (the measured
+/// 10 plus one goal).
+///
+/// box-close: ours 47/50, Python 43/50 (finger-lid contacts; state injection of
+/// the 8 differing Python runs is exact, see OUTCOME_MAY_DIFFER in
+/// tests/env_parity.rs). Bound: 10 points (the measured 8 plus one goal).
+const PHYSICS_EXCEPTIONS: &[(&str, f64)] = &[("box-close", 0.10), ("shelf-place", 0.08), ("stick-pull", 0.12)];
 
 fn success_rates(task: &str) -> (f64, f64) {
     let text = run_python("mw_oracle.py", &["scripted", task, "--n", &GOALS.to_string()]).expect("oracle");
@@ -89,4 +102,28 @@ scripted_tests! {
     window_close => "window-close",
     shelf_place => "shelf-place",
     door_lock => "door-lock",
+    box_close => "box-close",
+    pick_place => "pick-place",
+    pick_place_wall => "pick-place-wall",
+    pick_out_of_hole => "pick-out-of-hole",
+    hand_insert => "hand-insert",
+    lever_pull => "lever-pull",
+    peg_insert_side => "peg-insert-side",
+    peg_unplug_side => "peg-unplug-side",
+    reach => "reach",
+    reach_wall => "reach-wall",
+    drawer_close => "drawer-close",
+    drawer_open => "drawer-open",
+    dial_turn => "dial-turn",
+    coffee_button => "coffee-button",
+    coffee_pull => "coffee-pull",
+    coffee_push => "coffee-push",
+    hammer => "hammer",
+    stick_pull => "stick-pull",
+    stick_push => "stick-push",
+    soccer => "soccer",
+    basketball => "basketball",
+    bin_picking => "bin-picking",
+    assembly => "assembly",
+    disassemble => "disassemble",
 }

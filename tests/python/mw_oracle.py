@@ -37,6 +37,8 @@ def policy_for(task: str):
     name = "Sawyer" + "".join(p.capitalize() for p in versioned(task).split("-")) + "Policy"
     # e.g. SawyerFaucetOpenV3Policy
     name = name.replace("V3Policy", "V3Policy")
+    if not hasattr(policies, name):  # e.g. peg-insert-side: SawyerPegInsertionSideV3Policy
+        return policies.ENV_POLICY_MAP[versioned(task)]()
     return getattr(policies, name)()
 
 

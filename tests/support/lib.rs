@@ -50,5 +50,9 @@ pub fn floats(v: &serde_json::Value) -> Vec<f64> {
 /// Largest absolute element-wise difference, and where it is.
 pub fn max_abs_diff(a: &[f64], b: &[f64]) -> (f64, usize) {
     assert_eq!(a.len(), b.len(), "lengths differ");
-    a.iter().zip(b).enumerate().map(|(i, (x, y))| ((x - y).abs(), i)).fold((0.0, 0), |m, d| if d.0 > m.0 { d } else { m })
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .map(|(i, (x, y))| ((x - y).abs(), i))
+        .fold((0.0, 0), |m, d| if d.0 > m.0 { d } else { m })
 }

@@ -215,10 +215,9 @@ impl EnvCore {
         let mocap_body = m.body_id("mocap")?;
         let ids = BaseIds {
             hand: m.body_id("hand")?,
-            mocap: m.body_mocap_id(mocap_body).ok_or(mujoco::Error::UnknownName {
-                kind: "mocap body",
-                name: "mocap".into(),
-            })?,
+            mocap: m
+                .body_mocap_id(mocap_body)
+                .ok_or(mujoco::Error::UnknownName { kind: "mocap body", name: "mocap".into() })?,
             right_ee: m.site_id("rightEndEffector")?,
             left_ee: m.site_id("leftEndEffector")?,
             right_claw: m.body_id("rightclaw")?,

@@ -122,7 +122,9 @@ mod tests {
 
     #[test]
     fn tolerance_is_one_inside_and_value_at_margin_one_margin_out() {
-        for kind in [Sigmoid::Gaussian, Sigmoid::LongTail, Sigmoid::Reciprocal, Sigmoid::Hyperbolic, Sigmoid::TanhSquared] {
+        for kind in
+            [Sigmoid::Gaussian, Sigmoid::LongTail, Sigmoid::Reciprocal, Sigmoid::Hyperbolic, Sigmoid::TanhSquared]
+        {
             assert_eq!(tolerance(0.5, (0.0, 1.0), 0.3, kind), 1.0);
             let v = tolerance(1.3, (0.0, 1.0), 0.3, kind);
             assert!((v - 0.1).abs() < 1e-12, "{kind:?}: {v}");

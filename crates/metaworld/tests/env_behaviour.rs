@@ -28,7 +28,8 @@ fn versioned_names_are_accepted() {
 
 #[test]
 fn wrong_asset_path_says_how_to_fetch_the_assets() {
-    let err = metaworld::make_with("push", std::path::Path::new("/nonexistent/assets"), Default::default()).unwrap_err();
+    let err =
+        metaworld::make_with("push", std::path::Path::new("/nonexistent/assets"), Default::default()).unwrap_err();
     let text = err.to_string();
     assert!(matches!(err, Error::MissingAssets { .. }), "{err:?}");
     assert!(text.contains("scripts/setup.sh assets") && text.contains("CRL_METAWORLD_ASSETS"), "{text}");

@@ -6,7 +6,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // SAFETY: reading arrays of a live model within their documented sizes.
     let m = unsafe { &*model.as_ptr() };
     for b in 0..model.nbody() {
-        let (mass, inertia) = unsafe { (*m.body_mass.add(b), std::slice::from_raw_parts(m.body_inertia.add(3 * b), 3)) };
+        let (mass, inertia) =
+            unsafe { (*m.body_mass.add(b), std::slice::from_raw_parts(m.body_inertia.add(3 * b), 3)) };
         println!("{b} mass {mass:.6} inertia {:.6e} {:.6e} {:.6e}", inertia[0], inertia[1], inertia[2]);
     }
     Ok(())

@@ -993,8 +993,7 @@ pub struct mjData_ {
     pub cfrc_ext: *mut mjtNum,
 }
 pub type mjData = mjData_;
-pub type mjfGeneric =
-    ::std::option::Option<unsafe extern "C" fn(m: *const mjModel, d: *mut mjData)>;
+pub type mjfGeneric = ::std::option::Option<unsafe extern "C" fn(m: *const mjModel, d: *mut mjData)>;
 pub type mjfConFilt = ::std::option::Option<
     unsafe extern "C" fn(
         m: *const mjModel,
@@ -1003,9 +1002,8 @@ pub type mjfConFilt = ::std::option::Option<
         geom2: ::std::os::raw::c_int,
     ) -> ::std::os::raw::c_int,
 >;
-pub type mjfSensor = ::std::option::Option<
-    unsafe extern "C" fn(m: *const mjModel, d: *mut mjData, stage: ::std::os::raw::c_int),
->;
+pub type mjfSensor =
+    ::std::option::Option<unsafe extern "C" fn(m: *const mjModel, d: *mut mjData, stage: ::std::os::raw::c_int)>;
 pub type mjfTime = ::std::option::Option<unsafe extern "C" fn() -> mjtNum>;
 pub type mjfAct = ::std::option::Option<
     unsafe extern "C" fn(m: *const mjModel, d: *const mjData, id: ::std::os::raw::c_int) -> mjtNum,
@@ -1147,10 +1145,7 @@ pub const mjNITEM: mjtItem_ = 13;
 pub type mjtItem_ = ::std::os::raw::c_int;
 pub use self::mjtItem_ as mjtItem;
 pub type mjfItemEnable = ::std::option::Option<
-    unsafe extern "C" fn(
-        category: ::std::os::raw::c_int,
-        data: *mut ::std::os::raw::c_void,
-    ) -> ::std::os::raw::c_int,
+    unsafe extern "C" fn(category: ::std::os::raw::c_int, data: *mut ::std::os::raw::c_void) -> ::std::os::raw::c_int,
 >;
 #[repr(C)]
 #[derive(Debug, Copy, Clone)]
@@ -1575,20 +1570,17 @@ pub struct mjvFigure_ {
 }
 pub type mjvFigure = mjvFigure_;
 unsafe extern "C" {
-    pub static mut mju_user_error:
-        ::std::option::Option<unsafe extern "C" fn(arg1: *const ::std::os::raw::c_char)>;
+    pub static mut mju_user_error: ::std::option::Option<unsafe extern "C" fn(arg1: *const ::std::os::raw::c_char)>;
 }
 unsafe extern "C" {
-    pub static mut mju_user_warning:
-        ::std::option::Option<unsafe extern "C" fn(arg1: *const ::std::os::raw::c_char)>;
+    pub static mut mju_user_warning: ::std::option::Option<unsafe extern "C" fn(arg1: *const ::std::os::raw::c_char)>;
 }
 unsafe extern "C" {
     pub static mut mju_user_malloc:
         ::std::option::Option<unsafe extern "C" fn(arg1: usize) -> *mut ::std::os::raw::c_void>;
 }
 unsafe extern "C" {
-    pub static mut mju_user_free:
-        ::std::option::Option<unsafe extern "C" fn(arg1: *mut ::std::os::raw::c_void)>;
+    pub static mut mju_user_free: ::std::option::Option<unsafe extern "C" fn(arg1: *mut ::std::os::raw::c_void)>;
 }
 unsafe extern "C" {
     pub static mut mjcb_passive: mjfGeneric;
@@ -1656,16 +1648,10 @@ unsafe extern "C" {
     ) -> ::std::os::raw::c_int;
 }
 unsafe extern "C" {
-    pub fn mj_findFileVFS(
-        vfs: *const mjVFS,
-        filename: *const ::std::os::raw::c_char,
-    ) -> ::std::os::raw::c_int;
+    pub fn mj_findFileVFS(vfs: *const mjVFS, filename: *const ::std::os::raw::c_char) -> ::std::os::raw::c_int;
 }
 unsafe extern "C" {
-    pub fn mj_deleteFileVFS(
-        vfs: *mut mjVFS,
-        filename: *const ::std::os::raw::c_char,
-    ) -> ::std::os::raw::c_int;
+    pub fn mj_deleteFileVFS(vfs: *mut mjVFS, filename: *const ::std::os::raw::c_char) -> ::std::os::raw::c_int;
 }
 unsafe extern "C" {
     pub fn mj_deleteVFS(vfs: *mut mjVFS);
@@ -1753,8 +1739,7 @@ unsafe extern "C" {
     );
 }
 unsafe extern "C" {
-    pub fn mj_loadModel(filename: *const ::std::os::raw::c_char, vfs: *const mjVFS)
-        -> *mut mjModel;
+    pub fn mj_loadModel(filename: *const ::std::os::raw::c_char, vfs: *const mjVFS) -> *mut mjModel;
 }
 unsafe extern "C" {
     pub fn mj_deleteModel(m: *mut mjModel);
@@ -1772,11 +1757,7 @@ unsafe extern "C" {
     pub fn mj_resetData(m: *const mjModel, d: *mut mjData);
 }
 unsafe extern "C" {
-    pub fn mj_resetDataDebug(
-        m: *const mjModel,
-        d: *mut mjData,
-        debug_value: ::std::os::raw::c_uchar,
-    );
+    pub fn mj_resetDataDebug(m: *const mjModel, d: *mut mjData, debug_value: ::std::os::raw::c_uchar);
 }
 unsafe extern "C" {
     pub fn mj_resetDataKeyframe(m: *const mjModel, d: *mut mjData, key: ::std::os::raw::c_int);
@@ -1915,22 +1896,10 @@ unsafe extern "C" {
     pub fn mj_factorM(m: *const mjModel, d: *mut mjData);
 }
 unsafe extern "C" {
-    pub fn mj_solveM(
-        m: *const mjModel,
-        d: *mut mjData,
-        x: *mut mjtNum,
-        y: *const mjtNum,
-        n: ::std::os::raw::c_int,
-    );
+    pub fn mj_solveM(m: *const mjModel, d: *mut mjData, x: *mut mjtNum, y: *const mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
-    pub fn mj_solveM2(
-        m: *const mjModel,
-        d: *mut mjData,
-        x: *mut mjtNum,
-        y: *const mjtNum,
-        n: ::std::os::raw::c_int,
-    );
+    pub fn mj_solveM2(m: *const mjModel, d: *mut mjData, x: *mut mjtNum, y: *const mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
     pub fn mj_comVel(m: *const mjModel, d: *mut mjData);
@@ -1942,12 +1911,7 @@ unsafe extern "C" {
     pub fn mj_subtreeVel(m: *const mjModel, d: *mut mjData);
 }
 unsafe extern "C" {
-    pub fn mj_rne(
-        m: *const mjModel,
-        d: *mut mjData,
-        flg_acc: ::std::os::raw::c_int,
-        result: *mut mjtNum,
-    );
+    pub fn mj_rne(m: *const mjModel, d: *mut mjData, flg_acc: ::std::os::raw::c_int, result: *mut mjtNum);
 }
 unsafe extern "C" {
     pub fn mj_rnePostConstraint(m: *const mjModel, d: *mut mjData);
@@ -1974,11 +1938,7 @@ unsafe extern "C" {
     );
 }
 unsafe extern "C" {
-    pub fn mj_addContact(
-        m: *const mjModel,
-        d: *mut mjData,
-        con: *const mjContact,
-    ) -> ::std::os::raw::c_int;
+    pub fn mj_addContact(m: *const mjModel, d: *mut mjData, con: *const mjContact) -> ::std::os::raw::c_int;
 }
 unsafe extern "C" {
     pub fn mj_isPyramidal(m: *const mjModel) -> ::std::os::raw::c_int;
@@ -2024,12 +1984,7 @@ unsafe extern "C" {
     );
 }
 unsafe extern "C" {
-    pub fn mj_jacSubtreeCom(
-        m: *const mjModel,
-        d: *mut mjData,
-        jacp: *mut mjtNum,
-        body: ::std::os::raw::c_int,
-    );
+    pub fn mj_jacSubtreeCom(m: *const mjModel, d: *mut mjData, jacp: *mut mjtNum, body: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
     pub fn mj_jacGeom(
@@ -2125,12 +2080,7 @@ unsafe extern "C" {
     );
 }
 unsafe extern "C" {
-    pub fn mj_contactForce(
-        m: *const mjModel,
-        d: *const mjData,
-        id: ::std::os::raw::c_int,
-        result: *mut mjtNum,
-    );
+    pub fn mj_contactForce(m: *const mjModel, d: *const mjData, id: ::std::os::raw::c_int, result: *mut mjtNum);
 }
 unsafe extern "C" {
     pub fn mj_differentiatePos(
@@ -2339,20 +2289,10 @@ unsafe extern "C" {
     pub fn mju_scl(res: *mut mjtNum, vec: *const mjtNum, scl: mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
-    pub fn mju_add(
-        res: *mut mjtNum,
-        vec1: *const mjtNum,
-        vec2: *const mjtNum,
-        n: ::std::os::raw::c_int,
-    );
+    pub fn mju_add(res: *mut mjtNum, vec1: *const mjtNum, vec2: *const mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
-    pub fn mju_sub(
-        res: *mut mjtNum,
-        vec1: *const mjtNum,
-        vec2: *const mjtNum,
-        n: ::std::os::raw::c_int,
-    );
+    pub fn mju_sub(res: *mut mjtNum, vec1: *const mjtNum, vec2: *const mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
     pub fn mju_addTo(res: *mut mjtNum, vec: *const mjtNum, n: ::std::os::raw::c_int);
@@ -2361,12 +2301,7 @@ unsafe extern "C" {
     pub fn mju_subFrom(res: *mut mjtNum, vec: *const mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
-    pub fn mju_addToScl(
-        res: *mut mjtNum,
-        vec: *const mjtNum,
-        scl: mjtNum,
-        n: ::std::os::raw::c_int,
-    );
+    pub fn mju_addToScl(res: *mut mjtNum, vec: *const mjtNum, scl: mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
     pub fn mju_addScl(
@@ -2405,12 +2340,7 @@ unsafe extern "C" {
     );
 }
 unsafe extern "C" {
-    pub fn mju_transpose(
-        res: *mut mjtNum,
-        mat: *const mjtNum,
-        nr: ::std::os::raw::c_int,
-        nc: ::std::os::raw::c_int,
-    );
+    pub fn mju_transpose(res: *mut mjtNum, mat: *const mjtNum, nr: ::std::os::raw::c_int, nc: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
     pub fn mju_mulMatMat(
@@ -2508,35 +2438,16 @@ unsafe extern "C" {
     );
 }
 unsafe extern "C" {
-    pub fn mju_negPose(
-        posres: *mut mjtNum,
-        quatres: *mut mjtNum,
-        pos: *const mjtNum,
-        quat: *const mjtNum,
-    );
+    pub fn mju_negPose(posres: *mut mjtNum, quatres: *mut mjtNum, pos: *const mjtNum, quat: *const mjtNum);
 }
 unsafe extern "C" {
-    pub fn mju_trnVecPose(
-        res: *mut mjtNum,
-        pos: *const mjtNum,
-        quat: *const mjtNum,
-        vec: *const mjtNum,
-    );
+    pub fn mju_trnVecPose(res: *mut mjtNum, pos: *const mjtNum, quat: *const mjtNum, vec: *const mjtNum);
 }
 unsafe extern "C" {
-    pub fn mju_cholFactor(
-        mat: *mut mjtNum,
-        n: ::std::os::raw::c_int,
-        mindiag: mjtNum,
-    ) -> ::std::os::raw::c_int;
+    pub fn mju_cholFactor(mat: *mut mjtNum, n: ::std::os::raw::c_int, mindiag: mjtNum) -> ::std::os::raw::c_int;
 }
 unsafe extern "C" {
-    pub fn mju_cholSolve(
-        res: *mut mjtNum,
-        mat: *const mjtNum,
-        vec: *const mjtNum,
-        n: ::std::os::raw::c_int,
-    );
+    pub fn mju_cholSolve(res: *mut mjtNum, mat: *const mjtNum, vec: *const mjtNum, n: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
     pub fn mju_cholUpdate(
@@ -2564,40 +2475,19 @@ unsafe extern "C" {
     ) -> mjtNum;
 }
 unsafe extern "C" {
-    pub fn mju_muscleBias(
-        len: mjtNum,
-        lengthrange: *const mjtNum,
-        acc0: mjtNum,
-        prm: *const mjtNum,
-    ) -> mjtNum;
+    pub fn mju_muscleBias(len: mjtNum, lengthrange: *const mjtNum, acc0: mjtNum, prm: *const mjtNum) -> mjtNum;
 }
 unsafe extern "C" {
     pub fn mju_muscleDynamics(ctrl: mjtNum, act: mjtNum, prm: *const mjtNum) -> mjtNum;
 }
 unsafe extern "C" {
-    pub fn mju_encodePyramid(
-        pyramid: *mut mjtNum,
-        force: *const mjtNum,
-        mu: *const mjtNum,
-        dim: ::std::os::raw::c_int,
-    );
+    pub fn mju_encodePyramid(pyramid: *mut mjtNum, force: *const mjtNum, mu: *const mjtNum, dim: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
-    pub fn mju_decodePyramid(
-        force: *mut mjtNum,
-        pyramid: *const mjtNum,
-        mu: *const mjtNum,
-        dim: ::std::os::raw::c_int,
-    );
+    pub fn mju_decodePyramid(force: *mut mjtNum, pyramid: *const mjtNum, mu: *const mjtNum, dim: ::std::os::raw::c_int);
 }
 unsafe extern "C" {
-    pub fn mju_springDamper(
-        pos0: mjtNum,
-        vel0: mjtNum,
-        Kp: mjtNum,
-        Kv: mjtNum,
-        dt: mjtNum,
-    ) -> mjtNum;
+    pub fn mju_springDamper(pos0: mjtNum, vel0: mjtNum, Kp: mjtNum, Kv: mjtNum, dt: mjtNum) -> mjtNum;
 }
 unsafe extern "C" {
     pub fn mju_min(a: mjtNum, b: mjtNum) -> mjtNum;

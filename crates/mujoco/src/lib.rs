@@ -7,6 +7,7 @@
 //! Everything that touches a raw pointer is in this file, so the unsafe surface
 //! can be read in one place.
 
+mod error;
 #[allow(
     non_upper_case_globals,
     non_camel_case_types,
@@ -16,7 +17,6 @@
     clippy::all
 )]
 pub mod ffi;
-mod error;
 
 pub use error::{Error, Result};
 
@@ -156,13 +156,11 @@ impl Model {
         if !path.exists() {
             return Err(Error::MissingFile(path.to_path_buf()));
         }
-        let cpath = CString::new(path.to_string_lossy().as_bytes())
-            .map_err(|_| Error::Nul(path.display().to_string()))?;
+        let cpath =
+            CString::new(path.to_string_lossy().as_bytes()).map_err(|_| Error::Nul(path.display().to_string()))?;
         let mut err = vec![0 as c_char; 1024];
         // SAFETY: valid C string, null VFS, error buffer of the size we pass.
-        let raw = unsafe {
-            ffi::mj_loadXML(cpath.as_ptr(), std::ptr::null(), err.as_mut_ptr(), err.len() as c_int)
-        };
+        let raw = unsafe { ffi::mj_loadXML(cpath.as_ptr(), std::ptr::null(), err.as_mut_ptr(), err.len() as c_int) };
         match NonNull::new(raw) {
             Some(ptr) => Ok(Model { ptr }),
             None => {

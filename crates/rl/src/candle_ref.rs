@@ -27,9 +27,12 @@ impl CandleActor {
     /// Copies `actor`'s weights to `device`.
     pub fn from_actor(actor: &Actor, device: &Device) -> Result<Self> {
         let t = |name: &str| -> Result<Tensor> {
-            let s = actor.net.specs().iter().find(|s| s.name == name).ok_or_else(|| crate::RlError::MissingTensor {
-                name: name.to_string(),
-            })?;
+            let s = actor
+                .net
+                .specs()
+                .iter()
+                .find(|s| s.name == name)
+                .ok_or_else(|| crate::RlError::MissingTensor { name: name.to_string() })?;
             Ok(Tensor::from_slice(&actor.params[s.offset..s.offset + s.len()], s.shape.as_slice(), device)?)
         };
         let cfg = actor.net.config();

@@ -5,17 +5,7 @@
 /// `c[m×n] = (accumulate ? c : 0) + op(a)[m×k] · op(b)[k×n]`, all row-major.
 /// With `ta`, `a` is stored as `[k×m]`; with `tb`, `b` is stored as `[n×k]`.
 #[allow(clippy::too_many_arguments)]
-pub fn matmul(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    ta: bool,
-    b: &[f32],
-    tb: bool,
-    c: &mut [f32],
-    accumulate: bool,
-) {
+pub fn matmul(m: usize, k: usize, n: usize, a: &[f32], ta: bool, b: &[f32], tb: bool, c: &mut [f32], accumulate: bool) {
     assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n, "matmul: slice too short");
     if m == 0 || n == 0 {
         return;

@@ -462,7 +462,17 @@ impl Mlp {
                 }
             }
             if let Some(g) = grads.as_deref_mut() {
-                matmul(l.in_dim, batch, l.lin, &tape.xs[i], true, &g2, false, &mut g[l.w..l.w + l.in_dim * l.lin], true);
+                matmul(
+                    l.in_dim,
+                    batch,
+                    l.lin,
+                    &tape.xs[i],
+                    true,
+                    &g2,
+                    false,
+                    &mut g[l.w..l.w + l.in_dim * l.lin],
+                    true,
+                );
                 add_col_sums(&g2, batch, l.lin, &mut g[l.b..l.b + l.lin]);
             }
             let w = &p[l.w..l.w + l.in_dim * l.lin];

@@ -189,7 +189,8 @@ impl Ppo {
         let (o, a) = (self.obs_dim, self.act_dim);
         let (adv_all, ret_all) = self.rollout.gae(self.cfg.gamma, self.cfg.gae_lambda);
         let mut idx: Vec<usize> = (0..n).collect();
-        let (mut obs, mut act, mut lp_old, mut adv, mut ret) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut obs, mut act, mut lp_old, mut adv, mut ret) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let (mut d_mean, mut d_v) = (Vec::new(), Vec::new());
         let nn = self.n_net();
         let head = self.task;

@@ -192,8 +192,11 @@ pub struct Sac {
 impl Sac {
     /// A fresh learner for an env with these dimensions.
     pub fn new(cfg: SacConfig, obs_dim: usize, act_dim: usize, seed: u64) -> Result<Self> {
-        if cfg.batch_size == 0 || cfg.update_every_steps == 0 || cfg.policy_frequency == 0 || cfg.target_frequency == 0 {
-            return Err(RlError::Config("sac: batch_size, update_every_steps, policy/target frequency must be > 0".into()));
+        if cfg.batch_size == 0 || cfg.update_every_steps == 0 || cfg.policy_frequency == 0 || cfg.target_frequency == 0
+        {
+            return Err(RlError::Config(
+                "sac: batch_size, update_every_steps, policy/target frequency must be > 0".into(),
+            ));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let spec = ActorSpec {
@@ -263,13 +266,7 @@ impl Sac {
         Ok(())
     }
 
-    fn infer_mse(
-        scale: f32,
-        weight: f32,
-        aux: &[f32],
-        aux0: &[f32],
-        d_aux: &mut Vec<f32>,
-    ) -> f32 {
+    fn infer_mse(scale: f32, weight: f32, aux: &[f32], aux0: &[f32], d_aux: &mut Vec<f32>) -> f32 {
         resize(d_aux, aux.len());
         let n = aux.len() as f32;
         let mut loss = 0.0;
@@ -347,7 +344,12 @@ impl Sac {
             polyak(&mut self.q1_targ, &self.q1, self.cfg.tau);
             polyak(&mut self.q2_targ, &self.q2, self.cfg.tau);
         }
-        for (what, v) in [("qf1_loss", st.qf1_loss), ("qf2_loss", st.qf2_loss), ("actor_loss", st.actor_loss), ("alpha", self.alpha())] {
+        for (what, v) in [
+            ("qf1_loss", st.qf1_loss),
+            ("qf2_loss", st.qf2_loss),
+            ("actor_loss", st.actor_loss),
+            ("alpha", self.alpha()),
+        ] {
             if !v.is_finite() {
                 return Err(RlError::Diverged { what, update: self.updates });
             }
@@ -379,7 +381,13 @@ impl Sac {
             if self.qnet.infer_heads() > 0 {
                 let init = if which == 0 { q1i } else { q2i };
                 self.qnet.forward(init, &sc.x, b, 0, &mut sc.t_init);
-                infer = Self::infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &sc.t1.aux, &sc.t_init.aux, &mut sc.d_aux);
+                infer = Self::infer_mse(
+                    self.cfg.infer_scale,
+                    self.cfg.infer_weight,
+                    &sc.t1.aux,
+                    &sc.t_init.aux,
+                    &mut sc.d_aux,
+                );
                 d_aux = Some(sc.d_aux.as_slice());
             }
         }
@@ -390,7 +398,13 @@ impl Sac {
 
     /// Critic loss and gradient of critic `which` for explicit inputs
     /// (`obs`, `action`) and targets `y` (used by tests and tools).
-    pub fn critic_loss_and_grad(&mut self, which: usize, obs: &[f32], action: &[f32], y: &[f32]) -> Result<(f32, &[f32])> {
+    pub fn critic_loss_and_grad(
+        &mut self,
+        which: usize,
+        obs: &[f32],
+        action: &[f32],
+        y: &[f32],
+    ) -> Result<(f32, &[f32])> {
         let b = y.len();
         concat_cols(obs, self.obs_dim, action, self.act_dim, b, &mut self.sc.x);
         self.sc.y.clear();
@@ -448,7 +462,13 @@ impl Sac {
         if let Some((a0, _, _)) = &self.infer_init {
             if self.actor.net.infer_heads() > 0 {
                 self.actor.net.forward(a0, obs, b, task, &mut sc.t_init);
-                infer = Self::infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &self.actor.tape.aux, &sc.t_init.aux, &mut sc.d_aux);
+                infer = Self::infer_mse(
+                    self.cfg.infer_scale,
+                    self.cfg.infer_weight,
+                    &self.actor.tape.aux,
+                    &sc.t_init.aux,
+                    &mut sc.d_aux,
+                );
                 d_aux = Some(sc.d_aux.as_slice());
             }
         }
@@ -541,7 +561,14 @@ impl Agent for Sac {
         for _ in 0..n {
             let s = self.update()?;
             for (x, v) in acc.iter_mut().zip([
-                s.qf1_loss, s.qf2_loss, s.qf1_values, s.qf2_values, s.actor_loss, s.alpha_loss, s.log_pi, s.infer_loss,
+                s.qf1_loss,
+                s.qf2_loss,
+                s.qf1_values,
+                s.qf2_values,
+                s.actor_loss,
+                s.alpha_loss,
+                s.log_pi,
+                s.infer_loss,
             ]) {
                 *x += v as f64 / n as f64;
             }

@@ -84,7 +84,11 @@ impl<'a> Loaded<'a> {
             return Err(RlError::DtypeMismatch { name: name.to_string(), found: format!("{:?}", t.dtype()) });
         }
         if t.shape() != shape {
-            return Err(RlError::ShapeMismatch { name: name.to_string(), expected: shape.to_vec(), found: t.shape().to_vec() });
+            return Err(RlError::ShapeMismatch {
+                name: name.to_string(),
+                expected: shape.to_vec(),
+                found: t.shape().to_vec(),
+            });
         }
         Ok(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
     }

@@ -106,7 +106,14 @@ mod grad {
             net.backward(&p, &mut t, &wo, (infer > 0).then_some(&wa[..]), Some(&mut g), Some(&mut dx));
             let name = format!("{act:?}/{ln:?}/infer{infer}");
             let xc = x.clone();
-            check_fd(&format!("{name} params"), &mut p.clone(), &g, |pp| loss(&net, pp, &xc, &mut Tape::default()), 150, 1);
+            check_fd(
+                &format!("{name} params"),
+                &mut p.clone(),
+                &g,
+                |pp| loss(&net, pp, &xc, &mut Tape::default()),
+                150,
+                1,
+            );
             let pc = p.clone();
             check_fd(&format!("{name} input"), &mut x, &dx, |xx| loss(&net, &pc, xx, &mut Tape::default()), 30, 2);
             // The other head got no gradient.
@@ -164,7 +171,8 @@ mod grad {
     fn actor_loss_gradient_matches_finite_differences() {
         for (act, infer) in [(Activation::Tanh, 0), (Activation::LeakyRelu, 3)] {
             let cfg = small_sac(|c| {
-                c.actor = MlpConfig { infer_heads: infer, ..MlpConfig { activation: act, ..MlpConfig::relu(&[32, 32]) } };
+                c.actor =
+                    MlpConfig { infer_heads: infer, ..MlpConfig { activation: act, ..MlpConfig::relu(&[32, 32]) } };
                 c.critic = MlpConfig::tanh(&[32, 32]);
             });
             let (mut sac, obs, _, _) = sac_with_data(cfg);
@@ -196,7 +204,14 @@ mod grad {
     #[test]
     fn log_prob_matches_closed_form() {
         // log pi(a) for a = tanh(u), u ~ N(m, s): N(u; m, s) / prod(1 - tanh(u)^2).
-        let spec = ActorSpec { obs_dim: 2, act_dim: 2, n_heads: 1, mlp: MlpConfig::relu(&[8]), log_std_min: -20.0, log_std_max: 2.0 };
+        let spec = ActorSpec {
+            obs_dim: 2,
+            act_dim: 2,
+            n_heads: 1,
+            mlp: MlpConfig::relu(&[8]),
+            log_std_min: -20.0,
+            log_std_max: 2.0,
+        };
         let mut actor = Actor::new(spec, &mut rng(1)).unwrap();
         let obs = [0.3f32, -0.7];
         actor.gaussian(&obs, 1, 0);
@@ -207,7 +222,10 @@ mod grad {
         for j in 0..2 {
             let (m, ls) = (actor.mean[j] as f64, actor.log_std[j] as f64);
             let u = m + ls.exp() * eps[j] as f64;
-            expect += -0.5 * (eps[j] as f64).powi(2) - ls - 0.5 * (2.0 * std::f64::consts::PI).ln() - (1.0 - u.tanh().powi(2)).ln();
+            expect += -0.5 * (eps[j] as f64).powi(2)
+                - ls
+                - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                - (1.0 - u.tanh().powi(2)).ln();
         }
         assert!((s.logp[0] as f64 - expect).abs() < 1e-4, "{} vs {expect}", s.logp[0]);
     }
@@ -237,7 +255,14 @@ mod learn {
         let s = train(&mut env, &algo, &opts(dir.path(), 6_000, 1)).unwrap();
         assert!(s.final_eval.success_rate >= 0.9, "SAC success {}", s.final_eval.success_rate);
         let metrics = std::fs::read_to_string(dir.path().join("metrics.jsonl")).unwrap();
-        for key in ["charts/episodic_return", "charts/SPS", "losses/qf1_loss", "losses/actor_loss", "losses/alpha", "eval/success_rate"] {
+        for key in [
+            "charts/episodic_return",
+            "charts/SPS",
+            "losses/qf1_loss",
+            "losses/actor_loss",
+            "losses/alpha",
+            "eval/success_rate",
+        ] {
             assert!(metrics.contains(key), "metrics lack {key}");
         }
         assert!(dir.path().join("policy.safetensors").is_file());
@@ -371,14 +396,19 @@ mod weights {
         }
         assert_eq!(wrong_width.params, before, "a rejected file must change nothing");
         let mut deeper = actor(&[32, 32, 32], 3);
-        assert!(matches!(deeper.load_safetensors(&bytes), Err(RlError::MissingTensor { name }) if name == "actor.l2.w"));
+        assert!(
+            matches!(deeper.load_safetensors(&bytes), Err(RlError::MissingTensor { name }) if name == "actor.l2.w")
+        );
         let mut shallower = actor(&[32], 3);
         let e = shallower.load_safetensors(&bytes).unwrap_err();
         assert!(matches!(e, RlError::ShapeMismatch { .. } | RlError::UnexpectedTensor { .. }), "{e}");
         let mut fewer_heads = actor(&[32, 32], 2);
         let e = fewer_heads.load_safetensors(&bytes).unwrap_err();
         assert!(e.to_string().contains("actor.head.w"), "{e}");
-        assert!(matches!(actor(&[32, 32], 3).load_safetensors(b"not a safetensors file"), Err(RlError::Safetensors(_))));
+        assert!(matches!(
+            actor(&[32, 32], 3).load_safetensors(b"not a safetensors file"),
+            Err(RlError::Safetensors(_))
+        ));
     }
 }
 
@@ -481,7 +511,8 @@ mod nan {
             let mut env = PoisonAt { inner: PointMass::new(PointMassConfig::default()), t: 0, at: 137, reward };
             for algo in [AlgoConfig::Sac(small_sac(|_| {})), AlgoConfig::Ppo(PpoConfig::default())] {
                 env.t = 0;
-                let o = TrainOptions { total_steps: 1_000, out_dir: dir.path().to_path_buf(), ..TrainOptions::default() };
+                let o =
+                    TrainOptions { total_steps: 1_000, out_dir: dir.path().to_path_buf(), ..TrainOptions::default() };
                 match train(&mut env, &algo, &o) {
                     Err(RlError::NonFinite { what: w, step }) => {
                         assert_eq!((w, step), (what, 137));
@@ -495,7 +526,14 @@ mod nan {
     #[test]
     fn observe_rejects_nan_before_storing() {
         let mut sac = Sac::new(small_sac(|_| {}), 4, 2, 0).unwrap();
-        let tr = Transition { obs: &[0.0, f32::NAN, 0.0, 0.0], action: &[0.0, 0.0], reward: 0.0, next_obs: &[0.0; 4], terminated: false, truncated: false };
+        let tr = Transition {
+            obs: &[0.0, f32::NAN, 0.0, 0.0],
+            action: &[0.0, 0.0],
+            reward: 0.0,
+            next_obs: &[0.0; 4],
+            terminated: false,
+            truncated: false,
+        };
         assert!(matches!(sac.observe(&tr), Err(RlError::NonFinite { what: "observation", step: 1 })));
         assert!(sac.buffer.is_empty());
     }
@@ -542,7 +580,11 @@ mod candle_oracle {
 
     #[test]
     fn fused_actor_forward_matches_candle() {
-        for (act, ln) in [(Activation::Relu, LayerNormMode::None), (Activation::CRelu, LayerNormMode::All), (Activation::Tanh, LayerNormMode::First)] {
+        for (act, ln) in [
+            (Activation::Relu, LayerNormMode::None),
+            (Activation::CRelu, LayerNormMode::All),
+            (Activation::Tanh, LayerNormMode::First),
+        ] {
             let spec = ActorSpec {
                 obs_dim: 39,
                 act_dim: 4,

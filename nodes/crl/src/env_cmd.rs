@@ -137,7 +137,11 @@ pub fn run(cmd: EnvCommand) -> Result<()> {
             for name in metaworld::sets::SET_NAMES.iter().chain(metaworld::sets::GROUPS.iter().map(|(g, _)| g)) {
                 let tasks = metaworld::sets::resolve(name, seed)?;
                 let missing = metaworld::sets::missing_tasks(&tasks);
-                let note = if missing.is_empty() { String::new() } else { format!("  (not yet implemented: {})", missing.join(", ")) };
+                let note = if missing.is_empty() {
+                    String::new()
+                } else {
+                    format!("  (not yet implemented: {})", missing.join(", "))
+                };
                 println!("{name:<8} {}{note}", tasks.join(" "));
             }
             Ok(())
@@ -399,7 +403,8 @@ fn report(a: ReportArgs) -> Result<()> {
         None => metaworld::task_names(),
     };
     let mut rows = vec![
-        "| task | scripted success here | scripted success Python | steps/s here | steps/s Python | speed ratio |".to_string(),
+        "| task | scripted success here | scripted success Python | steps/s here | steps/s Python | speed ratio |"
+            .to_string(),
         "|---|---:|---:|---:|---:|---:|".to_string(),
     ];
     for task in tasks {

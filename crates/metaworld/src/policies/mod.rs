@@ -5,19 +5,39 @@
 use crate::env::{Obs, ACT_DIM};
 use crate::error::{Error, Result};
 
+mod assembly;
+mod basketball;
+mod bin_picking;
+mod box_close;
 mod button_press;
 mod button_press_topdown;
 mod button_press_topdown_wall;
 mod button_press_wall;
+mod coffee_button;
+mod coffee_pull;
+mod coffee_push;
+mod dial_turn;
+mod disassemble;
 mod door_close;
+mod door_lock;
 mod door_open;
 mod door_unlock;
+mod drawer_close;
+mod drawer_open;
 mod faucet_close;
 mod faucet_open;
+mod hammer;
+mod hand_insert;
 mod handle_press;
 mod handle_press_side;
 mod handle_pull;
 mod handle_pull_side;
+mod lever_pull;
+mod peg_insert_side;
+mod peg_unplug_side;
+mod pick_out_of_hole;
+mod pick_place;
+mod pick_place_wall;
 mod plate_slide;
 mod plate_slide_back;
 mod plate_slide_back_side;
@@ -25,11 +45,15 @@ mod plate_slide_side;
 mod push;
 mod push_back;
 mod push_wall;
+mod reach;
+mod reach_wall;
+mod shelf_place;
+mod soccer;
+mod stick_pull;
+mod stick_push;
 mod sweep;
 mod sweep_into;
 mod window_close;
-mod shelf_place;
-mod door_lock;
 mod window_open;
 
 /// A scripted policy: observation in, action out.
@@ -90,6 +114,30 @@ static POLICIES: &[(&str, MakePolicy)] = &[
     ("window-close", || Box::new(window_close::WindowClose)),
     ("shelf-place", || Box::new(shelf_place::ShelfPlace)),
     ("door-lock", || Box::new(door_lock::DoorLock)),
+    ("box-close", || Box::new(box_close::BoxClose)),
+    ("pick-place", || Box::new(pick_place::PickPlace)),
+    ("pick-place-wall", || Box::new(pick_place_wall::PickPlaceWall)),
+    ("pick-out-of-hole", || Box::new(pick_out_of_hole::PickOutOfHole)),
+    ("hand-insert", || Box::new(hand_insert::HandInsert)),
+    ("lever-pull", || Box::new(lever_pull::LeverPull)),
+    ("peg-insert-side", || Box::new(peg_insert_side::PegInsertSide)),
+    ("peg-unplug-side", || Box::new(peg_unplug_side::PegUnplugSide)),
+    ("reach", || Box::new(reach::Reach)),
+    ("reach-wall", || Box::new(reach_wall::ReachWall)),
+    ("drawer-close", || Box::new(drawer_close::DrawerClose)),
+    ("drawer-open", || Box::new(drawer_open::DrawerOpen)),
+    ("dial-turn", || Box::new(dial_turn::DialTurn)),
+    ("coffee-button", || Box::new(coffee_button::CoffeeButton)),
+    ("coffee-pull", || Box::new(coffee_pull::CoffeePull)),
+    ("coffee-push", || Box::new(coffee_push::CoffeePush)),
+    ("hammer", || Box::new(hammer::Hammer)),
+    ("stick-pull", || Box::new(stick_pull::StickPull)),
+    ("stick-push", || Box::new(stick_push::StickPush)),
+    ("soccer", || Box::new(soccer::Soccer)),
+    ("basketball", || Box::new(basketball::Basketball)),
+    ("bin-picking", || Box::new(bin_picking::BinPicking)),
+    ("assembly", || Box::new(assembly::Assembly)),
+    ("disassemble", || Box::new(disassemble::Disassemble)),
 ];
 
 /// The scripted policy of a task.

@@ -1,5 +1,5 @@
 //! faucet-open: turn the faucet handle to the open side.
-use crate::env::{dist, vec3, EnvCore, Info, Obs, Objects, Task, TaskSpec, ACT_DIM};
+use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};
 
@@ -75,7 +75,8 @@ impl Task for FaucetOpen {
         let reach_radius = 0.01;
         let tcp_to_obj = dist(obj, tcp);
         let tcp_to_obj_init = dist(core.obj_init_pos, core.init_tcp);
-        let reach = tolerance(tcp_to_obj, (0.0, reach_radius), (tcp_to_obj_init - reach_radius).abs(), Sigmoid::Gaussian);
+        let reach =
+            tolerance(tcp_to_obj, (0.0, reach_radius), (tcp_to_obj_init - reach_radius).abs(), Sigmoid::Gaussian);
 
         let mut reward = 2.0 * (2.0 * reach + 3.0 * in_place);
         if target_to_obj <= TARGET_RADIUS {

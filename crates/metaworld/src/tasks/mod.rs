@@ -4,19 +4,39 @@
 use crate::env::{Task, TaskSpec};
 use crate::error::Result;
 
+mod assembly;
+mod basketball;
+mod bin_picking;
+mod box_close;
 mod button_press;
 mod button_press_topdown;
 mod button_press_topdown_wall;
 mod button_press_wall;
+mod coffee_button;
+mod coffee_pull;
+mod coffee_push;
+mod dial_turn;
+mod disassemble;
 mod door_close;
+mod door_lock;
 mod door_open;
 mod door_unlock;
+mod drawer_close;
+mod drawer_open;
 mod faucet_close;
 mod faucet_open;
+mod hammer;
+mod hand_insert;
 mod handle_press;
 mod handle_press_side;
 mod handle_pull;
 mod handle_pull_side;
+mod lever_pull;
+mod peg_insert_side;
+mod peg_unplug_side;
+mod pick_out_of_hole;
+mod pick_place;
+mod pick_place_wall;
 mod plate_slide;
 mod plate_slide_back;
 mod plate_slide_back_side;
@@ -24,11 +44,15 @@ mod plate_slide_side;
 mod push;
 mod push_back;
 mod push_wall;
+mod reach;
+mod reach_wall;
+mod shelf_place;
+mod soccer;
+mod stick_pull;
+mod stick_push;
 mod sweep;
 mod sweep_into;
 mod window_close;
-mod shelf_place;
-mod door_lock;
 mod window_open;
 
 /// Builds a task's state (model ids) from its loaded model.
@@ -75,4 +99,28 @@ pub static REGISTRY: &[Entry] = &[
     entry!(window_close::WindowClose),
     entry!(shelf_place::ShelfPlace),
     entry!(door_lock::DoorLock),
+    entry!(box_close::BoxClose),
+    entry!(pick_place::PickPlace),
+    entry!(pick_place_wall::PickPlaceWall),
+    entry!(pick_out_of_hole::PickOutOfHole),
+    entry!(hand_insert::HandInsert),
+    entry!(lever_pull::LeverPull),
+    entry!(peg_insert_side::PegInsertSide),
+    entry!(peg_unplug_side::PegUnplugSide),
+    entry!(reach::Reach),
+    entry!(reach_wall::ReachWall),
+    entry!(drawer_close::DrawerClose),
+    entry!(drawer_open::DrawerOpen),
+    entry!(dial_turn::DialTurn),
+    entry!(coffee_button::CoffeeButton),
+    entry!(coffee_pull::CoffeePull),
+    entry!(coffee_push::CoffeePush),
+    entry!(hammer::Hammer),
+    entry!(stick_pull::StickPull),
+    entry!(stick_push::StickPush),
+    entry!(soccer::Soccer),
+    entry!(basketball::Basketball),
+    entry!(bin_picking::BinPicking),
+    entry!(assembly::Assembly),
+    entry!(disassemble::Disassemble),
 ];

@@ -1,5 +1,5 @@
 //! push: push the puck to the goal on the table.
-use crate::env::{dist, quat_from_matrix_scipy, Caging, EnvCore, Info, Obs, Objects, Task, TaskSpec, ACT_DIM};
+use crate::env::{dist, quat_from_matrix_scipy, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};
 

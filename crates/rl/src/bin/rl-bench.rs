@@ -131,14 +131,17 @@ fn torch_python(explicit: Option<PathBuf>) -> anyhow::Result<PathBuf> {
     let home = std::env::var_os("HOME").context("HOME not set")?;
     let venv = Path::new(&home).join(".cache/crl/torch-venv");
     let py = venv.join("bin/python");
-    let has_torch = py.is_file() && Command::new(&py).args(["-c", "import torch"]).status().map(|s| s.success()).unwrap_or(false);
+    let has_torch =
+        py.is_file() && Command::new(&py).args(["-c", "import torch"]).status().map(|s| s.success()).unwrap_or(false);
     if !has_torch {
         eprintln!("creating {} and installing torch from PyPI (large download, first run only)", venv.display());
-        let st = Command::new("python3").arg("-m").arg("venv").arg(&venv).status().context("running python3 -m venv")?;
+        let st =
+            Command::new("python3").arg("-m").arg("venv").arg(&venv).status().context("running python3 -m venv")?;
         if !st.success() {
             bail!("python3 -m venv {} failed", venv.display());
         }
-        let st = Command::new(venv.join("bin/pip")).args(["install", "torch", "numpy"]).status().context("running pip")?;
+        let st =
+            Command::new(venv.join("bin/pip")).args(["install", "torch", "numpy"]).status().context("running pip")?;
         if !st.success() {
             bail!("pip install torch failed");
         }

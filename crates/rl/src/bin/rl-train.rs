@@ -79,7 +79,8 @@ fn main() -> anyhow::Result<()> {
         }
         None => toy_config(args.algo),
     };
-    let mut env = PointMass::new(PointMassConfig { terminate_on_success: args.terminate_on_success, ..Default::default() });
+    let mut env =
+        PointMass::new(PointMassConfig { terminate_on_success: args.terminate_on_success, ..Default::default() });
     let opts = TrainOptions {
         total_steps: args.steps,
         seed: args.seed,

@@ -1,0 +1,120 @@
+//! coffee-button: press the coffee machine's button. The coffee model's
+//! shared machinery (coffee-pull and coffee-push too) lives here.
+use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use crate::error::Result;
+use crate::reward::{hamacher_product, tolerance, Sigmoid};
+
+/// `max_dist`: the button's travel.
+const MAX_DIST: f64 = 0.03;
+
+pub static SPEC: TaskSpec = TaskSpec {
+    name: "coffee-button",
+    xml: "sawyer_coffee.xml",
+    hand_low: [-0.5, 0.4, 0.05],
+    hand_high: [0.5, 1.0, 0.5],
+    mocap_low: None,
+    mocap_high: None,
+    hand_init_pos: [0.0, 0.4, 0.2],
+    rand_low: &[-0.1, 0.8, -0.001],
+    rand_high: &[0.1, 0.9, 0.001],
+    // obj_low/obj_high + [-+0.001, -0.22 + max_dist, 0.299/0.301].
+    goal_low: [-0.1 + -0.001, 0.8 + (-0.22 + MAX_DIST), -0.001 + 0.299],
+    goal_high: [0.1 + 0.001, 0.9 + (-0.22 + MAX_DIST), 0.001 + 0.301],
+};
+
+/// Model ids the coffee tasks share.
+#[derive(Debug)]
+pub(super) struct Coffee {
+    machine: usize,
+    pub(super) mug: usize,
+    /// The body holding the mug's geoms (fixed in `obj`).
+    pub(super) mug_body: usize,
+    pub(super) mug_geom: usize,
+    pub(super) mug_goal_site: usize,
+    pub(super) button_site: usize,
+}
+
+impl Coffee {
+    pub(super) fn new(model: &mujoco::Model) -> Result<Self> {
+        Ok(Coffee {
+            machine: model.body_id("coffee_machine")?,
+            mug: model.body_id("obj")?,
+            mug_body: model.body_id("mug")?,
+            mug_geom: model.geom_id("mug")?,
+            mug_goal_site: model.site_id("mug_goal")?,
+            button_site: model.site_id("buttonStart")?,
+        })
+    }
+
+    /// `model.body("coffee_machine").pos = pos` (a model edit, no mj_forward).
+    pub(super) fn set_machine_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
+        let b = self.machine;
+        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
+    }
+
+    /// The coffee tasks' `_set_obj_xyz`: the mug's free joint comes first in
+    /// this model, so qpos[0:3] is its position; it zeroes qvel[9:15] all the
+    /// same (arm and finger velocities here), then mj_forward.
+    pub(super) fn set_mug_xyz(&self, core: &mut EnvCore, pos: [f64; 3]) {
+        core.sim.qpos_mut()[0..3].copy_from_slice(&pos);
+        core.sim.qvel_mut()[9..15].fill(0.0);
+        core.sim.forward();
+    }
+}
+
+#[derive(Debug)]
+pub struct CoffeeButton {
+    coffee: Coffee,
+}
+
+impl CoffeeButton {
+    pub fn new(model: &mujoco::Model) -> Result<Self> {
+        Ok(CoffeeButton { coffee: Coffee::new(model)? })
+    }
+}
+
+impl Task for CoffeeButton {
+    fn spec(&self) -> &'static TaskSpec {
+        &SPEC
+    }
+
+    fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
+        core.reset_hand(50);
+        let p = vec3(v);
+        core.obj_init_pos = p;
+        self.coffee.set_machine_pos(core, p);
+        self.coffee.set_mug_xyz(core, [p[0] + 0.0, p[1] + -0.22, p[2] + 0.0]);
+        let button = [p[0] + 0.0, p[1] + -0.22, p[2] + 0.3];
+        core.target_pos = [button[0] + 0.0, button[1] + MAX_DIST, button[2] + 0.0];
+        Ok(())
+    }
+
+    fn objects(&self, core: &EnvCore) -> Objects {
+        Objects::one(core.site_pos(self.coffee.button_site), [1.0, 0.0, 0.0, 0.0])
+    }
+
+    fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
+        let obj = [obs[4], obs[5], obs[6]];
+        let tcp = core.tcp_center();
+        let tcp_to_obj = dist(obj, tcp);
+        let tcp_to_obj_init = dist(obj, core.init_tcp);
+        let obj_to_target = (core.target_pos[1] - obj[1]).abs();
+        let tcp_closed = obs[3].max(0.0);
+        let near_button = tolerance(tcp_to_obj, (0.0, 0.05), tcp_to_obj_init, Sigmoid::LongTail);
+        let button_pressed = tolerance(obj_to_target, (0.0, 0.005), MAX_DIST, Sigmoid::LongTail);
+        let mut reward = 2.0 * hamacher_product(tcp_closed, near_button);
+        if tcp_to_obj <= 0.05 {
+            reward += 8.0 * button_pressed;
+        }
+        let info = Info {
+            success: obj_to_target <= 0.02,
+            near_object: f64::from(tcp_to_obj <= 0.05),
+            grasp_success: f64::from(obs[3] > 0.0),
+            grasp_reward: near_button,
+            in_place_reward: button_pressed,
+            obj_to_target,
+            unscaled_reward: reward,
+        };
+        (reward, info)
+    }
+}

@@ -1,0 +1,207 @@
+//! PNG plots for results directories: learning curves (success or return over
+//! env steps) and success-matrix heatmaps. Text is drawn with the DejaVu Sans
+//! font Debian ships (`fonts-dejavu-core`, installed by `scripts/setup.sh`), or the
+//! TTF file named by `CRL_PLOT_FONT`.
+
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// Errors of plotting.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("no font for plot text: {0} (apt-get install fonts-dejavu-core, or set CRL_PLOT_FONT to a .ttf file)")]
+    Font(String),
+    #[error("plotting {path}: {message}")]
+    Draw { path: PathBuf, message: String },
+    #[error("nothing to plot: {0}")]
+    Empty(&'static str),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+const FONT_CANDIDATES: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+];
+
+static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+
+fn ensure_font() -> Result<()> {
+    FONT.get_or_init(|| {
+        let path = std::env::var("CRL_PLOT_FONT")
+            .ok()
+            .or_else(|| FONT_CANDIDATES.iter().find(|p| Path::new(p).exists()).map(|p| p.to_string()))
+            .ok_or_else(|| format!("none of {FONT_CANDIDATES:?} exists"))?;
+        let bytes = std::fs::read(&path).map_err(|e| format!("{path}: {e}"))?;
+        // plotters keeps fonts for the life of the process.
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{path} is not a usable TTF font"))
+    })
+    .clone()
+    .map_err(Error::Font)
+}
+
+fn draw_err(path: &Path) -> impl Fn(String) -> Error + '_ {
+    move |message| Error::Draw { path: path.to_path_buf(), message }
+}
+
+/// One named curve of (x, y) points.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A line chart of several series, written as PNG.
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    y_range: Option<(f64, f64)>,
+) -> Result<()> {
+    ensure_font()?;
+    let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).collect();
+    if all.is_empty() {
+        return Err(Error::Empty("no points in any series"));
+    }
+    let (x0, x1) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y0, y1) = y_range.unwrap_or_else(|| {
+        let (a, b) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        let pad = ((b - a) * 0.05).max(1e-9);
+        (a - pad, b + pad)
+    });
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(44)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    for (i, s) in series.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
+            .map_err(|e| err(e.to_string()))?
+            .label(s.name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart
+            .draw_series(s.points.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .map_err(|e| err(e.to_string()))?;
+    }
+    if series.len() > 1 || !series[0].name.is_empty() {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+/// A heatmap of a matrix with values in [0, 1] (NaN cells are left grey), with
+/// row and column labels and the value written in each cell.
+pub fn heatmap(
+    path: &Path,
+    title: &str,
+    row_labels: &[String],
+    col_labels: &[String],
+    values: &[Vec<f64>],
+) -> Result<()> {
+    ensure_font()?;
+    if values.is_empty() || col_labels.is_empty() {
+        return Err(Error::Empty("empty matrix"));
+    }
+    let (rows, cols) = (values.len(), col_labels.len());
+    let err = draw_err(path);
+    let cell = 64i32;
+    let (left, top) = (190i32, 60i32);
+    let width = (left + cell * cols as i32 + 20) as u32;
+    let height = (top + cell * rows as i32 + 170) as u32;
+    let root = BitMapBackend::new(path, (width.max(420), height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    root.draw(&Text::new(title.to_string(), (10, 15), ("sans-serif", 22))).map_err(|e| err(e.to_string()))?;
+    for (r, row) in values.iter().enumerate() {
+        for c in 0..cols {
+            let v = row.get(c).copied().unwrap_or(f64::NAN);
+            let color = if v.is_finite() {
+                let t = v.clamp(0.0, 1.0);
+                RGBColor((255.0 * (1.0 - t)) as u8, (90.0 + 120.0 * t) as u8, (255.0 * (1.0 - t) * 0.6 + 60.0) as u8)
+            } else {
+                RGBColor(220, 220, 220)
+            };
+            let (x, y) = (left + c as i32 * cell, top + r as i32 * cell);
+            root.draw(&Rectangle::new([(x, y), (x + cell - 2, y + cell - 2)], color.filled()))
+                .map_err(|e| err(e.to_string()))?;
+            if v.is_finite() {
+                root.draw(&Text::new(format!("{v:.2}"), (x + 14, y + 24), ("sans-serif", 16)))
+                    .map_err(|e| err(e.to_string()))?;
+            }
+        }
+        let label = row_labels.get(r).cloned().unwrap_or_default();
+        root.draw(&Text::new(label, (8, top + r as i32 * cell + 24), ("sans-serif", 14)))
+            .map_err(|e| err(e.to_string()))?;
+    }
+    for (c, label) in col_labels.iter().enumerate() {
+        let style = TextStyle::from(("sans-serif", 14).into_font()).transform(FontTransform::Rotate90);
+        root.draw(&Text::new(label.clone(), (left + c as i32 * cell + 24, top + rows as i32 * cell + 8), style))
+            .map_err(|e| err(e.to_string()))?;
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn is_png(path: &Path) -> bool {
+        std::fs::read(path).map(|b| b.len() > 1000 && b.starts_with(b"\x89PNG")).unwrap_or(false)
+    }
+
+    #[test]
+    fn line_chart_writes_a_png() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let p = dir.path().join("c.png");
+        let s = Series {
+            name: "sac".into(),
+            points: (0..10).map(|i| (i as f64 * 1e4, (i as f64 / 9.0).powi(2))).collect(),
+        };
+        line_chart(&p, "success", "env steps", "success rate", &[s], Some((0.0, 1.0))).expect("plot");
+        assert!(is_png(&p));
+    }
+
+    #[test]
+    fn heatmap_writes_a_png() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let p = dir.path().join("h.png");
+        let labels: Vec<String> = ["a", "b"].iter().map(|s| s.to_string()).collect();
+        heatmap(&p, "R", &labels, &labels, &[vec![1.0, f64::NAN], vec![0.5, 0.9]]).expect("plot");
+        assert!(is_png(&p));
+    }
+
+    #[test]
+    fn empty_input_is_an_error() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let err = line_chart(&dir.path().join("x.png"), "t", "x", "y", &[], None).unwrap_err();
+        assert!(matches!(err, Error::Empty(_)));
+    }
+}
