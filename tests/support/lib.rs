@@ -6,11 +6,14 @@ use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 use std::process::Command;
 
-/// The reference venv: `$CRL_REF_VENV` or `~/.cache/crl/ref-venv`.
+/// The reference venv, where `scripts/setup.sh` puts it: `$CRL_REF_VENV`, else
+/// `$XDG_CACHE_HOME/crl/ref-venv`, else `~/.cache/crl/ref-venv`.
 pub fn ref_venv() -> PathBuf {
     std::env::var_os("CRL_REF_VENV").map(PathBuf::from).unwrap_or_else(|| {
-        let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
-        home.join(".cache/crl/ref-venv")
+        let cache = std::env::var_os("XDG_CACHE_HOME").map(PathBuf::from).unwrap_or_else(|| {
+            std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(".")).join(".cache")
+        });
+        cache.join("crl/ref-venv")
     })
 }
 

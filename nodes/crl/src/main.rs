@@ -2,6 +2,7 @@
 //! logging; each subcommand is a function in its own module returning `Result`.
 
 mod env_cmd;
+mod plot_cmd;
 mod train_cmd;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,8 @@ enum Command {
     },
     /// Train one task from scratch with SAC or PPO (metrics, checkpoint, policy weights).
     Train(train_cmd::TrainArgs),
+    /// Plot a metric of one or more runs (metrics.jsonl) against env steps, as PNG.
+    Plot(plot_cmd::PlotArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -33,5 +36,6 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Env { command } => env_cmd::run(command),
         Command::Train(args) => train_cmd::run(args),
+        Command::Plot(args) => plot_cmd::run(args),
     }
 }
