@@ -277,9 +277,9 @@ fn scripted(a: ScriptedArgs) -> Result<()> {
 fn default_python() -> String {
     // Where scripts/setup.sh puts it.
     let venv = std::env::var("CRL_REF_VENV").map(PathBuf::from).unwrap_or_else(|_| {
-        let cache = std::env::var("XDG_CACHE_HOME").map(PathBuf::from).unwrap_or_else(|_| {
-            PathBuf::from(std::env::var("HOME").unwrap_or_else(|_| ".".into())).join(".cache")
-        });
+        let cache = std::env::var("XDG_CACHE_HOME")
+            .map(PathBuf::from)
+            .unwrap_or_else(|_| PathBuf::from(std::env::var("HOME").unwrap_or_else(|_| ".".into())).join(".cache"));
         cache.join("crl/ref-venv")
     });
     venv.join("bin/python").display().to_string()
