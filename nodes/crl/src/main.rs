@@ -2,6 +2,7 @@
 //! logging; each subcommand is a function in its own module returning `Result`.
 
 mod env_cmd;
+mod launch_config;
 mod plot_cmd;
 mod train_cmd;
 
@@ -25,6 +26,12 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Plot a metric of one or more runs (metrics.jsonl) against env steps, as PNG.
     Plot(plot_cmd::PlotArgs),
+    /// Validate launch configs (launch_configs/*.yaml) and print the resolved run.
+    CheckConfig {
+        /// Files to check.
+        #[arg(required = true)]
+        files: Vec<std::path::PathBuf>,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
@@ -37,5 +44,22 @@ fn main() -> anyhow::Result<()> {
         Command::Env { command } => env_cmd::run(command),
         Command::Train(args) => train_cmd::run(args),
         Command::Plot(args) => plot_cmd::run(args),
+        Command::CheckConfig { files } => {
+            for f in files {
+                let c = launch_config::load(&f)?;
+                println!(
+                    "{}: ok — {} on {} ({} tasks: {}), {} steps/task, seed {}, out {}",
+                    f.display(),
+                    c.method,
+                    c.algo,
+                    c.tasks.len(),
+                    c.tasks.join(" "),
+                    c.steps_per_task,
+                    c.seed,
+                    c.out
+                );
+            }
+            Ok(())
+        }
     }
 }

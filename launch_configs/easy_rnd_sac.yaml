@@ -1,0 +1,8 @@
+# The paper's Easy sequence with rnd on SAC (paper's code: 3M steps per task).
+name: easy_rnd_sac
+set: easy
+method: rnd
+algo: sac
+steps_per_task: 3000000
+seed: 0
+eval_episodes: 50

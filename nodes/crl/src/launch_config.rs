@@ -1,0 +1,124 @@
+//! Launch configurations (`launch_configs/*.yaml`): which task sequence, method,
+//! algorithm and budgets a run uses. Two stages, as in ripgrep's flags: the raw
+//! YAML (`RawLaunchConfig`, unknown fields rejected) is validated and resolved
+//! into a `LaunchConfig` before anything starts; every error names the field.
+
+use anyhow::{bail, Context, Result};
+use serde::Deserialize;
+use std::path::Path;
+
+/// Continual-learning methods (the paper's R&D and its baselines).
+pub const METHODS: [&str; 6] = ["finetune", "ewc", "pandc", "clonex", "bc", "rnd"];
+/// Online learners.
+pub const ALGOS: [&str; 2] = ["sac", "ppo"];
+/// Network options combinable with any method.
+pub const NETWORK_OPTIONS: [&str; 2] = ["crelu", "infer"];
+
+/// The YAML as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawLaunchConfig {
+    /// Run name (results go to results/<name>/ unless `out` is given).
+    pub name: String,
+    /// A named task set (`easy`, `hard`, `random`, a group, `cw10`, ...) ...
+    #[serde(default)]
+    pub set: Option<String>,
+    /// ... or an explicit list of tasks.
+    #[serde(default)]
+    pub tasks: Option<Vec<String>>,
+    pub method: String,
+    pub algo: String,
+    #[serde(default)]
+    pub network: Vec<String>,
+    pub steps_per_task: u64,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default = "default_eval_episodes")]
+    pub eval_episodes: usize,
+    #[serde(default)]
+    pub out: Option<String>,
+}
+
+fn default_eval_episodes() -> usize {
+    50
+}
+
+/// A validated configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaunchConfig {
+    pub name: String,
+    pub tasks: Vec<String>,
+    pub method: String,
+    pub algo: String,
+    pub network: Vec<String>,
+    pub steps_per_task: u64,
+    pub seed: u64,
+    pub eval_episodes: usize,
+    pub out: String,
+}
+
+fn one_of(field: &str, value: &str, allowed: &[&str]) -> Result<()> {
+    if allowed.contains(&value) {
+        Ok(())
+    } else {
+        bail!("{field}: unknown value {value:?}; expected one of {}", allowed.join(", "))
+    }
+}
+
+impl RawLaunchConfig {
+    /// Checks every field and resolves the task sequence.
+    pub fn validate(self) -> Result<LaunchConfig> {
+        if self.name.trim().is_empty() || self.name.contains('/') {
+            bail!("name: must be a non-empty file name, got {:?}", self.name);
+        }
+        let tasks: Vec<String> = match (&self.set, &self.tasks) {
+            (Some(_), Some(_)) => bail!("set, tasks: give one of them, not both"),
+            (None, None) => bail!("set, tasks: one of them is required"),
+            (Some(set), None) => metaworld::sets::resolve(set, self.seed)
+                .map_err(|e| anyhow::anyhow!("set: {e}"))?
+                .into_iter()
+                .map(String::from)
+                .collect(),
+            (None, Some(list)) => list.clone(),
+        };
+        if tasks.is_empty() {
+            bail!("tasks: the sequence is empty");
+        }
+        for (i, t) in tasks.iter().enumerate() {
+            metaworld::entry(t).map_err(|e| anyhow::anyhow!("tasks[{i}]: {e}"))?;
+        }
+        one_of("method", &self.method, &METHODS)?;
+        one_of("algo", &self.algo, &ALGOS)?;
+        if self.method == "bc" && self.algo != "ppo" {
+            bail!("method: bc is ClonEx's PPO variant; use clonex with sac");
+        }
+        for (i, n) in self.network.iter().enumerate() {
+            one_of(&format!("network[{i}]"), n, &NETWORK_OPTIONS)?;
+        }
+        if self.steps_per_task == 0 {
+            bail!("steps_per_task: must be positive");
+        }
+        if self.eval_episodes == 0 {
+            bail!("eval_episodes: must be positive");
+        }
+        let out = self.out.clone().unwrap_or_else(|| format!("results/{}", self.name));
+        Ok(LaunchConfig {
+            name: self.name,
+            tasks,
+            method: self.method,
+            algo: self.algo,
+            network: self.network,
+            steps_per_task: self.steps_per_task,
+            seed: self.seed,
+            eval_episodes: self.eval_episodes,
+            out,
+        })
+    }
+}
+
+/// Reads and validates a launch config file.
+pub fn load(path: &Path) -> Result<LaunchConfig> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let raw: RawLaunchConfig = serde_yaml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    raw.validate().with_context(|| format!("{}: invalid launch config", path.display()))
+}

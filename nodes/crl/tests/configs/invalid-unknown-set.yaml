@@ -1,0 +1,5 @@
+name: bad
+set: medium
+method: rnd
+algo: sac
+steps_per_task: 10
