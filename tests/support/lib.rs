@@ -59,3 +59,63 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> (f64, usize) {
         .map(|(i, (x, y))| ((x - y).abs(), i))
         .fold((0.0, 0), |m, d| if d.0 > m.0 { d } else { m })
 }
+
+/// Calls `$m! { test_name => "task", ... }` with every registered task, so a
+/// new task is one line here and every per-task test file picks it up.
+#[macro_export]
+macro_rules! for_each_task {
+    ($m:ident) => {
+        $m! {
+            assembly => "assembly",
+            basketball => "basketball",
+            bin_picking => "bin-picking",
+            box_close => "box-close",
+            button_press => "button-press",
+            button_press_topdown => "button-press-topdown",
+            button_press_topdown_wall => "button-press-topdown-wall",
+            button_press_wall => "button-press-wall",
+            coffee_button => "coffee-button",
+            coffee_pull => "coffee-pull",
+            coffee_push => "coffee-push",
+            dial_turn => "dial-turn",
+            disassemble => "disassemble",
+            door_close => "door-close",
+            door_lock => "door-lock",
+            door_open => "door-open",
+            door_unlock => "door-unlock",
+            drawer_close => "drawer-close",
+            drawer_open => "drawer-open",
+            faucet_close => "faucet-close",
+            faucet_open => "faucet-open",
+            hammer => "hammer",
+            hand_insert => "hand-insert",
+            handle_press => "handle-press",
+            handle_press_side => "handle-press-side",
+            handle_pull => "handle-pull",
+            handle_pull_side => "handle-pull-side",
+            lever_pull => "lever-pull",
+            peg_insert_side => "peg-insert-side",
+            peg_unplug_side => "peg-unplug-side",
+            pick_out_of_hole => "pick-out-of-hole",
+            pick_place => "pick-place",
+            pick_place_wall => "pick-place-wall",
+            plate_slide => "plate-slide",
+            plate_slide_back => "plate-slide-back",
+            plate_slide_back_side => "plate-slide-back-side",
+            plate_slide_side => "plate-slide-side",
+            push => "push",
+            push_back => "push-back",
+            push_wall => "push-wall",
+            reach => "reach",
+            reach_wall => "reach-wall",
+            shelf_place => "shelf-place",
+            soccer => "soccer",
+            stick_pull => "stick-pull",
+            stick_push => "stick-push",
+            sweep => "sweep",
+            sweep_into => "sweep-into",
+            window_close => "window-close",
+            window_open => "window-open",
+        }
+    };
+}
