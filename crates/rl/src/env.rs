@@ -51,6 +51,19 @@ pub struct PointMassConfig {
     pub start_range: f32,
     /// End the episode (terminated) on success, to exercise terminal handling.
     pub terminate_on_success: bool,
+    /// Observe the goal offset (`[x, y, gx - x, gy - y]`); without it the
+    /// observation is `[x, y, task_cue, 0]`, so tasks with different goals
+    /// conflict (the continual-learning toy problem).
+    #[serde(default = "yes")]
+    pub observe_goal: bool,
+    /// Written into the third observation slot when the goal is not observed:
+    /// a task cue, so one policy can tell tasks apart without seeing the goal.
+    #[serde(default)]
+    pub task_cue: f32,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for PointMassConfig {
@@ -62,6 +75,8 @@ impl Default for PointMassConfig {
             max_step: 0.1,
             start_range: 1.0,
             terminate_on_success: false,
+            observe_goal: true,
+            task_cue: 0.0,
         }
     }
 }
@@ -85,7 +100,11 @@ impl PointMass {
     }
     fn obs(&self) -> Vec<f32> {
         let g = self.cfg.goal;
-        vec![self.pos[0], self.pos[1], g[0] - self.pos[0], g[1] - self.pos[1]]
+        if self.cfg.observe_goal {
+            vec![self.pos[0], self.pos[1], g[0] - self.pos[0], g[1] - self.pos[1]]
+        } else {
+            vec![self.pos[0], self.pos[1], self.cfg.task_cue, 0.0]
+        }
     }
     fn dist(&self) -> f32 {
         let g = self.cfg.goal;

@@ -230,6 +230,45 @@ impl Mlp {
         self.layers.last().map(|l| l.out).unwrap_or(self.in_dim)
     }
 
+    /// Copies output head `from` onto head `to` inside the parameter vector `p`.
+    pub fn copy_head(&self, p: &mut [f32], from: usize, to: usize) {
+        assert!(from < self.n_heads && to < self.n_heads, "mlp: head out of range");
+        let (d, o) = (self.last_width(), self.out_dim);
+        p.copy_within(self.head_w + from * d * o..self.head_w + (from + 1) * d * o, self.head_w + to * d * o);
+        p.copy_within(self.head_b + from * o..self.head_b + (from + 1) * o, self.head_b + to * o);
+    }
+
+    /// Copies the trunk (hidden layers and InFeR heads) and head `src_head` of
+    /// another network with the same trunk (`src`, parameters `sp`) into this
+    /// network's parameters `p`, head `dst_head`. Errors if the trunks differ.
+    pub fn copy_from(&self, p: &mut [f32], src: &Mlp, sp: &[f32], src_head: usize, dst_head: usize) -> crate::Result<()> {
+        if src.cfg != self.cfg || src.in_dim != self.in_dim || src.out_dim != self.out_dim || src_head >= src.n_heads {
+            return Err(crate::RlError::Config(format!(
+                "mlp copy: trunks differ ({}->{:?}->{} vs {}->{:?}->{}) or head {src_head} out of range",
+                src.in_dim, src.cfg.hidden, src.out_dim, self.in_dim, self.cfg.hidden, self.out_dim
+            )));
+        }
+        for (a, b) in self.layers.iter().zip(&src.layers) {
+            p[a.w..a.w + a.in_dim * a.lin].copy_from_slice(&sp[b.w..b.w + b.in_dim * b.lin]);
+            p[a.b..a.b + a.lin].copy_from_slice(&sp[b.b..b.b + b.lin]);
+            if let (Some((ag, ab)), Some((bg, bb))) = (a.ln, b.ln) {
+                p[ag..ag + a.lin].copy_from_slice(&sp[bg..bg + b.lin]);
+                p[ab..ab + a.lin].copy_from_slice(&sp[bb..bb + b.lin]);
+            }
+        }
+        if let (Some((aw, ab)), Some((bw, bb))) = (self.aux, src.aux) {
+            let n = self.last_width() * self.cfg.infer_heads;
+            p[aw..aw + n].copy_from_slice(&sp[bw..bw + n]);
+            p[ab..ab + self.cfg.infer_heads].copy_from_slice(&sp[bb..bb + self.cfg.infer_heads]);
+        }
+        let (d, o) = (self.last_width(), self.out_dim);
+        p[self.head_w + dst_head * d * o..self.head_w + (dst_head + 1) * d * o]
+            .copy_from_slice(&sp[src.head_w + src_head * d * o..src.head_w + (src_head + 1) * d * o]);
+        p[self.head_b + dst_head * o..self.head_b + (dst_head + 1) * o]
+            .copy_from_slice(&sp[src.head_b + src_head * o..src.head_b + (src_head + 1) * o]);
+        Ok(())
+    }
+
     /// PyTorch `nn.Linear` default init: weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in));
     /// layer-norm gains 1, biases 0.
     pub fn init(&self, rng: &mut impl rand::Rng) -> Vec<f32> {

@@ -15,6 +15,7 @@ use crate::buffer::Rollout;
 use crate::linalg::resize;
 use crate::nn::{clip_grad_norm, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
+use crate::policy::{IndepGaussian, PolicyRegularizer};
 use crate::weights::{self, vector_spec, Group, Loaded};
 use crate::{Result, RlError};
 
@@ -121,6 +122,10 @@ pub struct Ppo {
     pending: Option<Pending>,
     tp: Tape,
     tv: Tape,
+    /// Extra policy loss term of a continual-learning method (EWC, BC, ...),
+    /// added at every policy step before gradient clipping; not checkpointed.
+    pub regularizer: Option<Box<dyn PolicyRegularizer>>,
+    reg_view: Option<IndepGaussian>,
 }
 
 impl Ppo {
@@ -154,6 +159,8 @@ impl Ppo {
             pending: None,
             tp: Tape::default(),
             tv: Tape::default(),
+            regularizer: None,
+            reg_view: None,
             cfg,
         })
     }
@@ -164,6 +171,11 @@ impl Ppo {
     fn log_std(&self, head: usize) -> &[f32] {
         let o = self.n_net() + head * self.act_dim;
         &self.pi[o..o + self.act_dim]
+    }
+
+    /// The policy (network + log stds) as a standalone [`IndepGaussian`].
+    pub fn policy(&self) -> Result<IndepGaussian> {
+        IndepGaussian::new(self.pi_net.clone(), self.pi.clone())
     }
 
     /// Switches the policy head.
@@ -195,6 +207,7 @@ impl Ppo {
         let nn = self.n_net();
         let head = self.task;
         let (mut sum_pg, mut sum_v, mut sum_kl, mut sum_clip, mut count) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0usize);
+        let mut sum_reg = 0.0f64;
         for _ in 0..self.cfg.epochs {
             idx.shuffle(&mut self.rng);
             for chunk in idx.chunks(self.cfg.minibatch_size) {
@@ -256,6 +269,16 @@ impl Ppo {
                 }
                 pg *= inv_b;
                 self.pi_net.backward(&self.pi[..nn], &mut self.tp, &d_mean, None, Some(&mut self.g_pi[..nn]), None);
+                if let Some(reg) = self.regularizer.as_mut() {
+                    let view = match &mut self.reg_view {
+                        Some(v) => {
+                            v.params.copy_from_slice(&self.pi);
+                            v
+                        }
+                        None => self.reg_view.insert(IndepGaussian::new(self.pi_net.clone(), self.pi.clone())?),
+                    };
+                    sum_reg += reg.add_loss_grad(view, &mut self.g_pi, &mut self.rng)? as f64;
+                }
                 if let Some(mg) = self.cfg.max_grad_norm {
                     clip_grad_norm(&mut self.g_pi, mg);
                 }
@@ -288,6 +311,7 @@ impl Ppo {
         let c = count.max(1) as f64;
         m.insert("losses/policy_loss".into(), sum_pg / c);
         m.insert("losses/value_loss".into(), sum_v / c);
+        m.insert("losses/reg_loss".into(), sum_reg / c);
         m.insert("losses/approx_kl".into(), sum_kl / (c * self.cfg.minibatch_size as f64));
         m.insert("losses/clipfrac".into(), sum_clip / (c * self.cfg.minibatch_size as f64));
         let ent: f32 = self.log_std(head).iter().map(|l| l + 0.5 + HALF_LN_2PI).sum();

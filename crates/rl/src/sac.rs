@@ -16,6 +16,7 @@ use crate::buffer::{Batch, ReplayBuffer};
 use crate::linalg::{concat_cols, resize};
 use crate::nn::{polyak, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
+use crate::policy::PolicyRegularizer;
 use crate::weights::{self, vector_spec, Group, Loaded};
 use crate::{Result, RlError};
 
@@ -126,6 +127,8 @@ pub struct SacStats {
     pub log_pi: f32,
     /// InFeR losses (actor + critics), 0 when off.
     pub infer_loss: f32,
+    /// Loss of the continual-learning regulariser on the actor, 0 when none.
+    pub reg_loss: f32,
 }
 
 #[derive(Debug, Default)]
@@ -186,6 +189,11 @@ pub struct Sac {
     pub env_steps: u64,
     /// Gradient updates done.
     pub updates: u64,
+    /// Env-step count when the current task started (warm-up is per task).
+    pub task_start_steps: u64,
+    /// Extra actor loss term of a continual-learning method (EWC, BC, ...),
+    /// added at every actor step; not part of checkpoints (its owner rebuilds it).
+    pub regularizer: Option<Box<dyn PolicyRegularizer>>,
     sc: Scratch,
 }
 
@@ -238,6 +246,8 @@ impl Sac {
             task: 0,
             env_steps: 0,
             updates: 0,
+            task_start_steps: 0,
+            regularizer: None,
             sc: Scratch::default(),
             cfg,
         })
@@ -260,6 +270,7 @@ impl Sac {
             return Err(RlError::Config(format!("task {task} >= n_heads {}", self.cfg.n_heads)));
         }
         self.task = task;
+        self.task_start_steps = self.env_steps;
         self.log_alpha[0] = self.cfg.initial_log_alpha;
         self.alpha_opt.reset();
         self.buffer.clear();
@@ -330,6 +341,9 @@ impl Sac {
             st.actor_loss = loss - infer;
             st.log_pi = log_pi;
             st.infer_loss += infer;
+            if let Some(reg) = self.regularizer.as_mut() {
+                st.reg_loss = reg.add_loss_grad(&mut self.actor, &mut self.g_actor, &mut self.rng)?;
+            }
             self.actor_opt.step(&mut self.actor.params, &self.g_actor);
 
             // Temperature step: minimise -log_alpha * (log pi + target_entropy).
@@ -348,6 +362,7 @@ impl Sac {
             ("qf1_loss", st.qf1_loss),
             ("qf2_loss", st.qf2_loss),
             ("actor_loss", st.actor_loss),
+            ("reg_loss", st.reg_loss),
             ("alpha", self.alpha()),
         ] {
             if !v.is_finite() {
@@ -523,6 +538,8 @@ struct SacState {
     rng: RngState,
     buffer_len: Option<usize>,
     buffer_cursor: usize,
+    #[serde(default)]
+    task_start_steps: u64,
 }
 
 impl Agent for Sac {
@@ -535,7 +552,7 @@ impl Agent for Sac {
     fn act(&mut self, obs: &[f32]) -> Result<Vec<f32>> {
         crate::agent::check_len("observation", obs, self.obs_dim)?;
         crate::agent::check_finite("observation", obs, self.env_steps + 1)?;
-        if self.env_steps < self.cfg.warmup_steps && self.cfg.warmup_random_actions {
+        if self.env_steps - self.task_start_steps < self.cfg.warmup_steps && self.cfg.warmup_random_actions {
             return Ok((0..self.act_dim).map(|_| self.rng.random_range(-1.0..=1.0)).collect());
         }
         self.actor.gaussian(obs, 1, self.task);
@@ -553,11 +570,13 @@ impl Agent for Sac {
         tr.validate(self.obs_dim, self.act_dim, self.env_steps + 1)?;
         self.buffer.push(tr.obs, tr.action, tr.reward, tr.next_obs, tr.terminated);
         self.env_steps += 1;
-        if self.env_steps < self.cfg.warmup_steps || self.env_steps % self.cfg.update_every_steps != 0 {
+        if self.env_steps - self.task_start_steps < self.cfg.warmup_steps
+            || self.env_steps % self.cfg.update_every_steps != 0
+        {
             return Ok(None);
         }
         let n = ((self.cfg.update_every_steps as f32) * self.cfg.utd_ratio).round().max(1.0) as usize;
-        let mut acc = [0.0f64; 8];
+        let mut acc = [0.0f64; 9];
         for _ in 0..n {
             let s = self.update()?;
             for (x, v) in acc.iter_mut().zip([
@@ -569,6 +588,7 @@ impl Agent for Sac {
                 s.alpha_loss,
                 s.log_pi,
                 s.infer_loss,
+                s.reg_loss,
             ]) {
                 *x += v as f64 / n as f64;
             }
@@ -583,6 +603,7 @@ impl Agent for Sac {
             "losses/alpha_loss",
             "losses/log_pi",
             "losses/infer_loss",
+            "losses/reg_loss",
         ]
         .iter()
         .zip(acc)
@@ -633,6 +654,7 @@ impl Agent for Sac {
             rng: RngState::capture(&self.rng),
             buffer_len: self.cfg.checkpoint_buffer.then(|| self.buffer.len()),
             buffer_cursor: self.buffer.cursor,
+            task_start_steps: self.task_start_steps,
         };
         Ok((bytes, serde_json::to_value(state)?))
     }
@@ -675,6 +697,7 @@ impl Agent for Sac {
         self.env_steps = st.env_steps;
         self.updates = st.updates;
         self.task = st.task;
+        self.task_start_steps = st.task_start_steps;
         [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t] = st.adam_t;
         self.alpha_opt.m[0] = st.alpha_m;
         self.alpha_opt.v[0] = st.alpha_v;

@@ -1,0 +1,293 @@
+//! A continual-learning run's configuration: the sequence, the method, the
+//! online algorithm, budgets, and each method's hyperparameters (defaults:
+//! the paper's code, FACTS.md §1). Validated before anything runs.
+
+use serde::{Deserialize, Serialize};
+
+use crate::distill::{DistillConfig, DistillData};
+use crate::error::{Error, Result};
+use crate::tasks::TaskSet;
+
+/// Continual-learning method.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Same networks carried over, new head per task, buffer cleared.
+    Finetune,
+    /// Fine-tuning + EWC penalty on the actor.
+    Ewc,
+    /// Progress & Compress: active column with a lateral adaptor from the
+    /// knowledge base, compressed into it by KL + online EWC.
+    Pandc,
+    /// ClonEx (SAC): BC on stored states + best-return exploration.
+    Clonex,
+    /// Plain behavioural cloning (ClonEx without the exploration; PPO).
+    Bc,
+    /// Reset & Distill.
+    Rnd,
+}
+
+impl Method {
+    /// All names, for messages.
+    pub const NAMES: [&'static str; 6] = ["finetune", "ewc", "pandc", "clonex", "bc", "rnd"];
+    /// The config name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Finetune => "finetune",
+            Method::Ewc => "ewc",
+            Method::Pandc => "pandc",
+            Method::Clonex => "clonex",
+            Method::Bc => "bc",
+            Method::Rnd => "rnd",
+        }
+    }
+    /// Parses a config name.
+    pub fn parse(s: &str) -> Result<Self> {
+        serde_json::from_value(serde_json::Value::String(s.to_string()))
+            .map_err(|_| Error::Config(format!("method: unknown {s:?}; expected one of {}", Self::NAMES.join(", "))))
+    }
+}
+
+/// Online RL algorithm.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Algo {
+    /// Soft Actor-Critic.
+    Sac,
+    /// PPO.
+    Ppo,
+}
+
+/// Network options, combinable with any method.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum NetworkOption {
+    /// Concatenated ReLU (width halved in front so layer outputs keep their width).
+    Crelu,
+    /// InFeR auxiliary heads regressing 10x the initial network's features.
+    Infer,
+}
+
+/// EWC hyperparameters.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct EwcConfig {
+    /// Replay states used for the Fisher (paper: 20k).
+    pub fisher_states: usize,
+    /// Batch of each squared gradient (paper: 20).
+    pub fisher_batch: usize,
+    /// Penalty coefficient (paper: 1.0).
+    pub coefficient: f32,
+}
+
+impl Default for EwcConfig {
+    fn default() -> Self {
+        Self { fisher_states: 20_000, fisher_batch: 20, coefficient: 1.0 }
+    }
+}
+
+/// ClonEx / BC hyperparameters.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ClonexConfig {
+    /// States stored per task with the policy's own outputs (paper: 10k).
+    pub states_per_task: usize,
+    /// BC minibatch (paper: 64).
+    pub bc_batch_size: usize,
+    /// Weight of the reverse-KL BC term.
+    pub bc_weight: f32,
+    /// Best-return exploration (SAC, ClonEx only): env steps at the start of
+    /// each later task spent trying every previous head (paper: 1e4).
+    pub exploration_steps: u64,
+}
+
+impl Default for ClonexConfig {
+    fn default() -> Self {
+        Self { states_per_task: 10_000, bc_batch_size: 64, bc_weight: 1.0, exploration_steps: 10_000 }
+    }
+}
+
+/// Progress & Compress hyperparameters.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PandcConfig {
+    /// Compression gradient steps per task (paper's code: 1e6 samples / 64).
+    pub compression_steps: usize,
+    /// Compression minibatch (paper: 64).
+    pub batch_size: usize,
+    /// Adam learning rate of the knowledge base.
+    pub lr: f32,
+    /// Online-EWC coefficient on the knowledge base.
+    pub ewc_coefficient: f32,
+    /// States for the knowledge base's Fisher.
+    pub fisher_states: usize,
+    /// Batch of each squared gradient.
+    pub fisher_batch: usize,
+    /// Online-EWC decay of the accumulated Fisher (1 = plain sum).
+    pub fisher_decay: f32,
+}
+
+impl Default for PandcConfig {
+    fn default() -> Self {
+        Self {
+            compression_steps: 15_625,
+            batch_size: 64,
+            lr: 3e-4,
+            ewc_coefficient: 1.0,
+            fisher_states: 20_000,
+            fisher_batch: 20,
+            fisher_decay: 1.0,
+        }
+    }
+}
+
+/// Everything a sequence run needs.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SequenceConfig {
+    /// Run name.
+    pub name: String,
+    /// Task names in order.
+    pub tasks: Vec<String>,
+    /// Continual-learning method.
+    pub method: Method,
+    /// Online algorithm.
+    pub algo: Algo,
+    /// Network options.
+    #[serde(default)]
+    pub network: Vec<NetworkOption>,
+    /// One actor head shared by all tasks instead of one head per task (the
+    /// paper: one per task). Tasks must then be told apart by their observations.
+    #[serde(default)]
+    pub shared_head: bool,
+    /// Env steps per task (paper: 3e6).
+    pub steps_per_task: u64,
+    /// Seed of everything (networks, exploration, goals).
+    #[serde(default)]
+    pub seed: u64,
+    /// Evaluate every this many env steps of a task (paper: 1e5).
+    #[serde(default = "default_eval_every")]
+    pub eval_every_steps: u64,
+    /// Deterministic episodes per task and evaluation (paper: 50).
+    #[serde(default = "default_eval_episodes")]
+    pub eval_episodes: usize,
+    /// SAC hyperparameters (n_heads and network options are set by the runner).
+    #[serde(default)]
+    pub sac: rl::SacConfig,
+    /// PPO hyperparameters.
+    #[serde(default)]
+    pub ppo: rl::PpoConfig,
+    /// R&D distillation.
+    #[serde(default)]
+    pub distill: DistillConfig,
+    /// EWC.
+    #[serde(default)]
+    pub ewc: EwcConfig,
+    /// ClonEx / BC.
+    #[serde(default)]
+    pub clonex: ClonexConfig,
+    /// P&C.
+    #[serde(default)]
+    pub pandc: PandcConfig,
+}
+
+fn default_eval_every() -> u64 {
+    100_000
+}
+fn default_eval_episodes() -> usize {
+    50
+}
+
+impl SequenceConfig {
+    /// Actor heads: one per task, or one shared.
+    pub fn n_heads(&self) -> usize {
+        if self.shared_head {
+            1
+        } else {
+            self.tasks.len()
+        }
+    }
+    /// The actor head of task `i`.
+    pub fn head(&self, i: usize) -> usize {
+        if self.shared_head {
+            0
+        } else {
+            i
+        }
+    }
+
+    /// A config with the paper's defaults for everything not given.
+    pub fn new(name: &str, tasks: &[&str], method: Method, algo: Algo, steps_per_task: u64) -> Self {
+        Self {
+            name: name.to_string(),
+            tasks: tasks.iter().map(|s| s.to_string()).collect(),
+            method,
+            algo,
+            network: Vec::new(),
+            shared_head: false,
+            steps_per_task,
+            seed: 0,
+            eval_every_steps: default_eval_every(),
+            eval_episodes: default_eval_episodes(),
+            sac: rl::SacConfig::default(),
+            ppo: rl::PpoConfig::default(),
+            distill: DistillConfig::default(),
+            ewc: EwcConfig::default(),
+            clonex: ClonexConfig::default(),
+            pandc: PandcConfig::default(),
+        }
+    }
+
+    /// Checks every field against the task set; errors name the field.
+    pub fn validate(&self, tasks: &dyn TaskSet) -> Result<()> {
+        if self.name.trim().is_empty() {
+            return Err(Error::Config("name: must not be empty".into()));
+        }
+        if self.tasks.is_empty() {
+            return Err(Error::Config("tasks: the sequence is empty".into()));
+        }
+        for (i, t) in self.tasks.iter().enumerate() {
+            tasks.check(t).map_err(|e| Error::Config(format!("tasks[{i}]: {e}")))?;
+        }
+        if self.steps_per_task == 0 {
+            return Err(Error::Config("steps_per_task: must be positive".into()));
+        }
+        if self.eval_episodes == 0 {
+            return Err(Error::Config("eval_episodes: must be positive".into()));
+        }
+        if self.eval_every_steps == 0 {
+            return Err(Error::Config("eval_every_steps: must be positive".into()));
+        }
+        match (self.method, self.algo) {
+            (Method::Clonex, Algo::Ppo) => {
+                return Err(Error::Config(
+                    "method: clonex's best-return exploration is SAC-only (the paper uses bc for PPO)".into(),
+                ))
+            }
+            (Method::Pandc, Algo::Ppo) => {
+                return Err(Error::Config("method: pandc is implemented for SAC (the paper reports P&C with SAC only)".into()))
+            }
+            _ => {}
+        }
+        if self.algo == Algo::Ppo && self.network.contains(&NetworkOption::Infer) {
+            return Err(Error::Config("network: infer is implemented for SAC's actor and critics".into()));
+        }
+        if self.algo == Algo::Ppo && self.distill.data == DistillData::ReplayBuffer && self.method == Method::Rnd {
+            return Err(Error::Config(
+                "distill.data: PPO has no replay buffer; use sampled_rollouts or expert_rollouts".into(),
+            ));
+        }
+        if self.method == Method::Clonex || self.method == Method::Bc {
+            if self.clonex.states_per_task == 0 || self.clonex.bc_batch_size == 0 {
+                return Err(Error::Config("clonex: states_per_task and bc_batch_size must be > 0".into()));
+            }
+        }
+        if self.method == Method::Ewc && (self.ewc.fisher_states == 0 || self.ewc.fisher_batch == 0) {
+            return Err(Error::Config("ewc: fisher_states and fisher_batch must be > 0".into()));
+        }
+        if self.method == Method::Pandc && (self.pandc.batch_size == 0 || self.pandc.fisher_batch == 0) {
+            return Err(Error::Config("pandc: batch_size and fisher_batch must be > 0".into()));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,206 @@
+//! The online learner of a run (SAC or PPO behind one type), built with the
+//! run's network options, plus the state-collection helpers methods need
+//! (replay states, policy rollouts, EWC's Fisher).
+
+use rand::seq::index::sample;
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+use rl::{Activation, Agent, GaussianPolicy, MlpConfig, PolicyRegularizer, Ppo, Sac, Squash};
+
+use crate::config::{Algo, NetworkOption, SequenceConfig};
+use crate::error::{Error, Result};
+
+/// Number of InFeR heads when the `infer` option is on.
+pub const INFER_HEADS: usize = 10;
+
+/// SAC or PPO.
+#[derive(Debug)]
+pub enum Learner {
+    /// Soft Actor-Critic.
+    Sac(Box<Sac>),
+    /// PPO.
+    Ppo(Box<Ppo>),
+}
+
+fn apply_network(mlp: &mut MlpConfig, network: &[NetworkOption]) {
+    for n in network {
+        match n {
+            NetworkOption::Crelu => mlp.activation = Activation::CRelu,
+            NetworkOption::Infer => mlp.infer_heads = INFER_HEADS,
+        }
+    }
+}
+
+impl Learner {
+    /// A fresh learner with `n_heads` actor heads.
+    pub fn build(cfg: &SequenceConfig, obs_dim: usize, act_dim: usize, n_heads: usize, seed: u64) -> Result<Self> {
+        Ok(match cfg.algo {
+            Algo::Sac => {
+                let mut c = cfg.sac.clone();
+                c.n_heads = n_heads;
+                apply_network(&mut c.actor, &cfg.network);
+                apply_network(&mut c.critic, &cfg.network);
+                Learner::Sac(Box::new(Sac::new(c, obs_dim, act_dim, seed)?))
+            }
+            Algo::Ppo => {
+                let mut c = cfg.ppo.clone();
+                c.n_heads = n_heads;
+                apply_network(&mut c.policy, &cfg.network);
+                apply_network(&mut c.value, &cfg.network);
+                Learner::Ppo(Box::new(Ppo::new(c, obs_dim, act_dim, seed)?))
+            }
+        })
+    }
+
+    /// The learner as the trainer drives it.
+    pub fn agent(&mut self) -> &mut dyn Agent {
+        match self {
+            Learner::Sac(s) => s.as_mut(),
+            Learner::Ppo(p) => p.as_mut(),
+        }
+    }
+
+    /// Read-only agent view.
+    pub fn agent_ref(&self) -> &dyn Agent {
+        match self {
+            Learner::Sac(s) => s.as_ref(),
+            Learner::Ppo(p) => p.as_ref(),
+        }
+    }
+
+    /// Switches to head `head` (resets SAC's temperature and clears its buffer).
+    pub fn set_task(&mut self, head: usize) -> Result<()> {
+        match self {
+            Learner::Sac(s) => s.set_task(head)?,
+            Learner::Ppo(p) => p.set_task(head)?,
+        }
+        Ok(())
+    }
+
+    /// Current head.
+    pub fn head(&self) -> usize {
+        match self {
+            Learner::Sac(s) => s.task,
+            Learner::Ppo(p) => p.task,
+        }
+    }
+
+    /// Installs (or removes) the method's loss term.
+    pub fn set_regularizer(&mut self, r: Option<Box<dyn PolicyRegularizer>>) {
+        match self {
+            Learner::Sac(s) => s.regularizer = r,
+            Learner::Ppo(p) => p.regularizer = r,
+        }
+    }
+
+    /// Runs `f` on the learner's policy (SAC's actor in place; PPO's policy
+    /// through a copy that is written back).
+    pub fn with_policy<R>(&mut self, f: impl FnOnce(&mut dyn GaussianPolicy) -> R) -> Result<R> {
+        match self {
+            Learner::Sac(s) => Ok(f(&mut s.actor)),
+            Learner::Ppo(p) => {
+                let mut pol = p.policy()?;
+                let r = f(&mut pol);
+                p.pi.copy_from_slice(&pol.params);
+                Ok(r)
+            }
+        }
+    }
+
+    /// A standalone copy of the policy.
+    pub fn policy_snapshot(&self) -> Result<Box<dyn GaussianPolicy>> {
+        Ok(match self {
+            Learner::Sac(s) => Box::new(s.actor.clone()),
+            Learner::Ppo(p) => Box::new(p.policy()?),
+        })
+    }
+
+    /// Up to `n` distinct replay-buffer states (SAC), uniformly; `None` for PPO.
+    pub fn replay_states(&self, n: usize, rng: &mut impl Rng) -> Option<Vec<f32>> {
+        let Learner::Sac(s) = self else { return None };
+        let len = s.buffer.len();
+        let o = self.agent_ref().obs_dim();
+        let rows: Vec<usize> = if n >= len { (0..len).collect() } else { sample(rng, len, n).into_vec() };
+        let mut out = Vec::with_capacity(rows.len() * o);
+        for r in rows {
+            out.extend_from_slice(&s.buffer.obs[r * o..(r + 1) * o]);
+        }
+        Some(out)
+    }
+
+    /// EWC's diagonal Fisher: SAC uses squared gradients of its own actor loss
+    /// on replay batches (the paper's code); PPO the squared gradients of the
+    /// policy's log-likelihood of its own samples.
+    pub fn fisher(&mut self, states: &[f32], batch: usize, rng: &mut impl Rng) -> Result<Vec<f32>> {
+        match self {
+            Learner::Sac(s) => {
+                let o = s.actor.spec.obs_dim;
+                let a = s.actor.spec.act_dim;
+                let alpha = s.alpha();
+                let mut fisher = vec![0.0f32; s.actor.params.len()];
+                let mut nb = 0usize;
+                for chunk in states.chunks(batch * o) {
+                    let b = chunk.len() / o;
+                    let eps: Vec<f32> = (0..b * a).map(|_| rng.sample(StandardNormal)).collect();
+                    s.actor_loss_grad(chunk, b, &eps, alpha)?;
+                    for (f, g) in fisher.iter_mut().zip(s.actor_grads()) {
+                        *f += g * g;
+                    }
+                    nb += 1;
+                }
+                fisher.iter_mut().for_each(|f| *f /= nb.max(1) as f32);
+                Ok(fisher)
+            }
+            Learner::Ppo(p) => {
+                let mut pol = p.policy()?;
+                Ok(crate::regularizers::loglik_fisher(&mut pol, states, p.task, batch, rng))
+            }
+        }
+    }
+}
+
+/// Runs `policy` (head `head`) on `env` until `n` observations are
+/// collected; deterministic actions or samples from the Gaussian.
+pub fn rollout_states(
+    env: &mut dyn rl::Env,
+    policy: &mut dyn GaussianPolicy,
+    head: usize,
+    n: usize,
+    deterministic: bool,
+    max_steps: usize,
+    rng: &mut impl Rng,
+) -> Result<Vec<f32>> {
+    let o = env.obs_dim();
+    let mut out = Vec::with_capacity(n * o);
+    let mut action = vec![0.0f32; env.act_dim()];
+    while out.len() < n * o {
+        let mut obs = env.reset(rng.random()).map_err(Error::Env)?;
+        for _ in 0..max_steps {
+            if out.len() >= n * o {
+                break;
+            }
+            out.extend_from_slice(&obs);
+            if deterministic {
+                policy.act_deterministic(&obs, head, &mut action);
+            } else {
+                let squash = policy.squash();
+                let (m, ls) = policy.gaussian(&obs, 1, head);
+                for j in 0..action.len() {
+                    let e: f32 = rng.sample(StandardNormal);
+                    let u = m[j] + ls[j].exp() * e;
+                    action[j] = match squash {
+                        Squash::Tanh => u.tanh(),
+                        Squash::Clip => u.clamp(-1.0, 1.0),
+                    };
+                }
+            }
+            let s = env.step(&action).map_err(Error::Env)?;
+            obs = s.obs;
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+    }
+    Ok(out)
+}

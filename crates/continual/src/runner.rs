@@ -1,0 +1,857 @@
+//! The in-process sequence runner: a task sequence, a method, an online
+//! algorithm, budgets and a seed -> a results directory. No DDS here; the
+//! coordinator node reuses the same pieces over the node graph.
+//!
+//! For each task i: prepare the learner (fresh for R&D; carried over with a
+//! new head otherwise; the method's loss term installed), train it for
+//! `steps_per_task` env steps (evaluating every `eval_every_steps`), finish
+//! the task (distil / compress / store BC states / compute the Fisher), fill
+//! row i of R by evaluating the deployable policy on every task, then write
+//! the results and a checkpoint. A stopped run resumes at the first task that
+//! has no checkpoint.
+//!
+//! Results directory:
+//! - `config.json` (the run's config), `run.json` (command, task set, versions)
+//! - `metrics.jsonl` (per-update losses and per-episode returns, CleanRL names,
+//!   with `task` and `global_step`), `eval.jsonl` (every evaluation)
+//! - `R.json`, `R.csv` (the success matrix, references, online successes)
+//! - `summary.json`, `summary.md` (the Table-1 row), `success_curves.png`, `R.png`
+//! - `checkpoint/` (state after the last finished task)
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use rl::{Agent, Env, GaussianPolicy, Metrics, RngState, Transition};
+
+use crate::config::{Algo, Method, SequenceConfig};
+use crate::distill::{DistillData, DistillSet, Distiller};
+use crate::error::{Error, Result};
+use crate::expert_buffer::{ExpertBuffer, TaskStore};
+use crate::learner::{rollout_states, Learner};
+use crate::metrics::{summarize, Summary};
+use crate::pandc::{KnowledgeBase, LateralEnv};
+use crate::regularizers::{BcRegularizer, Ewc};
+use crate::store::{self, TensorFile};
+use crate::tasks::TaskSet;
+
+/// Options of one invocation (not part of the config's identity).
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Results directory.
+    pub out_dir: PathBuf,
+    /// Results directory of a run whose online learners trained each task from
+    /// scratch (an R&D run), for R_single and the FT reference curves.
+    pub reference: Option<PathBuf>,
+    /// The command line, recorded in `run.json`.
+    pub command: String,
+    /// Print progress every this many env steps.
+    pub log_every_steps: u64,
+    /// Stop after this many tasks of this invocation (to test resuming).
+    pub stop_after_tasks: Option<usize>,
+}
+
+impl RunOptions {
+    /// Defaults for `out_dir`.
+    pub fn new(out_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            out_dir: out_dir.into(),
+            reference: None,
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+            log_every_steps: 10_000,
+            stop_after_tasks: None,
+        }
+    }
+}
+
+/// One evaluation during the run.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct EvalPoint {
+    /// Env steps since the start of the sequence.
+    pub global_step: u64,
+    /// Task being trained.
+    pub task_index: usize,
+    /// Env steps into that task.
+    pub task_step: u64,
+    /// Success of the deployable policy on every task of the sequence.
+    pub success: Vec<f64>,
+    /// Success of the online learner on the task being trained.
+    pub online: f64,
+}
+
+/// Everything the runner keeps between tasks.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct RunnerState {
+    /// Tasks finished.
+    pub completed: usize,
+    /// Env steps since the start of the sequence.
+    pub global_step: u64,
+    /// Rows of R filled so far.
+    pub rows: Vec<Vec<f64>>,
+    /// The online learner's own success at the end of each task.
+    pub online_final: Vec<f64>,
+    /// The online learner's success curve during each task (for FT).
+    pub online_curves: Vec<Vec<f64>>,
+    /// Every evaluation.
+    pub evals: Vec<EvalPoint>,
+    /// Per-task method diagnostics (distillation, compression, exploration).
+    pub task_reports: Vec<serde_json::Value>,
+    /// Runner RNG.
+    pub rng: Option<RngState>,
+    /// Lengths of metrics.jsonl / eval.jsonl at the checkpoint.
+    pub log_bytes: (u64, u64),
+    /// Wall-clock seconds spent, over all invocations.
+    pub elapsed_secs: f64,
+}
+
+/// What a finished (or stopped) run reports.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunReport {
+    /// Task names.
+    pub tasks: Vec<String>,
+    /// The success matrix rows filled.
+    pub r: Vec<Vec<f64>>,
+    /// Single-task references used.
+    pub single: Vec<Option<f64>>,
+    /// The online learner's own success at the end of each task.
+    pub online_final: Vec<f64>,
+    /// Metrics.
+    pub summary: Summary,
+    /// Tasks finished.
+    pub completed: usize,
+    /// True when every task is done.
+    pub finished: bool,
+}
+
+struct Logs {
+    metrics: std::fs::File,
+    evals: std::fs::File,
+    dir: PathBuf,
+}
+
+impl Logs {
+    fn open(dir: &Path, truncate_to: Option<(u64, u64)>) -> Result<Self> {
+        let open = |name: &str, len: Option<u64>| -> Result<std::fs::File> {
+            let p = dir.join(name);
+            let f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&p)
+                .map_err(|e| Error::io(&p, e))?;
+            if let Some(l) = len {
+                // Drop what was logged after the checkpoint (that work is redone).
+                f.set_len(l).map_err(|e| Error::io(&p, e))?;
+            }
+            Ok(f)
+        };
+        let (m, e) = match truncate_to {
+            Some((m, e)) => (Some(m), Some(e)),
+            None => (Some(0), Some(0)),
+        };
+        Ok(Self { metrics: open("metrics.jsonl", m)?, evals: open("eval.jsonl", e)?, dir: dir.to_path_buf() })
+    }
+    fn line(&mut self, eval: bool, v: &serde_json::Value) -> Result<()> {
+        let (f, name) = if eval { (&mut self.evals, "eval.jsonl") } else { (&mut self.metrics, "metrics.jsonl") };
+        writeln!(f, "{v}").map_err(|e| Error::io(&self.dir.join(name), e))
+    }
+    fn lens(&self) -> Result<(u64, u64)> {
+        let m = self.metrics.metadata().map_err(|e| Error::io(&self.dir, e))?.len();
+        let e = self.evals.metadata().map_err(|e| Error::io(&self.dir, e))?.len();
+        Ok((m, e))
+    }
+}
+
+/// A run in progress.
+struct Run<'a> {
+    cfg: &'a SequenceConfig,
+    opts: &'a RunOptions,
+    envs: Vec<Box<dyn Env>>,
+    max_steps: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    learner: Option<Learner>,
+    distiller: Option<Distiller>,
+    kb: Option<KnowledgeBase>,
+    bc: Option<ExpertBuffer>,
+    ewc: Option<(Ewc, usize)>,
+    rng: ChaCha8Rng,
+    state: RunnerState,
+    logs: Logs,
+    start: Instant,
+}
+
+/// Runs (or resumes) a sequence. See the module docs for what it writes.
+pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions) -> Result<RunReport> {
+    cfg.validate(tasks)?;
+    let out = &opts.out_dir;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let cfg_path = out.join("config.json");
+    let current = serde_json::to_value(cfg)?;
+    if cfg_path.exists() {
+        let stored: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&cfg_path).map_err(|e| Error::io(&cfg_path, e))?)?;
+        let diff = rl::checkpoint::config_diff(&stored, &current);
+        if !diff.is_empty() {
+            return Err(Error::ResumeMismatch { dir: out.clone(), diff: diff.join("; ") });
+        }
+    } else {
+        store::write_atomic(&cfg_path, serde_json::to_string_pretty(&current)?.as_bytes())?;
+    }
+    let run_json = serde_json::json!({
+        "command": opts.command,
+        "task_set": tasks.describe(),
+        "crate": concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION")),
+        "reference": opts.reference,
+    });
+    store::write_atomic(&out.join("run.json"), serde_json::to_string_pretty(&run_json)?.as_bytes())?;
+
+    let mut envs = Vec::new();
+    for t in &cfg.tasks {
+        envs.push(tasks.make(t, cfg.seed)?);
+    }
+    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].act_dim());
+    let ckpt = out.join("checkpoint");
+    let resumed = ckpt.join("runner.json").exists();
+    let state: RunnerState = if resumed {
+        serde_json::from_slice(&store::read(&ckpt.join("runner.json"))?)?
+    } else {
+        RunnerState::default()
+    };
+    let logs = Logs::open(out, resumed.then_some(state.log_bytes))?;
+    let rng = match &state.rng {
+        Some(r) => r.restore()?,
+        None => ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed_c0de),
+    };
+    let mut run = Run {
+        cfg,
+        opts,
+        envs,
+        max_steps: tasks.max_episode_steps(),
+        obs_dim,
+        act_dim,
+        learner: None,
+        distiller: None,
+        kb: None,
+        bc: None,
+        ewc: None,
+        rng,
+        state,
+        logs,
+        start: Instant::now(),
+    };
+    run.init_method_state()?;
+    if resumed {
+        run.load_checkpoint(&ckpt)?;
+        tracing::info!(completed = run.state.completed, "resumed from checkpoint");
+    }
+    let mut done_now = 0usize;
+    while run.state.completed < cfg.tasks.len() {
+        if opts.stop_after_tasks.is_some_and(|k| done_now >= k) {
+            break;
+        }
+        let i = run.state.completed;
+        run.task(i)?;
+        run.state.completed += 1;
+        done_now += 1;
+        run.save_checkpoint(&ckpt)?;
+        run.write_results()?;
+    }
+    run.write_results()
+}
+
+impl Run<'_> {
+    fn n_tasks(&self) -> usize {
+        self.cfg.tasks.len()
+    }
+
+    /// Structures that live across tasks, freshly initialised.
+    fn init_method_state(&mut self) -> Result<()> {
+        let n = self.cfg.n_heads();
+        let seed = self.cfg.seed;
+        match self.cfg.method {
+            Method::Rnd => {
+                // The offline actor has the online actor's architecture with one head per task.
+                let offline = Learner::build(self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0ff1_1e)?.policy_snapshot()?;
+                let default_batch = if self.cfg.algo == Algo::Sac { 128 } else { 512 };
+                self.distiller = Some(Distiller::new(self.cfg.distill.clone(), offline, default_batch)?);
+            }
+            Method::Pandc => {
+                let Learner::Sac(s) = Learner::build(self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)? else {
+                    return Err(Error::Config("pandc needs SAC".into()));
+                };
+                self.kb = Some(KnowledgeBase { kb: s.actor.clone(), ewc: None });
+            }
+            Method::Clonex | Method::Bc => {
+                self.bc = Some(ExpertBuffer::new(self.obs_dim, self.act_dim, self.cfg.clonex.states_per_task));
+            }
+            Method::Finetune | Method::Ewc => {}
+        }
+        Ok(())
+    }
+
+    fn learner_obs_dim(&self) -> usize {
+        match &self.kb {
+            Some(kb) => self.obs_dim + kb.feature_dim(),
+            None => self.obs_dim,
+        }
+    }
+
+    /// Builds or switches the learner for task `i` and installs the method's term.
+    fn prepare(&mut self, i: usize) -> Result<()> {
+        let n = self.cfg.n_heads();
+        let cfg = self.cfg;
+        if cfg.method == Method::Rnd {
+            // Reset: a fresh online actor and critic for every task.
+            self.learner = Some(Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))?);
+        } else {
+            if self.learner.is_none() {
+                self.learner = Some(Learner::build(cfg, self.learner_obs_dim(), self.act_dim, n, cfg.seed.wrapping_add(1))?);
+            }
+            let l = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+            l.set_task(cfg.head(i))?;
+        }
+        let reg: Option<Box<dyn rl::PolicyRegularizer>> = match cfg.method {
+            Method::Ewc => self.ewc.as_ref().map(|(e, _)| Box::new(e.clone()) as Box<dyn rl::PolicyRegularizer>),
+            Method::Clonex | Method::Bc => self.bc.as_ref().filter(|b| !b.is_empty()).map(|b| {
+                Box::new(BcRegularizer::new(b.clone(), cfg.clonex.bc_batch_size, cfg.clonex.bc_weight))
+                    as Box<dyn rl::PolicyRegularizer>
+            }),
+            _ => None,
+        };
+        if let Some(l) = self.learner.as_mut() {
+            l.set_regularizer(reg);
+        }
+        Ok(())
+    }
+
+    /// ClonEx's best-return exploration: at the start of task i > 0, run each
+    /// previous head for an equal share of `exploration_steps` (whole
+    /// episodes, transitions go to the replay buffer), pick the head with the
+    /// best mean discounted return and start head i from it.
+    fn explore_best_head(&mut self, i: usize) -> Result<serde_json::Value> {
+        let budget = self.cfg.clonex.exploration_steps;
+        let Some(Learner::Sac(sac)) = self.learner.as_mut() else { return Ok(serde_json::Value::Null) };
+        if i == 0 || budget == 0 || self.cfg.shared_head {
+            return Ok(serde_json::Value::Null);
+        }
+        let env = self.envs[i].as_mut();
+        let gamma = sac.cfg.gamma as f64;
+        let per_head = (budget / i as u64).max(1);
+        let mut returns = Vec::new();
+        for k in 0..i {
+            sac.task = k;
+            let (mut steps, mut total, mut episodes) = (0u64, 0.0f64, 0usize);
+            while steps < per_head {
+                let mut obs = env.reset(self.rng.random()).map_err(Error::Env)?;
+                let (mut ret, mut disc) = (0.0f64, 1.0f64);
+                loop {
+                    let a = sac.act(&obs)?;
+                    let s = env.step(&a).map_err(Error::Env)?;
+                    Transition {
+                        obs: &obs,
+                        action: &a,
+                        reward: s.reward,
+                        next_obs: &s.obs,
+                        terminated: s.terminated,
+                        truncated: s.truncated,
+                    }
+                    .validate(sac.actor.spec.obs_dim, sac.actor.spec.act_dim, sac.env_steps + 1)?;
+                    // Straight into the buffer: no updates with a borrowed head.
+                    sac.buffer.push(&obs, &a, s.reward, &s.obs, s.terminated);
+                    sac.env_steps += 1;
+                    steps += 1;
+                    ret += disc * s.reward as f64;
+                    disc *= gamma;
+                    obs = s.obs;
+                    if s.terminated || s.truncated {
+                        break;
+                    }
+                }
+                total += ret;
+                episodes += 1;
+            }
+            returns.push(total / episodes.max(1) as f64);
+        }
+        let best = returns
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(k, _)| k)
+            .unwrap_or(0);
+        sac.actor.copy_head(best, i);
+        sac.task = i;
+        tracing::info!(task = i, best_head = best, ?returns, "clonex best-return exploration");
+        Ok(serde_json::json!({"best_head": best, "discounted_returns": returns, "steps": per_head * i as u64}))
+    }
+
+    /// Success of the deployable policy (offline actor, knowledge base, or the
+    /// learner itself) on every task, head j for task j.
+    fn eval_all(&mut self) -> Result<Vec<f64>> {
+        let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
+        let mut snapshot;
+        let policy: &mut dyn GaussianPolicy = match self.cfg.method {
+            Method::Rnd => self.distiller.as_mut().ok_or_else(|| Error::State("no distiller".into()))?.offline.as_mut(),
+            Method::Pandc => &mut self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?.kb,
+            _ => {
+                snapshot = self.learner.as_ref().ok_or_else(|| Error::State("no learner".into()))?.policy_snapshot()?;
+                snapshot.as_mut()
+            }
+        };
+        let mut out = Vec::with_capacity(self.envs.len());
+        for (j, env) in self.envs.iter_mut().enumerate() {
+            let h = self.cfg.head(j);
+            let r = rl::evaluate(env.as_mut(), &mut |o, a| policy.act_deterministic(o, h, a), eps, seed, max_steps)?;
+            out.push(r.success_rate);
+        }
+        Ok(out)
+    }
+
+    /// Success of the online learner on task i (its current head).
+    fn eval_online(&mut self, i: usize) -> Result<f64> {
+        let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
+        let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+        let agent = learner.agent();
+        let env = self.envs[i].as_mut();
+        let r = match self.kb.as_mut() {
+            Some(kb) => {
+                let mut lat = LateralEnv::new(env, kb);
+                rl::evaluate(&mut lat, &mut |o, a| agent.act_deterministic(o, a), eps, seed, max_steps)?
+            }
+            None => rl::evaluate(env, &mut |o, a| agent.act_deterministic(o, a), eps, seed, max_steps)?,
+        };
+        Ok(r.success_rate)
+    }
+
+    fn evaluate_point(&mut self, i: usize, task_step: u64) -> Result<f64> {
+        let success = self.eval_all()?;
+        let online = self.eval_online(i)?;
+        let p = EvalPoint { global_step: self.state.global_step, task_index: i, task_step, success, online };
+        tracing::info!(task = %self.cfg.tasks[i], task_step, online, deployable = ?p.success, "eval");
+        self.logs.line(true, &serde_json::to_value(&p)?)?;
+        self.state.evals.push(p);
+        Ok(online)
+    }
+
+    /// Trains task `i` and finishes it (method step, row i of R).
+    fn task(&mut self, i: usize) -> Result<()> {
+        let name = self.cfg.tasks[i].clone();
+        tracing::info!(task = %name, index = i, method = self.cfg.method.name(), "task start");
+        self.prepare(i)?;
+        let mut report = serde_json::Map::new();
+        report.insert("task".into(), name.clone().into());
+        if self.cfg.method == Method::Clonex {
+            report.insert("exploration".into(), self.explore_best_head(i)?);
+        }
+        let budget = self.cfg.steps_per_task;
+        let task_start = self.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
+        let global_start = self.state.global_step;
+        let mut curve = Vec::new();
+        let mut next_eval = self.cfg.eval_every_steps;
+        let mut next_log = self.opts.log_every_steps.max(1);
+        let t0 = Instant::now();
+        let (mut ep_ret, mut ep_len, mut ep_success) = (0.0f64, 0u64, false);
+        let mut recent: Vec<bool> = Vec::new();
+        let mut obs: Option<Vec<f32>> = None;
+        loop {
+            let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+            let task_step = learner.agent_ref().env_steps() - task_start;
+            if task_step >= budget {
+                break;
+            }
+            let env = self.envs[i].as_mut();
+            let mut lat;
+            let env: &mut dyn Env = match self.kb.as_mut() {
+                Some(kb) => {
+                    lat = LateralEnv::new(env, kb);
+                    &mut lat
+                }
+                None => env,
+            };
+            let o = match obs.take() {
+                Some(o) => o,
+                None => env.reset(self.rng.random()).map_err(Error::Env)?,
+            };
+            let agent = learner.agent();
+            let action = agent.act(&o)?;
+            let s = env.step(&action).map_err(Error::Env)?;
+            let m = agent.observe(&Transition {
+                obs: &o,
+                action: &action,
+                reward: s.reward,
+                next_obs: &s.obs,
+                terminated: s.terminated,
+                truncated: s.truncated,
+            })?;
+            self.state.global_step = global_start + task_step + 1;
+            let step = task_step + 1;
+            if let Some(m) = m {
+                self.log_metrics(i, m, t0, step)?;
+            }
+            ep_ret += s.reward as f64;
+            ep_len += 1;
+            ep_success |= s.success;
+            if s.terminated || s.truncated {
+                let mut m = Metrics::new();
+                m.insert("charts/episodic_return".into(), ep_ret);
+                m.insert("charts/episodic_length".into(), ep_len as f64);
+                m.insert("charts/success".into(), ep_success as u8 as f64);
+                self.log_metrics(i, m, t0, step)?;
+                recent.push(ep_success);
+                if recent.len() > 20 {
+                    recent.remove(0);
+                }
+                (ep_ret, ep_len, ep_success) = (0.0, 0, false);
+                if step >= next_eval && step < budget {
+                    curve.push(self.evaluate_point(i, step)?);
+                    while next_eval <= step {
+                        next_eval += self.cfg.eval_every_steps;
+                    }
+                }
+            } else {
+                obs = Some(s.obs);
+            }
+            if step >= next_log {
+                next_log += self.opts.log_every_steps.max(1);
+                let sr = recent.iter().filter(|x| **x).count() as f64 / recent.len().max(1) as f64;
+                let sps = step as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+                tracing::info!(task = %name, step, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+            }
+        }
+        // End of the task: the online learner's own success, then the method's step.
+        let online = self.evaluate_point(i, budget)?;
+        curve.push(online);
+        self.state.online_final.push(online);
+        self.state.online_curves.push(curve);
+        let finish = self.finish_task(i)?;
+        report.insert("finish".into(), finish);
+        let row = self.eval_all()?;
+        tracing::info!(task = %name, online, row = ?row, "row of R");
+        let mut p = self.state.evals.last().cloned().ok_or_else(|| Error::State("no eval".into()))?;
+        p.success = row.clone();
+        self.logs.line(true, &serde_json::json!({"row": i, "global_step": p.global_step, "success": row}))?;
+        self.state.rows.push(row);
+        report.insert("seconds".into(), t0.elapsed().as_secs_f64().into());
+        self.state.task_reports.push(serde_json::Value::Object(report));
+        if let Some(Learner::Sac(s)) = self.learner.as_mut() {
+            // The next task starts with an empty buffer anyway; keep checkpoints small.
+            s.buffer.clear();
+        }
+        if self.cfg.method == Method::Rnd {
+            self.learner = None;
+        }
+        Ok(())
+    }
+
+    fn log_metrics(&mut self, i: usize, m: Metrics, t0: Instant, step: u64) -> Result<()> {
+        let mut obj = serde_json::Map::new();
+        obj.insert("global_step".into(), self.state.global_step.into());
+        obj.insert("task".into(), self.cfg.tasks[i].clone().into());
+        obj.insert("task_index".into(), i.into());
+        obj.insert("charts/SPS".into(), serde_json::json!(step as f64 / t0.elapsed().as_secs_f64().max(1e-9)));
+        for (k, v) in m {
+            obj.insert(k, serde_json::json!(v));
+        }
+        self.logs.line(false, &serde_json::Value::Object(obj))
+    }
+
+    /// States of task i for the method's end-of-task step.
+    fn task_states(&mut self, i: usize, n: usize, source: DistillData) -> Result<Vec<f32>> {
+        let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+        let (deterministic, replay) = match source {
+            DistillData::ReplayBuffer => (false, true),
+            DistillData::ExpertRollouts => (true, false),
+            DistillData::SampledRollouts => (false, false),
+        };
+        if replay {
+            if let Some(s) = learner.replay_states(n, &mut self.rng) {
+                if !s.is_empty() {
+                    return Ok(s);
+                }
+            }
+        }
+        let head = learner.head();
+        let mut policy = learner.policy_snapshot()?;
+        rollout_states(self.envs[i].as_mut(), policy.as_mut(), head, n, deterministic, self.max_steps, &mut self.rng)
+    }
+
+    fn finish_task(&mut self, i: usize) -> Result<serde_json::Value> {
+        let cfg = self.cfg;
+        Ok(match cfg.method {
+            Method::Finetune => serde_json::Value::Null,
+            Method::Rnd => {
+                let states = self.task_states(i, cfg.distill.data_size, cfg.distill.data)?;
+                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                let distiller = self.distiller.as_mut().ok_or_else(|| Error::State("no distiller".into()))?;
+                let rng = &mut self.rng;
+                let head = cfg.head(i);
+                let stats = learner.with_policy(|online| -> Result<_> {
+                    let data = DistillSet::label(online, 0, states);
+                    distiller.distill(online, 0, i, head, &data, rng)
+                })??;
+                tracing::info!(task = i, ?stats, "distilled");
+                serde_json::to_value(stats)?
+            }
+            Method::Ewc => {
+                let source = if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                let states = self.task_states(i, cfg.ewc.fisher_states, source)?;
+                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                let f_new = learner.fisher(&states, cfg.ewc.fisher_batch, &mut self.rng)?;
+                let anchor = learner.policy_snapshot()?.params().to_vec();
+                // Fisher averaged over the tasks so far; anchor = parameters after the last task.
+                let (fisher, tasks) = match self.ewc.take() {
+                    Some((e, k)) => {
+                        let f = e.fisher.iter().zip(&f_new).map(|(a, b)| (a * k as f32 + b) / (k + 1) as f32).collect();
+                        (f, k + 1)
+                    }
+                    None => (f_new, 1),
+                };
+                let mean_f = fisher.iter().map(|x: &f32| f64::from(*x)).sum::<f64>() / fisher.len().max(1) as f64;
+                self.ewc = Some((Ewc { fisher, anchor, coefficient: cfg.ewc.coefficient }, tasks));
+                serde_json::json!({"fisher_states": states.len() / self.obs_dim, "mean_fisher": mean_f})
+            }
+            Method::Clonex | Method::Bc => {
+                let source = if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                let states = self.task_states(i, cfg.clonex.states_per_task, source)?;
+                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                let head = learner.head();
+                let data = learner.with_policy(|p| DistillSet::label(p, head, states))?;
+                let n = data.obs.len() / self.obs_dim;
+                let bc = self.bc.as_mut().ok_or_else(|| Error::State("no BC buffer".into()))?;
+                bc.insert(TaskStore { task: i, head, obs: data.obs, mean: data.mean, log_std: data.log_std })?;
+                serde_json::json!({"bc_states": n})
+            }
+            Method::Pandc => {
+                let Some(Learner::Sac(active)) = self.learner.as_mut() else {
+                    return Err(Error::State("pandc: no active column".into()));
+                };
+                let kb = self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?;
+                let st = kb.compress(active, cfg.head(i), &cfg.pandc, &mut self.rng)?;
+                tracing::info!(task = i, ?st, "compressed");
+                serde_json::to_value(st)?
+            }
+        })
+    }
+
+    fn save_checkpoint(&mut self, dir: &Path) -> Result<()> {
+        let tmp = dir.with_extension("partial");
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        if let Some(l) = self.learner.as_ref() {
+            let (bytes, json) = l.agent_ref().save_state()?;
+            store::write_atomic(&tmp.join("learner.safetensors"), &bytes)?;
+            store::write_atomic(&tmp.join("learner.json"), serde_json::to_string(&json)?.as_bytes())?;
+        }
+        let mut extra = TensorFile::default();
+        if let Some(d) = &self.distiller {
+            store::write_atomic(&tmp.join("offline.safetensors"), &d.offline.to_safetensors()?)?;
+            store::add_buffer(&mut extra, "expert", &d.expert);
+        }
+        if let Some(kb) = &self.kb {
+            store::write_atomic(&tmp.join("kb.safetensors"), &kb.kb.to_safetensors()?)?;
+            if let Some(e) = &kb.ewc {
+                extra.add("kb_ewc.fisher", vec![e.fisher.len()], &e.fisher);
+                extra.add("kb_ewc.anchor", vec![e.anchor.len()], &e.anchor);
+            }
+        }
+        if let Some(b) = &self.bc {
+            store::add_buffer(&mut extra, "bc", b);
+        }
+        if let Some((e, k)) = &self.ewc {
+            extra.add("ewc.fisher", vec![e.fisher.len()], &e.fisher);
+            extra.add("ewc.anchor", vec![e.anchor.len()], &e.anchor);
+            extra.meta.insert("ewc.tasks".into(), k.to_string());
+        }
+        extra.write(&tmp.join("extra.safetensors"))?;
+        self.state.rng = Some(RngState::capture(&self.rng));
+        self.state.log_bytes = self.logs.lens()?;
+        self.state.elapsed_secs += self.start.elapsed().as_secs_f64();
+        self.start = Instant::now();
+        store::write_atomic(&tmp.join("runner.json"), serde_json::to_string(&self.state)?.as_bytes())?;
+        // Swap directories so a crash never leaves a mixed checkpoint.
+        let old = dir.with_extension("old");
+        let _ = std::fs::remove_dir_all(&old);
+        if dir.exists() {
+            std::fs::rename(dir, &old).map_err(|e| Error::io(dir, e))?;
+        }
+        std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
+        let _ = std::fs::remove_dir_all(&old);
+        Ok(())
+    }
+
+    fn load_checkpoint(&mut self, dir: &Path) -> Result<()> {
+        let cfg = self.cfg;
+        let extra_bytes = store::read(&dir.join("extra.safetensors"))?;
+        let extra = rl::weights::Loaded::parse(&extra_bytes)?;
+        if let Some(d) = self.distiller.as_mut() {
+            d.offline.load_safetensors(&store::read(&dir.join("offline.safetensors"))?)?;
+            d.expert = store::load_buffer(&extra, "expert")?;
+            d.heads_done = (0..self.state.completed).collect();
+        }
+        if let Some(kb) = self.kb.as_mut() {
+            kb.kb.load_safetensors(&store::read(&dir.join("kb.safetensors"))?)?;
+            if self.state.completed > 0 {
+                kb.ewc = Some(Ewc {
+                    fisher: store::vector(&extra, "kb_ewc.fisher")?,
+                    anchor: store::vector(&extra, "kb_ewc.anchor")?,
+                    coefficient: cfg.pandc.ewc_coefficient,
+                });
+            }
+        }
+        if self.bc.is_some() {
+            self.bc = Some(store::load_buffer(&extra, "bc")?);
+        }
+        if cfg.method == Method::Ewc && self.state.completed > 0 {
+            let k: usize = extra.meta("ewc.tasks")?.parse().map_err(|_| Error::State("ewc.tasks".into()))?;
+            self.ewc = Some((
+                Ewc {
+                    fisher: store::vector(&extra, "ewc.fisher")?,
+                    anchor: store::vector(&extra, "ewc.anchor")?,
+                    coefficient: cfg.ewc.coefficient,
+                },
+                k,
+            ));
+        }
+        if dir.join("learner.safetensors").exists() && cfg.method != Method::Rnd {
+            let mut l = Learner::build(cfg, self.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))?;
+            let json: serde_json::Value = serde_json::from_slice(&store::read(&dir.join("learner.json"))?)?;
+            l.agent().load_state(&store::read(&dir.join("learner.safetensors"))?, &json)?;
+            self.learner = Some(l);
+        }
+        Ok(())
+    }
+
+    /// Reference successes and curves: another run's online learners, or this
+    /// run's own when they trained from scratch (R&D).
+    fn references(&self) -> Result<(Vec<Option<f64>>, Vec<Option<Vec<f64>>>)> {
+        let n = self.n_tasks();
+        if let Some(dir) = &self.opts.reference {
+            let p = dir.join("R.json");
+            let v: serde_json::Value = serde_json::from_slice(&store::read(&p)?)?;
+            let names: Vec<String> = serde_json::from_value(v["tasks"].clone())?;
+            let finals: Vec<f64> = serde_json::from_value(v["online_final"].clone())?;
+            let curves: Vec<Vec<f64>> = serde_json::from_value(v["online_curves"].clone())?;
+            let find = |t: &str| names.iter().position(|x| x == t);
+            return Ok((
+                self.cfg.tasks.iter().map(|t| find(t).and_then(|k| finals.get(k).copied())).collect(),
+                self.cfg.tasks.iter().map(|t| find(t).and_then(|k| curves.get(k).cloned())).collect(),
+            ));
+        }
+        if self.cfg.method == Method::Rnd {
+            let s = &self.state;
+            return Ok((
+                (0..n).map(|k| s.online_final.get(k).copied()).collect(),
+                (0..n).map(|k| s.online_curves.get(k).cloned()).collect(),
+            ));
+        }
+        Ok((vec![None; n], vec![None; n]))
+    }
+
+    fn write_results(&mut self) -> Result<RunReport> {
+        let out = self.opts.out_dir.clone();
+        let (single, ref_curves) = self.references()?;
+        let s = &self.state;
+        let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
+        let report = RunReport {
+            tasks: self.cfg.tasks.clone(),
+            r: s.rows.clone(),
+            single: single.clone(),
+            online_final: s.online_final.clone(),
+            summary: summary.clone(),
+            completed: s.completed,
+            finished: s.completed == self.n_tasks(),
+        };
+        let rjson = serde_json::json!({
+            "tasks": self.cfg.tasks,
+            "R": s.rows,
+            "R_single": single,
+            "online_final": s.online_final,
+            "online_curves": s.online_curves,
+            "task_reports": s.task_reports,
+            "completed": s.completed,
+        });
+        store::write_atomic(&out.join("R.json"), serde_json::to_string_pretty(&rjson)?.as_bytes())?;
+        let mut csv = format!("after\\task,{}\n", self.cfg.tasks.join(","));
+        for (i, row) in s.rows.iter().enumerate() {
+            let cells: Vec<String> = row.iter().map(|v| format!("{v:.3}")).collect();
+            csv.push_str(&format!("{},{}\n", self.cfg.tasks[i], cells.join(",")));
+        }
+        store::write_atomic(&out.join("R.csv"), csv.as_bytes())?;
+        let sj = serde_json::json!({
+            "name": self.cfg.name,
+            "method": self.cfg.method.name(),
+            "algo": self.cfg.algo,
+            "network": self.cfg.network,
+            "tasks": self.cfg.tasks,
+            "steps_per_task": self.cfg.steps_per_task,
+            "seed": self.cfg.seed,
+            "completed": s.completed,
+            "elapsed_secs": s.elapsed_secs + self.start.elapsed().as_secs_f64(),
+            "summary": summary,
+        });
+        store::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&sj)?.as_bytes())?;
+        store::write_atomic(&out.join("summary.md"), table_row(self.cfg, &summary, s.completed).as_bytes())?;
+        if !s.evals.is_empty() {
+            let series: Vec<report::Series> = self
+                .cfg
+                .tasks
+                .iter()
+                .enumerate()
+                .map(|(j, t)| report::Series {
+                    name: t.clone(),
+                    points: s.evals.iter().map(|p| (p.global_step as f64, p.success[j])).collect(),
+                })
+                .collect();
+            report::line_chart(
+                &out.join("success_curves.png"),
+                &format!("{}: {} / {:?} (deployable policy)", self.cfg.name, self.cfg.method.name(), self.cfg.algo),
+                "env steps (sequence)",
+                "success rate",
+                &series,
+                Some((-0.02, 1.02)),
+            )?;
+        }
+        if !s.rows.is_empty() {
+            let n = self.n_tasks();
+            let mut vals = s.rows.clone();
+            vals.resize(n, vec![f64::NAN; n]);
+            let rows: Vec<String> = self.cfg.tasks.iter().map(|t| format!("after {t}")).collect();
+            report::heatmap(
+                &out.join("R.png"),
+                &format!("R: {} / {:?}", self.cfg.method.name(), self.cfg.algo),
+                &rows,
+                &self.cfg.tasks,
+                &vals,
+            )?;
+        }
+        Ok(report)
+    }
+}
+
+fn fmt(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into())
+}
+
+/// A Markdown Table-1 row (average success, NT, forgetting, FT).
+pub fn table_row(cfg: &SequenceConfig, s: &Summary, completed: usize) -> String {
+    let net = if cfg.network.is_empty() {
+        String::new()
+    } else {
+        format!(" + {}", cfg.network.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join("+"))
+    };
+    format!(
+        "| method | algo | tasks done | avg success | NT | forgetting | FT |\n|---|---|---|---|---|---|---|\n| {}{} | {:?} | {}/{} | {} | {} | {} | {} |\n",
+        cfg.method.name(),
+        net,
+        cfg.algo,
+        completed,
+        cfg.tasks.len(),
+        fmt(s.average_success),
+        fmt(s.negative_transfer),
+        fmt(s.forgetting),
+        fmt(s.forward_transfer),
+    )
+}

@@ -1,0 +1,198 @@
+//! The continual-learning runner on the built-in two-task toy problem
+//! (`ToyTasks`: a point mass that does not see its goal; toy-a and toy-b need
+//! opposite actions from the same states). Deterministic seeds throughout.
+
+use continual::{run_sequence, Algo, Method, RunOptions, SequenceConfig, ToyTasks};
+use rl::MlpConfig;
+
+fn toy_config(method: Method) -> SequenceConfig {
+    let mut c = SequenceConfig::new("toy", &["toy-a", "toy-b"], method, Algo::Sac, 4_000);
+    c.seed = 7;
+    // One shared head: the tasks differ only in the observation cue, so
+    // forgetting cannot hide behind a per-task head.
+    c.shared_head = true;
+    c.eval_every_steps = 2_000;
+    c.eval_episodes = 20;
+    c.sac.actor = MlpConfig::relu(&[64, 64]);
+    c.sac.critic = MlpConfig::relu(&[64, 64]);
+    c.sac.warmup_steps = 500;
+    c.sac.update_every_steps = 50;
+    c.sac.buffer_size = 20_000;
+    c.sac.target_entropy = None;
+    c.distill.data_size = 4_000;
+    c.distill.expert_states_per_task = 1_000;
+    c.clonex.states_per_task = 1_000;
+    c.clonex.exploration_steps = 500;
+    c.ewc.fisher_states = 2_000;
+    c.pandc.compression_steps = 1_000;
+    c.pandc.fisher_states = 2_000;
+    c
+}
+
+/// Fine-tuning measurably forgets toy-a after learning toy-b; R&D keeps it.
+/// Would fail if distillation or the expert-buffer BC term were broken.
+#[test]
+fn finetune_forgets_and_rnd_does_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let ft = run_sequence(&toy_config(Method::Finetune), &ToyTasks, &RunOptions::new(dir.path().join("ft"))).unwrap();
+    let rnd = run_sequence(&toy_config(Method::Rnd), &ToyTasks, &RunOptions::new(dir.path().join("rnd"))).unwrap();
+    eprintln!("finetune R = {:?}\nrnd R = {:?}", ft.r, rnd.r);
+    eprintln!("finetune {:?}\nrnd {:?}", ft.summary, rnd.summary);
+    // Both learned each task when it was current.
+    assert!(ft.r[0][0] >= 0.8 && ft.r[1][1] >= 0.8, "finetune did not learn: {:?}", ft.r);
+    assert!(rnd.r[0][0] >= 0.8 && rnd.r[1][1] >= 0.8, "rnd did not learn: {:?}", rnd.r);
+    // Fine-tuning forgets toy-a ...
+    let f_ft = ft.summary.forgetting.unwrap();
+    assert!(f_ft >= 0.5, "fine-tuning forgetting {f_ft}");
+    // ... R&D does not.
+    let f_rnd = rnd.summary.forgetting.unwrap();
+    assert!(f_rnd <= 0.1, "R&D forgetting {f_rnd}");
+    assert!(rnd.r[1][0] >= 0.8);
+    // R&D's own online learners give R_single, so NT is defined.
+    assert!(rnd.summary.negative_transfer.unwrap().abs() <= 0.2);
+    for f in ["config.json", "run.json", "metrics.jsonl", "eval.jsonl", "R.json", "R.csv", "summary.json", "summary.md", "success_curves.png", "R.png"] {
+        assert!(dir.path().join("rnd").join(f).exists(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("rnd/R.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+}
+
+/// The same R&D run without the expert-buffer BC term forgets toy-a: the
+/// term, not luck, is what keeps it.
+#[test]
+fn rnd_without_bc_forgets() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = toy_config(Method::Rnd);
+    c.distill.bc_weight = 0.0;
+    let r = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path())).unwrap();
+    eprintln!("rnd without BC: R = {:?}", r.r);
+    assert!(r.r[0][0] >= 0.8 && r.r[1][1] >= 0.8, "{:?}", r.r);
+    assert!(r.summary.forgetting.unwrap() >= 0.5, "forgetting {:?}", r.summary.forgetting);
+}
+
+/// A run stopped after the first task and resumed gives the same R, the same
+/// offline weights and the same logs as a run straight through.
+#[test]
+fn resume_after_a_task_matches_a_straight_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = toy_config(Method::Rnd);
+    let straight = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("a"))).unwrap();
+    let mut o = RunOptions::new(dir.path().join("b"));
+    o.stop_after_tasks = Some(1);
+    let first = run_sequence(&c, &ToyTasks, &o).unwrap();
+    assert_eq!(first.completed, 1);
+    assert!(!first.finished);
+    o.stop_after_tasks = None;
+    let resumed = run_sequence(&c, &ToyTasks, &o).unwrap();
+    assert!(resumed.finished);
+    assert_eq!(straight.r, resumed.r);
+    let read = |p: &str| std::fs::read(dir.path().join(p)).unwrap();
+    assert_eq!(read("a/checkpoint/offline.safetensors"), read("b/checkpoint/offline.safetensors"));
+    assert_eq!(read("a/eval.jsonl"), read("b/eval.jsonl"));
+    let strip = |b: Vec<u8>| -> Vec<String> {
+        // SPS is wall-clock; everything else must match line for line.
+        String::from_utf8(b)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("charts/SPS");
+                v.to_string()
+            })
+            .collect()
+    };
+    assert_eq!(strip(read("a/metrics.jsonl")), strip(read("b/metrics.jsonl")));
+}
+
+/// A fine-tuning run resumes its carried-over learner too.
+#[test]
+fn finetune_resume_matches() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = toy_config(Method::Ewc);
+    c.steps_per_task = 2_000;
+    let straight = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("a"))).unwrap();
+    let mut o = RunOptions::new(dir.path().join("b"));
+    o.stop_after_tasks = Some(1);
+    run_sequence(&c, &ToyTasks, &o).unwrap();
+    o.stop_after_tasks = None;
+    let resumed = run_sequence(&c, &ToyTasks, &o).unwrap();
+    assert_eq!(straight.r, resumed.r);
+}
+
+/// Every method (and the network options) runs end to end on the toy tasks
+/// and fills R.
+#[test]
+fn every_method_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: Vec<(Method, Algo, Vec<continual::NetworkOption>)> = vec![
+        (Method::Ewc, Algo::Sac, vec![]),
+        (Method::Clonex, Algo::Sac, vec![]),
+        (Method::Clonex, Algo::Sac, vec![continual::NetworkOption::Crelu]),
+        (Method::Clonex, Algo::Sac, vec![continual::NetworkOption::Infer]),
+        (Method::Pandc, Algo::Sac, vec![]),
+        (Method::Rnd, Algo::Ppo, vec![]),
+        (Method::Bc, Algo::Ppo, vec![]),
+        (Method::Ewc, Algo::Ppo, vec![]),
+        (Method::Finetune, Algo::Ppo, vec![continual::NetworkOption::Crelu]),
+    ];
+    for (k, (m, a, net)) in cases.into_iter().enumerate() {
+        let mut c = toy_config(m);
+        c.shared_head = false;
+        c.algo = a;
+        c.network = net.clone();
+        c.steps_per_task = 1_500;
+        c.eval_episodes = 3;
+        c.ppo.steps_per_iteration = 500;
+        c.ppo.epochs = 2;
+        c.ppo.minibatch_size = 64;
+        c.ppo.policy = MlpConfig::tanh(&[32, 32]);
+        c.ppo.value = MlpConfig::tanh(&[32, 32]);
+        c.distill.data = continual::DistillData::SampledRollouts;
+        let r = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join(k.to_string())))
+            .unwrap_or_else(|e| panic!("{m:?} {a:?} {net:?}: {e}"));
+        assert!(r.finished && r.r.len() == 2 && r.r.iter().all(|row| row.len() == 2), "{m:?} {a:?}: {:?}", r.r);
+        let reports = std::fs::read_to_string(dir.path().join(k.to_string()).join("R.json")).unwrap();
+        match m {
+            Method::Clonex => assert!(reports.contains("best_head"), "{reports}"),
+            Method::Pandc => assert!(reports.contains("kl_end"), "{reports}"),
+            Method::Ewc => assert!(reports.contains("mean_fisher"), "{reports}"),
+            Method::Bc => assert!(reports.contains("bc_states"), "{reports}"),
+            Method::Rnd => assert!(reports.contains("kl_last_epoch"), "{reports}"),
+            Method::Finetune => {}
+        }
+    }
+}
+
+/// Bad input: each a clear error naming what is wrong.
+#[test]
+fn bad_input_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = |c: &SequenceConfig| run_sequence(c, &ToyTasks, &RunOptions::new(dir.path().join("x"))).unwrap_err().to_string();
+    let mut c = toy_config(Method::Rnd);
+    c.tasks.push("toy-z".into());
+    let e = err(&c);
+    assert!(e.contains("tasks[2]") && e.contains("toy-z") && e.contains("toy-a"), "{e}");
+    let mut c = toy_config(Method::Rnd);
+    c.tasks.clear();
+    assert!(err(&c).contains("sequence is empty"));
+    let mut c = toy_config(Method::Rnd);
+    c.steps_per_task = 0;
+    assert!(err(&c).contains("steps_per_task"));
+    let e = Method::parse("distill").unwrap_err().to_string();
+    assert!(e.contains("unknown") && e.contains("rnd") && e.contains("finetune"), "{e}");
+    let e = serde_json::from_str::<SequenceConfig>(r#"{"name":"x","tasks":["toy-a"],"method":"magic","algo":"sac","steps_per_task":1}"#)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("magic"), "{e}");
+    let mut c = toy_config(Method::Clonex);
+    c.algo = Algo::Ppo;
+    assert!(err(&c).contains("clonex"));
+    // Resuming a directory written by another config names the field.
+    let mut c = toy_config(Method::Finetune);
+    c.steps_per_task = 600;
+    c.sac.warmup_steps = 100;
+    run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("y"))).unwrap();
+    c.seed = 8;
+    let e = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("y"))).unwrap_err().to_string();
+    assert!(e.contains("different config") && e.contains("seed"), "{e}");
+}

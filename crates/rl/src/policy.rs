@@ -1,0 +1,258 @@
+//! Policies seen as diagonal Gaussians before any squashing, and the hook
+//! continual-learning methods use to add a term to an actor's loss.
+//!
+//! SAC's actor (`Actor`: state-dependent log std, tanh squash) and PPO's
+//! policy (`IndepGaussian`: state-independent log std per head, clipped
+//! actions) both expose `(mean, log_std)` of the pre-squash Gaussian and the
+//! backward pass from gradients on them. KL-based distillation and
+//! behavioural cloning (R&D, ClonEx, P&C) and EWC are written once against
+//! [`GaussianPolicy`] and plugged into SAC or PPO as a [`PolicyRegularizer`].
+
+use std::collections::BTreeMap;
+
+use rand_chacha::ChaCha8Rng;
+
+use crate::actor::Actor;
+use crate::linalg::resize;
+use crate::nn::{Mlp, MlpConfig, Tape};
+use crate::weights::{self, vector_spec, Group, Loaded};
+use crate::{Result, RlError};
+
+/// How a policy turns the Gaussian mean into its deterministic action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Squash {
+    /// `tanh(mean)` (SAC).
+    Tanh,
+    /// `clamp(mean, -1, 1)` (PPO).
+    Clip,
+}
+
+/// A multi-head diagonal-Gaussian policy with a flat parameter vector.
+pub trait GaussianPolicy: std::fmt::Debug + Send {
+    /// Observation width.
+    fn obs_dim(&self) -> usize;
+    /// Action width.
+    fn act_dim(&self) -> usize;
+    /// Number of heads.
+    fn n_heads(&self) -> usize;
+    /// The mean network (its parameters are the first `n_params()` of `params()`).
+    fn mlp(&self) -> &Mlp;
+    /// All parameters (the vector gradients refer to).
+    fn params(&self) -> &[f32];
+    /// Mutable parameters (for an optimiser).
+    fn params_mut(&mut self) -> &mut [f32];
+    /// `(mean, log_std)` before the squash for `obs[batch × obs_dim]` on `head`,
+    /// each `[batch × act_dim]`; kept for [`GaussianPolicy::backward`].
+    fn gaussian(&mut self, obs: &[f32], batch: usize, head: usize) -> (&[f32], &[f32]);
+    /// Adds d loss / d params into `grads` from gradients on the last
+    /// `gaussian` call's mean and log std.
+    fn backward(&mut self, d_mean: &[f32], d_log_std: &[f32], grads: &mut [f32]);
+    /// How the deterministic action is formed.
+    fn squash(&self) -> Squash;
+    /// Weights as safetensors bytes (architecture in the metadata).
+    fn to_safetensors(&self) -> Result<Vec<u8>>;
+    /// Replaces the weights (validated; nothing changes on error).
+    fn load_safetensors(&mut self, bytes: &[u8]) -> Result<()>;
+    /// Deterministic action for one observation on `head`.
+    fn act_deterministic(&mut self, obs: &[f32], head: usize, out: &mut [f32]) {
+        let squash = self.squash();
+        let (mean, _) = self.gaussian(obs, 1, head);
+        for (a, m) in out.iter_mut().zip(mean) {
+            *a = match squash {
+                Squash::Tanh => m.tanh(),
+                Squash::Clip => m.clamp(-1.0, 1.0),
+            };
+        }
+    }
+    /// Copies head `from`'s parameters onto head `to`.
+    fn copy_head(&mut self, from: usize, to: usize);
+    /// A boxed copy.
+    fn clone_box(&self) -> Box<dyn GaussianPolicy>;
+}
+
+/// A term added to an actor's loss by a continual-learning method (EWC's
+/// penalty, a behavioural-cloning KL, ...). Called in every actor update
+/// after the algorithm's own gradient is in `grads` and before the step.
+pub trait PolicyRegularizer: std::fmt::Debug + Send {
+    /// Adds this term's gradient into `grads`; returns its loss value.
+    fn add_loss_grad(
+        &mut self,
+        policy: &mut dyn GaussianPolicy,
+        grads: &mut [f32],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<f32>;
+}
+
+impl GaussianPolicy for Actor {
+    fn obs_dim(&self) -> usize {
+        self.spec.obs_dim
+    }
+    fn act_dim(&self) -> usize {
+        self.spec.act_dim
+    }
+    fn n_heads(&self) -> usize {
+        self.spec.n_heads
+    }
+    fn mlp(&self) -> &Mlp {
+        &self.net
+    }
+    fn params(&self) -> &[f32] {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+    fn gaussian(&mut self, obs: &[f32], batch: usize, head: usize) -> (&[f32], &[f32]) {
+        Actor::gaussian(self, obs, batch, head);
+        (&self.mean, &self.log_std)
+    }
+    fn backward(&mut self, d_mean: &[f32], d_log_std: &[f32], grads: &mut [f32]) {
+        self.backward_gaussian(d_mean, d_log_std, None, grads);
+    }
+    fn squash(&self) -> Squash {
+        Squash::Tanh
+    }
+    fn to_safetensors(&self) -> Result<Vec<u8>> {
+        Actor::to_safetensors(self)
+    }
+    fn load_safetensors(&mut self, bytes: &[u8]) -> Result<()> {
+        Actor::load_safetensors(self, bytes)
+    }
+    fn copy_head(&mut self, from: usize, to: usize) {
+        self.net.copy_head(&mut self.params, from, to);
+    }
+    fn clone_box(&self) -> Box<dyn GaussianPolicy> {
+        Box::new(self.clone())
+    }
+}
+
+/// PPO's policy: an MLP mean per head and a state-independent log std per
+/// head, stored after the network's parameters (`[net | n_heads × act_dim]`).
+#[derive(Clone, Debug)]
+pub struct IndepGaussian {
+    /// Mean network.
+    pub net: Mlp,
+    /// Network parameters followed by the log stds.
+    pub params: Vec<f32>,
+    act_dim: usize,
+    tape: Tape,
+    mean: Vec<f32>,
+    log_std: Vec<f32>,
+    head: usize,
+}
+
+impl IndepGaussian {
+    /// Wraps a network and its parameter vector (network + log stds).
+    pub fn new(net: Mlp, params: Vec<f32>) -> Result<Self> {
+        let act_dim = net.out_dim();
+        if params.len() != net.n_params() + net.n_heads() * act_dim {
+            return Err(RlError::Config(format!(
+                "policy: {} parameters, expected {} (network) + {} (log stds)",
+                params.len(),
+                net.n_params(),
+                net.n_heads() * act_dim
+            )));
+        }
+        Ok(Self { net, params, act_dim, tape: Tape::default(), mean: Vec::new(), log_std: Vec::new(), head: 0 })
+    }
+
+    /// A freshly initialised policy (log stds at `init_log_std`).
+    pub fn init(
+        obs_dim: usize,
+        act_dim: usize,
+        n_heads: usize,
+        cfg: &MlpConfig,
+        init_log_std: f32,
+        rng: &mut impl rand::Rng,
+    ) -> Result<Self> {
+        let net = Mlp::new(obs_dim, act_dim, n_heads, cfg)?;
+        let mut p = net.init(rng);
+        p.extend(std::iter::repeat_n(init_log_std, n_heads * act_dim));
+        Self::new(net, p)
+    }
+}
+
+impl GaussianPolicy for IndepGaussian {
+    fn obs_dim(&self) -> usize {
+        self.net.in_dim()
+    }
+    fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+    fn n_heads(&self) -> usize {
+        self.net.n_heads()
+    }
+    fn mlp(&self) -> &Mlp {
+        &self.net
+    }
+    fn params(&self) -> &[f32] {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+    fn gaussian(&mut self, obs: &[f32], batch: usize, head: usize) -> (&[f32], &[f32]) {
+        let nn = self.net.n_params();
+        let a = self.act_dim;
+        self.net.forward(&self.params[..nn], obs, batch, head, &mut self.tape);
+        resize(&mut self.mean, batch * a);
+        self.mean.copy_from_slice(&self.tape.out[..batch * a]);
+        resize(&mut self.log_std, batch * a);
+        let ls = &self.params[nn + head * a..nn + (head + 1) * a];
+        for r in 0..batch {
+            self.log_std[r * a..(r + 1) * a].copy_from_slice(ls);
+        }
+        self.head = head;
+        (&self.mean, &self.log_std)
+    }
+    fn backward(&mut self, d_mean: &[f32], d_log_std: &[f32], grads: &mut [f32]) {
+        let nn = self.net.n_params();
+        let a = self.act_dim;
+        let (g_net, g_ls) = grads.split_at_mut(nn);
+        self.net.backward(&self.params[..nn], &mut self.tape, d_mean, None, Some(g_net), None);
+        for (k, d) in d_log_std.iter().enumerate() {
+            g_ls[self.head * a + k % a] += d;
+        }
+    }
+    fn squash(&self) -> Squash {
+        Squash::Clip
+    }
+    fn to_safetensors(&self) -> Result<Vec<u8>> {
+        let nn = self.net.n_params();
+        let ls = vector_spec("log_std", self.net.n_heads() * self.act_dim);
+        let mut meta = BTreeMap::new();
+        meta.insert("format".to_string(), "crl-rl/indep-gaussian/v1".to_string());
+        meta.insert("mlp_config".to_string(), serde_json::to_string(self.net.config())?);
+        meta.insert(
+            "dims".to_string(),
+            serde_json::to_string(&[self.net.in_dim(), self.act_dim, self.net.n_heads()])?,
+        );
+        weights::to_bytes(
+            &[
+                Group { prefix: "policy", specs: self.net.specs(), values: &self.params[..nn] },
+                Group { prefix: "policy", specs: &ls, values: &self.params[nn..] },
+            ],
+            meta,
+        )
+    }
+    fn load_safetensors(&mut self, bytes: &[u8]) -> Result<()> {
+        let l = Loaded::parse(bytes)?;
+        let nn = self.net.n_params();
+        let specs = self.net.specs().to_vec();
+        let ls = vector_spec("log_std", self.net.n_heads() * self.act_dim);
+        let mut p = self.params.clone();
+        let (a, b) = p.split_at_mut(nn);
+        l.fill(&mut [("policy", &specs, a), ("policy", &ls, b)], true)?;
+        self.params = p;
+        Ok(())
+    }
+    fn copy_head(&mut self, from: usize, to: usize) {
+        let nn = self.net.n_params();
+        let a = self.act_dim;
+        self.net.copy_head(&mut self.params[..nn], from, to);
+        self.params.copy_within(nn + from * a..nn + (from + 1) * a, nn + to * a);
+    }
+    fn clone_box(&self) -> Box<dyn GaussianPolicy> {
+        Box::new(self.clone())
+    }
+}
