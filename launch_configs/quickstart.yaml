@@ -1,8 +1,18 @@
-# A short R&D run: two easy tasks, small budgets (the main job once the node graph lands).
+# The main job (`crl run` with no argument): a short R&D sequence end to end
+# through DDS (sim, learner, distiller, policy, coordinator nodes), a few
+# minutes on 2 cores. Budgets are far too small to learn these tasks (SAC needs
+# ~1e5 steps each here); it shows the whole graph working and writes the
+# results directory. The paper-sized runs are the other files in this folder.
 name: quickstart
-tasks: [handle-press, door-close]
+tasks: [reach, handle-press]
 method: rnd
 algo: sac
-steps_per_task: 100000
+steps_per_task: 4000
 seed: 0
-eval_episodes: 10
+eval_every_steps: 4000
+eval_episodes: 1
+sac:
+  warmup_steps: 1000
+distill:
+  data_size: 4000
+  expert_states_per_task: 2000

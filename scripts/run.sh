@@ -1,14 +1,13 @@
 #!/usr/bin/env bash
-# The main job on its default configuration, from a fresh Debian 12 machine.
-# For now (until the training graph lands): the environment benchmark of the
-# Hard sequence against Python Meta-World, and the scripted experts' success.
+# The main job on its default configuration, from a fresh Debian 12 machine:
+# `crl run` = launch_configs/quickstart.yaml, a short R&D sequence through the
+# whole ROS 2 node graph over DDS, writing results/quickstart/ (R.json, R.csv,
+# summary.md, plots). Pass another launch config to run it instead, e.g.
+#   scripts/run.sh launch_configs/easy_rnd_sac.yaml
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
-scripts/setup.sh all
+scripts/setup.sh
 cargo build --release --locked -p crl
-crl=target/release/crl
-$crl env bench --steps 3000
-for task in $($crl env tasks); do
-  $crl env scripted --task "$task" --goals 50
-done
+target/release/crl run "$@"
+cat results/quickstart/summary.md 2>/dev/null || true

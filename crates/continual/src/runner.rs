@@ -264,6 +264,13 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
 }
 
 impl Run<'_> {
+    fn write_results(&mut self) -> Result<RunReport> {
+        let extra = self.start.elapsed().as_secs_f64();
+        write_results(self.cfg, &self.opts.out_dir, self.opts.reference.as_deref(), &self.state, extra)
+    }
+}
+
+impl Run<'_> {
     fn n_tasks(&self) -> usize {
         self.cfg.tasks.len()
     }
@@ -724,11 +731,17 @@ impl Run<'_> {
         Ok(())
     }
 
-    /// Reference successes and curves: another run's online learners, or this
-    /// run's own when they trained from scratch (R&D).
-    fn references(&self) -> Result<(Vec<Option<f64>>, Vec<Option<Vec<f64>>>)> {
-        let n = self.n_tasks();
-        if let Some(dir) = &self.opts.reference {
+}
+
+/// Reference successes and curves: another run's online learners, or this
+/// run's own when they trained from scratch (R&D).
+pub fn references(
+    cfg: &SequenceConfig,
+    reference: Option<&Path>,
+    s: &RunnerState,
+) -> Result<(Vec<Option<f64>>, Vec<Option<Vec<f64>>>)> {
+        let n = cfg.tasks.len();
+        if let Some(dir) = reference {
             let p = dir.join("R.json");
             let v: serde_json::Value = serde_json::from_slice(&store::read(&p)?)?;
             let names: Vec<String> = serde_json::from_value(v["tasks"].clone())?;
@@ -736,12 +749,11 @@ impl Run<'_> {
             let curves: Vec<Vec<f64>> = serde_json::from_value(v["online_curves"].clone())?;
             let find = |t: &str| names.iter().position(|x| x == t);
             return Ok((
-                self.cfg.tasks.iter().map(|t| find(t).and_then(|k| finals.get(k).copied())).collect(),
-                self.cfg.tasks.iter().map(|t| find(t).and_then(|k| curves.get(k).cloned())).collect(),
+                cfg.tasks.iter().map(|t| find(t).and_then(|k| finals.get(k).copied())).collect(),
+                cfg.tasks.iter().map(|t| find(t).and_then(|k| curves.get(k).cloned())).collect(),
             ));
         }
-        if self.cfg.method == Method::Rnd {
-            let s = &self.state;
+        if cfg.method == Method::Rnd {
             return Ok((
                 (0..n).map(|k| s.online_final.get(k).copied()).collect(),
                 (0..n).map(|k| s.online_curves.get(k).cloned()).collect(),
@@ -750,22 +762,21 @@ impl Run<'_> {
         Ok((vec![None; n], vec![None; n]))
     }
 
-    fn write_results(&mut self) -> Result<RunReport> {
-        let out = self.opts.out_dir.clone();
-        let (single, ref_curves) = self.references()?;
-        let s = &self.state;
+pub fn write_results(cfg: &SequenceConfig, out: &Path, reference: Option<&Path>, s: &RunnerState, extra_secs: f64) -> Result<RunReport> {
+        let out = out.to_path_buf();
+        let (single, ref_curves) = references(cfg, reference, s)?;
         let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
         let report = RunReport {
-            tasks: self.cfg.tasks.clone(),
+            tasks: cfg.tasks.clone(),
             r: s.rows.clone(),
             single: single.clone(),
             online_final: s.online_final.clone(),
             summary: summary.clone(),
             completed: s.completed,
-            finished: s.completed == self.n_tasks(),
+            finished: s.completed == cfg.tasks.len(),
         };
         let rjson = serde_json::json!({
-            "tasks": self.cfg.tasks,
+            "tasks": cfg.tasks,
             "R": s.rows,
             "R_single": single,
             "online_final": s.online_final,
@@ -774,26 +785,26 @@ impl Run<'_> {
             "completed": s.completed,
         });
         store::write_atomic(&out.join("R.json"), serde_json::to_string_pretty(&rjson)?.as_bytes())?;
-        let mut csv = format!("after\\task,{}\n", self.cfg.tasks.join(","));
+        let mut csv = format!("after\\task,{}\n", cfg.tasks.join(","));
         for (i, row) in s.rows.iter().enumerate() {
             let cells: Vec<String> = row.iter().map(|v| format!("{v:.3}")).collect();
-            csv.push_str(&format!("{},{}\n", self.cfg.tasks[i], cells.join(",")));
+            csv.push_str(&format!("{},{}\n", cfg.tasks[i], cells.join(",")));
         }
         store::write_atomic(&out.join("R.csv"), csv.as_bytes())?;
         let sj = serde_json::json!({
-            "name": self.cfg.name,
-            "method": self.cfg.method.name(),
-            "algo": self.cfg.algo,
-            "network": self.cfg.network,
-            "tasks": self.cfg.tasks,
-            "steps_per_task": self.cfg.steps_per_task,
-            "seed": self.cfg.seed,
+            "name": cfg.name,
+            "method": cfg.method.name(),
+            "algo": cfg.algo,
+            "network": cfg.network,
+            "tasks": cfg.tasks,
+            "steps_per_task": cfg.steps_per_task,
+            "seed": cfg.seed,
             "completed": s.completed,
-            "elapsed_secs": s.elapsed_secs + self.start.elapsed().as_secs_f64(),
+            "elapsed_secs": s.elapsed_secs + extra_secs,
             "summary": summary,
         });
         store::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&sj)?.as_bytes())?;
-        store::write_atomic(&out.join("summary.md"), table_row(self.cfg, &summary, s.completed).as_bytes())?;
+        store::write_atomic(&out.join("summary.md"), table_row(cfg, &summary, s.completed).as_bytes())?;
         if !s.evals.is_empty() {
             let series: Vec<report::Series> = self
                 .cfg
@@ -807,7 +818,7 @@ impl Run<'_> {
                 .collect();
             report::line_chart(
                 &out.join("success_curves.png"),
-                &format!("{}: {} / {:?} (deployable policy)", self.cfg.name, self.cfg.method.name(), self.cfg.algo),
+                &format!("{}: {} / {:?} (deployable policy)", cfg.name, cfg.method.name(), cfg.algo),
                 "env steps (sequence)",
                 "success rate",
                 &series,
@@ -815,21 +826,20 @@ impl Run<'_> {
             )?;
         }
         if !s.rows.is_empty() {
-            let n = self.n_tasks();
+            let n = cfg.tasks.len();
             let mut vals = s.rows.clone();
             vals.resize(n, vec![f64::NAN; n]);
-            let rows: Vec<String> = self.cfg.tasks.iter().map(|t| format!("after {t}")).collect();
+            let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("after {t}")).collect();
             report::heatmap(
                 &out.join("R.png"),
-                &format!("R: {} / {:?}", self.cfg.method.name(), self.cfg.algo),
+                &format!("R: {} / {:?}", cfg.method.name(), cfg.algo),
                 &rows,
-                &self.cfg.tasks,
+                &cfg.tasks,
                 &vals,
             )?;
         }
         Ok(report)
     }
-}
 
 fn fmt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into())

@@ -99,7 +99,8 @@ pub fn load_buffer(l: &Loaded<'_>, prefix: &str) -> Result<ExpertBuffer> {
     Ok(b)
 }
 
-fn tensor_rows(l: &Loaded<'_>, name: &str, cols: usize) -> Result<usize> {
+/// Rows of a 2-D tensor with `cols` columns.
+pub fn tensor_rows(l: &Loaded<'_>, name: &str, cols: usize) -> Result<usize> {
     // The shape is not exposed directly; probe with a wrong shape and read it from the error.
     match l.tensor(name, &[0, cols]) {
         Ok(_) => Ok(0),
@@ -115,4 +116,10 @@ pub fn vector(l: &Loaded<'_>, name: &str) -> Result<Vec<f32>> {
         Err(rl::RlError::ShapeMismatch { found, .. }) if found.len() == 1 => Ok(l.tensor(name, &found)?),
         Err(e) => Err(e.into()),
     }
+}
+
+/// Reads a 2-D tensor with `cols` columns and any number of rows.
+pub fn vector_2d(l: &Loaded<'_>, name: &str, cols: usize) -> Result<Vec<f32>> {
+    let rows = tensor_rows(l, name, cols)?;
+    Ok(l.tensor(name, &[rows, cols])?)
 }

@@ -54,6 +54,9 @@ pub fn run_study(cfg: &StudyConfig, tasks: &dyn TaskSet, out: &std::path::Path, 
     if cfg.tasks.len() < 2 {
         return Err(Error::Config("study.tasks: need at least two tasks".into()));
     }
+    for (i, t) in cfg.tasks.iter().enumerate() {
+        tasks.check(t).map_err(|e| Error::Config(format!("study.tasks[{i}]: {e}")))?;
+    }
     let n = cfg.tasks.len();
     let mut scratch = vec![f64::NAN; n];
     for (b, t) in cfg.tasks.iter().enumerate() {

@@ -196,3 +196,35 @@ fn bad_input_is_a_clear_error() {
     let e = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("y"))).unwrap_err().to_string();
     assert!(e.contains("different config") && e.contains("seed"), "{e}");
 }
+
+/// The two-task study on the toy tasks: every ordered pair plus the
+/// from-scratch references, the matrix JSON and its plot.
+#[test]
+fn two_task_study_fills_the_matrix() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut base = toy_config(Method::Finetune);
+    base.steps_per_task = 1_500;
+    base.eval_every_steps = 1_500;
+    base.eval_episodes = 5;
+    base.sac.actor = MlpConfig::relu(&[32, 32]);
+    base.sac.critic = MlpConfig::relu(&[32, 32]);
+    let cfg = continual::study::StudyConfig { tasks: vec!["toy-a".into(), "toy-b".into()], base };
+    let r = continual::study::run_study(&cfg, &ToyTasks, dir.path(), "test").unwrap();
+    assert_eq!(r.finetuned.len(), 2);
+    for (a, row) in r.finetuned.iter().enumerate() {
+        for (b, v) in row.iter().enumerate() {
+            assert_eq!(a == b, v.is_nan(), "cell ({a}, {b}) = {v}");
+            if a != b {
+                assert!((r.transfer[a][b] - (v - r.scratch[b])).abs() < 1e-12);
+            }
+        }
+    }
+    assert!(r.scratch.iter().all(|s| (0.0..=1.0).contains(s)));
+    assert!(dir.path().join("two_task_matrix.png").exists() && dir.path().join("study.json").exists());
+    assert!(dir.path().join("toy-a--toy-b/R.json").exists());
+    // Unknown task in the study: a clear error.
+    let mut bad = cfg.clone();
+    bad.tasks.insert(0, "nope".into());
+    let e = continual::study::run_study(&bad, &ToyTasks, &dir.path().join("bad"), "test").unwrap_err().to_string();
+    assert!(e.contains("nope"), "{e}");
+}

@@ -37,6 +37,25 @@ pub struct RawLaunchConfig {
     pub eval_episodes: usize,
     #[serde(default)]
     pub out: Option<String>,
+    /// Evaluate every this many env steps of a task (default: the paper's 1e5).
+    #[serde(default)]
+    pub eval_every_steps: Option<u64>,
+    /// One actor head for all tasks (default: one per task, as in the paper).
+    #[serde(default)]
+    pub shared_head: bool,
+    /// Algorithm and method hyperparameters; fields not given keep the paper's defaults.
+    #[serde(default)]
+    pub sac: Option<rl::SacConfig>,
+    #[serde(default)]
+    pub ppo: Option<rl::PpoConfig>,
+    #[serde(default)]
+    pub distill: Option<continual::DistillConfig>,
+    #[serde(default)]
+    pub ewc: Option<continual::EwcConfig>,
+    #[serde(default)]
+    pub clonex: Option<continual::ClonexConfig>,
+    #[serde(default)]
+    pub pandc: Option<continual::PandcConfig>,
 }
 
 fn default_eval_episodes() -> usize {
@@ -55,6 +74,8 @@ pub struct LaunchConfig {
     pub seed: u64,
     pub eval_episodes: usize,
     pub out: String,
+    /// The continual runner's config resolved from this file.
+    pub sequence: continual::SequenceConfig,
 }
 
 fn one_of(field: &str, value: &str, allowed: &[&str]) -> Result<()> {
@@ -92,6 +113,9 @@ impl RawLaunchConfig {
         if self.method == "bc" && self.algo != "ppo" {
             bail!("method: bc is ClonEx's PPO variant; use clonex with sac");
         }
+        if self.method == "pandc" && self.algo != "sac" {
+            bail!("method: pandc runs with sac (the paper reports P&C with SAC only)");
+        }
         for (i, n) in self.network.iter().enumerate() {
             one_of(&format!("network[{i}]"), n, &NETWORK_OPTIONS)?;
         }
@@ -102,7 +126,43 @@ impl RawLaunchConfig {
             bail!("eval_episodes: must be positive");
         }
         let out = self.out.clone().unwrap_or_else(|| format!("results/{}", self.name));
+        let method = continual::Method::parse(&self.method)?;
+        let algo: continual::Algo = serde_json::from_value(serde_json::Value::String(self.algo.clone()))?;
+        let network: Vec<continual::NetworkOption> =
+            serde_json::from_value(serde_json::to_value(&self.network)?)?;
+        let tnames: Vec<&str> = tasks.iter().map(String::as_str).collect();
+        let mut sequence = continual::SequenceConfig::new(&self.name, &tnames, method, algo, self.steps_per_task);
+        sequence.network = network;
+        sequence.seed = self.seed;
+        sequence.eval_episodes = self.eval_episodes;
+        sequence.shared_head = self.shared_head;
+        if let Some(e) = self.eval_every_steps {
+            if e == 0 {
+                bail!("eval_every_steps: must be positive");
+            }
+            sequence.eval_every_steps = e;
+        }
+        if let Some(c) = self.sac {
+            sequence.sac = c;
+        }
+        if let Some(c) = self.ppo {
+            sequence.ppo = c;
+        }
+        if let Some(c) = self.distill {
+            sequence.distill = c;
+        }
+        if let Some(c) = self.ewc {
+            sequence.ewc = c;
+        }
+        if let Some(c) = self.clonex {
+            sequence.clonex = c;
+        }
+        if let Some(c) = self.pandc {
+            sequence.pandc = c;
+        }
+        sequence.validate(&continual::MetaWorldTasks).map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(LaunchConfig {
+            sequence,
             name: self.name,
             tasks,
             method: self.method,

@@ -1,9 +1,12 @@
 //! `crl`: the project's command. `main` only parses the command line and sets up
 //! logging; each subcommand is a function in its own module returning `Result`.
 
+mod bag_cmd;
 mod env_cmd;
+mod graph_cmd;
 mod launch_config;
 mod plot_cmd;
+mod sequence_cmd;
 mod train_cmd;
 
 use clap::{Parser, Subcommand};
@@ -24,8 +27,20 @@ enum Command {
     },
     /// Train one task from scratch with SAC or PPO (metrics, checkpoint, policy weights).
     Train(train_cmd::TrainArgs),
+    /// Run the R&D node graph (sim, learner, distiller, policy, coordinator) inside this
+    /// process over DDS; with no argument, launch_configs/quickstart.yaml.
+    Run(graph_cmd::GraphArgs),
+    /// Launch the node graph as supervised processes (Ctrl-C stops it cleanly).
+    Launch(graph_cmd::GraphArgs),
+    /// Run a task sequence in-process (R&D or a baseline) from a launch config:
+    /// success matrix, NT, forgetting, plots; resumes a stopped run.
+    Sequence(sequence_cmd::SequenceArgs),
+    /// The two-task study (the paper's Figure 2): fine-tuning vs from scratch over task pairs.
+    Study(sequence_cmd::StudyArgs),
     /// Plot a metric of one or more runs (metrics.jsonl) against env steps, as PNG.
     Plot(plot_cmd::PlotArgs),
+    /// MCAP recordings: info, repair, play (--dry-run until DDS is wired), bench, record-demo.
+    Bag(bag_cmd::BagArgs),
     /// Validate launch configs (launch_configs/*.yaml) and print the resolved run.
     CheckConfig {
         /// Files to check.
@@ -44,6 +59,11 @@ fn main() -> anyhow::Result<()> {
         Command::Env { command } => env_cmd::run(command),
         Command::Train(args) => train_cmd::run(args),
         Command::Plot(args) => plot_cmd::run(args),
+        Command::Bag(args) => bag_cmd::run(args),
+        Command::Sequence(args) => sequence_cmd::run(args),
+        Command::Run(args) => graph_cmd::run_in_process(args),
+        Command::Launch(args) => graph_cmd::launch(args),
+        Command::Study(args) => sequence_cmd::run_study(args),
         Command::CheckConfig { files } => {
             for f in files {
                 let c = launch_config::load(&f)?;

@@ -1,0 +1,600 @@
+//! Chunked bulk transfer, the pure logic (no DDS): a [`Splitter`] cuts a
+//! payload into [`BulkChunk`]s of at most [`MAX_CHUNK_BYTES`], all carrying the
+//! transfer id, index/count, total size and the SHA-256 of the whole payload;
+//! an [`Assembler`] puts them back together in any order, drops duplicates,
+//! asks for missing chunks after a quiet period ([`BulkRequest`]), and accepts
+//! the payload only when its size and hash match. The DDS side is
+//! [`crate::bulk_dds`].
+
+use crate::error::{BulkError, Error, Result};
+use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest};
+use sha2::{Digest, Sha256};
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The largest chunk data: 1 MB (RustDDS delivers 1-2 MB samples fast, far
+/// larger ones slowly or never; FACTS.md section 4).
+pub const MAX_CHUNK_BYTES: usize = 1_000_000;
+
+/// SHA-256 of a payload.
+pub fn sha256(data: &[u8]) -> [u8; 32] {
+    Sha256::digest(data).into()
+}
+
+/// Lower-case hex of a hash, for logs and errors.
+pub fn hex(hash: &[u8]) -> String {
+    hash.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A reassembled, verified payload.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Payload {
+    pub transfer_id: String,
+    pub kind: String,
+    pub metadata: String,
+    pub sha256: [u8; 32],
+    pub data: Vec<u8>,
+}
+
+/// A payload cut into chunks, kept whole so any chunk can be sent (again).
+#[derive(Debug, Clone)]
+pub struct Transfer {
+    pub transfer_id: String,
+    pub kind: String,
+    pub metadata: String,
+    pub sha256: [u8; 32],
+    chunk_bytes: usize,
+    data: Arc<Vec<u8>>,
+}
+
+impl Transfer {
+    /// Number of chunks (at least 1: an empty payload is one empty chunk).
+    pub fn count(&self) -> u32 {
+        chunk_count(self.data.len(), self.chunk_bytes)
+    }
+
+    /// Total payload size in bytes.
+    pub fn total_bytes(&self) -> u64 {
+        self.data.len() as u64
+    }
+
+    /// Chunk `index`, or `None` past the end.
+    pub fn chunk(&self, index: u32) -> Option<BulkChunk> {
+        if index >= self.count() {
+            return None;
+        }
+        let start = index as usize * self.chunk_bytes;
+        let end = (start + self.chunk_bytes).min(self.data.len());
+        Some(BulkChunk {
+            transfer_id: self.transfer_id.clone(),
+            kind: self.kind.clone(),
+            metadata: self.metadata.clone(),
+            index,
+            count: self.count(),
+            total_bytes: self.total_bytes(),
+            sha256: self.sha256,
+            data: self.data[start..end].to_vec(),
+        })
+    }
+
+    /// Every chunk in order.
+    pub fn chunks(&self) -> impl Iterator<Item = BulkChunk> + '_ {
+        (0..self.count()).filter_map(|i| self.chunk(i))
+    }
+}
+
+fn chunk_count(len: usize, chunk_bytes: usize) -> u32 {
+    len.div_ceil(chunk_bytes).max(1) as u32
+}
+
+/// Cuts payloads into chunks of `chunk_bytes`.
+#[derive(Debug, Clone)]
+pub struct Splitter {
+    chunk_bytes: usize,
+}
+
+impl Default for Splitter {
+    fn default() -> Self {
+        Self { chunk_bytes: MAX_CHUNK_BYTES }
+    }
+}
+
+impl Splitter {
+    /// A splitter with chunks of `chunk_bytes` (1..=[`MAX_CHUNK_BYTES`]).
+    pub fn new(chunk_bytes: usize) -> Result<Self> {
+        if chunk_bytes == 0 || chunk_bytes > MAX_CHUNK_BYTES {
+            return Err(Error::BulkConfig(format!("chunk size {chunk_bytes} not in 1..={MAX_CHUNK_BYTES}")));
+        }
+        Ok(Self { chunk_bytes })
+    }
+
+    /// Hashes the payload and prepares its chunks.
+    pub fn split(&self, transfer_id: &str, kind: &str, metadata: &str, data: Vec<u8>) -> Result<Transfer> {
+        if transfer_id.is_empty() {
+            return Err(Error::BulkConfig("empty transfer id".into()));
+        }
+        if data.len().div_ceil(self.chunk_bytes) > u32::MAX as usize {
+            return Err(Error::BulkConfig(format!("payload of {} bytes needs too many chunks", data.len())));
+        }
+        Ok(Transfer {
+            transfer_id: transfer_id.to_string(),
+            kind: kind.to_string(),
+            metadata: metadata.to_string(),
+            sha256: sha256(&data),
+            chunk_bytes: self.chunk_bytes,
+            data: Arc::new(data),
+        })
+    }
+}
+
+/// Limits and timing of an [`Assembler`].
+#[derive(Debug, Clone)]
+pub struct AssemblerConfig {
+    /// Largest payload accepted; larger announcements are rejected before any memory is used.
+    pub max_payload_bytes: u64,
+    /// Largest chunk accepted.
+    pub max_chunk_bytes: usize,
+    /// Quiet time (no new chunk) after which missing chunks are requested again.
+    pub missing_timeout: Duration,
+    /// Re-requests before the transfer is given up as incomplete.
+    pub max_rerequests: u32,
+    /// Most chunk indices listed in one request (the rest follow in the next one).
+    pub max_missing_per_request: usize,
+}
+
+impl Default for AssemblerConfig {
+    fn default() -> Self {
+        Self {
+            max_payload_bytes: 1 << 30,
+            max_chunk_bytes: MAX_CHUNK_BYTES,
+            missing_timeout: Duration::from_millis(500),
+            max_rerequests: 10,
+            max_missing_per_request: 4096,
+        }
+    }
+}
+
+/// What happened to a chunk.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Accepted {
+    /// Stored; the transfer is not complete yet.
+    Stored,
+    /// A chunk already held, or one of a finished transfer: dropped.
+    Duplicate,
+    /// The last chunk: the payload is complete and verified.
+    Complete(Payload),
+}
+
+#[derive(Debug)]
+struct Partial {
+    transfer_id: String,
+    kind: String,
+    metadata: String,
+    count: u32,
+    total_bytes: u64,
+    sha256: [u8; 32],
+    chunks: Vec<Option<Vec<u8>>>,
+    received: u32,
+    received_bytes: u64,
+    last_progress: Instant,
+    rerequests: u32,
+}
+
+impl Partial {
+    fn missing(&self) -> impl Iterator<Item = u32> + '_ {
+        self.chunks.iter().enumerate().filter(|(_, c)| c.is_none()).map(|(i, _)| i as u32)
+    }
+}
+
+/// Counters of an [`Assembler`].
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct AssemblerStats {
+    pub completed: u64,
+    pub rejected: u64,
+    pub duplicates: u64,
+    pub rerequests: u64,
+}
+
+/// Reassembles one transfer at a time (a newer transfer id supersedes an
+/// unfinished older one: the sender only keeps its latest).
+#[derive(Debug)]
+pub struct Assembler {
+    cfg: AssemblerConfig,
+    requester: String,
+    current: Option<Partial>,
+    /// Recently finished (completed or rejected) transfer ids, so their late
+    /// or re-sent chunks are dropped instead of starting a new transfer.
+    finished: VecDeque<String>,
+    stats: AssemblerStats,
+}
+
+const FINISHED_MEMORY: usize = 16;
+
+impl Assembler {
+    /// An assembler whose requests name `requester` (the receiving node).
+    pub fn new(requester: &str, cfg: AssemblerConfig) -> Self {
+        Self {
+            cfg,
+            requester: requester.to_string(),
+            current: None,
+            finished: VecDeque::new(),
+            stats: Default::default(),
+        }
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> &AssemblerStats {
+        &self.stats
+    }
+
+    /// The transfer in progress and how many of its chunks have arrived.
+    pub fn in_progress(&self) -> Option<(&str, u32, u32)> {
+        self.current.as_ref().map(|p| (p.transfer_id.as_str(), p.received, p.count))
+    }
+
+    fn finish(&mut self, id: String) {
+        if self.finished.len() == FINISHED_MEMORY {
+            self.finished.pop_front();
+        }
+        self.finished.push_back(id);
+    }
+
+    fn reject(&mut self, e: BulkError) -> BulkError {
+        self.stats.rejected += 1;
+        if let Some(p) = self.current.take() {
+            self.finish(p.transfer_id);
+        }
+        e
+    }
+
+    /// Takes one chunk. A chunk that contradicts the transfer, or completes it
+    /// with the wrong size or hash, rejects the whole transfer.
+    pub fn push(&mut self, chunk: BulkChunk, now: Instant) -> Result<Accepted, BulkError> {
+        let id = chunk.transfer_id.clone();
+        if self.finished.contains(&id) {
+            self.stats.duplicates += 1;
+            return Ok(Accepted::Duplicate);
+        }
+        let inconsistent = |reason: String| BulkError::Inconsistent { transfer_id: id.clone(), reason };
+        // Checks that need no state: a bad chunk never starts a transfer.
+        if id.is_empty() {
+            return Err(self.reject_stateless(inconsistent("empty transfer id".into())));
+        }
+        if chunk.total_bytes > self.cfg.max_payload_bytes {
+            let e = BulkError::TooLarge {
+                transfer_id: id,
+                total_bytes: chunk.total_bytes,
+                max_bytes: self.cfg.max_payload_bytes,
+            };
+            return Err(self.reject_if_current(e));
+        }
+        if chunk.count == 0 || chunk.index >= chunk.count {
+            return Err(self.reject_if_current(inconsistent(format!("index {} of count {}", chunk.index, chunk.count))));
+        }
+        if u64::from(chunk.count) > chunk.total_bytes.max(1) {
+            return Err(
+                self.reject_if_current(inconsistent(format!("{} chunks for {} bytes", chunk.count, chunk.total_bytes)))
+            );
+        }
+        if chunk.data.len() > self.cfg.max_chunk_bytes {
+            let reason =
+                format!("chunk {} has {} bytes, more than {}", chunk.index, chunk.data.len(), self.cfg.max_chunk_bytes);
+            return Err(self.reject_if_current(inconsistent(reason)));
+        }
+
+        if self.current.as_ref().is_some_and(|p| p.transfer_id != id) {
+            if let Some(old) = self.current.take() {
+                let missing = old.count - old.received;
+                tracing::warn!(transfer = %old.transfer_id, by = %id, missing, "bulk transfer superseded");
+                self.finish(old.transfer_id.clone());
+                self.stats.rejected += 1;
+            }
+        }
+        let p = self.current.get_or_insert_with(|| Partial {
+            transfer_id: id.clone(),
+            kind: chunk.kind.clone(),
+            metadata: chunk.metadata.clone(),
+            count: chunk.count,
+            total_bytes: chunk.total_bytes,
+            sha256: chunk.sha256,
+            chunks: vec![None; chunk.count as usize],
+            received: 0,
+            received_bytes: 0,
+            last_progress: now,
+            rerequests: 0,
+        });
+        if p.count != chunk.count
+            || p.total_bytes != chunk.total_bytes
+            || p.sha256 != chunk.sha256
+            || p.kind != chunk.kind
+            || p.metadata != chunk.metadata
+        {
+            let reason = format!(
+                "chunk {} announces a different count/size/hash/kind/metadata than the first chunk",
+                chunk.index
+            );
+            return Err(self.reject(inconsistent(reason)));
+        }
+        let slot = &mut p.chunks[chunk.index as usize];
+        if slot.is_some() {
+            self.stats.duplicates += 1;
+            return Ok(Accepted::Duplicate);
+        }
+        p.received_bytes += chunk.data.len() as u64;
+        if p.received_bytes > p.total_bytes {
+            let reason = format!("chunks carry more than the announced {} bytes", p.total_bytes);
+            return Err(self.reject(inconsistent(reason)));
+        }
+        *slot = Some(chunk.data);
+        p.received += 1;
+        p.last_progress = now;
+        if p.received < p.count {
+            return Ok(Accepted::Stored);
+        }
+        self.complete()
+    }
+
+    fn reject_stateless(&mut self, e: BulkError) -> BulkError {
+        self.stats.rejected += 1;
+        e
+    }
+
+    /// A bad chunk of the transfer in progress rejects that transfer; a bad
+    /// chunk of another one is rejected alone.
+    fn reject_if_current(&mut self, e: BulkError) -> BulkError {
+        let id = match &e {
+            BulkError::TooLarge { transfer_id, .. } | BulkError::Inconsistent { transfer_id, .. } => {
+                transfer_id.clone()
+            }
+            _ => String::new(),
+        };
+        if self.current.as_ref().is_some_and(|p| p.transfer_id == id) {
+            self.reject(e)
+        } else {
+            self.reject_stateless(e)
+        }
+    }
+
+    fn complete(&mut self) -> Result<Accepted, BulkError> {
+        let Some(p) = self.current.take() else {
+            return Ok(Accepted::Stored);
+        };
+        self.finish(p.transfer_id.clone());
+        if p.received_bytes != p.total_bytes {
+            self.stats.rejected += 1;
+            return Err(BulkError::Truncated {
+                transfer_id: p.transfer_id,
+                received_bytes: p.received_bytes,
+                total_bytes: p.total_bytes,
+            });
+        }
+        let mut data = Vec::with_capacity(p.total_bytes as usize);
+        let mut hasher = Sha256::new();
+        for c in p.chunks.into_iter().flatten() {
+            hasher.update(&c);
+            data.extend_from_slice(&c);
+        }
+        let actual: [u8; 32] = hasher.finalize().into();
+        if actual != p.sha256 {
+            self.stats.rejected += 1;
+            return Err(BulkError::HashMismatch {
+                transfer_id: p.transfer_id,
+                expected: hex(&p.sha256),
+                actual: hex(&actual),
+            });
+        }
+        self.stats.completed += 1;
+        Ok(Accepted::Complete(Payload {
+            transfer_id: p.transfer_id,
+            kind: p.kind,
+            metadata: p.metadata,
+            sha256: p.sha256,
+            data,
+        }))
+    }
+
+    /// Called periodically: after `missing_timeout` without a new chunk, returns
+    /// a request for the missing chunks; after `max_rerequests` of them, gives
+    /// the transfer up as [`BulkError::Incomplete`].
+    pub fn poll(&mut self, now: Instant) -> Result<Option<BulkRequest>, BulkError> {
+        let Some(p) = self.current.as_mut() else {
+            return Ok(None);
+        };
+        if now.saturating_duration_since(p.last_progress) < self.cfg.missing_timeout {
+            return Ok(None);
+        }
+        if p.rerequests >= self.cfg.max_rerequests {
+            let e = BulkError::Incomplete {
+                transfer_id: p.transfer_id.clone(),
+                missing: p.count - p.received,
+                count: p.count,
+                rerequests: p.rerequests,
+            };
+            return Err(self.reject(e));
+        }
+        p.rerequests += 1;
+        p.last_progress = now;
+        self.stats.rerequests += 1;
+        let missing = p.missing().take(self.cfg.max_missing_per_request).collect();
+        Ok(Some(BulkRequest { transfer_id: p.transfer_id.clone(), requester: self.requester.clone(), missing }))
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap
+mod tests {
+    use super::*;
+
+    fn payload(n: usize, seed: u8) -> Vec<u8> {
+        (0..n).map(|i| (i as u8).wrapping_mul(31).wrapping_add(seed)).collect()
+    }
+
+    fn asm() -> Assembler {
+        Assembler::new(
+            "/crl/test",
+            AssemblerConfig { max_payload_bytes: 10_000, max_chunk_bytes: 100, ..Default::default() },
+        )
+    }
+
+    fn feed(a: &mut Assembler, chunks: impl IntoIterator<Item = BulkChunk>) -> Vec<Result<Accepted, BulkError>> {
+        let now = Instant::now();
+        chunks.into_iter().map(|c| a.push(c, now)).collect()
+    }
+
+    fn completed(results: &[Result<Accepted, BulkError>]) -> Option<&Payload> {
+        results.iter().find_map(|r| match r {
+            Ok(Accepted::Complete(p)) => Some(p),
+            _ => None,
+        })
+    }
+
+    #[test]
+    fn splitter_cuts_within_the_limit_and_hashes_the_whole() {
+        let data = payload(2_500_001, 1);
+        let t = Splitter::default().split("t1", "weights/safetensors", "{}", data.clone()).unwrap();
+        assert_eq!(t.count(), 3);
+        let chunks: Vec<_> = t.chunks().collect();
+        assert!(chunks.iter().all(|c| c.data.len() <= MAX_CHUNK_BYTES && c.count == 3 && c.total_bytes == 2_500_001));
+        assert_eq!(chunks[2].data.len(), 500_001);
+        assert_eq!(chunks.iter().map(|c| c.index).collect::<Vec<_>>(), [0, 1, 2]);
+        // Known answer: SHA-256("abc").
+        assert_eq!(hex(&sha256(b"abc")), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+        assert_eq!(t.sha256, sha256(&data));
+        assert!(t.chunk(3).is_none());
+        assert!(Splitter::new(0).is_err());
+        assert!(Splitter::new(MAX_CHUNK_BYTES + 1).is_err());
+        assert_eq!(Splitter::default().split("e", "k", "", vec![]).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn reassembles_out_of_order_and_drops_duplicates() {
+        let data = payload(950, 7);
+        let t = Splitter::new(100).unwrap().split("t1", "k", "m", data.clone()).unwrap();
+        let mut chunks: Vec<_> = t.chunks().collect();
+        chunks.reverse();
+        chunks.insert(3, chunks[1].clone());
+        let mut a = asm();
+        let r = feed(&mut a, chunks);
+        assert_eq!(r.iter().filter(|r| matches!(r, Ok(Accepted::Duplicate))).count(), 1);
+        let p = completed(&r).expect("complete");
+        assert_eq!(p.data, data);
+        assert_eq!((p.kind.as_str(), p.metadata.as_str()), ("k", "m"));
+        // A late re-sent chunk of the finished transfer does not start a new one.
+        assert_eq!(a.push(t.chunk(0).unwrap(), Instant::now()), Ok(Accepted::Duplicate));
+        assert!(a.in_progress().is_none());
+        assert_eq!(a.stats(), &AssemblerStats { completed: 1, rejected: 0, duplicates: 2, rerequests: 0 });
+    }
+
+    #[test]
+    fn empty_payload_round_trips() {
+        let t = Splitter::new(100).unwrap().split("e", "k", "", vec![]).unwrap();
+        let mut a = asm();
+        assert_eq!(completed(&feed(&mut a, t.chunks())).unwrap().data, Vec::<u8>::new());
+    }
+
+    #[test]
+    fn corrupted_chunk_fails_the_hash() {
+        let t = Splitter::new(100).unwrap().split("t1", "k", "", payload(1000, 3)).unwrap();
+        let mut chunks: Vec<_> = t.chunks().collect();
+        chunks[4].data[17] ^= 0x01;
+        let mut a = asm();
+        let r = feed(&mut a, chunks);
+        assert!(matches!(r.last(), Some(Err(BulkError::HashMismatch { .. }))), "{r:?}");
+        assert!(completed(&r).is_none());
+        assert_eq!(a.stats().rejected, 1);
+    }
+
+    #[test]
+    fn truncated_chunk_is_rejected_as_truncated() {
+        let t = Splitter::new(100).unwrap().split("t1", "k", "", payload(1000, 3)).unwrap();
+        let mut chunks: Vec<_> = t.chunks().collect();
+        chunks[9].data.truncate(60);
+        let r = feed(&mut asm(), chunks);
+        assert_eq!(
+            r.last(),
+            Some(&Err(BulkError::Truncated { transfer_id: "t1".into(), received_bytes: 960, total_bytes: 1000 }))
+        );
+    }
+
+    #[test]
+    fn oversized_and_inconsistent_chunks_are_rejected() {
+        let t = Splitter::new(100).unwrap().split("t1", "k", "", payload(1000, 3)).unwrap();
+        let mut a = asm();
+        let mut big = t.chunk(0).unwrap();
+        big.total_bytes = 1_000_000;
+        assert!(matches!(a.push(big, Instant::now()), Err(BulkError::TooLarge { .. })));
+        assert!(a.in_progress().is_none(), "no memory is taken for a too-large announcement");
+
+        let mut bad_index = t.chunk(0).unwrap();
+        bad_index.index = 10;
+        assert!(matches!(a.push(bad_index, Instant::now()), Err(BulkError::Inconsistent { .. })));
+
+        a.push(t.chunk(0).unwrap(), Instant::now()).unwrap();
+        let mut other_hash = t.chunk(1).unwrap();
+        other_hash.sha256[0] ^= 1;
+        assert!(matches!(a.push(other_hash, Instant::now()), Err(BulkError::Inconsistent { .. })));
+        assert!(a.in_progress().is_none(), "the transfer is dropped");
+
+        let mut a = Assembler::new(
+            "x",
+            AssemblerConfig { max_payload_bytes: 10_000, max_chunk_bytes: 1000, ..Default::default() },
+        );
+        let mut chunks: Vec<_> = t.chunks().collect();
+        chunks[1].data.extend_from_slice(&[0; 50]);
+        chunks[2].data.extend_from_slice(&[0; 60]);
+        let r = feed(&mut a, chunks);
+        assert!(r.iter().any(|r| matches!(r, Err(BulkError::Inconsistent { .. }))), "{r:?}");
+        assert!(completed(&r).is_none());
+
+        let mut huge_chunk = t.chunk(0).unwrap();
+        huge_chunk.transfer_id = "t2".into();
+        huge_chunk.data = vec![0; 101];
+        assert!(matches!(asm().push(huge_chunk, Instant::now()), Err(BulkError::Inconsistent { .. })));
+    }
+
+    #[test]
+    fn missing_chunks_are_requested_then_given_up() {
+        let t = Splitter::new(100).unwrap().split("t1", "k", "", payload(1000, 3)).unwrap();
+        let cfg =
+            AssemblerConfig { missing_timeout: Duration::from_millis(100), max_rerequests: 2, ..Default::default() };
+        let mut a = Assembler::new("/crl/rx", cfg);
+        let t0 = Instant::now();
+        for c in t.chunks().filter(|c| c.index != 2 && c.index != 7) {
+            a.push(c, t0).unwrap();
+        }
+        assert_eq!(a.poll(t0 + Duration::from_millis(50)), Ok(None), "not quiet long enough");
+        let req = a.poll(t0 + Duration::from_millis(100)).unwrap().expect("request");
+        assert_eq!(req, BulkRequest { transfer_id: "t1".into(), requester: "/crl/rx".into(), missing: vec![2, 7] });
+        // The re-sent chunk 2 arrives; 7 is still missing.
+        assert_eq!(a.push(t.chunk(2).unwrap(), t0 + Duration::from_millis(150)), Ok(Accepted::Stored));
+        assert_eq!(a.poll(t0 + Duration::from_millis(200)), Ok(None), "progress restarts the quiet period");
+        assert_eq!(a.poll(t0 + Duration::from_millis(250)).unwrap().unwrap().missing, vec![7]);
+        let e = a.poll(t0 + Duration::from_millis(400)).unwrap_err();
+        assert_eq!(e, BulkError::Incomplete { transfer_id: "t1".into(), missing: 1, count: 10, rerequests: 2 });
+        assert!(a.in_progress().is_none());
+        assert_eq!(a.stats().rerequests, 2);
+
+        // Recovery: with the re-sent chunk the transfer completes.
+        let mut a = Assembler::new("/crl/rx", AssemblerConfig::default());
+        for c in t.chunks().filter(|c| c.index != 7) {
+            a.push(c, t0).unwrap();
+        }
+        let req = a.poll(t0 + Duration::from_secs(1)).unwrap().unwrap();
+        let resent: Vec<_> = req.missing.iter().filter_map(|&i| t.chunk(i)).collect();
+        assert_eq!(completed(&feed(&mut a, resent)).unwrap().sha256, t.sha256);
+    }
+
+    #[test]
+    fn a_newer_transfer_supersedes_an_unfinished_one() {
+        let s = Splitter::new(100).unwrap();
+        let old = s.split("old", "k", "", payload(500, 1)).unwrap();
+        let new = s.split("new", "k", "", payload(300, 2)).unwrap();
+        let mut a = asm();
+        a.push(old.chunk(0).unwrap(), Instant::now()).unwrap();
+        let r = feed(&mut a, new.chunks());
+        assert_eq!(completed(&r).unwrap().transfer_id, "new");
+        assert_eq!(a.push(old.chunk(1).unwrap(), Instant::now()), Ok(Accepted::Duplicate), "the old one is finished");
+        assert_eq!(a.stats().rejected, 1);
+    }
+}

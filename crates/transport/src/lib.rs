@@ -1,0 +1,26 @@
+//! ROS 2 glue every node uses, over ros2-client / RustDDS:
+//!
+//! - [`names`]: every topic/service/action name, resolution with namespaces and remaps;
+//! - [`qos`]: every QoS profile;
+//! - [`ros_args`]: `--ros-args` parsing (parameters, parameter files, remaps, `__ns`, `__node`);
+//! - [`node`]: a typed [`Node`] wrapper (publishers, subscriptions that count
+//!   malformed samples, service servers/clients with the mapping the
+//!   `service_mapping` parameter selects);
+//! - [`bulk`] and [`bulk_dds`]: chunked bulk transfer with SHA-256
+//!   verification, re-requests and pacing.
+
+pub mod bulk;
+pub mod bulk_dds;
+pub mod error;
+pub mod names;
+pub mod node;
+pub mod qos;
+pub mod ros_args;
+pub mod runtime;
+
+pub use bulk_dds::{BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig};
+pub use error::{BulkError, Error, Result};
+pub use node::{Client, Node, Publisher, Server, Subscription};
+/// Re-exported so callers can build their own profiles and name mappings.
+pub use ros2_client::{self, QosProfile, ServiceMapping};
+pub use ros_args::{Params, RosArgs};

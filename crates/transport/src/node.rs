@@ -1,0 +1,491 @@
+//! A small [`Node`] over ros2-client: the context and node with the name and
+//! namespace the command line resolves, and typed publishers, subscriptions,
+//! service servers and clients for `crl_msgs` types, named through
+//! [`crate::names`] and using the profiles of [`crate::qos`].
+//!
+//! Executor: none is imposed. Every wrapper method is either plain blocking or
+//! an `async fn` built only on ros2-client's executor-agnostic futures and
+//! `async-io` timers, so it runs under `futures::executor::block_on`, smol or
+//! tokio alike. The ros2-client spinner (discovery, graph events, the
+//! `wait_for_*` helpers) runs on a thread of its own that [`Node::new`] starts
+//! and that ends when the node is dropped.
+//!
+//! Malformed samples (CDR that does not decode as the topic's type) are
+//! logged and counted per subscription or server, never returned as errors:
+//! one bad peer must not stop a subscriber.
+
+use crate::error::{Error, Result};
+use crate::names::{self, Resolver};
+use crate::ros_args::{Params, RosArgs};
+use crl_msgs::RosMessage;
+use futures::future::{self, Either};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceTypeName,
+};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+pub use ros2_client::{MessageInfo, RmwRequestId, ServiceMapping};
+
+/// The parameter that selects the service mapping: `cyclone` (default, what
+/// rclpy/rclcpp on rmw_cyclonedds speak) or `enhanced` (Fast DDS, RPC over DDS).
+pub const SERVICE_MAPPING_PARAM: &str = "service_mapping";
+
+/// Reads [`SERVICE_MAPPING_PARAM`].
+pub fn service_mapping(params: &Params) -> Result<ServiceMapping> {
+    match params.string(SERVICE_MAPPING_PARAM, "cyclone")?.as_str() {
+        "cyclone" => Ok(ServiceMapping::Cyclone),
+        "enhanced" => Ok(ServiceMapping::Enhanced),
+        other => Err(Error::Param {
+            name: SERVICE_MAPPING_PARAM.into(),
+            reason: format!("`{other}` is not one of cyclone, enhanced"),
+        }),
+    }
+}
+
+/// Serde-transparent wrapper so generated `crl_msgs` types satisfy
+/// ros2-client's `Message` bound (the orphan rule forbids implementing it on
+/// them here).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+struct Ros<T>(T);
+impl<T: RosMessage> ros2_client::Message for Ros<T> {}
+
+fn create_err(what: impl Into<String>) -> impl FnOnce(ros2_client::CreateError) -> Error {
+    let what = what.into();
+    move |e| Error::Create { what, reason: e.to_string() }
+}
+
+fn message_type<T: RosMessage>() -> Result<MessageTypeName> {
+    let (pkg, kind, ty) = names::split_type_name(T::TYPE_NAME)?;
+    if kind != "msg" {
+        return Err(Error::TypeName(T::TYPE_NAME.to_string()));
+    }
+    let t = MessageTypeName::new(pkg, ty);
+    debug_assert_eq!(t.dds_msg_type(), T::DDS_TYPE_NAME);
+    Ok(t)
+}
+
+fn service_type<Req: RosMessage, Resp: RosMessage>() -> Result<ServiceTypeName> {
+    let (pkg, kind, req) = names::split_type_name(Req::TYPE_NAME)?;
+    let base = req.strip_suffix("_Request").filter(|_| kind == "srv");
+    match base {
+        Some(base) if Resp::TYPE_NAME == format!("{pkg}/srv/{base}_Response") => Ok(ServiceTypeName::new(pkg, base)),
+        _ => Err(Error::TypeName(format!("{} / {}", Req::TYPE_NAME, Resp::TYPE_NAME))),
+    }
+}
+
+/// Counts malformed samples of one reader and logs each.
+#[derive(Debug, Clone, Default)]
+struct Malformed(Arc<AtomicU64>);
+
+impl Malformed {
+    /// Returns the error if it is not a decoding failure; counts and logs it if it is.
+    fn filter(&self, topic: &str, e: ReadError) -> Option<Error> {
+        match e {
+            ReadError::Deserialization { reason } => {
+                let count = self.0.fetch_add(1, Ordering::Relaxed) + 1;
+                tracing::warn!(topic, count, %reason, "malformed sample dropped");
+                None
+            }
+            other => Some(Error::Read { topic: topic.to_string(), reason: other.to_string() }),
+        }
+    }
+
+    fn get(&self) -> u64 {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// A ROS 2 node.
+pub struct Node {
+    inner: ros2_client::Node,
+    resolver: Resolver,
+    params: Params,
+    mapping: ServiceMapping,
+}
+
+impl std::fmt::Debug for Node {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Node")
+            .field("name", &self.resolver.fully_qualified_node_name())
+            .field("domain_id", &self.inner.domain_id())
+            .field("service_mapping", &self.mapping)
+            .finish()
+    }
+}
+
+impl Node {
+    /// Starts node `default_name` in [`names::NAMESPACE`] (both overridable by
+    /// `-r __node:=` / `-r __ns:=`), on `domain_id` if given, else on
+    /// `$ROS_DOMAIN_ID`, else 0.
+    pub fn new(default_name: &str, args: &RosArgs, domain_id: Option<u16>) -> Result<Self> {
+        let name = args.node_name.as_deref().unwrap_or(default_name);
+        let namespace = args.namespace.as_deref().unwrap_or(names::NAMESPACE);
+        let resolver = Resolver::new(namespace, name, &args.remaps)?;
+        let params = args.params_for(&resolver.fully_qualified_node_name())?;
+        let mapping = service_mapping(&params)?;
+        let domain_id = match domain_id {
+            Some(d) => d,
+            None => env_domain_id()?,
+        };
+        let context =
+            Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(create_err("DDS context"))?;
+        let node_name = NodeName::new(resolver.namespace(), resolver.node_name())
+            .map_err(|e| Error::Name { name: resolver.fully_qualified_node_name(), reason: format!("{e:?}") })?;
+        let mut inner = context
+            .new_node(node_name, NodeOptions::new().enable_rosout(true))
+            .map_err(|e| Error::Create { what: "node".into(), reason: e.to_string() })?;
+        let spinner = inner.spinner().map_err(create_err("node spinner"))?;
+        let fqn = resolver.fully_qualified_node_name();
+        std::thread::Builder::new()
+            .name(format!("spin {fqn}"))
+            .spawn(move || {
+                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                    tracing::warn!(node = %fqn, error = %e, "ros2-client spinner stopped");
+                }
+            })
+            .map_err(|e| Error::Create { what: "spinner thread".into(), reason: e.to_string() })?;
+        tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, "node started");
+        Ok(Self { inner, resolver, params, mapping })
+    }
+
+    /// Names resolved for this node.
+    pub fn resolver(&self) -> &Resolver {
+        &self.resolver
+    }
+
+    /// `/namespace/name`.
+    pub fn fully_qualified_name(&self) -> String {
+        self.resolver.fully_qualified_node_name()
+    }
+
+    /// The node's parameters (files and `-p` overrides).
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The service mapping [`SERVICE_MAPPING_PARAM`] chose.
+    pub fn service_mapping(&self) -> ServiceMapping {
+        self.mapping
+    }
+
+    /// The DDS domain.
+    pub fn domain_id(&self) -> u16 {
+        self.inner.domain_id()
+    }
+
+    /// The underlying ros2-client node, for what this wrapper does not cover.
+    pub fn ros2(&mut self) -> &mut ros2_client::Node {
+        &mut self.inner
+    }
+
+    fn ros_name(&self, name: &str) -> Result<(String, Name)> {
+        let resolved = self.resolver.resolve(name)?;
+        let ros =
+            Name::parse(&resolved).map_err(|e| Error::Name { name: resolved.clone(), reason: format!("{e:?}") })?;
+        Ok((resolved, ros))
+    }
+
+    fn topic<T: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+    ) -> Result<(String, ros2_client::dds::rustdds::Topic)> {
+        let (resolved, ros) = self.ros_name(name)?;
+        let topic = self
+            .inner
+            .create_topic(&ros, message_type::<T>()?, qos)
+            .map_err(create_err(format!("topic {resolved}")))?;
+        Ok((format!("rt{resolved}"), topic))
+    }
+
+    /// A publisher of `T` on `name` (resolved against namespace and remaps).
+    pub fn publisher<T: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<T>> {
+        let (topic_name, topic) = self.topic::<T>(name, &qos)?;
+        let inner =
+            self.inner.create_publisher(&topic, Some(qos)).map_err(create_err(format!("publisher {topic_name}")))?;
+        Ok(Publisher { inner, topic: topic_name })
+    }
+
+    /// A subscription to `T` on `name`.
+    pub fn subscription<T: RosMessage + 'static>(&mut self, name: &str, qos: QosProfile) -> Result<Subscription<T>> {
+        let (topic_name, topic) = self.topic::<T>(name, &qos)?;
+        let inner = self
+            .inner
+            .create_subscription(&topic, Some(qos))
+            .map_err(create_err(format!("subscription {topic_name}")))?;
+        Ok(Subscription { inner, topic: topic_name, malformed: Malformed::default() })
+    }
+
+    /// A service server for `Req`/`Resp` on `name`, with the node's service mapping.
+    pub fn server<Req, Resp>(&mut self, name: &str) -> Result<Server<Req, Resp>>
+    where
+        Req: RosMessage + Clone + 'static,
+        Resp: RosMessage + 'static,
+    {
+        let (resolved, ros) = self.ros_name(name)?;
+        let inner = self
+            .inner
+            .create_server(
+                self.mapping,
+                &ros,
+                &service_type::<Req, Resp>()?,
+                crate::qos::services(),
+                crate::qos::services(),
+            )
+            .map_err(create_err(format!("service server {resolved}")))?;
+        Ok(Server { inner, service: resolved, malformed: Malformed::default() })
+    }
+
+    /// A service client for `Req`/`Resp` on `name`, with the node's service mapping.
+    pub fn client<Req, Resp>(&mut self, name: &str) -> Result<Client<Req, Resp>>
+    where
+        Req: RosMessage + Clone + 'static,
+        Resp: RosMessage + 'static,
+    {
+        let (resolved, ros) = self.ros_name(name)?;
+        let inner = self
+            .inner
+            .create_client(
+                self.mapping,
+                &ros,
+                &service_type::<Req, Resp>()?,
+                crate::qos::services(),
+                crate::qos::services(),
+            )
+            .map_err(create_err(format!("service client {resolved}")))?;
+        Ok(Client { inner, service: resolved })
+    }
+}
+
+fn env_domain_id() -> Result<u16> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(s) if s.trim().is_empty() => Ok(0),
+        Ok(s) => s
+            .trim()
+            .parse()
+            .map_err(|_| Error::Param { name: "ROS_DOMAIN_ID".into(), reason: format!("`{s}` is not a domain id") }),
+    }
+}
+
+/// Runs `fut` with a deadline.
+pub async fn with_timeout<F: std::future::Future>(timeout: Duration, fut: F) -> Option<F::Output> {
+    let fut = std::pin::pin!(fut);
+    match future::select(fut, async_io::Timer::after(timeout)).await {
+        Either::Left((v, _)) => Some(v),
+        Either::Right(_) => None,
+    }
+}
+
+/// A typed publisher.
+pub struct Publisher<T: RosMessage> {
+    inner: ros2_client::Publisher<T>,
+    topic: String,
+}
+
+impl<T: RosMessage> std::fmt::Debug for Publisher<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Publisher").field("topic", &self.topic).finish()
+    }
+}
+
+impl<T: RosMessage> Publisher<T> {
+    /// Publishes; a reliable writer with a full window waits up to the profile's limit.
+    pub fn publish(&self, msg: T) -> Result<()> {
+        self.inner.publish(msg).map_err(|e| Error::Write { topic: self.topic.clone(), reason: e.to_string() })
+    }
+
+    /// Publishes without blocking the executor while the window is full.
+    pub async fn publish_async(&self, msg: T) -> Result<()> {
+        self.inner
+            .async_publish(msg)
+            .await
+            .map_err(|e| Error::Write { topic: self.topic.clone(), reason: e.to_string() })
+    }
+
+    /// The DDS topic name (`rt/...`).
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Matched subscriptions.
+    pub fn subscription_count(&self, node: &Node) -> usize {
+        self.inner.get_subscription_count(&node.inner)
+    }
+
+    /// Waits until at least one subscription has matched.
+    pub async fn wait_for_subscription(&self, node: &Node) {
+        self.inner.wait_for_subscription(&node.inner).await
+    }
+}
+
+/// A typed subscription that counts and skips malformed samples.
+pub struct Subscription<T> {
+    inner: ros2_client::Subscription<T>,
+    topic: String,
+    malformed: Malformed,
+}
+
+impl<T> std::fmt::Debug for Subscription<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Subscription").field("topic", &self.topic).field("malformed", &self.malformed.get()).finish()
+    }
+}
+
+impl<T: RosMessage + 'static> Subscription<T> {
+    /// The next well-formed sample.
+    pub async fn recv(&self) -> Result<(T, MessageInfo)> {
+        loop {
+            match self.inner.async_take().await {
+                Ok(v) => return Ok(v),
+                Err(e) => {
+                    if let Some(e) = self.malformed.filter(&self.topic, e) {
+                        return Err(e);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The next well-formed sample if one is waiting.
+    pub fn try_recv(&self) -> Result<Option<(T, MessageInfo)>> {
+        loop {
+            match self.inner.take() {
+                Ok(v) => return Ok(v),
+                Err(e) => {
+                    if let Some(e) = self.malformed.filter(&self.topic, e) {
+                        return Err(e);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Samples dropped because they did not decode.
+    pub fn malformed(&self) -> u64 {
+        self.malformed.get()
+    }
+
+    /// The DDS topic name (`rt/...`).
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Matched publishers.
+    pub fn publisher_count(&self, node: &Node) -> usize {
+        self.inner.get_publisher_count(&node.inner)
+    }
+
+    /// Waits until at least one publisher has matched.
+    pub async fn wait_for_publisher(&self, node: &Node) {
+        self.inner.wait_for_publisher(&node.inner).await
+    }
+}
+
+/// A typed service server that counts and skips malformed requests.
+pub struct Server<Req: RosMessage + Clone + 'static, Resp: RosMessage + 'static> {
+    inner: ros2_client::Server<Ros<Req>, Ros<Resp>>,
+    service: String,
+    malformed: Malformed,
+}
+
+impl<Req: RosMessage + Clone + 'static, Resp: RosMessage + 'static> std::fmt::Debug for Server<Req, Resp> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Server").field("service", &self.service).field("malformed", &self.malformed.get()).finish()
+    }
+}
+
+impl<Req: RosMessage + Clone + 'static, Resp: RosMessage + 'static> Server<Req, Resp> {
+    /// The next well-formed request.
+    pub async fn recv(&self) -> Result<(RmwRequestId, Req)> {
+        loop {
+            match self.inner.async_receive_request().await {
+                Ok((id, Ros(req))) => return Ok((id, req)),
+                Err(e) => {
+                    if let Some(e) = self.malformed.filter(&self.service, e) {
+                        return Err(e);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Answers request `id`.
+    pub async fn respond(&self, id: RmwRequestId, resp: Resp) -> Result<()> {
+        self.inner
+            .async_send_response(id, Ros(resp))
+            .await
+            .map_err(|e| Error::Write { topic: self.service.clone(), reason: e.to_string() })
+    }
+
+    /// Answers every request with `handler`, until an error that is not a malformed request.
+    pub async fn serve(&self, mut handler: impl FnMut(Req) -> Resp) -> Result<()> {
+        loop {
+            let (id, req) = self.recv().await?;
+            self.respond(id, handler(req)).await?;
+        }
+    }
+
+    /// Requests dropped because they did not decode.
+    pub fn malformed(&self) -> u64 {
+        self.malformed.get()
+    }
+}
+
+/// A typed service client.
+pub struct Client<Req: RosMessage + Clone + 'static, Resp: RosMessage + 'static> {
+    inner: ros2_client::Client<Ros<Req>, Ros<Resp>>,
+    service: String,
+}
+
+impl<Req: RosMessage + Clone + 'static, Resp: RosMessage + 'static> std::fmt::Debug for Client<Req, Resp> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Client").field("service", &self.service).finish()
+    }
+}
+
+impl<Req: RosMessage + Clone + 'static, Resp: RosMessage + 'static> Client<Req, Resp> {
+    /// Calls the service and waits up to `timeout` for the response.
+    pub async fn call(&self, req: Req, timeout: Duration) -> Result<Resp> {
+        match with_timeout(timeout, self.inner.async_call_service(Ros(req))).await {
+            Some(Ok(Ros(resp))) => Ok(resp),
+            Some(Err(e)) => Err(Error::Read { topic: self.service.clone(), reason: e.to_string() }),
+            None => Err(Error::Timeout { service: self.service.clone(), timeout_ms: timeout.as_millis() }),
+        }
+    }
+
+    /// Waits up to `timeout` until a server has matched both request and reply topics.
+    pub async fn wait_for_service(&self, node: &Node, timeout: Duration) -> Result<()> {
+        with_timeout(timeout, self.inner.wait_for_service(&node.inner))
+            .await
+            .ok_or_else(|| Error::Timeout { service: self.service.clone(), timeout_ms: timeout.as_millis() })
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap
+mod tests {
+    use super::*;
+    use crl_msgs::crl_msgs::{msg, srv};
+
+    #[test]
+    fn type_names_map_to_ros2_client_names() {
+        assert_eq!(message_type::<msg::Observation>().unwrap().dds_msg_type(), "crl_msgs::msg::dds_::Observation_");
+        let s = service_type::<srv::SwitchTask_Request, srv::SwitchTask_Response>().unwrap();
+        assert_eq!((s.package_name(), s.type_name()), ("crl_msgs", "SwitchTask"));
+        assert!(service_type::<srv::SwitchTask_Request, srv::Act_Response>().is_err());
+        assert!(message_type::<srv::Act_Request>().is_err());
+    }
+
+    #[test]
+    fn service_mapping_parameter() {
+        let p = |s: &str| RosArgs::parse(s.split_whitespace()).unwrap().params_for("/crl/n").unwrap();
+        assert_eq!(service_mapping(&p("")).unwrap(), ServiceMapping::Cyclone);
+        assert_eq!(service_mapping(&p("--ros-args -p service_mapping:=enhanced")).unwrap(), ServiceMapping::Enhanced);
+        let e = service_mapping(&p("--ros-args -p service_mapping:=zenoh")).unwrap_err().to_string();
+        assert!(e.contains("`service_mapping`") && e.contains("zenoh"), "{e}");
+    }
+}

@@ -1,0 +1,251 @@
+//! DDS tests between participants in this process (each test on its own
+//! domain id so parallel tests do not see each other):
+//! - bulk: a 200 MB payload arrives intact, corrupted and truncated transfers
+//!   are rejected while the previous payload stays current, a late joiner gets
+//!   the latest transfer by asking for it;
+//! - services: a round trip under both service mappings;
+//! - topics: remapped names meet, QoS profiles match.
+
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
+use crl_msgs::crl_msgs::{msg, srv};
+use futures::executor::block_on;
+use futures::future::{self, Either};
+use std::future::Future;
+use std::time::{Duration, Instant};
+use transport::bulk::{self, AssemblerConfig, Splitter};
+use transport::node::with_timeout;
+use transport::{
+    names, qos, BulkError, BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, Node, RosArgs,
+};
+
+const WAIT: Duration = Duration::from_secs(20);
+
+fn init_logs() {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_test_writer()
+        .try_init();
+}
+
+/// Deterministic pseudo-random bytes (xorshift64), fast enough for 200 MB.
+fn payload(len: usize, seed: u64) -> Vec<u8> {
+    let mut x = seed | 1;
+    let mut out = Vec::with_capacity(len + 8);
+    while out.len() < len {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+    out.truncate(len);
+    out
+}
+
+/// Runs `fut` while `sender` answers re-requests.
+async fn with_server<F: Future>(sender: &BulkSender, fut: F) -> F::Output {
+    let fut = std::pin::pin!(fut);
+    let serve = std::pin::pin!(sender.serve_requests());
+    match future::select(fut, serve).await {
+        Either::Left((v, _)) => v,
+        Either::Right((r, _)) => panic!("serving requests stopped: {r:?}"),
+    }
+}
+
+async fn next_event(rx: &BulkReceiver) -> BulkEvent {
+    with_timeout(Duration::from_secs(60), rx.next_event()).await.expect("bulk event within 60 s").expect("bulk receive")
+}
+
+fn rx_config() -> BulkReceiverConfig {
+    BulkReceiverConfig {
+        assembler: AssemblerConfig {
+            max_payload_bytes: 256 << 20,
+            missing_timeout: Duration::from_millis(300),
+            max_rerequests: 8,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+#[test]
+fn bulk_200mb_arrives_intact_and_bad_transfers_keep_the_previous_payload() {
+    init_logs();
+    block_on(async {
+        let args = RosArgs::default();
+        let mut tx_node = Node::new("bulk_tx", &args, Some(61)).unwrap();
+        let mut rx_node = Node::new("bulk_rx", &args, Some(61)).unwrap();
+        let topic = names::DISTILLER_OFFLINE_ACTOR;
+        let sender = BulkSender::new(&mut tx_node, topic, BulkSenderConfig::default()).unwrap();
+        let raw = tx_node.publisher::<msg::BulkChunk>(topic, qos::bulk_chunks()).unwrap();
+        let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
+        with_timeout(WAIT, sender.chunk_publisher().wait_for_subscription(&tx_node))
+            .await
+            .expect("chunk reader matched");
+        with_timeout(WAIT, rx.request_publisher().wait_for_subscription(&rx_node))
+            .await
+            .expect("request reader matched");
+
+        // 1. 200 MB, verified.
+        let data = payload(200_000_000, 7);
+        let want = bulk::sha256(&data);
+        let t0 = Instant::now();
+        let (info, event) = with_server(
+            &sender,
+            future::join(sender.send("weights/safetensors", "{\"task\":\"push\"}", data.clone()), next_event(&rx)),
+        )
+        .await;
+        let secs = t0.elapsed().as_secs_f64();
+        let info = info.unwrap();
+        let BulkEvent::Complete(got) = event else { panic!("200 MB transfer rejected: {event:?}") };
+        assert_eq!(info.sha256, want);
+        assert_eq!(got.sha256, want);
+        assert_eq!(bulk::sha256(&got.data), want, "the receiver's bytes hash to the sender's SHA-256");
+        assert!(got.data == data, "payload differs");
+        assert_eq!((got.kind.as_str(), got.metadata.as_str()), ("weights/safetensors", "{\"task\":\"push\"}"));
+        eprintln!("200 MB in {secs:.2} s = {:.0} MB/s; stats {:?}", 200.0 / secs, rx.stats());
+        drop(data);
+
+        // 2. Corrupted: one flipped bit -> hash mismatch; the 200 MB payload stays current.
+        let bad = Splitter::default().split("corrupt-1", "weights/safetensors", "", payload(3_500_000, 9)).unwrap();
+        for mut c in bad.chunks() {
+            if c.index == 1 {
+                c.data[12_345] ^= 0x10;
+            }
+            raw.publish(c).unwrap();
+        }
+        match next_event(&rx).await {
+            BulkEvent::Rejected(BulkError::HashMismatch { transfer_id, .. }) => assert_eq!(transfer_id, "corrupt-1"),
+            other => panic!("expected a hash mismatch, got {other:?}"),
+        }
+        assert_eq!(rx.latest().unwrap().sha256, want, "previous payload kept after corruption");
+
+        // 3. Truncated: the last chunk carries fewer bytes than announced.
+        let short = Splitter::default().split("short-1", "weights/safetensors", "", payload(2_500_000, 11)).unwrap();
+        for mut c in short.chunks() {
+            if c.index == 2 {
+                c.data.truncate(100);
+            }
+            raw.publish(c).unwrap();
+        }
+        match next_event(&rx).await {
+            BulkEvent::Rejected(BulkError::Truncated { transfer_id, received_bytes, total_bytes }) => {
+                assert_eq!((transfer_id.as_str(), received_bytes, total_bytes), ("short-1", 2_000_100, 2_500_000));
+            }
+            other => panic!("expected a truncated transfer, got {other:?}"),
+        }
+        assert_eq!(rx.latest().unwrap().sha256, want, "previous payload kept after truncation");
+
+        // 4. Cut off: the last chunk never comes; re-requests go unanswered (the
+        //    real sender does not know this transfer) -> incomplete.
+        let cut = Splitter::default().split("cut-1", "weights/safetensors", "", payload(2_500_000, 13)).unwrap();
+        for c in cut.chunks().filter(|c| c.index != 2) {
+            raw.publish(c).unwrap();
+        }
+        match with_server(&sender, next_event(&rx)).await {
+            BulkEvent::Rejected(BulkError::Incomplete { transfer_id, missing, count, rerequests }) => {
+                assert_eq!((transfer_id.as_str(), missing, count, rerequests), ("cut-1", 1, 3, 8));
+            }
+            other => panic!("expected an incomplete transfer, got {other:?}"),
+        }
+        assert_eq!(rx.latest().unwrap().sha256, want, "previous payload kept after a cut-off transfer");
+        assert_eq!(rx.stats().assembler.rejected, 3);
+
+        // 5. A good transfer replaces the payload; a late joiner asks for it.
+        let small = payload(4_200_000, 17);
+        let (info, event) =
+            with_server(&sender, future::join(sender.send("distill/buffer", "", small.clone()), next_event(&rx))).await;
+        let BulkEvent::Complete(got) = event else { panic!("small transfer rejected: {event:?}") };
+        assert_eq!(got.data, small);
+        assert_eq!(rx.latest().unwrap().transfer_id, info.unwrap().transfer_id);
+
+        let mut late_node = Node::new("late_rx", &args, Some(61)).unwrap();
+        let late = BulkReceiver::new(&mut late_node, topic, rx_config()).unwrap();
+        with_timeout(WAIT, late.request_publisher().wait_for_subscription(&late_node))
+            .await
+            .expect("late request reader");
+        with_timeout(WAIT, late.chunk_subscription().wait_for_publisher(&late_node)).await.expect("late chunk writer");
+        late.request_latest().await.unwrap();
+        let BulkEvent::Complete(got) = with_server(&sender, next_event(&late)).await else {
+            panic!("late joiner got nothing")
+        };
+        assert_eq!(got.data, small);
+    });
+}
+
+#[test]
+fn service_round_trip_under_both_mappings() {
+    init_logs();
+    for (domain, mapping) in [(62, "cyclone"), (63, "enhanced")] {
+        block_on(async {
+            let args = RosArgs::parse(["--ros-args", "-p", &format!("service_mapping:={mapping}")]).unwrap();
+            let mut server_node = Node::new("switch_server", &args, Some(domain)).unwrap();
+            let mut client_node = Node::new("switch_client", &args, Some(domain)).unwrap();
+            let server = server_node
+                .server::<srv::SwitchTask_Request, srv::SwitchTask_Response>(names::SIM_SWITCH_TASK)
+                .unwrap();
+            let client = client_node
+                .client::<srv::SwitchTask_Request, srv::SwitchTask_Response>(names::SIM_SWITCH_TASK)
+                .unwrap();
+            let serve = server.serve(|req| srv::SwitchTask_Response {
+                ok: req.task == "push",
+                message: format!("{} goal={:?} reset={}", req.task, req.goal, req.reset_networks),
+                known_tasks: vec!["push".into(), "reach".into()],
+            });
+            let calls = async {
+                client.wait_for_service(&client_node, WAIT).await.unwrap();
+                let mut out = Vec::new();
+                for task in ["push", "door-open"] {
+                    let req = srv::SwitchTask_Request { task: task.into(), goal: vec![0.1, 0.2], reset_networks: true };
+                    out.push(client.call(req, Duration::from_secs(5)).await.unwrap());
+                }
+                out
+            };
+            let calls = std::pin::pin!(calls);
+            let serve = std::pin::pin!(serve);
+            let Either::Left((responses, _)) = future::select(calls, serve).await else { panic!("server stopped") };
+            assert!(responses[0].ok && !responses[1].ok, "{mapping}: {responses:?}");
+            assert_eq!(responses[1].message, "door-open goal=[0.1, 0.2] reset=true");
+            assert_eq!(responses[0].known_tasks, ["push", "reach"]);
+            assert_eq!(server.malformed(), 0);
+        });
+    }
+}
+
+#[test]
+fn remapped_topics_meet_and_profiles_match() {
+    init_logs();
+    block_on(async {
+        // The driver publishes on /arm/obs via a remap; the policy subscribes to the default name in namespace /exp.
+        let driver_args =
+            RosArgs::parse(["--ros-args", "-r", "sim/observation:=/exp/sim/observation", "-r", "__ns:=/robot"])
+                .unwrap();
+        let policy_args = RosArgs::parse(["--ros-args", "-r", "__ns:=/exp", "-r", "__node:=policy2"]).unwrap();
+        let mut driver = Node::new("sim_node", &driver_args, Some(64)).unwrap();
+        let mut policy = Node::new("policy_node", &policy_args, Some(64)).unwrap();
+        assert_eq!(policy.fully_qualified_name(), "/exp/policy2");
+        let publisher = driver.publisher::<msg::Observation>(names::SIM_OBSERVATION, qos::control()).unwrap();
+        let sub = policy.subscription::<msg::Observation>(names::SIM_OBSERVATION, qos::control()).unwrap();
+        assert_eq!(publisher.topic(), "rt/exp/sim/observation");
+        let latched_pub = driver.publisher::<msg::PolicyInfo>(names::DISTILLER_POLICY_INFO, qos::latched()).unwrap();
+        latched_pub.publish(msg::PolicyInfo { version: 7, tasks: vec!["push".into()], ..Default::default() }).unwrap();
+
+        with_timeout(WAIT, publisher.wait_for_subscription(&driver)).await.expect("matched");
+        let obs = msg::Observation {
+            task: "push".into(),
+            episode: 3,
+            step: 4,
+            observation: vec![0.5; 39],
+            reward: 1.25,
+            ..Default::default()
+        };
+        publisher.publish(obs.clone()).unwrap();
+        let (got, _) = with_timeout(WAIT, sub.recv()).await.expect("observation").unwrap();
+        assert_eq!(got, obs);
+
+        // Transient-local: a subscription created after the publish still gets the latest sample.
+        let late = driver.subscription::<msg::PolicyInfo>(names::DISTILLER_POLICY_INFO, qos::latched()).unwrap();
+        let (info, _) = with_timeout(WAIT, late.recv()).await.expect("latched policy info").unwrap();
+        assert_eq!(info.version, 7);
+    });
+}

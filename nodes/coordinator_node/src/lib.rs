@@ -1,0 +1,200 @@
+//! The coordinator node: runs a sequence through the node graph and writes
+//! the continual runner's results directory (`continual::runner::write_results`).
+//!
+//! For each task i: `sim/switch_task`, `learner/switch_task` (reset for R&D),
+//! `learner/train_task`; for R&D `distiller/distill`; then it waits until the
+//! policy node serves the new weights (`policy/act` reports the version) and
+//! fills row i of R by evaluating every task through policy + driver:
+//! `sim/switch_task`, `policy/engage`, `sim/reset` per episode while watching
+//! `sim/observation` for success, `policy/engage(false)`. Publishes
+//! `coordinator/results` (crl_msgs/Results) after every row.
+//!
+//! Parameters: `config` (the run's `config.json`), `out` (results directory).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use continual::runner::{write_results, EvalPoint, RunReport, RunnerState};
+use continual::Method;
+use crl_msgs::crl_msgs::msg::{Observation, Results};
+use crl_msgs::crl_msgs::srv::{
+    Act_Request, Act_Response, Distill_Request, Distill_Response, Engage_Request, Engage_Response, Reset_Request,
+    Reset_Response, SwitchTask_Request, SwitchTask_Response, Train_Request, Train_Response,
+};
+use transport::runtime::{stamp, Shutdown};
+use transport::{names, qos, Client, Node, RosArgs};
+
+const CALL: Duration = Duration::from_secs(20);
+/// Training a task can take hours at the paper's budgets.
+const TRAIN_CALL: Duration = Duration::from_secs(7 * 24 * 3600);
+
+fn block<F: std::future::Future>(f: F) -> F::Output {
+    futures::executor::block_on(f)
+}
+
+struct Graph {
+    sim_switch: Client<SwitchTask_Request, SwitchTask_Response>,
+    sim_reset: Client<Reset_Request, Reset_Response>,
+    learner_switch: Client<SwitchTask_Request, SwitchTask_Response>,
+    train: Client<Train_Request, Train_Response>,
+    distill: Client<Distill_Request, Distill_Response>,
+    engage: Client<Engage_Request, Engage_Response>,
+    act: Client<Act_Request, Act_Response>,
+    obs: transport::Subscription<Observation>,
+}
+
+impl Graph {
+    fn switch_sim(&self, task: &str) -> Result<()> {
+        let r = block(self.sim_switch.call(SwitchTask_Request { task: task.into(), goal: vec![], reset_networks: false }, CALL))?;
+        if !r.ok {
+            bail!("sim/switch_task {task}: {} (known: {})", r.message, r.known_tasks.join(", "));
+        }
+        Ok(())
+    }
+
+    /// Success of the policy node on the driver's current task over `episodes`.
+    fn evaluate(&self, episodes: usize, shutdown: &Shutdown) -> Result<f64> {
+        let mut succ = 0usize;
+        for _ in 0..episodes {
+            let r = block(self.sim_reset.call(Reset_Request { seed: 0 }, CALL))?;
+            if !r.ok {
+                bail!("sim/reset: {}", r.message);
+            }
+            let ep = r.observation.episode;
+            let mut ok = false;
+            let mut last = Instant::now();
+            loop {
+                if shutdown.is_set() {
+                    bail!("shutdown");
+                }
+                match block(transport::node::with_timeout(Duration::from_millis(500), self.obs.recv())) {
+                    Some(Ok((o, _))) if o.episode == ep => {
+                        last = Instant::now();
+                        ok |= o.success;
+                        if o.truncated || o.terminated {
+                            break;
+                        }
+                    }
+                    Some(_) => {}
+                    None if last.elapsed() > Duration::from_secs(15) => {
+                        bail!("evaluation: no observation for 15 s (is the policy node engaged and serving?)")
+                    }
+                    None => {}
+                }
+            }
+            succ += ok as usize;
+        }
+        Ok(succ as f64 / episodes.max(1) as f64)
+    }
+
+    fn wait_policy_version(&self, task: &str, version: u32) -> Result<()> {
+        let t0 = Instant::now();
+        loop {
+            let r = block(self.act.call(
+                Act_Request { task: task.into(), observation: vec![0.0; metaworld::OBS_DIM] },
+                CALL,
+            ))?;
+            let v = r.message.strip_prefix("version=").and_then(|v| v.parse::<u32>().ok());
+            if r.ok && v.is_some_and(|v| v >= version) {
+                return Ok(());
+            }
+            if t0.elapsed() > Duration::from_secs(120) {
+                bail!("policy node still serves {:?} ({}) after 120 s; expected version {version}", v, r.message);
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+/// Runs the sequence once; returns the report (the node then exits).
+pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
+    let mut node = Node::new("coordinator", args, None)?;
+    node.params().check_known(&["config", "out", transport::node::SERVICE_MAPPING_PARAM])?;
+    let cfg = learner_node::load_config(&node)?;
+    let out = PathBuf::from(node.params().require_string("out")?);
+    std::fs::create_dir_all(&out).with_context(|| format!("parameter out: {}", out.display()))?;
+    let g = Graph {
+        sim_switch: node.client(names::SIM_SWITCH_TASK)?,
+        sim_reset: node.client(names::SIM_RESET)?,
+        learner_switch: node.client(names::LEARNER_SWITCH_TASK)?,
+        train: node.client(names::LEARNER_TRAIN_TASK)?,
+        distill: node.client(names::DISTILLER_DISTILL)?,
+        engage: node.client(names::POLICY_ENGAGE)?,
+        act: node.client(names::POLICY_ACT)?,
+        obs: node.subscription(names::SIM_OBSERVATION, qos::control())?,
+    };
+    let results = node.publisher::<Results>(names::COORDINATOR_RESULTS, qos::latched())?;
+    for (what, c) in [("sim", &g.sim_switch), ("learner", &g.learner_switch)] {
+        block(c.wait_for_service(&node, Duration::from_secs(60))).with_context(|| format!("waiting for {what}"))?;
+    }
+    block(g.engage.wait_for_service(&node, Duration::from_secs(60))).context("waiting for the policy node")?;
+    let t0 = Instant::now();
+    let mut st = RunnerState::default();
+    let n = cfg.tasks.len();
+    let mut report = None;
+    for i in 0..n {
+        let task = &cfg.tasks[i];
+        tracing::info!(task = %task, index = i, "task start");
+        g.switch_sim(task)?;
+        let reset = cfg.method == Method::Rnd;
+        let r = block(g.learner_switch.call(SwitchTask_Request { task: task.clone(), goal: vec![], reset_networks: reset }, CALL))?;
+        if !r.ok {
+            bail!("learner/switch_task {task}: {}", r.message);
+        }
+        let tr = block(g.train.call(Train_Request { task: task.clone(), budget_steps: cfg.steps_per_task, seed: cfg.seed }, TRAIN_CALL))?;
+        if !tr.ok {
+            bail!("learner/train_task {task}: {}", tr.message);
+        }
+        tracing::info!(task = %task, sps = format!("{:.0}", tr.steps_per_sec), online = tr.final_success_rate, "trained");
+        let version = if cfg.method == Method::Rnd {
+            let d = block(g.distill.call(Distill_Request { task: task.clone(), data_transfer_id: tr.distill_transfer_id.clone() }, TRAIN_CALL))?;
+            if !d.ok {
+                bail!("distiller/distill {task}: {}", d.message);
+            }
+            d.policy_version
+        } else {
+            i as u32 + 1
+        };
+        g.wait_policy_version(task, version)?;
+        let mut row = Vec::with_capacity(n);
+        for t in &cfg.tasks {
+            g.switch_sim(t)?;
+            let e = block(g.engage.call(Engage_Request { driver: String::new(), engage: true }, CALL))?;
+            if !e.ok {
+                bail!("policy/engage: {}", e.message);
+            }
+            let s = g.evaluate(cfg.eval_episodes, shutdown);
+            let _ = block(g.engage.call(Engage_Request { driver: String::new(), engage: false }, CALL));
+            row.push(s?);
+        }
+        tracing::info!(task = %task, row = ?row, "row of R");
+        st.evals.push(EvalPoint {
+            global_step: (i as u64 + 1) * cfg.steps_per_task,
+            task_index: i,
+            task_step: cfg.steps_per_task,
+            success: row.clone(),
+            online: tr.final_success_rate,
+        });
+        st.rows.push(row);
+        st.online_final.push(tr.final_success_rate);
+        st.online_curves.push(vec![tr.final_success_rate]);
+        st.task_reports.push(serde_json::json!({"task": task, "train_steps_per_sec": tr.steps_per_sec, "policy_version": version}));
+        st.completed = i + 1;
+        st.global_step = (i as u64 + 1) * cfg.steps_per_task;
+        let rep = write_results(&cfg, &out, None, &st, t0.elapsed().as_secs_f64())?;
+        let _ = results.publish(Results {
+            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+            method: cfg.method.name().into(),
+            sequence: cfg.name.clone(),
+            after_task: i as u32,
+            tasks: cfg.tasks.clone(),
+            success_matrix: st.rows.iter().flatten().copied().collect(),
+            average_success: rep.summary.average_success.unwrap_or(f64::NAN),
+            negative_transfer: rep.summary.negative_transfer.unwrap_or(f64::NAN),
+            forgetting: rep.summary.forgetting.unwrap_or(f64::NAN),
+        });
+        report = Some(rep);
+    }
+    report.context("empty sequence")
+}

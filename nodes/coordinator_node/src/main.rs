@@ -1,0 +1,10 @@
+//! `coordinator_node`: sets up logging and the ROS arguments, then runs the node.
+
+fn main() -> anyhow::Result<()> {
+    transport::runtime::init_logging();
+    let args = transport::RosArgs::from_env()?;
+    let shutdown = transport::runtime::Shutdown::on_signals()?;
+    let stats = coordinator_node::run(&args, &shutdown)?;
+    tracing::info!(?stats, "coordinator_node stopped");
+    Ok(())
+}

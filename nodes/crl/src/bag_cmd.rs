@@ -1,0 +1,392 @@
+//! `crl bag ...`: inspect, repair, replay and benchmark MCAP recordings
+//! (the `record` crate), and write a synthetic demo recording.
+//!
+//! `play` publishes over DDS through `recorder_node::replay::DdsSink` (one
+//! typed publisher per topic, the graph's QoS for the type), or prints with
+//! `--dry-run`; `bench --dds` measures the recorder node through DDS.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use record::bench::BenchKind;
+use record::synth::Stream;
+use record::{
+    BulkMode, ManualClock, PlayOptions, Played, Recorder, RecorderConfig, SinkError, SystemClock, Timing, TopicFilter,
+};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+#[derive(Debug, Args)]
+pub struct BagArgs {
+    #[command(subcommand)]
+    command: BagCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum BagCommand {
+    /// Topics, types, message counts and duration of a recording (from its summary, else by scanning).
+    Info {
+        /// MCAP file, or rosbag2 directory holding one.
+        file: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rebuild the summary and indexes of a file without them (e.g. its recorder was killed);
+    /// keeps every complete chunk and reports what was lost. For a rosbag2 directory, also
+    /// rewrites metadata.yaml.
+    Repair {
+        /// MCAP file or rosbag2 directory.
+        input: PathBuf,
+        /// Output file (default: repair in place through a temporary file and a rename).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Replay a recording over DDS in log-time order with its original timing (or --fast).
+    ///
+    /// Each message is published on its recorded topic (resolved through
+    /// `--ros-args` remaps after `--`) on $ROS_DOMAIN_ID (or --domain). --dry-run
+    /// prints each message's time, topic, type and size instead.
+    Play(PlayArgs),
+    /// Recording throughput (messages/s, MB/s) for Observation-sized and 1 MB BulkChunk messages;
+    /// with --dds, through DDS into the recorder node, against a plain subscriber.
+    Bench(BenchArgs),
+    /// Write a deterministic synthetic recording of every crl_msgs type (for demos and crash tests).
+    RecordDemo(DemoArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlayArgs {
+    /// MCAP file, or rosbag2 directory holding one.
+    file: PathBuf,
+    /// Play only topics matching these patterns (`*` wildcards; repeatable).
+    #[arg(long = "topic")]
+    topics: Vec<String>,
+    /// Skip topics matching these patterns (repeatable).
+    #[arg(long)]
+    exclude: Vec<String>,
+    /// Playback speed factor for the original timing (2 = twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    rate: f64,
+    /// Do not wait between messages.
+    #[arg(long)]
+    fast: bool,
+    /// Print the messages instead of publishing them.
+    #[arg(long)]
+    dry_run: bool,
+    /// DDS domain (default: $ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Wait up to this many seconds for every topic to have a subscriber before playing.
+    #[arg(long, default_value_t = 0.0)]
+    wait_subscribers_secs: f64,
+    /// Keep the node up this long after the last message, so reliable readers get the tail.
+    #[arg(long, default_value_t = 500)]
+    linger_ms: u64,
+    /// History depth of the publishers (a fast replay queues this many unacknowledged samples).
+    #[arg(long, default_value_t = recorder_node::replay::DEFAULT_DEPTH)]
+    depth: usize,
+    /// ROS arguments for the player node, after `--` (e.g. `-- --ros-args -r /crl/sim/observation:=/obs`).
+    #[arg(last = true)]
+    ros_args: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+struct BenchArgs {
+    /// Observation messages to record.
+    #[arg(long, default_value_t = 200_000)]
+    small: u64,
+    /// 1 MB BulkChunk messages to record.
+    #[arg(long, default_value_t = 200)]
+    large: u64,
+    /// Directory for the scratch files (default: the system temp dir).
+    #[arg(long)]
+    dir: Option<PathBuf>,
+    /// Chunk size in bytes.
+    #[arg(long, default_value_t = RecorderConfig::default().chunk_size_bytes)]
+    chunk_size: u64,
+    /// Measure the recorder node through DDS instead of the writer alone
+    /// (--small observations and --large 1 MB chunks, each also into a counting subscriber).
+    #[arg(long)]
+    dds: bool,
+    /// DDS domain of --dds.
+    #[arg(long, default_value_t = 97)]
+    domain: u16,
+}
+
+#[derive(Debug, Args)]
+struct DemoArgs {
+    /// Output MCAP file (or rosbag2 directory with --rosbag2).
+    #[arg(long)]
+    out: PathBuf,
+    /// Write a rosbag2 directory (metadata.yaml + <dir>_0.mcap).
+    #[arg(long)]
+    rosbag2: bool,
+    /// Seed of the synthetic values.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Messages to write (0: until killed).
+    #[arg(long, default_value_t = 1000)]
+    count: u64,
+    /// Messages per second of (wall-clock) pacing; 0 writes as fast as possible.
+    #[arg(long, default_value_t = 0.0)]
+    rate: f64,
+    /// Chunk size in bytes.
+    #[arg(long, default_value_t = RecorderConfig::default().chunk_size_bytes)]
+    chunk_size: u64,
+    /// Longest sequence in a synthetic message.
+    #[arg(long, default_value_t = 8)]
+    max_seq_len: usize,
+    /// Record BulkChunk topics summarised (one data-less chunk per transfer).
+    #[arg(long)]
+    summarize_bulk: bool,
+}
+
+/// Runs a `crl bag` subcommand.
+pub fn run(args: BagArgs) -> Result<()> {
+    match args.command {
+        BagCommand::Info { file, json } => info(&mcap_in(&file)?, json),
+        BagCommand::Repair { input, output, json } => repair(&input, output.as_deref(), json),
+        BagCommand::Play(a) => play(a),
+        BagCommand::Bench(a) => bench(a),
+        BagCommand::RecordDemo(a) => demo(a),
+    }
+}
+
+/// The MCAP file of `path`: itself, or the single `.mcap` of a rosbag2 directory.
+fn mcap_in(path: &Path) -> Result<PathBuf> {
+    if !path.is_dir() {
+        return Ok(path.into());
+    }
+    let mut found: Vec<PathBuf> = std::fs::read_dir(path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    found.sort();
+    match found.len() {
+        1 => Ok(found.remove(0)),
+        0 => bail!("{}: no .mcap file in this directory", path.display()),
+        n => bail!("{}: {n} .mcap files; name one", path.display()),
+    }
+}
+
+fn secs(nanos: u64) -> f64 {
+    nanos as f64 / 1e9
+}
+
+fn info(file: &Path, json: bool) -> Result<()> {
+    let i = record::info(file).with_context(|| format!("reading {}", file.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&i)?);
+        return Ok(());
+    }
+    println!("file:      {} ({} bytes)", i.path.display(), i.file_bytes);
+    println!("profile:   {}   library: {}", i.profile, i.library);
+    println!("summary:   {}", if i.has_summary { "yes" } else { "no (counts from a scan; run `crl bag repair`)" });
+    if let Some(t) = i.truncated_at {
+        println!("truncated: at byte {t} (the data after it is an incomplete record)");
+    }
+    println!("messages:  {}   chunks: {}   damaged chunks: {}", i.message_count, i.chunk_count, i.damaged_chunks);
+    match (i.start_nanos, i.end_nanos) {
+        (Some(s), Some(e)) => println!("duration:  {:.3} s   (start {:.3}, end {:.3})", secs(e - s), secs(s), secs(e)),
+        _ => println!("duration:  0 s (no messages)"),
+    }
+    let w = i.topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
+    let tw = i.topics.iter().map(|t| t.type_name.len()).max().unwrap_or(4).max(4);
+    println!("{:<w$}  {:<tw$}  {:>9}", "topic", "type", "messages");
+    for t in &i.topics {
+        println!("{:<w$}  {:<tw$}  {:>9}", t.topic, t.type_name, t.message_count);
+    }
+    Ok(())
+}
+
+fn repair(input: &Path, output: Option<&Path>, json: bool) -> Result<()> {
+    let file = mcap_in(input)?;
+    let rep = record::repair(&file, output).with_context(|| format!("repairing {}", file.display()))?;
+    if input.is_dir() && output.is_none() {
+        let i = record::info(&file)?;
+        record::rosbag2::write_metadata(input, &i).context("writing metadata.yaml")?;
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rep)?);
+        return Ok(());
+    }
+    println!("repaired {} -> {}", rep.input.display(), rep.output.display());
+    println!(
+        "recovered: {} messages ({} loose) from {} chunks; {} of {} bytes salvaged",
+        rep.messages_recovered, rep.loose_messages, rep.chunks_recovered, rep.salvaged_through, rep.input_bytes
+    );
+    println!(
+        "lost:      {} bytes at the end (an incomplete record){}",
+        rep.lost_tail_bytes,
+        if rep.chunks_damaged > 0 { format!(", {} damaged chunks", rep.chunks_damaged) } else { String::new() }
+    );
+    for (topic, n) in &rep.per_topic {
+        println!("  {topic}: {n}");
+    }
+    Ok(())
+}
+
+fn play(a: PlayArgs) -> Result<()> {
+    let file = mcap_in(&a.file)?;
+    let options = PlayOptions {
+        topics: TopicFilter { include: a.topics.clone(), exclude: a.exclude.clone() },
+        timing: if a.fast { Timing::AsFastAsPossible } else { Timing::Original { rate: a.rate } },
+    };
+    let rep = if a.dry_run {
+        let out = std::io::stdout();
+        let mut out = out.lock();
+        let mut sink = |m: &Played<'_>| -> std::result::Result<(), SinkError> {
+            writeln!(
+                out,
+                "{:>12.6}  {}  {}  {} bytes  seq {}",
+                secs(m.offset_nanos),
+                m.topic,
+                m.type_name,
+                m.cdr.len(),
+                m.sequence
+            )?;
+            Ok(())
+        };
+        record::play(&file, &options, &SystemClock, &mut sink)?
+    } else {
+        play_dds(&a, &file, &options)?
+    };
+    eprintln!(
+        "played {} messages ({} skipped by filter) spanning {:.3} s in {:.3} s",
+        rep.played,
+        rep.skipped_by_filter,
+        secs(rep.span_nanos),
+        secs(rep.elapsed_nanos)
+    );
+    Ok(())
+}
+
+fn play_dds(a: &PlayArgs, file: &Path, options: &PlayOptions) -> Result<record::PlayReport> {
+    let ros = transport::RosArgs::parse(a.ros_args.iter().cloned()).context("player --ros-args")?;
+    if !ros.user_args.is_empty() {
+        bail!("unexpected arguments after `--`: {:?} (only --ros-args ... belongs there)", ros.user_args);
+    }
+    let mut node = transport::Node::new("player", &ros, a.domain).context("starting the player node")?;
+    let mut sink = recorder_node::replay::DdsSink::new(&mut node, a.depth);
+    if a.wait_subscribers_secs > 0.0 {
+        let info = record::info(file).with_context(|| format!("reading {}", file.display()))?;
+        let topics = info.topics.iter().filter(|t| options.topics.accepts(&t.topic));
+        sink.prepare(topics.map(|t| (t.topic.as_str(), t.type_name.as_str())))?;
+        let missing = sink.wait_for_subscribers(std::time::Duration::from_secs_f64(a.wait_subscribers_secs));
+        if !missing.is_empty() {
+            tracing::warn!(?missing, "no subscriber yet; playing anyway");
+        }
+    }
+    let rep = record::play(file, options, &SystemClock, &mut sink)?;
+    let stats = sink.stats().clone();
+    drop(sink);
+    for (topic, n) in &stats.unsupported {
+        eprintln!("skipped {n} messages on {topic}: not a topic type");
+    }
+    std::thread::sleep(std::time::Duration::from_millis(a.linger_ms));
+    Ok(rep)
+}
+
+fn bench(a: BenchArgs) -> Result<()> {
+    let dir = a.dir.clone().unwrap_or_else(std::env::temp_dir);
+    if a.dds {
+        return bench_dds(&a, &dir);
+    }
+    let config = RecorderConfig { chunk_size_bytes: a.chunk_size, ..Default::default() };
+    println!("{:<12} {:>9} {:>12} {:>10} {:>8} {:>12}", "messages", "count", "msgs/s", "MB/s", "secs", "file/payload");
+    for (kind, n) in [(BenchKind::Observation, a.small), (BenchKind::Bulk1Mb, a.large)] {
+        if n == 0 {
+            continue;
+        }
+        let r = record::bench::run(&dir, kind, n, &config)?;
+        println!(
+            "{:<12} {:>9} {:>12.0} {:>10.1} {:>8.3} {:>12.3}",
+            match kind {
+                BenchKind::Observation => "observation",
+                BenchKind::Bulk1Mb => "bulk_1mb",
+            },
+            r.messages,
+            r.messages_per_sec,
+            r.mb_per_sec,
+            r.seconds,
+            r.file_bytes as f64 / r.payload_bytes.max(1) as f64
+        );
+    }
+    Ok(())
+}
+
+fn bench_dds(a: &BenchArgs, dir: &Path) -> Result<()> {
+    use recorder_node::bench::DdsBenchKind;
+    println!(
+        "{:<12} {:>7} {:>9} {:>13} {:>13} {:>10} {:>7} {:>9}",
+        "messages", "count", "bytes", "plain msg/s", "recorded/s", "MB/s", "ratio", "in file"
+    );
+    for (kind, n) in [(DdsBenchKind::Observation, a.small), (DdsBenchKind::Bulk1Mb, a.large)] {
+        if n == 0 {
+            continue;
+        }
+        let r = recorder_node::bench::run(dir, kind, n, a.domain)?;
+        println!(
+            "{:<12} {:>7} {:>9} {:>13.0} {:>13.0} {:>10.1} {:>7.2} {:>9}",
+            match kind {
+                DdsBenchKind::Observation => "observation",
+                DdsBenchKind::Bulk1Mb => "bulk_1mb",
+            },
+            r.messages,
+            r.message_bytes,
+            r.plain_messages_per_sec,
+            r.recorded_messages_per_sec,
+            r.recorded_mb_per_sec,
+            r.ratio,
+            r.recorded_messages
+        );
+    }
+    Ok(())
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
+    let config = RecorderConfig {
+        chunk_size_bytes: a.chunk_size,
+        bulk: if a.summarize_bulk { BulkMode::Summarize } else { BulkMode::Record },
+        ..Default::default()
+    };
+    // Log times come from a manual clock (1 ms per message) so the file depends only on the seed.
+    let clock = Arc::new(ManualClock::new(1_700_000_000_000_000_000));
+    let mut rec = if a.rosbag2 {
+        Recorder::create_rosbag2(&a.out, config, clock.clone())?
+    } else {
+        Recorder::create(&a.out, config, clock.clone())?
+    };
+    let mut stream = Stream::new(a.seed, a.max_seq_len);
+    let started = std::time::Instant::now();
+    let mut chunks = 0;
+    let stdout = std::io::stdout();
+    let mut i = 0u64;
+    while a.count == 0 || i < a.count {
+        let item = stream.next_item()?;
+        rec.write_now(&item.topic, item.sample.type_name, &item.sample.cdr)?;
+        clock.advance(1_000_000);
+        i += 1;
+        if rec.stats().chunks > chunks {
+            chunks = rec.stats().chunks;
+            // Tells a watcher (the crash test) what is safely on disk.
+            let mut o = stdout.lock();
+            writeln!(o, "chunk {chunks} messages {}", rec.stats().messages_in_written_chunks)?;
+            o.flush()?;
+        }
+        if a.rate > 0.0 {
+            let due = std::time::Duration::from_secs_f64(i as f64 / a.rate);
+            if let Some(wait) = due.checked_sub(started.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+    }
+    let stats = rec.finish()?;
+    eprintln!("wrote {} messages in {} chunks to {}", stats.messages, stats.chunks, a.out.display());
+    Ok(())
+}

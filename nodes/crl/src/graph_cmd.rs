@@ -1,0 +1,244 @@
+//! `crl run` and `crl launch`: the R&D node graph from a launch config.
+//!
+//! Both resolve the launch config (validated before anything starts), write
+//! `<out>/config.json` (the one config every node reads), and start:
+//! sim_node (the driver), learner_node, distiller_node (R&D only),
+//! policy_node, coordinator_node and, with `--record FILE`, recorder_node.
+//! `crl run` runs them as threads of this process (each its own DDS
+//! participant); `crl launch` as supervised child processes (Ctrl-C stops
+//! them all cleanly; a node that dies is reported with its exit status and
+//! the graph is stopped). Exactly one node drives the simulator at a time:
+//! the learner while it trains, the policy node while the coordinator
+//! evaluates, each engaged explicitly through `sim/engage`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use transport::runtime::Shutdown;
+use transport::RosArgs;
+
+use crate::launch_config;
+
+#[derive(Debug, Args)]
+pub struct GraphArgs {
+    /// Launch config (default: launch_configs/quickstart.yaml).
+    config: Option<PathBuf>,
+    /// Results directory (default: the config's `out`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Override the env-step budget per task.
+    #[arg(long)]
+    steps_per_task: Option<u64>,
+    /// DDS domain (default: $ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Also record every graph topic into this MCAP file.
+    #[arg(long)]
+    record: Option<PathBuf>,
+}
+
+/// One node of the graph: its name and ROS arguments.
+#[derive(Debug, Clone)]
+pub struct NodeSpec {
+    pub name: &'static str,
+    pub params: Vec<(String, String)>,
+}
+
+impl NodeSpec {
+    fn ros_args(&self) -> Vec<String> {
+        let mut v = vec!["--ros-args".to_string()];
+        for (k, val) in &self.params {
+            v.push("-p".into());
+            v.push(format!("{k}:={val}"));
+        }
+        v
+    }
+}
+
+/// Resolves the config, writes `<out>/config.json`, returns the node list.
+pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<NodeSpec>)> {
+    let path = a.config.clone().unwrap_or_else(|| PathBuf::from("launch_configs/quickstart.yaml"));
+    let lc = launch_config::load(&path)?;
+    let mut cfg = lc.sequence.clone();
+    if let Some(s) = a.steps_per_task {
+        anyhow::ensure!(s > 0, "--steps-per-task: must be positive");
+        cfg.steps_per_task = s;
+    }
+    if !matches!(cfg.method, continual::Method::Rnd | continual::Method::Finetune) || cfg.algo != continual::Algo::Sac {
+        bail!(
+            "{}: the node graph runs rnd and finetune on sac; use `crl sequence` for {} on {:?}",
+            path.display(),
+            cfg.method.name(),
+            cfg.algo
+        );
+    }
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&lc.out));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let cfg_path = out.join("config.json");
+    std::fs::write(&cfg_path, serde_json::to_string_pretty(&cfg)?)?;
+    let c = cfg_path.display().to_string();
+    let p = |k: &str, v: &str| (k.to_string(), v.to_string());
+    let mut nodes = vec![
+        NodeSpec { name: "sim_node", params: vec![p("task", &cfg.tasks[0]), p("seed", &cfg.seed.to_string())] },
+        NodeSpec { name: "learner_node", params: vec![p("config", &c)] },
+    ];
+    let weights_topic = if cfg.method == continual::Method::Rnd {
+        nodes.push(NodeSpec { name: "distiller_node", params: vec![p("config", &c)] });
+        transport::names::DISTILLER_OFFLINE_ACTOR
+    } else {
+        transport::names::LEARNER_ONLINE_ACTOR
+    };
+    nodes.push(NodeSpec { name: "policy_node", params: vec![p("weights_topic", weights_topic)] });
+    if let Some(r) = &a.record {
+        nodes.push(NodeSpec { name: "recorder_node", params: vec![p("output", &r.display().to_string())] });
+    }
+    nodes.push(NodeSpec { name: "coordinator_node", params: vec![p("config", &c), p("out", &out.display().to_string())] });
+    Ok((cfg, out, nodes))
+}
+
+fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
+    Ok(match name {
+        "sim_node" => format!("{:?}", sim_node::run(args, shutdown)?),
+        "learner_node" => format!("{:?}", learner_node::run(args, shutdown)?),
+        "distiller_node" => format!("{:?}", distiller_node::run(args, shutdown)?),
+        "policy_node" => format!("{:?}", policy_node::run(args, shutdown)?),
+        "recorder_node" => format!("{:?}", recorder_node::run(args, shutdown)?),
+        "coordinator_node" => {
+            let r = coordinator_node::run(args, shutdown)?;
+            print!("{}", serde_json::to_string_pretty(&r.summary)?);
+            println!();
+            String::from("finished")
+        }
+        other => bail!("unknown node {other}"),
+    })
+}
+
+/// `crl run`: the whole graph in this process.
+pub fn run_in_process(a: GraphArgs) -> Result<()> {
+    let (cfg, out, nodes) = plan(&a)?;
+    if let Some(d) = a.domain {
+        std::env::set_var("ROS_DOMAIN_ID", d.to_string());
+    }
+    let shutdown = Shutdown::on_signals()?;
+    tracing::info!(name = %cfg.name, tasks = ?cfg.tasks, method = cfg.method.name(), out = %out.display(), "graph starting (in-process)");
+    let t0 = Instant::now();
+    let result = std::thread::scope(|s| -> Result<()> {
+        let mut handles = Vec::new();
+        for spec in nodes.iter().filter(|n| n.name != "coordinator_node") {
+            let args = RosArgs::parse(spec.ros_args())?;
+            let sd = shutdown.clone();
+            let name = spec.name;
+            handles.push((name, s.spawn(move || run_node(name, &args, &sd))));
+        }
+        let coord = nodes.iter().find(|n| n.name == "coordinator_node").context("no coordinator")?;
+        let r = run_node(coord.name, &RosArgs::parse(coord.ros_args())?, &shutdown);
+        shutdown.trigger();
+        for (name, h) in handles {
+            match h.join() {
+                Ok(Ok(stats)) => tracing::info!(node = name, %stats, "node stopped"),
+                Ok(Err(e)) => tracing::warn!(node = name, error = %format!("{e:#}"), "node failed"),
+                Err(_) => tracing::warn!(node = name, "node panicked"),
+            }
+        }
+        r.map(|_| ())
+    });
+    result?;
+    println!("results: {} ({:.0} s)", out.display(), t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn node_binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe()?;
+    let dir = exe.parent().context("crl has no directory")?;
+    let p = dir.join(name);
+    if !p.exists() {
+        bail!("{} not found next to crl (build it: cargo build --release -p {name})", p.display());
+    }
+    Ok(p)
+}
+
+fn terminate(children: &mut [(&'static str, Child)]) {
+    for (_, c) in children.iter() {
+        // SIGTERM: each node's signal handler stops it cleanly (the recorder finishes its file).
+        sigterm(c.id());
+    }
+    let t0 = Instant::now();
+    for (name, c) in children.iter_mut() {
+        loop {
+            match c.try_wait() {
+                Ok(Some(st)) => {
+                    tracing::info!(node = *name, status = %st, "stopped");
+                    break;
+                }
+                Ok(None) if t0.elapsed() < Duration::from_secs(10) => std::thread::sleep(Duration::from_millis(50)),
+                _ => {
+                    tracing::warn!(node = *name, "did not stop in 10 s; killing");
+                    let _ = c.kill();
+                    let _ = c.wait();
+                    break;
+                }
+            }
+        }
+    }
+}
+
+fn sigterm(pid: u32) {
+    let _ = Command::new("kill").arg("-TERM").arg(pid.to_string()).status();
+}
+
+/// `crl launch`: the graph as supervised processes.
+pub fn launch(a: GraphArgs) -> Result<()> {
+    let (cfg, out, nodes) = plan(&a)?;
+    let bins: Vec<(&'static str, PathBuf)> =
+        nodes.iter().map(|n| Ok((n.name, node_binary(n.name)?))).collect::<Result<_>>()?;
+    let shutdown = Shutdown::on_signals()?;
+    let mut children: Vec<(&'static str, Child)> = Vec::new();
+    for (spec, (_, bin)) in nodes.iter().zip(&bins) {
+        let mut cmd = Command::new(bin);
+        cmd.args(spec.ros_args());
+        if let Some(d) = a.domain {
+            cmd.env("ROS_DOMAIN_ID", d.to_string());
+        }
+        let child = cmd.spawn().with_context(|| format!("starting {}", bin.display()));
+        match child {
+            Ok(c) => {
+                tracing::info!(node = spec.name, pid = c.id(), "started");
+                children.push((spec.name, c));
+            }
+            Err(e) => {
+                terminate(&mut children);
+                return Err(e);
+            }
+        }
+    }
+    tracing::info!(name = %cfg.name, out = %out.display(), "graph launched; Ctrl-C stops it");
+    let outcome = loop {
+        if shutdown.is_set() {
+            break Err(anyhow::anyhow!("interrupted"));
+        }
+        let mut ended = None;
+        for (name, c) in children.iter_mut() {
+            if let Ok(Some(st)) = c.try_wait() {
+                ended = Some((*name, st));
+                break;
+            }
+        }
+        match ended {
+            Some(("coordinator_node", st)) if st.success() => break Ok(()),
+            Some((name, st)) => break Err(anyhow::anyhow!("node {name} exited with {st}")),
+            None => std::thread::sleep(Duration::from_millis(200)),
+        }
+    };
+    terminate(&mut children);
+    outcome?;
+    println!("results: {}", out.display());
+    Ok(())
+}
+
+/// The results directory's R.json, for tests and callers.
+pub fn results_path(out: &Path) -> PathBuf {
+    out.join("R.json")
+}

@@ -1,0 +1,79 @@
+//! The whole node graph (sim, learner, distiller, policy, coordinator) over
+//! DDS on a tiny budget, once inside one process (`crl run`) and once as
+//! supervised processes (`crl launch`); both must leave a complete results
+//! directory with a 2x2 success matrix whose cells are success rates.
+
+use std::path::Path;
+use std::process::Command;
+
+fn check_results(out: &Path) {
+    for f in ["config.json", "R.json", "R.csv", "summary.json", "summary.md", "R.png", "success_curves.png"] {
+        assert!(out.join(f).exists(), "{f} missing in {}", out.display());
+    }
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("R.json")).unwrap()).unwrap();
+    let rows = r["R"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{r}");
+    for row in rows {
+        let row = row.as_array().unwrap();
+        assert_eq!(row.len(), 2);
+        assert!(row.iter().all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap())), "{r}");
+    }
+    assert_eq!(r["completed"], 2);
+    assert_eq!(r["online_final"].as_array().unwrap().len(), 2);
+    // R&D: the online learners are the single-task references, so NT is a number.
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["summary"]["negative_transfer"].is_number(), "{s}");
+    assert!(s["summary"]["forgetting"].is_number(), "{s}");
+    let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["method"], "rnd");
+    assert_eq!(cfg["steps_per_task"], 1200);
+}
+
+fn crl(sub: &str, out: &Path, domain: u16) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_crl"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([sub, "tests/configs/e2e-tiny.yaml", "--out"])
+        .arg(out)
+        .args(["--domain", &domain.to_string()])
+        .env("RUST_LOG", "info")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn graph_in_one_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = crl("run", &out, 181);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "crl run failed: {}\n{}", o.status, &err[err.len().saturating_sub(4000)..]);
+    check_results(&out);
+    // Progress went through the learner and the distiller really distilled task 2.
+    assert!(err.contains("task trained") && err.contains("distilled"), "{}", &err[err.len().saturating_sub(3000)..]);
+}
+
+#[test]
+fn graph_as_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("launch");
+    let o = crl("launch", &out, 182);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "crl launch failed: {}\n{}", o.status, &err[err.len().saturating_sub(4000)..]);
+    check_results(&out);
+}
+
+/// A config the graph cannot run is refused before any node starts.
+#[test]
+fn graph_refuses_bad_configs() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.yaml");
+    std::fs::write(&bad, "name: x\ntasks: [reach, no-such-task]\nmethod: rnd\nalgo: sac\nsteps_per_task: 10\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_crl")).arg("run").arg(&bad).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("tasks[1]") && err.contains("no-such-task"), "{err}");
+    std::fs::write(&bad, "name: x\ntasks: [reach]\nmethod: ewc\nalgo: sac\nsteps_per_task: 10\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_crl")).arg("run").arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("crl sequence"), "{err}");
+}

@@ -1,0 +1,143 @@
+//! The distiller node: R&D's offline actor and expert buffer
+//! (`continual::Distiller`) behind DDS.
+//!
+//! - Receives the learner's bulk transfers `learner/online_actor` (safetensors
+//!   of the online actor) and `learner/distill_data` (states with the online
+//!   Gaussian), each verified by SHA-256 before use.
+//! - `distiller/distill` (crl_msgs/Distill: task + the data transfer id):
+//!   waits for that transfer, distils (forward KL + BC reverse KL on the
+//!   expert buffer; a copy of the expert for the first task), publishes the
+//!   offline actor on the bulk topic `distiller/offline_actor` (metadata:
+//!   head tasks and version) and `distiller/policy_info` (latched).
+//!
+//! Parameters: `config` (the run's `config.json`), `wait_secs` (how long a
+//! distill call waits for its data, default 120).
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use continual::distill::{DistillSet, Distiller};
+use continual::learner::Learner;
+use continual::{Method, SequenceConfig};
+use crl_msgs::crl_msgs::msg::PolicyInfo;
+use crl_msgs::crl_msgs::srv::{Distill_Request, Distill_Response};
+use rand::SeedableRng;
+use rl::Actor;
+use transport::bulk::Payload;
+use transport::runtime::{serve_until, stamp, Shutdown};
+use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, Node, RosArgs};
+
+/// Counters.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct DistillerStats {
+    /// Tasks distilled.
+    pub distilled: u32,
+    /// Transfers rejected (hash, truncation) or unusable (shapes).
+    pub rejected: u64,
+}
+
+fn parse_data(p: &Payload) -> Result<DistillSet> {
+    let l = rl::weights::Loaded::parse(&p.data).context("distill data")?;
+    let obs = continual::store::vector_2d(&l, "obs", metaworld::OBS_DIM)?;
+    let n = obs.len() / metaworld::OBS_DIM;
+    Ok(DistillSet {
+        obs,
+        mean: l.tensor("mean", &[n, metaworld::ACT_DIM])?,
+        log_std: l.tensor("log_std", &[n, metaworld::ACT_DIM])?,
+    })
+}
+
+/// Runs the node until `shutdown`.
+pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
+    let mut node = Node::new("distiller", args, None)?;
+    node.params().check_known(&["config", "wait_secs", transport::node::SERVICE_MAPPING_PARAM])?;
+    let cfg: SequenceConfig = learner_node::load_config(&node)?;
+    if cfg.method != Method::Rnd {
+        bail!("distiller_node is R&D's; the config's method is {}", cfg.method.name());
+    }
+    let wait = Duration::from_secs(node.params().u64("wait_secs", 120)?);
+    let offline = Learner::build(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM, cfg.n_heads(), cfg.seed ^ 0x0ff1_1e)?
+        .policy_snapshot()?;
+    let distiller = Mutex::new(Distiller::new(cfg.distill.clone(), offline, 128)?);
+    let online_rx = BulkReceiver::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkReceiverConfig::default())?;
+    let data_rx = BulkReceiver::new(&mut node, names::LEARNER_DISTILL_DATA, BulkReceiverConfig::default())?;
+    let offline_tx = BulkSender::new(&mut node, names::DISTILLER_OFFLINE_ACTOR, BulkSenderConfig::default())?;
+    let info = node.publisher::<PolicyInfo>(names::DISTILLER_POLICY_INFO, qos::latched())?;
+    let srv = node.server::<Distill_Request, Distill_Response>(names::DISTILLER_DISTILL)?;
+    let stats = Arc::new(Mutex::new(DistillerStats::default()));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xd157);
+    tracing::info!(tasks = ?cfg.tasks, "distiller ready");
+    std::thread::scope(|s| {
+        for rx in [&online_rx, &data_rx] {
+            let st = stats.clone();
+            s.spawn(move || {
+                while !shutdown.is_set() {
+                    if let Some(Ok(BulkEvent::Rejected(e))) = futures::executor::block_on(transport::node::with_timeout(
+                        Duration::from_millis(300),
+                        rx.next_event(),
+                    )) {
+                        tracing::warn!(error = %e, "transfer rejected");
+                        st.lock().unwrap_or_else(|e| e.into_inner()).rejected += 1;
+                    }
+                }
+            });
+        }
+        s.spawn(|| {
+            while !shutdown.is_set() {
+                let _ = futures::executor::block_on(transport::node::with_timeout(
+                    Duration::from_millis(300),
+                    offline_tx.serve_requests(),
+                ));
+            }
+        });
+        serve_until(&srv, shutdown, |req| {
+            let r = (|| -> Result<u32> {
+                let i = cfg.tasks.iter().position(|t| *t == req.task).with_context(|| format!("task {:?} is not in the sequence", req.task))?;
+                let t0 = Instant::now();
+                let data = loop {
+                    match data_rx.latest() {
+                        Some(p) if p.transfer_id == req.data_transfer_id => break p,
+                        _ if t0.elapsed() > wait => bail!("distill data {} did not arrive in {wait:?}", req.data_transfer_id),
+                        _ => std::thread::sleep(Duration::from_millis(50)),
+                    }
+                };
+                let meta: serde_json::Value = serde_json::from_str(&data.metadata)?;
+                let online_p = loop {
+                    match online_rx.latest() {
+                        Some(p) if serde_json::from_str::<serde_json::Value>(&p.metadata).ok().map(|m| m["index"] == meta["index"]) == Some(true) => break p,
+                        _ if t0.elapsed() > wait => bail!("online actor for task {i} did not arrive in {wait:?}"),
+                        _ => std::thread::sleep(Duration::from_millis(50)),
+                    }
+                };
+                let mut online = Actor::from_safetensors(&online_p.data).context("online actor")?;
+                let set = parse_data(&data)?;
+                let mut d = distiller.lock().unwrap_or_else(|e| e.into_inner());
+                let st = d.distill(&mut online, 0, i, cfg.head(i), &set, &mut rng)?;
+                let version = d.heads_done.len() as u32;
+                tracing::info!(task = %req.task, ?st, version, "distilled");
+                let bytes = d.offline.to_safetensors()?;
+                let m = serde_json::json!({"tasks": cfg.tasks, "version": version}).to_string();
+                let sent = futures::executor::block_on(offline_tx.send("weights/safetensors", &m, bytes))?;
+                info.publish(PolicyInfo {
+                    header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                    transfer_id: sent.transfer_id,
+                    sha256: sent.sha256,
+                    tasks: cfg.tasks.clone(),
+                    version,
+                })?;
+                stats.lock().unwrap_or_else(|e| e.into_inner()).distilled += 1;
+                Ok(version)
+            })();
+            match r {
+                Ok(v) => Distill_Response { ok: true, message: String::new(), policy_version: v },
+                Err(e) => {
+                    tracing::warn!(error = %format!("{e:#}"), "distill failed");
+                    Distill_Response { ok: false, message: format!("{e:#}"), policy_version: 0 }
+                }
+            }
+        });
+    });
+    let st = stats.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    Ok(st)
+}

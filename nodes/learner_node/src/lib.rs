@@ -1,0 +1,341 @@
+//! The learner node: the online SAC/PPO learner of the continual runner,
+//! trained through whatever driver is engaged (sim_node or a real arm).
+//!
+//! - `learner/switch_task` (crl_msgs/SwitchTask): `reset_networks=true` gives
+//!   a fresh actor and critic (R&D); false keeps them and switches the head
+//!   (fine-tuning). The task must be in the run's sequence.
+//! - `learner/train_task` (crl_msgs/Train, the service form of the TrainTask
+//!   action): engages the driver (`sim/engage`), trains for the budget in
+//!   lockstep (`sim/action` for the observation's (episode, step), then the
+//!   next `sim/observation`), resets episodes through `sim/reset`, publishes
+//!   `learner/progress` (crl_msgs/Progress) as feedback, evaluates the online
+//!   actor, releases the driver, and publishes the online actor
+//!   (`learner/online_actor`) and the distillation data
+//!   (`learner/distill_data`: states with the online Gaussian) as bulk
+//!   transfers whose ids the response carries.
+//!
+//! Parameters: `config` (path of the run's `config.json`, a
+//! `continual::SequenceConfig`).
+
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use continual::learner::Learner;
+use continual::{Algo, Method, SequenceConfig};
+use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
+use crl_msgs::crl_msgs::srv::{
+    Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
+    Train_Request, Train_Response,
+};
+use rand::SeedableRng;
+use rl::{Agent, GaussianPolicy, Transition};
+use transport::runtime::{serve_until, stamp, Shutdown};
+use transport::{names, qos, BulkSender, BulkSenderConfig, Client, Node, Publisher, RosArgs, Subscription};
+
+/// Reads the run config a launcher wrote.
+pub fn load_config(node: &Node) -> Result<SequenceConfig> {
+    let path = node.params().require_string("config")?;
+    let text = std::fs::read_to_string(&path).with_context(|| format!("parameter config: {path}"))?;
+    serde_json::from_str(&text).with_context(|| format!("parameter config: {path}"))
+}
+
+/// Counters.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LearnerStats {
+    /// Tasks trained.
+    pub tasks: u64,
+    /// Env steps trained.
+    pub steps: u64,
+    /// Times an action had to be sent again (no observation in time).
+    pub resent: u64,
+}
+
+struct Io<'a> {
+    me: String,
+    act: Publisher<Action>,
+    obs: &'a Subscription<Observation>,
+    reset: Client<Reset_Request, Reset_Response>,
+    engage: Client<Engage_Request, Engage_Response>,
+    progress: Publisher<Progress>,
+    shutdown: &'a Shutdown,
+}
+
+const CALL: Duration = Duration::from_secs(10);
+
+impl Io<'_> {
+    fn block<F: std::future::Future>(f: F) -> F::Output {
+        futures::executor::block_on(f)
+    }
+    fn engage(&self, on: bool) -> Result<()> {
+        let r = Self::block(self.engage.call(Engage_Request { driver: self.me.clone(), engage: on }, CALL))?;
+        if !r.ok {
+            bail!("sim/engage: {}", r.message);
+        }
+        Ok(())
+    }
+    fn reset(&self) -> Result<Observation> {
+        let r = Self::block(self.reset.call(Reset_Request { seed: 0 }, CALL))?;
+        if !r.ok {
+            bail!("sim/reset: {}", r.message);
+        }
+        Ok(r.observation)
+    }
+    /// Sends the action for `o` and waits for the next observation of the same episode.
+    fn step(&self, o: &Observation, action: &[f32], stats: &mut LearnerStats) -> Result<Observation> {
+        let msg = Action {
+            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+            episode: o.episode,
+            step: o.step,
+            action: action.iter().map(|&v| f64::from(v)).collect(),
+            source: self.me.clone(),
+        };
+        self.act.publish(msg.clone())?;
+        let mut waited = Instant::now();
+        loop {
+            if self.shutdown.is_set() {
+                bail!("shutdown");
+            }
+            match Self::block(transport::node::with_timeout(Duration::from_millis(500), self.obs.recv())) {
+                Some(Ok((n, _))) if n.episode == o.episode && n.step == o.step + 1 => return Ok(n),
+                Some(_) => {}
+                None if waited.elapsed() > Duration::from_secs(2) => {
+                    // Reliable QoS should not lose it; resend once in a while (the driver drops duplicates).
+                    stats.resent += 1;
+                    self.act.publish(msg.clone())?;
+                    waited = Instant::now();
+                }
+                None => {}
+            }
+        }
+    }
+}
+
+fn obs_f32(o: &Observation) -> Vec<f32> {
+    o.observation.iter().map(|&v| v as f32).collect()
+}
+
+struct LearnerState {
+    cfg: SequenceConfig,
+    learner: Option<Learner>,
+    task: Option<usize>,
+    stats: LearnerStats,
+}
+
+/// Runs the node until `shutdown`.
+pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
+    let mut node = Node::new("learner", args, None)?;
+    node.params().check_known(&["config", transport::node::SERVICE_MAPPING_PARAM])?;
+    let cfg = load_config(&node)?;
+    if !matches!(cfg.method, Method::Rnd | Method::Finetune) || cfg.algo != Algo::Sac {
+        bail!(
+            "learner_node runs rnd and finetune on SAC; {} on {:?} runs in-process (crl sequence)",
+            cfg.method.name(),
+            cfg.algo
+        );
+    }
+    let me = node.fully_qualified_name();
+    let obs = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
+    let io = Io {
+        me: me.clone(),
+        act: node.publisher(names::SIM_ACTION, qos::control())?,
+        obs: &obs,
+        reset: node.client(names::SIM_RESET)?,
+        engage: node.client(names::SIM_ENGAGE)?,
+        progress: node.publisher(names::LEARNER_PROGRESS, qos::control())?,
+        shutdown,
+    };
+    let online_pub = BulkSender::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkSenderConfig::default())?;
+    let data_pub = BulkSender::new(&mut node, names::LEARNER_DISTILL_DATA, BulkSenderConfig::default())?;
+    let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::LEARNER_SWITCH_TASK)?;
+    let train = node.server::<Train_Request, Train_Response>(names::LEARNER_TRAIN_TASK)?;
+    let state = Mutex::new(LearnerState { cfg: cfg.clone(), learner: None, task: None, stats: LearnerStats::default() });
+    tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, "learner ready");
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            while !shutdown.is_set() {
+                let _ = futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(300), async {
+                    futures::future::join(online_pub.serve_requests(), data_pub.serve_requests()).await
+                }));
+            }
+        });
+        s.spawn(|| {
+            serve_until(&switch, shutdown, |req| {
+                let mut g = state.lock().unwrap_or_else(|e| e.into_inner());
+                match switch_task(&mut g, &req) {
+                    Ok(m) => SwitchTask_Response { ok: true, message: m, known_tasks: Vec::new() },
+                    Err(e) => SwitchTask_Response { ok: false, message: format!("{e:#}"), known_tasks: g.cfg.tasks.clone() },
+                }
+            })
+        });
+        serve_until(&train, shutdown, |req| {
+            let mut g = state.lock().unwrap_or_else(|e| e.into_inner());
+            let r = train_task(&mut g, &req, &io, &online_pub, &data_pub);
+            if let Err(e) = io.engage(false) {
+                tracing::warn!(error = %format!("{e:#}"), "releasing the driver");
+            }
+            match r {
+                Ok(resp) => resp,
+                Err(e) => {
+                    tracing::warn!(error = %format!("{e:#}"), "train_task failed");
+                    Train_Response { ok: false, message: format!("{e:#}"), ..Default::default() }
+                }
+            }
+        });
+    });
+    let st = state.lock().unwrap_or_else(|e| e.into_inner()).stats.clone();
+    Ok(st)
+}
+
+fn switch_task(g: &mut LearnerState, req: &SwitchTask_Request) -> Result<String> {
+    let i = g
+        .cfg
+        .tasks
+        .iter()
+        .position(|t| *t == req.task)
+        .with_context(|| format!("task {:?} is not in this run's sequence", req.task))?;
+    let (o, a) = (metaworld::OBS_DIM, metaworld::ACT_DIM);
+    if req.reset_networks || g.learner.is_none() {
+        // R&D: a fresh online actor and critic (seeded like the in-process runner).
+        let (heads, seed) = if g.cfg.method == Method::Rnd {
+            (1, g.cfg.seed.wrapping_add(1 + i as u64))
+        } else {
+            (g.cfg.n_heads(), g.cfg.seed.wrapping_add(1))
+        };
+        g.learner = Some(Learner::build(&g.cfg, o, a, heads, seed)?);
+    }
+    let head = if g.cfg.method == Method::Rnd { 0 } else { g.cfg.head(i) };
+    g.learner.as_mut().context("no learner")?.set_task(head)?;
+    g.task = Some(i);
+    Ok(format!("task {} (index {i}), head {head}, reset {}", req.task, req.reset_networks))
+}
+
+fn train_task(
+    g: &mut LearnerState,
+    req: &Train_Request,
+    io: &Io<'_>,
+    online_pub: &BulkSender,
+    data_pub: &BulkSender,
+) -> Result<Train_Response> {
+    let i = g.task.context("call learner/switch_task first")?;
+    if g.cfg.tasks[i] != req.task {
+        bail!("train_task {:?} but the current task is {:?}", req.task, g.cfg.tasks[i]);
+    }
+    let budget = if req.budget_steps > 0 { req.budget_steps } else { g.cfg.steps_per_task };
+    let cfg = g.cfg.clone();
+    let learner = g.learner.as_mut().context("no learner")?;
+    io.engage(true)?;
+    let t0 = Instant::now();
+    let start = learner.agent_ref().env_steps();
+    let mut o = io.reset()?;
+    let (mut ret, mut recent) = (0.0f64, Vec::<bool>::new());
+    let mut success = false;
+    let mut next_progress = 1000u64;
+    while learner.agent_ref().env_steps() - start < budget {
+        let x = obs_f32(&o);
+        let agent = learner.agent();
+        let a = agent.act(&x)?;
+        let n = io.step(&o, &a, &mut g.stats)?;
+        let nx = obs_f32(&n);
+        agent.observe(&Transition {
+            obs: &x,
+            action: &a,
+            reward: n.reward as f32,
+            next_obs: &nx,
+            terminated: n.terminated,
+            truncated: n.truncated,
+        })?;
+        g.stats.steps += 1;
+        ret += n.reward;
+        success |= n.success;
+        let steps = learner.agent_ref().env_steps() - start;
+        if n.truncated || n.terminated {
+            recent.push(success);
+            if recent.len() > 20 {
+                recent.remove(0);
+            }
+            (ret, success) = (0.0, false);
+            o = io.reset()?;
+        } else {
+            o = n;
+        }
+        if steps >= next_progress {
+            next_progress += 1000;
+            let sps = steps as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+            let sr = recent.iter().filter(|s| **s).count() as f64 / recent.len().max(1) as f64;
+            let _ = io.progress.publish(Progress {
+                header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                node: io.me.clone(),
+                task: req.task.clone(),
+                steps,
+                budget_steps: budget,
+                steps_per_sec: sps,
+                success_rate: sr,
+                episodic_return: ret,
+                metric_names: Vec::new(),
+                metric_values: Vec::new(),
+            });
+            if steps % 10_000 == 0 {
+                tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+            }
+        }
+    }
+    let sps = budget as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+    // The online learner's own deterministic success, through the driver.
+    let mut succ = 0usize;
+    for _ in 0..cfg.eval_episodes {
+        let mut o = io.reset()?;
+        let mut ok = false;
+        loop {
+            let mut a = vec![0.0f32; metaworld::ACT_DIM];
+            learner.agent().act_deterministic(&obs_f32(&o), &mut a);
+            let n = io.step(&o, &a, &mut g.stats)?;
+            ok |= n.success;
+            if n.truncated || n.terminated {
+                break;
+            }
+            o = n;
+        }
+        succ += ok as usize;
+    }
+    io.engage(false)?;
+    let final_success = succ as f64 / cfg.eval_episodes.max(1) as f64;
+    // Bulk: the online actor, then its distillation data (replay states with its Gaussian).
+    let head = learner.head();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ (i as u64 + 77));
+    let states = learner.replay_states(cfg.distill.data_size, &mut rng).context("replay states")?;
+    let (bytes, data) = learner.with_policy(|p| -> Result<_> {
+        let d = continual::distill::DistillSet::label(p, head, states);
+        Ok((p.to_safetensors()?, d))
+    })??;
+    // Head names and a version, so a policy node can serve these weights directly (fine-tuning).
+    let heads: Vec<String> = if cfg.method == Method::Rnd { vec![req.task.clone()] } else { cfg.tasks.clone() };
+    let meta = serde_json::json!({"task": req.task, "index": i, "head": head, "tasks": heads, "version": g.stats.tasks + 1})
+        .to_string();
+    let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
+    let n = data.obs.len() / metaworld::OBS_DIM;
+    let mut f = continual::store::TensorFile::default();
+    f.add("obs", vec![n, metaworld::OBS_DIM], &data.obs);
+    f.add("mean", vec![n, metaworld::ACT_DIM], &data.mean);
+    f.add("log_std", vec![n, metaworld::ACT_DIM], &data.log_std);
+    let dist = futures::executor::block_on(data_pub.send("distill/buffer", &meta, f.to_bytes()?))?;
+    if let Learner::Sac(s) = learner {
+        s.buffer.clear();
+    }
+    g.stats.tasks += 1;
+    tracing::info!(task = %req.task, steps = budget, sps = format!("{sps:.0}"), final_success, "task trained");
+    Ok(Train_Response {
+        ok: true,
+        message: String::new(),
+        steps: budget,
+        final_success_rate: final_success,
+        steps_per_sec: sps,
+        online_transfer_id: online.transfer_id,
+        distill_transfer_id: dist.transfer_id,
+    })
+}
+
+/// Keeps the trait in scope for `with_policy` closures.
+pub fn policy_bytes(p: &dyn GaussianPolicy) -> rl::Result<Vec<u8>> {
+    p.to_safetensors()
+}

@@ -1,0 +1,261 @@
+//! The policy node: serves the deployable policy.
+//!
+//! - Policy source (`policy` parameter): `offline` (default) — the R&D
+//!   offline actor as it arrives on the bulk topic `weights_topic` (default
+//!   `distiller/offline_actor`; `learner/online_actor` serves a fine-tuned
+//!   learner), or from the `weights` file with `tasks`; `scripted` — Meta-World's
+//!   scripted experts (a reference policy for driver tests).
+//! - `policy/act` service: one observation of a task in, the deterministic
+//!   action out (ok=false with a reason for an unknown task, a wrong length,
+//!   NaN, or no policy yet).
+//! - Topic mode: after `policy/engage` (engage=true) it asks the driver
+//!   (`sim/engage`) to accept its actions, then answers every live
+//!   `sim/observation` with a `sim/action` for the same (episode, step).
+//! - Hot swap: a new offline actor replaces the served one only after the
+//!   transfer's SHA-256 verified (transport) and the weights parsed with the
+//!   right shapes and head count (rl); otherwise the old one keeps serving.
+
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use crl_msgs::crl_msgs::msg::{Action, Observation};
+use crl_msgs::crl_msgs::srv::{Act_Request, Act_Response, Engage_Request, Engage_Response};
+use rl::{Actor, GaussianPolicy};
+use serde::{Deserialize, Serialize};
+use transport::runtime::{serve_until, stamp, Shutdown};
+use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, Node, RosArgs};
+
+/// Metadata travelling with offline-actor weights (bulk `metadata` JSON;
+/// other fields are ignored).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct WeightsMeta {
+    /// Task name of each head, in head order.
+    pub tasks: Vec<String>,
+    /// Version counter of the distiller.
+    pub version: u32,
+}
+
+/// Counters of the node.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct PolicyStats {
+    /// `policy/act` calls answered with an action.
+    pub act_ok: u64,
+    /// `policy/act` calls refused (unknown task, bad observation, no policy).
+    pub act_refused: u64,
+    /// Actions published in topic mode.
+    pub actions_published: u64,
+    /// Observations ignored in topic mode (unknown task, bad length/NaN, episode over).
+    pub observations_ignored: u64,
+    /// Weight sets installed.
+    pub swaps: u64,
+    /// Weight sets refused (hash, shapes, metadata); the old policy kept serving.
+    pub rejected_weights: u64,
+}
+
+enum Served {
+    None,
+    Offline { actor: Box<Actor>, meta: WeightsMeta },
+    Scripted,
+}
+
+struct State {
+    served: Served,
+    engaged: bool,
+    stats: PolicyStats,
+    obs_dim: usize,
+}
+
+impl State {
+    fn version(&self) -> String {
+        match &self.served {
+            Served::Offline { meta, .. } => format!("version={}", meta.version),
+            Served::Scripted => "scripted".into(),
+            Served::None => "none".into(),
+        }
+    }
+    fn act(&mut self, task: &str, obs: &[f64]) -> std::result::Result<Vec<f64>, String> {
+        if obs.len() != self.obs_dim {
+            return Err(format!("observation has {} values, expected {}", obs.len(), self.obs_dim));
+        }
+        if obs.iter().any(|v| !v.is_finite()) {
+            return Err("observation has NaN or infinite values".into());
+        }
+        match &mut self.served {
+            Served::None => Err("no policy yet (waiting for distiller/offline_actor)".into()),
+            Served::Scripted => {
+                let p = metaworld::policies::scripted(task).map_err(|e| e.to_string())?;
+                let o: metaworld::Obs = obs.try_into().map_err(|_| "observation length".to_string())?;
+                Ok(p.act(&o).to_vec())
+            }
+            Served::Offline { actor, meta } => {
+                let head = meta.tasks.iter().position(|t| t == task).ok_or_else(|| {
+                    format!("task {task:?} has no head; the policy knows {}", meta.tasks.join(", "))
+                })?;
+                let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+                let mut a = vec![0.0f32; actor.spec.act_dim];
+                GaussianPolicy::act_deterministic(actor.as_mut(), &o, head, &mut a);
+                Ok(a.iter().map(|&v| f64::from(v)).collect())
+            }
+        }
+    }
+}
+
+/// Checks and builds an offline actor from verified bytes + metadata.
+pub fn load_offline(bytes: &[u8], metadata: &str, obs_dim: usize) -> Result<(Actor, WeightsMeta)> {
+    let meta: WeightsMeta = serde_json::from_str(metadata).context("weights metadata")?;
+    let actor = Actor::from_safetensors(bytes).context("offline actor weights")?;
+    anyhow::ensure!(
+        actor.spec.obs_dim == obs_dim,
+        "offline actor takes {} observation values, this node serves {obs_dim}",
+        actor.spec.obs_dim
+    );
+    anyhow::ensure!(
+        actor.spec.n_heads == meta.tasks.len(),
+        "offline actor has {} heads for {} tasks",
+        actor.spec.n_heads,
+        meta.tasks.len()
+    );
+    Ok((actor, meta))
+}
+
+/// Runs the node until `shutdown`.
+pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
+    let mut node = Node::new("policy", args, None)?;
+    let p = node.params().clone();
+    p.check_known(&["policy", "weights", "tasks", "obs_dim", "weights_topic", transport::node::SERVICE_MAPPING_PARAM])?;
+    let weights_topic = p.string("weights_topic", names::DISTILLER_OFFLINE_ACTOR)?;
+    let kind = p.string("policy", "offline")?;
+    let obs_dim = p.u64("obs_dim", metaworld::OBS_DIM as u64)? as usize;
+    let served = match kind.as_str() {
+        "scripted" => Served::Scripted,
+        "offline" => match p.get("weights") {
+            Some(_) => {
+                let path = p.require_string("weights")?;
+                let tasks = p.string_array("tasks", Vec::new())?;
+                let bytes = std::fs::read(&path).with_context(|| format!("parameter weights: {path}"))?;
+                let meta = serde_json::to_string(&WeightsMeta { tasks, version: 0 })?;
+                let (actor, meta) = load_offline(&bytes, &meta, obs_dim).context("parameter weights")?;
+                Served::Offline { actor: Box::new(actor), meta }
+            }
+            None => Served::None,
+        },
+        other => anyhow::bail!("parameter policy: {other:?} is not offline or scripted"),
+    };
+    let me = node.fully_qualified_name();
+    let state = Arc::new(Mutex::new(State { served, engaged: false, stats: PolicyStats::default(), obs_dim }));
+    let act_srv = node.server::<Act_Request, Act_Response>(names::POLICY_ACT)?;
+    let engage_srv = node.server::<Engage_Request, Engage_Response>(names::POLICY_ENGAGE)?;
+    let sim_engage = node.client::<Engage_Request, Engage_Response>(names::SIM_ENGAGE)?;
+    let obs_sub = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
+    let act_pub = node.publisher::<Action>(names::SIM_ACTION, qos::control())?;
+    let weights = BulkReceiver::new(&mut node, &weights_topic, BulkReceiverConfig::default())?;
+    tracing::info!(policy = %kind, "policy ready");
+
+    std::thread::scope(|s| -> Result<()> {
+        let (st, sd) = (state.clone(), shutdown.clone());
+        s.spawn(move || {
+            serve_until(&act_srv, &sd, |req| {
+                let mut g = st.lock().unwrap_or_else(|e| e.into_inner());
+                match g.act(&req.task, &req.observation) {
+                    Ok(action) => {
+                        g.stats.act_ok += 1;
+                        Act_Response { ok: true, message: g.version(), action }
+                    }
+                    Err(m) => {
+                        g.stats.act_refused += 1;
+                        Act_Response { ok: false, message: m, action: Vec::new() }
+                    }
+                }
+            })
+        });
+        let (st, sd, me2) = (state.clone(), shutdown.clone(), me.clone());
+        s.spawn(move || {
+            serve_until(&engage_srv, &sd, |req| {
+                // Ask the driver first; only then start answering observations.
+                let r = futures::executor::block_on(sim_engage.call(
+                    Engage_Request { driver: me2.clone(), engage: req.engage },
+                    Duration::from_secs(5),
+                ));
+                match r {
+                    Ok(resp) if resp.ok => {
+                        let mut g = st.lock().unwrap_or_else(|e| e.into_inner());
+                        g.engaged = req.engage && resp.driver == me2;
+                        Engage_Response { ok: true, message: String::new(), driver: resp.driver }
+                    }
+                    Ok(resp) => Engage_Response { ok: false, message: resp.message, driver: resp.driver },
+                    Err(e) => Engage_Response { ok: false, message: format!("sim/engage: {e}"), driver: String::new() },
+                }
+            })
+        });
+        let (st, sd) = (state.clone(), shutdown.clone());
+        let weights = &weights;
+        s.spawn(move || {
+            while !sd.is_set() {
+                let ev = futures::executor::block_on(transport::node::with_timeout(
+                    Duration::from_millis(300),
+                    weights.next_event(),
+                ));
+                let mut g = st.lock().unwrap_or_else(|e| e.into_inner());
+                match ev {
+                    None => {}
+                    Some(Ok(BulkEvent::Complete(payload))) => match load_offline(&payload.data, &payload.metadata, obs_dim) {
+                        Ok((actor, meta)) => {
+                            tracing::info!(version = meta.version, tasks = ?meta.tasks, transfer = %payload.transfer_id, "offline actor installed");
+                            g.served = Served::Offline { actor: Box::new(actor), meta };
+                            g.stats.swaps += 1;
+                        }
+                        Err(e) => {
+                            tracing::warn!(error = %format!("{e:#}"), "offline actor refused; the previous policy keeps serving");
+                            g.stats.rejected_weights += 1;
+                        }
+                    },
+                    Some(Ok(BulkEvent::Rejected(e))) => {
+                        tracing::warn!(error = %e, "offline actor transfer rejected; the previous policy keeps serving");
+                        g.stats.rejected_weights += 1;
+                    }
+                    Some(Err(e)) => tracing::warn!(error = %e, "offline actor topic"),
+                }
+            }
+        });
+        // Topic mode.
+        while !shutdown.is_set() {
+            let Some(r) =
+                futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(200), obs_sub.recv()))
+            else {
+                continue;
+            };
+            let Ok((o, _)) = r else { continue };
+            let mut g = state.lock().unwrap_or_else(|e| e.into_inner());
+            if !g.engaged {
+                continue;
+            }
+            if o.truncated || o.terminated {
+                continue;
+            }
+            match g.act(&o.task, &o.observation) {
+                Ok(action) => {
+                    let msg = Action {
+                        header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                        episode: o.episode,
+                        step: o.step,
+                        action,
+                        source: me.clone(),
+                    };
+                    if let Err(e) = act_pub.publish(msg) {
+                        tracing::warn!(error = %e, "sim/action");
+                    } else {
+                        g.stats.actions_published += 1;
+                    }
+                }
+                Err(m) => {
+                    g.stats.observations_ignored += 1;
+                    tracing::debug!(reason = %m, "observation ignored");
+                }
+            }
+        }
+        Ok(())
+    })?;
+    let st = state.lock().unwrap_or_else(|e| e.into_inner()).stats.clone();
+    Ok(st)
+}

@@ -1,0 +1,40 @@
+//! Errors of the recorder node and of the DDS replay sink.
+
+use std::path::PathBuf;
+
+/// What can go wrong recording or replaying over DDS.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// DDS, names or parameters (crates/transport).
+    #[error(transparent)]
+    Transport(#[from] transport::Error),
+    /// Writing, reading or replaying the MCAP file (crates/record).
+    #[error(transparent)]
+    Record(#[from] record::Error),
+    /// A parameter with a value the node cannot use.
+    #[error("parameter `{name}`: {reason}")]
+    Param { name: String, reason: String },
+    /// A type this node has no generated Rust type for, so it cannot subscribe or publish it.
+    #[error("topic {topic}: type {type_name} cannot be published or subscribed (only crl_msgs `msg` types are)")]
+    UnsupportedType { topic: String, type_name: String },
+    /// A topic seen with two types.
+    #[error("topic {topic} has type {existing}, but a message of type {requested} was played on it")]
+    TypeMismatch { topic: String, existing: String, requested: String },
+    /// CDR that does not decode as the type it is recorded as.
+    #[error("topic {topic}: CDR does not decode as {type_name}: {source}")]
+    Cdr {
+        topic: String,
+        type_name: String,
+        #[source]
+        source: crl_msgs::Error,
+    },
+    /// The output path cannot be used.
+    #[error("output {path}: {reason}")]
+    Output { path: PathBuf, reason: String },
+    /// A thread of the benchmark failed.
+    #[error("{0}")]
+    Bench(String),
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;

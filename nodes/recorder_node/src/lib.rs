@@ -1,0 +1,362 @@
+//! `recorder_node`: subscribes to the graph's topics over DDS and writes them
+//! into an MCAP file with the `ros2` profile (crates/record), or a rosbag2
+//! directory, so `ros2 bag`, `rosbags`, `mcap-ros2-support` and `crl bag`
+//! read the run afterwards. [`replay::DdsSink`] is the other direction:
+//! `crl bag play` publishes a recording again through it.
+//!
+//! Parameters (`-p name:=value`):
+//! - `output` (string): the `.mcap` file, or the directory with
+//!   `rosbag2:=true` (default `crl_<unix seconds>.mcap` / `crl_<unix seconds>`);
+//! - `rosbag2` (bool, false): write `output/` as a rosbag2 directory;
+//! - `topics` (string array, default every topic): patterns (`*` wildcards)
+//!   over the graph's topics ([`typed::graph_topics`]: every topic and bulk
+//!   topic of `transport::names::ALL`, including `/joint_states` and
+//!   `coordinator/results`, and each bulk topic's `/request`); a relative
+//!   pattern is taken under the node's namespace (`sim/*` = `/crl/sim/*`);
+//!   a pattern that matches no topic is an error;
+//! - `exclude` (string array, empty): patterns to leave out;
+//! - `bulk` (`record` | `summarize`, default `record`): keep every bulk
+//!   chunk, or one data-less chunk per transfer;
+//! - `chunk_bytes` (integer, 262144): MCAP chunk size; a chunk reaches the
+//!   disk (flushed) as soon as it is full, so a SIGKILL loses at most one;
+//! - `chunk_max_ms` (integer, 1000): a chunk is also written once it is
+//!   this old, even if no more messages come;
+//! - `queue_depth` (integer, 1000): history depth of the subscriptions, so
+//!   bursts queue while a chunk is compressed instead of being evicted.
+//!
+//! Log time = receive time (wall clock, when the sample is taken from DDS);
+//! publish time = the publisher's DDS source timestamp when it sent one. On
+//! shutdown the node takes what is still queued, writes the last chunk and
+//! the summary (and `metadata.yaml`); killed, it leaves a file that
+//! `record::repair` (`crl bag repair`) completes.
+
+pub mod bench;
+mod error;
+pub mod replay;
+pub mod typed;
+
+pub use error::{Error, Result};
+
+use futures::stream::StreamExt;
+use futures::FutureExt;
+use record::{BulkMode, Clock, Recorder, RecorderConfig, RecordingStats, SystemClock, TopicFilter};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use transport::runtime::Shutdown;
+use transport::{Node, Params, RosArgs};
+use typed::QosClass;
+
+/// The node's default name.
+pub const NODE_NAME: &str = "recorder";
+
+/// Every parameter the node reads.
+pub const PARAMS: &[&str] = &[
+    "output",
+    "rosbag2",
+    "topics",
+    "exclude",
+    "bulk",
+    "chunk_bytes",
+    "chunk_max_ms",
+    "queue_depth",
+    transport::node::SERVICE_MAPPING_PARAM,
+];
+
+/// The node's configuration, resolved from its parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecorderNodeConfig {
+    /// MCAP file, or rosbag2 directory when `rosbag2`.
+    pub output: PathBuf,
+    /// Write a rosbag2 directory (`<dir>/<dir>_0.mcap` + `metadata.yaml`).
+    pub rosbag2: bool,
+    /// Include patterns (empty: every graph topic), already expanded to absolute names.
+    pub topics: Vec<String>,
+    /// Exclude patterns, expanded likewise.
+    pub exclude: Vec<String>,
+    /// Bulk chunks recorded whole or summarised.
+    pub bulk: BulkMode,
+    /// MCAP chunk size in bytes.
+    pub chunk_bytes: u64,
+    /// Longest a chunk stays open, in milliseconds (0: size only).
+    pub chunk_max_ms: u64,
+    /// Subscription history depth.
+    pub queue_depth: usize,
+}
+
+impl RecorderNodeConfig {
+    /// Reads and checks the parameters; relative patterns go under `namespace`.
+    pub fn from_params(p: &Params, namespace: &str, now_secs: u64) -> Result<Self> {
+        p.check_known(PARAMS)?;
+        let rosbag2 = p.bool("rosbag2", false)?;
+        let default_output = if rosbag2 { format!("crl_{now_secs}") } else { format!("crl_{now_secs}.mcap") };
+        let output = PathBuf::from(p.string("output", &default_output)?);
+        if output.as_os_str().is_empty() {
+            return Err(Error::Param { name: "output".into(), reason: "is empty".into() });
+        }
+        let expand = |pat: String| {
+            if pat.starts_with('/') || pat.starts_with('*') {
+                pat
+            } else if namespace == "/" {
+                format!("/{pat}")
+            } else {
+                format!("{namespace}/{pat}")
+            }
+        };
+        let topics: Vec<String> = p.string_array("topics", Vec::new())?.into_iter().map(expand).collect();
+        let exclude: Vec<String> = p.string_array("exclude", Vec::new())?.into_iter().map(expand).collect();
+        let bulk = match p.string("bulk", "record")?.as_str() {
+            "record" => BulkMode::Record,
+            "summarize" => BulkMode::Summarize,
+            other => {
+                return Err(Error::Param {
+                    name: "bulk".into(),
+                    reason: format!("`{other}` is not record or summarize"),
+                })
+            }
+        };
+        let chunk_bytes = p.u64("chunk_bytes", RecorderConfig::default().chunk_size_bytes)?;
+        if chunk_bytes == 0 {
+            return Err(Error::Param { name: "chunk_bytes".into(), reason: "must be > 0".into() });
+        }
+        let chunk_max_ms = p.u64("chunk_max_ms", 1000)?;
+        let queue_depth = usize::try_from(p.u64("queue_depth", 1000)?)
+            .map_err(|e| Error::Param { name: "queue_depth".into(), reason: e.to_string() })?;
+        Ok(Self { output, rosbag2, topics, exclude, bulk, chunk_bytes, chunk_max_ms, queue_depth })
+    }
+
+    /// The record crate's configuration.
+    pub fn recorder_config(&self) -> RecorderConfig {
+        RecorderConfig {
+            chunk_size_bytes: self.chunk_bytes,
+            max_chunk_duration_nanos: self.chunk_max_ms.saturating_mul(1_000_000),
+            topics: self.filter(),
+            bulk: self.bulk,
+            ..RecorderConfig::default()
+        }
+    }
+
+    fn filter(&self) -> TopicFilter {
+        TopicFilter { include: self.topics.clone(), exclude: self.exclude.clone() }
+    }
+
+    /// The graph topics (resolved name, type) this configuration records;
+    /// fails on a pattern that matches none of them.
+    pub fn select(&self, graph: &[(String, String)]) -> Result<Vec<(String, String)>> {
+        let filter = self.filter();
+        filter.validate()?;
+        for pat in &self.topics {
+            if !graph.iter().any(|(t, _)| record::filter::glob(pat, t)) {
+                let known: Vec<&str> = graph.iter().map(|(t, _)| t.as_str()).collect();
+                return Err(Error::Param {
+                    name: "topics".into(),
+                    reason: format!("`{pat}` matches no topic of the graph ({})", known.join(", ")),
+                });
+            }
+        }
+        Ok(graph.iter().filter(|(t, _)| filter.accepts(t)).cloned().collect())
+    }
+}
+
+/// Hooks for callers that run the node in-process (tests, the benchmark, a launcher).
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// DDS domain; `None`: `$ROS_DOMAIN_ID`, else 0.
+    pub domain_id: Option<u16>,
+    /// Incremented for every sample taken from DDS (recorded or not).
+    pub received: Option<Arc<AtomicU64>>,
+}
+
+/// What a recorder run did.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct RecorderStats {
+    /// The MCAP file (inside the directory for rosbag2).
+    pub mcap_path: PathBuf,
+    /// Topics subscribed, sorted.
+    pub subscribed: Vec<String>,
+    /// Samples taken from DDS.
+    pub received: u64,
+    /// Samples that did not decode as their topic's type (dropped by transport).
+    pub malformed: u64,
+    /// Receive errors other than malformed samples (logged and skipped).
+    pub receive_errors: u64,
+    /// The recorder's counters (messages, chunks, per topic).
+    pub recording: RecordingStats,
+}
+
+/// Runs the node until `shutdown`; returns what it recorded.
+pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RecorderStats> {
+    run_with(args, shutdown, &Options::default())
+}
+
+/// [`run`] with in-process hooks.
+pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Result<RecorderStats> {
+    let mut node = Node::new(NODE_NAME, args, options.domain_id)?;
+    let clock = Arc::new(SystemClock);
+    let config =
+        RecorderNodeConfig::from_params(node.params(), node.resolver().namespace(), clock.now_nanos() / 1_000_000_000)?;
+    let topics = config.select(&typed::graph_topics(&node)?)?;
+
+    let mut rec = if config.rosbag2 {
+        Recorder::create_rosbag2(&config.output, config.recorder_config(), clock.clone())?
+    } else {
+        Recorder::create(&config.output, config.recorder_config(), clock.clone())?
+    };
+    let mcap_path = if config.rosbag2 {
+        config.output.join(record::rosbag2::mcap_file_name(&config.output))
+    } else {
+        config.output.clone()
+    };
+
+    let mut streams = Vec::with_capacity(topics.len());
+    let mut malformed = Vec::with_capacity(topics.len());
+    for (index, (topic, type_name)) in topics.iter().enumerate() {
+        let class = QosClass::for_type(type_name);
+        rec.add_topic(topic, type_name, &[typed::record_qos(&class.offered())])?;
+        let sub = typed::subscribe(&mut node, topic, type_name, class.deep(config.queue_depth), index)?;
+        streams.push(sub.stream);
+        malformed.push(sub.malformed);
+    }
+    let subscribed: Vec<String> = topics.iter().map(|(t, _)| t.clone()).collect();
+    tracing::info!(output = %config.output.display(), topics = subscribed.len(), bulk = ?config.bulk, "recording");
+
+    let mut all = futures::stream::select_all(streams);
+    let (mut received, mut receive_errors) = (0u64, 0u64);
+    let mut chunks_logged = 0u64;
+    // Receive time of the first message of the open chunk, for the idle flush.
+    let mut open_since: Option<u64> = None;
+    let chunk_max_nanos = config.chunk_max_ms.saturating_mul(1_000_000);
+    let mut write = |item: Option<Result<typed::Sample>>, rec: &mut Recorder<_>| -> Result<()> {
+        match item {
+            Some(Ok(s)) => {
+                received += 1;
+                if let Some(c) = &options.received {
+                    c.fetch_add(1, Ordering::Relaxed);
+                }
+                let (topic, type_name) = &topics[s.index];
+                let now = clock.now_nanos();
+                rec.write_with_times(topic, type_name, &s.cdr, now, s.source_nanos.unwrap_or(now))?;
+            }
+            Some(Err(e)) => {
+                receive_errors += 1;
+                tracing::warn!(error = %e, "receive failed; sample skipped");
+            }
+            None => {}
+        }
+        Ok(())
+    };
+    let mut after_write = |rec: &mut Recorder<_>, open_since: &mut Option<u64>| -> Result<()> {
+        let now = clock.now_nanos();
+        let pending = rec.stats().messages > rec.stats().messages_in_written_chunks;
+        if pending && open_since.is_some_and(|t| chunk_max_nanos > 0 && now.saturating_sub(t) >= chunk_max_nanos) {
+            rec.flush()?;
+        }
+        let s = rec.stats();
+        if s.chunks > chunks_logged {
+            chunks_logged = s.chunks;
+            // The crash test reads this line to know what is safely on disk.
+            tracing::debug!("chunk {} written, {} messages on disk", s.chunks, s.messages_in_written_chunks);
+        }
+        let pending = s.messages > s.messages_in_written_chunks;
+        *open_since = match (*open_since, pending) {
+            (_, false) => None,
+            (Some(t), true) => Some(t),
+            (None, true) => Some(now),
+        };
+        Ok(())
+    };
+    while !shutdown.is_set() {
+        // Take what is queued without a timer per sample, then wait a little.
+        while let Some(item) = all.next().now_or_never() {
+            write(item, &mut rec)?;
+            after_write(&mut rec, &mut open_since)?;
+            if shutdown.is_set() {
+                break;
+            }
+        }
+        if let Some(item) =
+            futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(100), all.next()))
+        {
+            write(item, &mut rec)?;
+        }
+        after_write(&mut rec, &mut open_since)?;
+    }
+    // Shutdown: what already arrived still goes into the file.
+    while let Some(item) = all.next().now_or_never() {
+        if item.is_none() {
+            break;
+        }
+        write(item, &mut rec)?;
+    }
+    let malformed: u64 = malformed.iter().map(|m| m()).sum();
+    let recording = rec.finish()?;
+    tracing::info!(
+        messages = recording.messages,
+        chunks = recording.chunks,
+        received,
+        malformed,
+        output = %config.output.display(),
+        "recording finished"
+    );
+    Ok(RecorderStats { mcap_path, subscribed, received, malformed, receive_errors, recording })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap
+mod tests {
+    use super::*;
+
+    fn params(s: &str) -> Params {
+        RosArgs::parse(s.split_whitespace()).unwrap().params_for("/crl/recorder").unwrap()
+    }
+
+    fn graph() -> Vec<(String, String)> {
+        let node_free = transport::names::Resolver::new("/crl", "recorder", &[]).unwrap();
+        let mut out = Vec::new();
+        for (name, kind, ty) in transport::names::ALL {
+            if matches!(kind, transport::names::Kind::Topic | transport::names::Kind::Bulk) {
+                out.push((node_free.resolve(name).unwrap(), ty.to_string()));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn defaults_record_everything_into_a_timestamped_file() {
+        let c = RecorderNodeConfig::from_params(&params(""), "/crl", 42).unwrap();
+        assert_eq!(c.output, PathBuf::from("crl_42.mcap"));
+        assert_eq!(c.bulk, BulkMode::Record);
+        assert_eq!(c.select(&graph()).unwrap(), graph());
+        let c = RecorderNodeConfig::from_params(&params("--ros-args -p rosbag2:=true"), "/crl", 42).unwrap();
+        assert_eq!(c.output, PathBuf::from("crl_42"));
+    }
+
+    #[test]
+    fn patterns_are_expanded_under_the_namespace_and_must_match() {
+        let p = params("--ros-args -p topics:=[sim/*,/joint_states] -p exclude:=[sim/action] -p bulk:=summarize");
+        let c = RecorderNodeConfig::from_params(&p, "/crl", 0).unwrap();
+        assert_eq!(c.topics, ["/crl/sim/*", "/joint_states"]);
+        assert_eq!(c.bulk, BulkMode::Summarize);
+        let got: Vec<String> = c.select(&graph()).unwrap().into_iter().map(|(t, _)| t).collect();
+        assert_eq!(got, ["/crl/sim/observation", "/joint_states", "/crl/sim/ee_pose"]);
+        let p = params("--ros-args -p topics:=[sim/obsrvation]");
+        let e = RecorderNodeConfig::from_params(&p, "/crl", 0).unwrap().select(&graph()).unwrap_err();
+        assert!(e.to_string().contains("/crl/sim/obsrvation"), "{e}");
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        for (args, name) in [
+            ("--ros-args -p bulk:=drop", "bulk"),
+            ("--ros-args -p chunk_bytes:=0", "chunk_bytes"),
+            ("--ros-args -p chunk_bytes:=-5", "chunk_bytes"),
+            ("--ros-args -p topcs:=[a]", "topcs"),
+            ("--ros-args -p rosbag2:=yes_please", "rosbag2"),
+        ] {
+            let e = RecorderNodeConfig::from_params(&params(args), "/crl", 0).unwrap_err().to_string();
+            assert!(e.contains(&format!("`{name}`")), "{args}: {e}");
+        }
+    }
+}

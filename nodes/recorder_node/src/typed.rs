@@ -1,0 +1,303 @@
+//! From ROS 2 type names to typed DDS endpoints and back to CDR bytes.
+//!
+//! transport's subscriptions and publishers are typed (`Subscription<T>`), a
+//! recording is not (topic, type name, CDR). This module bridges the two with
+//! one `match` over the `crl_msgs` message types ([`dispatch!`]), a type-erased
+//! subscription that yields CDR ([`subscribe`]) and a type-erased publisher
+//! that takes CDR ([`CdrPublisher`]). CDR of the generated types is
+//! deterministic, so re-encoding a received value gives the bytes a
+//! little-endian ROS 2 peer put on the wire (a big-endian peer's samples are
+//! stored in little-endian CDR: same values, other byte order).
+//!
+//! QoS follows the graph's conventions ([`QosClass`], from the type alone:
+//! DESIGN.md "QoS"), so the recorder matches every publisher of the graph and
+//! the player offers what the original publishers offered.
+
+use crate::error::{Error, Result};
+use crl_msgs::RosMessage;
+use futures::stream::{LocalBoxStream, StreamExt};
+use std::rc::Rc;
+use std::time::Duration;
+use transport::ros2_client::qos::{Durability, History, Reliability};
+use transport::{names, qos, Node, QosProfile};
+
+/// Calls `$f::<T>($args...)` for the message type `T` named `$type_name`
+/// (`pkg/msg/Type`); evaluates to `None` for any other name (services,
+/// actions, unknown types).
+macro_rules! dispatch {
+    ($type_name:expr, $f:ident ( $($arg:expr),* $(,)? )) => {{
+        use crl_msgs::builtin_interfaces::msg as bi;
+        use crl_msgs::crl_msgs::msg as crl;
+        use crl_msgs::geometry_msgs::msg as geo;
+        use crl_msgs::sensor_msgs::msg as sensor;
+        use crl_msgs::std_msgs::msg as std_msgs;
+        use crl_msgs::RosMessage as _;
+        let t: &str = $type_name;
+        if t == crl::Observation::TYPE_NAME { Some($f::<crl::Observation>($($arg),*)) }
+        else if t == crl::Action::TYPE_NAME { Some($f::<crl::Action>($($arg),*)) }
+        else if t == crl::BulkChunk::TYPE_NAME { Some($f::<crl::BulkChunk>($($arg),*)) }
+        else if t == crl::BulkRequest::TYPE_NAME { Some($f::<crl::BulkRequest>($($arg),*)) }
+        else if t == crl::PolicyInfo::TYPE_NAME { Some($f::<crl::PolicyInfo>($($arg),*)) }
+        else if t == crl::Progress::TYPE_NAME { Some($f::<crl::Progress>($($arg),*)) }
+        else if t == crl::Results::TYPE_NAME { Some($f::<crl::Results>($($arg),*)) }
+        else if t == sensor::JointState::TYPE_NAME { Some($f::<sensor::JointState>($($arg),*)) }
+        else if t == geo::PoseStamped::TYPE_NAME { Some($f::<geo::PoseStamped>($($arg),*)) }
+        else if t == geo::Pose::TYPE_NAME { Some($f::<geo::Pose>($($arg),*)) }
+        else if t == geo::Point::TYPE_NAME { Some($f::<geo::Point>($($arg),*)) }
+        else if t == geo::Quaternion::TYPE_NAME { Some($f::<geo::Quaternion>($($arg),*)) }
+        else if t == std_msgs::Header::TYPE_NAME { Some($f::<std_msgs::Header>($($arg),*)) }
+        else if t == bi::Time::TYPE_NAME { Some($f::<bi::Time>($($arg),*)) }
+        else if t == bi::Duration::TYPE_NAME { Some($f::<bi::Duration>($($arg),*)) }
+        else { None }
+    }};
+}
+
+/// The QoS a topic's publishers offer in this graph (DESIGN.md "QoS").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QosClass {
+    /// Observations, actions, progress, results: reliable, volatile, keep-last 10.
+    Control,
+    /// `/joint_states`, `sim/ee_pose`: best-effort, keep-last 5.
+    Sensor,
+    /// `distiller/policy_info`: reliable, transient-local, keep-last 1.
+    Latched,
+    /// `BulkChunk` topics: reliable, keep-all.
+    Bulk,
+    /// `BulkRequest` topics (`<bulk>/request`): reliable, keep-last 10.
+    BulkRequest,
+}
+
+impl QosClass {
+    /// The class of a topic carrying `type_name`: in this graph the type alone decides.
+    pub fn for_type(type_name: &str) -> Self {
+        use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest, PolicyInfo};
+        use crl_msgs::geometry_msgs::msg::PoseStamped;
+        use crl_msgs::sensor_msgs::msg::JointState;
+        match type_name {
+            t if t == JointState::TYPE_NAME || t == PoseStamped::TYPE_NAME => Self::Sensor,
+            t if t == PolicyInfo::TYPE_NAME => Self::Latched,
+            t if t == BulkChunk::TYPE_NAME => Self::Bulk,
+            t if t == BulkRequest::TYPE_NAME => Self::BulkRequest,
+            _ => Self::Control,
+        }
+    }
+
+    /// What the graph's publishers offer (and what a player offers again).
+    pub fn offered(self) -> QosProfile {
+        match self {
+            Self::Control => qos::control(),
+            Self::Sensor => qos::sensor_data(),
+            Self::Latched => qos::latched(),
+            Self::Bulk => qos::bulk_chunks(),
+            Self::BulkRequest => qos::bulk_requests(),
+        }
+    }
+
+    /// The same request/offer-relevant policies (reliability, durability) with
+    /// a history of `depth` samples, so a burst is queued instead of evicted
+    /// while the recorder writes a chunk or a fast replay waits for acks.
+    /// Keep-all stays keep-all; the latched topic keeps its depth 1 (a late
+    /// joiner wants the latest sample, not more).
+    pub fn deep(self, depth: usize) -> QosProfile {
+        let p = self.offered();
+        match (self, p.history) {
+            (Self::Latched, _) | (_, History::KeepAll) => p,
+            _ => p.history(History::KeepLast { depth: depth.max(1) }),
+        }
+    }
+}
+
+/// The `record` crate's view of a ros2-client profile, for `offered_qos_profiles`.
+pub fn record_qos(p: &QosProfile) -> record::QosProfile {
+    let d = |d: Option<Duration>| d.map(|d| (d.as_secs() as i64, d.subsec_nanos()));
+    let (history, depth) = match p.history {
+        History::KeepLast { depth } => (record::qos::History::KeepLast, depth as u32),
+        History::KeepAll => (record::qos::History::KeepAll, 0),
+    };
+    record::QosProfile {
+        history,
+        depth,
+        reliability: match p.reliability {
+            Reliability::BestEffort => record::qos::Reliability::BestEffort,
+            Reliability::Reliable { .. } => record::qos::Reliability::Reliable,
+        },
+        durability: match p.durability {
+            Durability::Volatile => record::qos::Durability::Volatile,
+            Durability::TransientLocal => record::qos::Durability::TransientLocal,
+        },
+        deadline: d(p.deadline),
+        lifespan: d(p.lifespan),
+        liveliness_lease_duration: d(p.liveliness_lease),
+        ..record::QosProfile::reliable(0)
+    }
+}
+
+/// Every topic of the graph (`names::ALL` topics and bulk topics, plus each
+/// bulk topic's `<name>/request`), resolved for `node` (namespace, remaps),
+/// with its type, sorted by resolved name.
+pub fn graph_topics(node: &Node) -> Result<Vec<(String, String)>> {
+    use crl_msgs::crl_msgs::msg::BulkRequest;
+    let mut out = Vec::new();
+    for (name, kind, type_name) in names::ALL {
+        match kind {
+            names::Kind::Topic => out.push((node.resolver().resolve(name)?, type_name.to_string())),
+            names::Kind::Bulk => {
+                out.push((node.resolver().resolve(name)?, type_name.to_string()));
+                let request = names::bulk_request_topic(name);
+                out.push((node.resolver().resolve(&request)?, BulkRequest::TYPE_NAME.to_string()));
+            }
+            names::Kind::Service | names::Kind::Action => {}
+        }
+    }
+    out.sort();
+    out.dedup();
+    Ok(out)
+}
+
+/// One received sample, as CDR.
+#[derive(Debug)]
+pub struct Sample {
+    /// Index of the subscription (the order of [`subscribe`] calls).
+    pub index: usize,
+    /// Encapsulation header + little-endian CDR.
+    pub cdr: Vec<u8>,
+    /// The publisher's source timestamp, if the sample carried one.
+    pub source_nanos: Option<u64>,
+}
+
+/// A subscription whose samples come out as CDR.
+pub struct ErasedSubscription {
+    /// Samples in arrival order; never ends while the node lives.
+    pub stream: LocalBoxStream<'static, Result<Sample>>,
+    /// Malformed samples dropped so far (transport counts them).
+    pub malformed: Box<dyn Fn() -> u64>,
+}
+
+impl std::fmt::Debug for ErasedSubscription {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ErasedSubscription").field("malformed", &(self.malformed)()).finish_non_exhaustive()
+    }
+}
+
+fn subscribe_typed<T: RosMessage + 'static>(
+    node: &mut Node,
+    topic: &str,
+    qos: QosProfile,
+    index: usize,
+) -> Result<ErasedSubscription> {
+    let sub = Rc::new(node.subscription::<T>(topic, qos)?);
+    let counter = sub.clone();
+    let topic = topic.to_string();
+    let stream = futures::stream::unfold(sub, move |sub| {
+        let topic = topic.clone();
+        async move {
+            let item = match sub.recv().await {
+                Ok((value, info)) => match crl_msgs::to_cdr(&value) {
+                    Ok(cdr) => {
+                        let source_nanos = info.source_timestamp().and_then(|t| u64::try_from(t.to_nanos()).ok());
+                        Ok(Sample { index, cdr, source_nanos })
+                    }
+                    Err(source) => Err(Error::Cdr { topic, type_name: T::TYPE_NAME.to_string(), source }),
+                },
+                Err(e) => Err(Error::Transport(e)),
+            };
+            Some((item, sub))
+        }
+    })
+    .boxed_local();
+    Ok(ErasedSubscription { stream, malformed: Box::new(move || counter.malformed()) })
+}
+
+/// Subscribes to `topic` as `type_name`; the `index` tags its samples.
+pub fn subscribe(
+    node: &mut Node,
+    topic: &str,
+    type_name: &str,
+    qos: QosProfile,
+    index: usize,
+) -> Result<ErasedSubscription> {
+    dispatch!(type_name, subscribe_typed(node, topic, qos, index))
+        .unwrap_or_else(|| Err(Error::UnsupportedType { topic: topic.to_string(), type_name: type_name.to_string() }))
+}
+
+/// A publisher that takes CDR: decodes it as its type and publishes the value.
+pub trait CdrPublisher {
+    /// Decodes `cdr` and publishes it.
+    fn publish_cdr(&self, cdr: &[u8]) -> Result<()>;
+    /// Subscriptions matched so far.
+    fn subscription_count(&self, node: &Node) -> usize;
+}
+
+struct Typed<T: RosMessage> {
+    publisher: transport::Publisher<T>,
+    topic: String,
+}
+
+impl<T: RosMessage> CdrPublisher for Typed<T> {
+    fn publish_cdr(&self, cdr: &[u8]) -> Result<()> {
+        let value: T = crl_msgs::from_cdr(cdr).map_err(|source| Error::Cdr {
+            topic: self.topic.clone(),
+            type_name: T::TYPE_NAME.to_string(),
+            source,
+        })?;
+        Ok(self.publisher.publish(value)?)
+    }
+
+    fn subscription_count(&self, node: &Node) -> usize {
+        self.publisher.subscription_count(node)
+    }
+}
+
+fn publisher_typed<T: RosMessage + 'static>(
+    node: &mut Node,
+    topic: &str,
+    qos: QosProfile,
+) -> Result<Box<dyn CdrPublisher>> {
+    let publisher = node.publisher::<T>(topic, qos)?;
+    Ok(Box::new(Typed { publisher, topic: topic.to_string() }))
+}
+
+/// A publisher of `type_name` on `topic`.
+pub fn publisher(node: &mut Node, topic: &str, type_name: &str, qos: QosProfile) -> Result<Box<dyn CdrPublisher>> {
+    dispatch!(type_name, publisher_typed(node, topic, qos))
+        .unwrap_or_else(|| Err(Error::UnsupportedType { topic: topic.to_string(), type_name: type_name.to_string() }))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap
+mod tests {
+    use super::*;
+
+    fn names_of_dispatch<T: RosMessage>() -> &'static str {
+        T::TYPE_NAME
+    }
+
+    #[test]
+    fn dispatch_covers_every_generated_message_type_and_nothing_else() {
+        for (type_name, _, _) in crl_msgs::ALL_TYPES {
+            let got = dispatch!(type_name, names_of_dispatch());
+            if type_name.contains("/msg/") {
+                assert_eq!(got, Some(*type_name), "{type_name}");
+            } else {
+                assert_eq!(got, None, "{type_name} is not a topic type");
+            }
+        }
+    }
+
+    #[test]
+    fn qos_classes_follow_the_design() {
+        assert_eq!(QosClass::for_type("sensor_msgs/msg/JointState"), QosClass::Sensor);
+        assert_eq!(QosClass::for_type("crl_msgs/msg/PolicyInfo"), QosClass::Latched);
+        assert_eq!(QosClass::for_type("crl_msgs/msg/BulkChunk"), QosClass::Bulk);
+        assert_eq!(QosClass::for_type("crl_msgs/msg/Observation"), QosClass::Control);
+        let deep = QosClass::Control.deep(1000);
+        assert_eq!(deep.history, History::KeepLast { depth: 1000 });
+        assert_eq!(deep.reliability, qos::control().reliability);
+        assert_eq!(QosClass::Bulk.deep(1000).history, History::KeepAll);
+        assert_eq!(QosClass::Latched.deep(1000).history, History::KeepLast { depth: 1 });
+        let yaml = record::qos::to_rosbag2_yaml(&[record_qos(&qos::sensor_data())]);
+        assert_eq!(yaml, record::qos::to_rosbag2_yaml(&[record::QosProfile::sensor_data()]));
+        let yaml = record::qos::to_rosbag2_yaml(&[record_qos(&qos::latched())]);
+        assert_eq!(yaml, record::qos::to_rosbag2_yaml(&[record::QosProfile::transient_local()]));
+    }
+}

@@ -1,0 +1,461 @@
+//! recorder_node over real DDS (loopback), one DDS domain per test (91-94;
+//! transport uses 61-64 and 71, the interop tests 81-85, the DDS bench 97):
+//!
+//! - `in_process`: the node on a thread, fed by a publisher node; the file
+//!   read back with the record crate (counts, payloads, order), as a plain
+//!   MCAP file with bulk chunks recorded, and as a rosbag2 directory with
+//!   bulk transfers summarised.
+//! - `crash`: the real binary, SIGKILLed mid-run; the file is read up to the
+//!   last complete chunk, then `record::repair` restores the summary.
+//! - `replay`: a recording played through [`recorder_node::replay::DdsSink`]
+//!   arrives at a subscriber byte for byte and in order.
+
+use anyhow::{bail, ensure, Context, Result};
+use crl_msgs::crl_msgs::msg::{BulkChunk, Observation};
+use crl_msgs::sensor_msgs::msg::JointState;
+use crl_msgs::RosMessage;
+use recorder_node::typed::QosClass;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use transport::runtime::Shutdown;
+use transport::{names, Node, Publisher, RosArgs, Subscription};
+
+const OBS: &str = "/crl/sim/observation";
+const JOINTS: &str = "/joint_states";
+const ACTOR: &str = "/crl/learner/online_actor";
+
+fn observation(i: u32) -> Observation {
+    Observation {
+        task: "push".into(),
+        episode: i / 50,
+        step: i % 50,
+        observation: (0..39).map(|k| f64::from(i) + f64::from(k) * 0.25).collect(),
+        reward: f64::from(i) * 0.5,
+        success: matches!(i % 7, 0),
+        ..Default::default()
+    }
+}
+
+fn joints(i: u32) -> JointState {
+    JointState {
+        name: vec!["right_j0".into(), "right_j1".into()],
+        position: vec![f64::from(i), -f64::from(i)],
+        ..Default::default()
+    }
+}
+
+fn chunk(transfer: u32, index: u32, count: u32) -> BulkChunk {
+    BulkChunk {
+        transfer_id: format!("transfer-{transfer}"),
+        kind: "weights/safetensors".into(),
+        metadata: format!("{{\"task\":{transfer}}}"),
+        index,
+        count,
+        total_bytes: u64::from(count) * 10_000,
+        sha256: [transfer as u8; 32],
+        data: (0..10_000u32).map(|b| (b * 7 + index * 13 + transfer) as u8).collect(),
+    }
+}
+
+fn cdr<T: RosMessage>(v: &T) -> Vec<u8> {
+    crl_msgs::to_cdr(v).expect("encodes")
+}
+
+fn ros_args(params: &[String]) -> Result<RosArgs> {
+    let mut a = vec!["--ros-args".to_string()];
+    for p in params {
+        a.push("-p".into());
+        a.push(p.clone());
+    }
+    Ok(RosArgs::parse(a)?)
+}
+
+fn wait_matched<T: RosMessage>(p: &Publisher<T>, node: &Node) -> Result<()> {
+    let started = Instant::now();
+    while p.subscription_count(node) == 0 {
+        ensure!(started.elapsed() < Duration::from_secs(20), "nobody subscribed to {}", p.topic());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok(())
+}
+
+fn wait_for(counter: &AtomicU64, target: u64) -> Result<()> {
+    let started = Instant::now();
+    while counter.load(Ordering::Relaxed) < target {
+        ensure!(
+            started.elapsed() < Duration::from_secs(20),
+            "recorder received {} of {target} samples",
+            counter.load(Ordering::Relaxed)
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(())
+}
+
+/// (topic, type, payload) of every message of `path`, in file order.
+fn messages(path: &Path) -> Result<Vec<(String, String, Vec<u8>)>> {
+    let mut out = Vec::new();
+    record::for_each_message(path, |m| {
+        out.push((m.topic.to_string(), m.type_name.to_string(), m.data.to_vec()));
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+fn of_topic(msgs: &[(String, String, Vec<u8>)], topic: &str) -> Vec<Vec<u8>> {
+    msgs.iter().filter(|(t, _, _)| t == topic).map(|(_, _, d)| d.clone()).collect()
+}
+
+/// What the publisher sent in [`publish_mix`].
+struct Sent {
+    obs: Vec<Vec<u8>>,
+    joints: Vec<Vec<u8>>,
+    chunks: Vec<BulkChunk>,
+}
+
+/// Publishes 300 observations, 30 joint states (paced: best effort) and 3
+/// bulk transfers of 3 chunks each, once the recorder has matched them all.
+fn publish_mix(domain: u16) -> Result<Sent> {
+    let mut node = Node::new("test_publisher", &RosArgs::default(), Some(domain))?;
+    let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+    let js = node.publisher::<JointState>(names::JOINT_STATES, QosClass::Sensor.offered())?;
+    let bulk = node.publisher::<BulkChunk>(names::LEARNER_ONLINE_ACTOR, QosClass::Bulk.offered())?;
+    wait_matched(&obs, &node)?;
+    wait_matched(&js, &node)?;
+    wait_matched(&bulk, &node)?;
+    // Matching is symmetric but not simultaneous: give the reader side a moment.
+    std::thread::sleep(Duration::from_millis(300));
+    let mut sent = Sent { obs: Vec::new(), joints: Vec::new(), chunks: Vec::new() };
+    for i in 0..300u32 {
+        let o = observation(i);
+        sent.obs.push(cdr(&o));
+        obs.publish(o)?;
+        if i % 10 == 0 {
+            let j = joints(i);
+            sent.joints.push(cdr(&j));
+            js.publish(j)?;
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        if i % 100 == 50 {
+            for k in 0..3 {
+                let c = chunk(i / 100, k, 3);
+                bulk.publish(c.clone())?;
+                sent.chunks.push(c);
+            }
+        }
+    }
+    Ok(sent)
+}
+
+/// Runs the recorder in-process with `params`, feeds it [`publish_mix`], stops it.
+fn record_mix(domain: u16, params: &[String]) -> Result<(recorder_node::RecorderStats, Sent)> {
+    let args = ros_args(params)?;
+    let shutdown = Shutdown::new();
+    let received = Arc::new(AtomicU64::new(0));
+    let options = recorder_node::Options { domain_id: Some(domain), received: Some(received.clone()) };
+    std::thread::scope(|s| {
+        let sd = shutdown.clone();
+        let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
+        let fed = publish_mix(domain).and_then(|sent| {
+            wait_for(&received, (sent.obs.len() + sent.joints.len() + sent.chunks.len()) as u64)?;
+            Ok(sent)
+        });
+        shutdown.trigger();
+        let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
+        Ok((stats, fed?))
+    })
+}
+
+mod in_process {
+    use super::*;
+
+    #[test]
+    fn records_observations_joint_states_and_bulk_chunks_with_their_payloads() -> Result<()> {
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("run.mcap");
+        let (stats, sent) = record_mix(91, &[format!("output:={}", path.display()), "chunk_bytes:=8192".into()])?;
+        assert_eq!(stats.mcap_path, path);
+        assert_eq!(stats.malformed + stats.receive_errors, 0, "{stats:?}");
+        // Every graph topic is subscribed by default, including results and bulk requests.
+        for t in [OBS, JOINTS, ACTOR, "/crl/coordinator/results", "/crl/learner/online_actor/request"] {
+            assert!(stats.subscribed.iter().any(|s| s == t), "{t} not in {:?}", stats.subscribed);
+        }
+        assert!(stats.recording.chunks > 3, "small chunks: {stats:?}");
+
+        let info = record::info(&path)?;
+        assert_eq!(info.source, record::InfoSource::Summary);
+        assert_eq!(info.profile, "ros2");
+        let counts: BTreeMap<&str, u64> =
+            info.topics.iter().map(|t| (t.topic.as_str(), t.message_count)).filter(|(_, n)| *n > 0).collect();
+        assert_eq!(counts, BTreeMap::from([(OBS, 300), (JOINTS, 30), (ACTOR, 9)]));
+        // Declared topics carry the graph's QoS, as rosbag2 writes it.
+        let js = info.topics.iter().find(|t| t.topic == JOINTS).context("joint_states")?;
+        assert!(js.offered_qos_profiles.contains("reliability: 2"), "{}", js.offered_qos_profiles);
+
+        let msgs = messages(&path)?;
+        assert_eq!(of_topic(&msgs, OBS), sent.obs, "observations: payloads and order");
+        assert_eq!(of_topic(&msgs, JOINTS), sent.joints, "joint states");
+        let chunks: Vec<Vec<u8>> = sent.chunks.iter().map(cdr).collect();
+        assert_eq!(of_topic(&msgs, ACTOR), chunks, "bulk chunks are recorded whole");
+        for (t, ty, _) in &msgs {
+            let want = names::ALL.iter().find(|(n, _, _)| t.ends_with(n.trim_start_matches('/'))).map(|x| x.2);
+            assert_eq!(Some(ty.as_str()), want, "{t}");
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn rosbag2_directory_with_summarised_bulk_transfers() -> Result<()> {
+        let dir = tempfile::tempdir()?;
+        let bag = dir.path().join("bag");
+        let (stats, sent) = record_mix(
+            92,
+            &[
+                format!("output:={}", bag.display()),
+                "rosbag2:=true".into(),
+                "bulk:=summarize".into(),
+                "topics:=[sim/observation, /joint_states, learner/*]".into(),
+            ],
+        )?;
+        assert_eq!(stats.mcap_path, bag.join("bag_0.mcap"));
+        assert!(!stats.subscribed.iter().any(|t| t == "/crl/sim/action"), "{:?}", stats.subscribed);
+        assert_eq!(stats.recording.summarized_away, 6, "3 transfers x (3 chunks - 1 kept)");
+        let meta = std::fs::read_to_string(bag.join("metadata.yaml"))?;
+        assert!(meta.contains("storage_identifier: mcap") && meta.contains("bag_0.mcap"), "{meta}");
+        assert!(meta.contains("message_count: 300"), "{meta}");
+
+        let msgs = messages(&stats.mcap_path)?;
+        assert_eq!(of_topic(&msgs, OBS), sent.obs);
+        assert_eq!(of_topic(&msgs, JOINTS), sent.joints);
+        let summaries: Vec<BulkChunk> =
+            of_topic(&msgs, ACTOR).iter().map(|b| crl_msgs::from_cdr(b)).collect::<Result<_, _>>()?;
+        assert_eq!(summaries.len(), 3, "one data-less chunk per transfer");
+        for (s, want) in summaries.iter().zip(sent.chunks.iter().step_by(3)) {
+            assert!(s.data.is_empty());
+            assert_eq!(
+                (&s.transfer_id, &s.kind, &s.metadata, s.count, s.total_bytes, s.sha256),
+                (&want.transfer_id, &want.kind, &want.metadata, want.count, want.total_bytes, want.sha256)
+            );
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn a_pattern_matching_no_graph_topic_is_an_error() {
+        let args = ros_args(&["topics:=[sim/obsrvation]".into()]).expect("args");
+        let options = recorder_node::Options { domain_id: Some(92), received: None };
+        let e = recorder_node::run_with(&args, &Shutdown::new(), &options).expect_err("typo must fail");
+        assert!(e.to_string().contains("/crl/sim/obsrvation"), "{e}");
+    }
+}
+
+mod crash {
+    use super::*;
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+
+    /// Kills the child however the test ends.
+    struct KillOnDrop(std::process::Child);
+    impl Drop for KillOnDrop {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+
+    /// `chunk N written, M messages on disk` (the node's debug line) -> (N, M).
+    fn chunk_line(line: &str) -> Option<(u64, u64)> {
+        let rest = &line[line.find("chunk ")? + 6..];
+        let mut words = rest.split([' ', ',']).filter(|w| !w.is_empty());
+        let n = words.next()?.parse().ok()?;
+        (words.next()? == "written").then_some(())?;
+        let m = words.next()?.parse().ok()?;
+        Some((n, m))
+    }
+
+    #[test]
+    fn sigkill_mid_run_leaves_every_complete_chunk_and_repair_restores_the_summary() -> Result<()> {
+        let domain = 93u16;
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("killed.mcap");
+        let mut child = KillOnDrop(
+            Command::new(env!("CARGO_BIN_EXE_recorder_node"))
+                .args(["--ros-args", "-p", &format!("output:={}", path.display())])
+                .args(["-p", "chunk_bytes:=4096", "-p", "topics:=[sim/observation]"])
+                .env("ROS_DOMAIN_ID", domain.to_string())
+                .env("RUST_LOG", "recorder_node=debug")
+                .env("NO_COLOR", "1")
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()?,
+        );
+        let stderr = child.0.stderr.take().context("stderr")?;
+
+        let stop = Shutdown::new();
+        let published = AtomicU64::new(0);
+        let (safe, chunks) = std::thread::scope(|s| -> Result<(u64, u64)> {
+            let publisher = s.spawn(|| -> Result<()> {
+                let mut node = Node::new("crash_publisher", &RosArgs::default(), Some(domain))?;
+                let p = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+                wait_matched(&p, &node)?;
+                std::thread::sleep(Duration::from_millis(300));
+                let mut i = 0u32;
+                while !stop.is_set() {
+                    p.publish(observation(i))?;
+                    published.fetch_add(1, Ordering::SeqCst);
+                    i += 1;
+                    std::thread::sleep(Duration::from_micros(500));
+                }
+                Ok(())
+            });
+            let mut last = (0, 0);
+            let mut lines = BufReader::new(stderr).lines();
+            let started = Instant::now();
+            while last.0 < 20 {
+                let Some(line) = lines.next() else { bail!("recorder_node exited early") };
+                if let Some(c) = chunk_line(&line?) {
+                    last = c;
+                }
+                ensure!(started.elapsed() < Duration::from_secs(40), "only {} chunks in 40 s", last.0);
+            }
+            child.0.kill()?; // SIGKILL, mid-run: messages keep coming
+            stop.trigger();
+            publisher.join().map_err(|_| anyhow::anyhow!("publisher panicked"))??;
+            Ok((last.1, last.0))
+        })?;
+        let status = child.0.wait()?;
+        ensure!(!status.success(), "recorder_node exited by itself: {status}");
+
+        // No summary; a scan reads every complete chunk: at least what the node reported.
+        let before = record::info(&path)?;
+        assert!(!before.has_summary);
+        assert_eq!(before.source, record::InfoSource::Scan);
+        assert!(before.chunk_count >= chunks, "{before:?}");
+        let msgs = messages(&path)?;
+        let n = msgs.len() as u64;
+        assert!(n >= safe, "read {n} messages, the node had {safe} on disk");
+        assert!(n <= published.load(Ordering::SeqCst));
+        assert_eq!(before.message_count, n);
+        for (i, (topic, _, data)) in msgs.iter().enumerate() {
+            assert_eq!(topic, OBS);
+            assert_eq!(data, &cdr(&observation(i as u32)), "message {i}: payloads are the stream's prefix");
+        }
+
+        let report = record::repair(&path, None)?;
+        assert_eq!(report.messages_recovered, n, "{report:?}");
+        assert!(report.chunks_recovered >= chunks, "{report:?}");
+        assert_eq!(report.per_topic.get(OBS), Some(&n));
+        let after = record::info(&path)?;
+        assert_eq!(after.source, record::InfoSource::Summary);
+        assert_eq!(after.message_count, n);
+        assert_eq!(messages(&path)?, msgs, "repair keeps every message as it was");
+        Ok(())
+    }
+
+    #[test]
+    fn chunk_lines_parse() {
+        let l = "2026-01-01T00:00:00Z DEBUG recorder_node: chunk 12 written, 345 messages on disk";
+        assert_eq!(chunk_line(l), Some((12, 345)));
+        assert_eq!(chunk_line("chunk 1 lost"), None);
+    }
+}
+
+mod replay {
+    use super::*;
+    use crl_msgs::crl_msgs::srv::SwitchTask_Request;
+    use record::{ManualClock, PlayOptions, Recorder, RecorderConfig, SystemClock, Timing, TopicFilter};
+    use recorder_node::replay::DdsSink;
+
+    /// 200 observations and 20 joint states (1 ms apart), one 3-chunk bulk
+    /// transfer, and a service request a player cannot publish.
+    fn recording(path: &Path) -> Result<BTreeMap<&'static str, Vec<Vec<u8>>>> {
+        let clock = Arc::new(ManualClock::new(1_700_000_000_000_000_000));
+        let mut rec = Recorder::create(path, RecorderConfig::default(), clock.clone())?;
+        let mut want: BTreeMap<&str, Vec<Vec<u8>>> = BTreeMap::new();
+        let mut put = |rec: &mut Recorder<_>, topic: &'static str, ty: &str, b: Vec<u8>| -> Result<()> {
+            rec.write_now(topic, ty, &b)?;
+            want.entry(topic).or_default().push(b);
+            clock.advance(1_000_000);
+            Ok(())
+        };
+        for i in 0..200u32 {
+            put(&mut rec, OBS, Observation::TYPE_NAME, cdr(&observation(i)))?;
+            if i % 10 == 0 {
+                put(&mut rec, JOINTS, JointState::TYPE_NAME, cdr(&joints(i)))?;
+            }
+            if i == 100 {
+                for k in 0..3 {
+                    put(&mut rec, ACTOR, BulkChunk::TYPE_NAME, cdr(&chunk(1, k, 3)))?;
+                }
+                let req = SwitchTask_Request { task: "push".into(), ..Default::default() };
+                put(&mut rec, "/crl/sim/switch_task_log", SwitchTask_Request::TYPE_NAME, cdr(&req))?;
+            }
+        }
+        rec.finish()?;
+        Ok(want)
+    }
+
+    fn drain<T: RosMessage + 'static>(sub: &Subscription<T>, want: usize) -> Result<Vec<Vec<u8>>> {
+        let mut got = Vec::new();
+        let started = Instant::now();
+        while got.len() < want && started.elapsed() < Duration::from_secs(15) {
+            let r = futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(100), sub.recv()));
+            if let Some(r) = r {
+                got.push(cdr(&r?.0));
+            }
+        }
+        Ok(got)
+    }
+
+    #[test]
+    fn played_messages_arrive_byte_for_byte_and_in_order() -> Result<()> {
+        let domain = 94;
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("play.mcap");
+        let want = recording(&path)?;
+
+        let mut rx = Node::new("play_receiver", &RosArgs::default(), Some(domain))?;
+        let obs = rx.subscription::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+        let js = rx.subscription::<JointState>(names::JOINT_STATES, QosClass::Sensor.deep(1000))?;
+        let bulk = rx.subscription::<BulkChunk>(names::LEARNER_ONLINE_ACTOR, QosClass::Bulk.deep(1000))?;
+
+        let mut tx = Node::new("player", &RosArgs::default(), Some(domain))?;
+        let mut sink = DdsSink::new(&mut tx, recorder_node::replay::DEFAULT_DEPTH);
+        let info = record::info(&path)?;
+        sink.prepare(info.topics.iter().map(|t| (t.topic.as_str(), t.type_name.as_str())))?;
+        let missing = sink.wait_for_subscribers(Duration::from_secs(20));
+        assert!(missing.is_empty(), "no subscriber on {missing:?}");
+        std::thread::sleep(Duration::from_millis(300));
+        // Original timing: ~0.2 s of recorded time, paced like the run.
+        let options = PlayOptions { timing: Timing::Original { rate: 1.0 }, ..Default::default() };
+        let report = record::play(&path, &options, &SystemClock, &mut sink)?;
+        assert_eq!(report.played, 224);
+        assert!(report.elapsed_nanos >= report.span_nanos, "{report:?}");
+        let stats = sink.stats().clone();
+        assert_eq!(stats.published, BTreeMap::from([(ACTOR.into(), 3), (JOINTS.into(), 20), (OBS.into(), 200)]));
+        assert_eq!(stats.unsupported, BTreeMap::from([("/crl/sim/switch_task_log".into(), 1)]));
+
+        assert_eq!(drain(&obs, 200)?, want[OBS], "observations");
+        assert_eq!(drain(&js, 20)?, want[JOINTS], "joint states");
+        assert_eq!(drain(&bulk, 3)?, want[ACTOR], "bulk chunks");
+
+        // As fast as possible, with a topic filter: only observations go out.
+        let options = PlayOptions {
+            timing: Timing::AsFastAsPossible,
+            topics: TopicFilter { include: vec!["/crl/sim/*".into()], exclude: vec![] },
+        };
+        drop(sink);
+        let mut sink = DdsSink::new(&mut tx, recorder_node::replay::DEFAULT_DEPTH);
+        sink.prepare([(OBS, Observation::TYPE_NAME)])?;
+        assert!(sink.wait_for_subscribers(Duration::from_secs(20)).is_empty());
+        std::thread::sleep(Duration::from_millis(300));
+        let report = record::play(&path, &options, &SystemClock, &mut sink)?;
+        assert_eq!(report.played, 201, "observations and the unpublishable request");
+        assert_eq!(sink.stats().published, BTreeMap::from([(OBS.into(), 200)]));
+        assert_eq!(drain(&obs, 200)?, want[OBS], "fast replay keeps every observation, in order");
+        Ok(())
+    }
+}
