@@ -265,7 +265,9 @@ impl SequenceConfig {
                 ))
             }
             (Method::Pandc, Algo::Ppo) => {
-                return Err(Error::Config("method: pandc is implemented for SAC (the paper reports P&C with SAC only)".into()))
+                return Err(Error::Config(
+                    "method: pandc is implemented for SAC (the paper reports P&C with SAC only)".into(),
+                ))
             }
             _ => {}
         }

@@ -134,7 +134,9 @@ impl Distiller {
     /// A distiller around a freshly initialised offline actor.
     pub fn new(cfg: DistillConfig, offline: Box<dyn GaussianPolicy>, default_batch: usize) -> Result<Self> {
         if cfg.epochs == 0 || cfg.expert_states_per_task == 0 || cfg.batch_size == Some(0) || cfg.data_size == 0 {
-            return Err(Error::Config("distill: epochs, data_size, batch_size, expert_states_per_task must be > 0".into()));
+            return Err(Error::Config(
+                "distill: epochs, data_size, batch_size, expert_states_per_task must be > 0".into(),
+            ));
         }
         let expert = ExpertBuffer::new(offline.obs_dim(), offline.act_dim(), cfg.expert_states_per_task);
         Ok(Self { batch_size: cfg.batch_size.unwrap_or(default_batch), cfg, offline, expert, heads_done: Vec::new() })
@@ -201,7 +203,9 @@ impl Distiller {
                         bc = bc_step(self.offline.as_mut(), &groups, self.cfg.bc_weight, &mut grads, &mut dm, &mut dls);
                     }
                     if !kl.is_finite() || !bc.is_finite() {
-                        return Err(Error::State(format!("distill: non-finite loss (kl {kl}, bc {bc}) in epoch {epoch}")));
+                        return Err(Error::State(format!(
+                            "distill: non-finite loss (kl {kl}, bc {bc}) in epoch {epoch}"
+                        )));
                     }
                     opt.step(self.offline.params_mut(), &grads);
                     kl_sum += f64::from(kl);
@@ -224,7 +228,13 @@ impl Distiller {
             sub.extend_from_slice(&data.obs[r * o..(r + 1) * o]);
         }
         let labelled = DistillSet::label(self.offline.as_mut(), head, sub);
-        self.expert.insert(TaskStore { task, head, obs: labelled.obs, mean: labelled.mean, log_std: labelled.log_std })?;
+        self.expert.insert(TaskStore {
+            task,
+            head,
+            obs: labelled.obs,
+            mean: labelled.mean,
+            log_std: labelled.log_std,
+        })?;
         self.heads_done.push(task);
         Ok(stats)
     }
@@ -232,7 +242,12 @@ impl Distiller {
 
 /// Copies `src`'s trunk and head `src_head` into `dst`'s head `dst_head`
 /// (and, for state-independent policies, that head's log stds).
-pub fn copy_policy(src: &dyn GaussianPolicy, src_head: usize, dst: &mut dyn GaussianPolicy, dst_head: usize) -> Result<()> {
+pub fn copy_policy(
+    src: &dyn GaussianPolicy,
+    src_head: usize,
+    dst: &mut dyn GaussianPolicy,
+    dst_head: usize,
+) -> Result<()> {
     if src.obs_dim() != dst.obs_dim() || src.act_dim() != dst.act_dim() || src.squash() != dst.squash() {
         return Err(Error::Config("distill: online and offline actors differ in shape or kind".into()));
     }

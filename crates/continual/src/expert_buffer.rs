@@ -106,7 +106,10 @@ impl ExpertBuffer {
             )));
         }
         if n > self.per_task {
-            return Err(Error::State(format!("expert buffer: {n} states for head {} > per_task {}", store.head, self.per_task)));
+            return Err(Error::State(format!(
+                "expert buffer: {n} states for head {} > per_task {}",
+                store.head, self.per_task
+            )));
         }
         if store.obs.iter().chain(&store.mean).chain(&store.log_std).any(|v| !v.is_finite()) {
             return Err(Error::State(format!("expert buffer: non-finite value for head {}", store.head)));
@@ -183,7 +186,11 @@ mod tests {
                 let tag = if g.head == 0 { 1.0 } else { 2.0 };
                 assert!(g.mean.iter().all(|&m| m == tag) && g.log_std.iter().all(|&l| l == -tag));
                 assert!(g.obs.chunks(3).all(|r| (r[0] - tag).abs() < 0.5));
-                if g.head == 0 { n0 += g.n } else { n2 += g.n }
+                if g.head == 0 {
+                    n0 += g.n
+                } else {
+                    n2 += g.n
+                }
             }
             assert!(out.windows(2).all(|w| w[0].head < w[1].head));
         }

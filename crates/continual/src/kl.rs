@@ -87,7 +87,8 @@ mod tests {
         let n = Normal::new(mp, sp).unwrap();
         let logn = |x: f64, m: f64, s: f64| -0.5 * ((x - m) / s).powi(2) - s.ln();
         let k = 400_000;
-        let mc: f64 = (0..k).map(|_| n.sample(&mut rng)).map(|x| logn(x, mp, sp) - logn(x, mq, sq)).sum::<f64>() / k as f64;
+        let mc: f64 =
+            (0..k).map(|_| n.sample(&mut rng)).map(|x| logn(x, mp, sp) - logn(x, mq, sq)).sum::<f64>() / k as f64;
         assert!((mc - closed).abs() < 5e-3, "monte carlo {mc} vs closed {closed}");
         assert_eq!(kl_1d(0.1, -0.3, 0.1, -0.3), 0.0);
     }

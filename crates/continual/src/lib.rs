@@ -35,6 +35,6 @@ pub use config::{Algo, ClonexConfig, EwcConfig, Method, NetworkOption, PandcConf
 pub use distill::{DistillConfig, DistillData, Distiller};
 pub use error::{Error, Result};
 pub use expert_buffer::ExpertBuffer;
-pub use metrics::{Summary, SuccessMatrix};
+pub use metrics::{SuccessMatrix, Summary};
 pub use runner::{run_sequence, RunOptions, RunReport};
 pub use tasks::{MetaWorldEnv, MetaWorldTasks, TaskSet, ToyTasks};

@@ -101,11 +101,8 @@ pub fn summarize(
 ) -> Summary {
     let nt = negative_transfer(r, single);
     let f = forgetting(r);
-    let ft: Vec<Option<f64>> = curves
-        .iter()
-        .enumerate()
-        .map(|(i, c)| forward_transfer(c, ref_curves.get(i)?.as_deref()?))
-        .collect();
+    let ft: Vec<Option<f64>> =
+        curves.iter().enumerate().map(|(i, c)| forward_transfer(c, ref_curves.get(i)?.as_deref()?)).collect();
     Summary {
         average_success: average_success(r),
         negative_transfer: mean_present(&nt),

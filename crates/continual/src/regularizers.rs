@@ -105,11 +105,7 @@ impl rl::PolicyRegularizer for Ewc {
     ) -> rl::Result<f32> {
         let p = policy.params();
         if p.len() != self.fisher.len() || grads.len() != p.len() {
-            return Err(rl::RlError::Config(format!(
-                "ewc: {} parameters, Fisher has {}",
-                p.len(),
-                self.fisher.len()
-            )));
+            return Err(rl::RlError::Config(format!("ewc: {} parameters, Fisher has {}", p.len(), self.fisher.len())));
         }
         for ((g, (f, a)), x) in grads.iter_mut().zip(self.fisher.iter().zip(&self.anchor)).zip(p) {
             *g += self.coefficient * f * (x - a);

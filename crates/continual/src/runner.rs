@@ -137,11 +137,7 @@ impl Logs {
     fn open(dir: &Path, truncate_to: Option<(u64, u64)>) -> Result<Self> {
         let open = |name: &str, len: Option<u64>| -> Result<std::fs::File> {
             let p = dir.join(name);
-            let f = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(&p)
-                .map_err(|e| Error::io(&p, e))?;
+            let f = std::fs::OpenOptions::new().create(true).append(true).open(&p).map_err(|e| Error::io(&p, e))?;
             if let Some(l) = len {
                 // Drop what was logged after the checkpoint (that work is redone).
                 f.set_len(l).map_err(|e| Error::io(&p, e))?;
@@ -271,10 +267,6 @@ impl Run<'_> {
 }
 
 impl Run<'_> {
-    fn n_tasks(&self) -> usize {
-        self.cfg.tasks.len()
-    }
-
     /// Structures that live across tasks, freshly initialised.
     fn init_method_state(&mut self) -> Result<()> {
         let n = self.cfg.n_heads();
@@ -282,7 +274,8 @@ impl Run<'_> {
         match self.cfg.method {
             Method::Rnd => {
                 // The offline actor has the online actor's architecture with one head per task.
-                let offline = Learner::build(self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0ff1_1e)?.policy_snapshot()?;
+                let offline =
+                    Learner::build(self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0ff1_1e)?.policy_snapshot()?;
                 let default_batch = if self.cfg.algo == Algo::Sac { 128 } else { 512 };
                 self.distiller = Some(Distiller::new(self.cfg.distill.clone(), offline, default_batch)?);
             }
@@ -313,10 +306,12 @@ impl Run<'_> {
         let cfg = self.cfg;
         if cfg.method == Method::Rnd {
             // Reset: a fresh online actor and critic for every task.
-            self.learner = Some(Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))?);
+            self.learner =
+                Some(Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))?);
         } else {
             if self.learner.is_none() {
-                self.learner = Some(Learner::build(cfg, self.learner_obs_dim(), self.act_dim, n, cfg.seed.wrapping_add(1))?);
+                self.learner =
+                    Some(Learner::build(cfg, self.learner_obs_dim(), self.act_dim, n, cfg.seed.wrapping_add(1))?);
             }
             let l = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
             l.set_task(cfg.head(i))?;
@@ -383,12 +378,7 @@ impl Run<'_> {
             }
             returns.push(total / episodes.max(1) as f64);
         }
-        let best = returns
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map(|(k, _)| k)
-            .unwrap_or(0);
+        let best = returns.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(k, _)| k).unwrap_or(0);
         sac.actor.copy_head(best, i);
         sac.task = i;
         tracing::info!(task = i, best_head = best, ?returns, "clonex best-return exploration");
@@ -603,7 +593,8 @@ impl Run<'_> {
                 serde_json::to_value(stats)?
             }
             Method::Ewc => {
-                let source = if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                let source =
+                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
                 let states = self.task_states(i, cfg.ewc.fisher_states, source)?;
                 let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
                 let f_new = learner.fisher(&states, cfg.ewc.fisher_batch, &mut self.rng)?;
@@ -621,7 +612,8 @@ impl Run<'_> {
                 serde_json::json!({"fisher_states": states.len() / self.obs_dim, "mean_fisher": mean_f})
             }
             Method::Clonex | Method::Bc => {
-                let source = if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                let source =
+                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
                 let states = self.task_states(i, cfg.clonex.states_per_task, source)?;
                 let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
                 let head = learner.head();
@@ -672,6 +664,8 @@ impl Run<'_> {
             extra.add("ewc.anchor", vec![e.anchor.len()], &e.anchor);
             extra.meta.insert("ewc.tasks".into(), k.to_string());
         }
+        // A tensor-less safetensors file does not parse back; always store a marker.
+        extra.add("format", vec![1], &[1.0]);
         extra.write(&tmp.join("extra.safetensors"))?;
         self.state.rng = Some(RngState::capture(&self.rng));
         self.state.log_bytes = self.logs.lens()?;
@@ -692,6 +686,10 @@ impl Run<'_> {
     fn load_checkpoint(&mut self, dir: &Path) -> Result<()> {
         let cfg = self.cfg;
         let extra_bytes = store::read(&dir.join("extra.safetensors"))?;
+        if cfg.method == Method::Finetune {
+            // Nothing but the learner to restore (older checkpoints hold an empty, unparsable file).
+            return self.load_learner(dir);
+        }
         let extra = rl::weights::Loaded::parse(&extra_bytes)?;
         if let Some(d) = self.distiller.as_mut() {
             d.offline.load_safetensors(&store::read(&dir.join("offline.safetensors"))?)?;
@@ -722,15 +720,20 @@ impl Run<'_> {
                 k,
             ));
         }
+        self.load_learner(dir)
+    }
+
+    fn load_learner(&mut self, dir: &Path) -> Result<()> {
+        let cfg = self.cfg;
         if dir.join("learner.safetensors").exists() && cfg.method != Method::Rnd {
-            let mut l = Learner::build(cfg, self.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))?;
+            let mut l =
+                Learner::build(cfg, self.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))?;
             let json: serde_json::Value = serde_json::from_slice(&store::read(&dir.join("learner.json"))?)?;
             l.agent().load_state(&store::read(&dir.join("learner.safetensors"))?, &json)?;
             self.learner = Some(l);
         }
         Ok(())
     }
-
 }
 
 /// Reference successes and curves: another run's online learners, or this
@@ -740,106 +743,111 @@ pub fn references(
     reference: Option<&Path>,
     s: &RunnerState,
 ) -> Result<(Vec<Option<f64>>, Vec<Option<Vec<f64>>>)> {
-        let n = cfg.tasks.len();
-        if let Some(dir) = reference {
-            let p = dir.join("R.json");
-            let v: serde_json::Value = serde_json::from_slice(&store::read(&p)?)?;
-            let names: Vec<String> = serde_json::from_value(v["tasks"].clone())?;
-            let finals: Vec<f64> = serde_json::from_value(v["online_final"].clone())?;
-            let curves: Vec<Vec<f64>> = serde_json::from_value(v["online_curves"].clone())?;
-            let find = |t: &str| names.iter().position(|x| x == t);
-            return Ok((
-                cfg.tasks.iter().map(|t| find(t).and_then(|k| finals.get(k).copied())).collect(),
-                cfg.tasks.iter().map(|t| find(t).and_then(|k| curves.get(k).cloned())).collect(),
-            ));
-        }
-        if cfg.method == Method::Rnd {
-            return Ok((
-                (0..n).map(|k| s.online_final.get(k).copied()).collect(),
-                (0..n).map(|k| s.online_curves.get(k).cloned()).collect(),
-            ));
-        }
-        Ok((vec![None; n], vec![None; n]))
+    let n = cfg.tasks.len();
+    if let Some(dir) = reference {
+        let p = dir.join("R.json");
+        let v: serde_json::Value = serde_json::from_slice(&store::read(&p)?)?;
+        let names: Vec<String> = serde_json::from_value(v["tasks"].clone())?;
+        let finals: Vec<f64> = serde_json::from_value(v["online_final"].clone())?;
+        let curves: Vec<Vec<f64>> = serde_json::from_value(v["online_curves"].clone())?;
+        let find = |t: &str| names.iter().position(|x| x == t);
+        return Ok((
+            cfg.tasks.iter().map(|t| find(t).and_then(|k| finals.get(k).copied())).collect(),
+            cfg.tasks.iter().map(|t| find(t).and_then(|k| curves.get(k).cloned())).collect(),
+        ));
     }
+    if cfg.method == Method::Rnd {
+        return Ok((
+            (0..n).map(|k| s.online_final.get(k).copied()).collect(),
+            (0..n).map(|k| s.online_curves.get(k).cloned()).collect(),
+        ));
+    }
+    Ok((vec![None; n], vec![None; n]))
+}
 
-pub fn write_results(cfg: &SequenceConfig, out: &Path, reference: Option<&Path>, s: &RunnerState, extra_secs: f64) -> Result<RunReport> {
-        let out = out.to_path_buf();
-        let (single, ref_curves) = references(cfg, reference, s)?;
-        let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
-        let report = RunReport {
-            tasks: cfg.tasks.clone(),
-            r: s.rows.clone(),
-            single: single.clone(),
-            online_final: s.online_final.clone(),
-            summary: summary.clone(),
-            completed: s.completed,
-            finished: s.completed == cfg.tasks.len(),
-        };
-        let rjson = serde_json::json!({
-            "tasks": cfg.tasks,
-            "R": s.rows,
-            "R_single": single,
-            "online_final": s.online_final,
-            "online_curves": s.online_curves,
-            "task_reports": s.task_reports,
-            "completed": s.completed,
-        });
-        store::write_atomic(&out.join("R.json"), serde_json::to_string_pretty(&rjson)?.as_bytes())?;
-        let mut csv = format!("after\\task,{}\n", cfg.tasks.join(","));
-        for (i, row) in s.rows.iter().enumerate() {
-            let cells: Vec<String> = row.iter().map(|v| format!("{v:.3}")).collect();
-            csv.push_str(&format!("{},{}\n", cfg.tasks[i], cells.join(",")));
-        }
-        store::write_atomic(&out.join("R.csv"), csv.as_bytes())?;
-        let sj = serde_json::json!({
-            "name": cfg.name,
-            "method": cfg.method.name(),
-            "algo": cfg.algo,
-            "network": cfg.network,
-            "tasks": cfg.tasks,
-            "steps_per_task": cfg.steps_per_task,
-            "seed": cfg.seed,
-            "completed": s.completed,
-            "elapsed_secs": s.elapsed_secs + extra_secs,
-            "summary": summary,
-        });
-        store::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&sj)?.as_bytes())?;
-        store::write_atomic(&out.join("summary.md"), table_row(cfg, &summary, s.completed).as_bytes())?;
-        if !s.evals.is_empty() {
-            let series: Vec<report::Series> = self
-                .cfg
-                .tasks
-                .iter()
-                .enumerate()
-                .map(|(j, t)| report::Series {
-                    name: t.clone(),
-                    points: s.evals.iter().map(|p| (p.global_step as f64, p.success[j])).collect(),
-                })
-                .collect();
-            report::line_chart(
-                &out.join("success_curves.png"),
-                &format!("{}: {} / {:?} (deployable policy)", cfg.name, cfg.method.name(), cfg.algo),
-                "env steps (sequence)",
-                "success rate",
-                &series,
-                Some((-0.02, 1.02)),
-            )?;
-        }
-        if !s.rows.is_empty() {
-            let n = cfg.tasks.len();
-            let mut vals = s.rows.clone();
-            vals.resize(n, vec![f64::NAN; n]);
-            let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("after {t}")).collect();
-            report::heatmap(
-                &out.join("R.png"),
-                &format!("R: {} / {:?}", cfg.method.name(), cfg.algo),
-                &rows,
-                &cfg.tasks,
-                &vals,
-            )?;
-        }
-        Ok(report)
+pub fn write_results(
+    cfg: &SequenceConfig,
+    out: &Path,
+    reference: Option<&Path>,
+    s: &RunnerState,
+    extra_secs: f64,
+) -> Result<RunReport> {
+    let out = out.to_path_buf();
+    let (single, ref_curves) = references(cfg, reference, s)?;
+    let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
+    let report = RunReport {
+        tasks: cfg.tasks.clone(),
+        r: s.rows.clone(),
+        single: single.clone(),
+        online_final: s.online_final.clone(),
+        summary: summary.clone(),
+        completed: s.completed,
+        finished: s.completed == cfg.tasks.len(),
+    };
+    let rjson = serde_json::json!({
+        "tasks": cfg.tasks,
+        "R": s.rows,
+        "R_single": single,
+        "online_final": s.online_final,
+        "online_curves": s.online_curves,
+        "task_reports": s.task_reports,
+        "completed": s.completed,
+    });
+    store::write_atomic(&out.join("R.json"), serde_json::to_string_pretty(&rjson)?.as_bytes())?;
+    let mut csv = format!("after\\task,{}\n", cfg.tasks.join(","));
+    for (i, row) in s.rows.iter().enumerate() {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v:.3}")).collect();
+        csv.push_str(&format!("{},{}\n", cfg.tasks[i], cells.join(",")));
     }
+    store::write_atomic(&out.join("R.csv"), csv.as_bytes())?;
+    let sj = serde_json::json!({
+        "name": cfg.name,
+        "method": cfg.method.name(),
+        "algo": cfg.algo,
+        "network": cfg.network,
+        "tasks": cfg.tasks,
+        "steps_per_task": cfg.steps_per_task,
+        "seed": cfg.seed,
+        "completed": s.completed,
+        "elapsed_secs": s.elapsed_secs + extra_secs,
+        "summary": summary,
+    });
+    store::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&sj)?.as_bytes())?;
+    store::write_atomic(&out.join("summary.md"), table_row(cfg, &summary, s.completed).as_bytes())?;
+    if !s.evals.is_empty() {
+        let series: Vec<report::Series> = cfg
+            .tasks
+            .iter()
+            .enumerate()
+            .map(|(j, t)| report::Series {
+                name: t.clone(),
+                points: s.evals.iter().map(|p| (p.global_step as f64, p.success[j])).collect(),
+            })
+            .collect();
+        report::line_chart(
+            &out.join("success_curves.png"),
+            &format!("{}: {} / {:?} (deployable policy)", cfg.name, cfg.method.name(), cfg.algo),
+            "env steps (sequence)",
+            "success rate",
+            &series,
+            Some((-0.02, 1.02)),
+        )?;
+    }
+    if !s.rows.is_empty() {
+        let n = cfg.tasks.len();
+        let mut vals = s.rows.clone();
+        vals.resize(n, vec![f64::NAN; n]);
+        let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("after {t}")).collect();
+        report::heatmap(
+            &out.join("R.png"),
+            &format!("R: {} / {:?}", cfg.method.name(), cfg.algo),
+            &rows,
+            &cfg.tasks,
+            &vals,
+        )?;
+    }
+    Ok(report)
+}
 
 fn fmt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into())

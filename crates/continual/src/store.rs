@@ -31,12 +31,8 @@ impl TensorFile {
             .iter()
             .map(|(n, s, _)| vec![ParamSpec { name: n.clone(), shape: s.clone(), offset: 0 }])
             .collect();
-        let groups: Vec<Group<'_>> = self
-            .entries
-            .iter()
-            .zip(&specs)
-            .map(|((_, _, v), s)| Group { prefix: "", specs: s, values: v })
-            .collect();
+        let groups: Vec<Group<'_>> =
+            self.entries.iter().zip(&specs).map(|((_, _, v), s)| Group { prefix: "", specs: s, values: v }).collect();
         Ok(weights::to_bytes(&groups, self.meta.clone())?)
     }
 

@@ -15,16 +15,8 @@ use crate::store;
 use crate::tasks::TaskSet;
 
 /// One task per group by default (the group's first task SAC learns).
-pub const DEFAULT_TASKS: [&str; 8] = [
-    "button-press-topdown",
-    "door-open",
-    "faucet-open",
-    "handle-press",
-    "plate-slide",
-    "push",
-    "sweep",
-    "window-open",
-];
+pub const DEFAULT_TASKS: [&str; 8] =
+    ["button-press-topdown", "door-open", "faucet-open", "handle-press", "plate-slide", "push", "sweep", "window-open"];
 
 /// Study configuration.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -83,10 +75,7 @@ pub fn run_study(cfg: &StudyConfig, tasks: &dyn TaskSet, out: &std::path::Path, 
             finetuned[a][b] = r.r[1][1];
         }
     }
-    let transfer = finetuned
-        .iter()
-        .map(|row| row.iter().zip(&scratch).map(|(f, s)| f - s).collect())
-        .collect();
+    let transfer = finetuned.iter().map(|row| row.iter().zip(&scratch).map(|(f, s)| f - s).collect()).collect();
     let res = StudyResult { tasks: cfg.tasks.clone(), finetuned, scratch, transfer };
     store::write_atomic(&out.join("study.json"), serde_json::to_string_pretty(&res)?.as_bytes())?;
     let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("from {t}")).collect();

@@ -50,7 +50,18 @@ fn finetune_forgets_and_rnd_does_not() {
     assert!(rnd.r[1][0] >= 0.8);
     // R&D's own online learners give R_single, so NT is defined.
     assert!(rnd.summary.negative_transfer.unwrap().abs() <= 0.2);
-    for f in ["config.json", "run.json", "metrics.jsonl", "eval.jsonl", "R.json", "R.csv", "summary.json", "summary.md", "success_curves.png", "R.png"] {
+    for f in [
+        "config.json",
+        "run.json",
+        "metrics.jsonl",
+        "eval.jsonl",
+        "R.json",
+        "R.csv",
+        "summary.json",
+        "summary.md",
+        "success_curves.png",
+        "R.png",
+    ] {
         assert!(dir.path().join("rnd").join(f).exists(), "{f} missing");
     }
     let csv = std::fs::read_to_string(dir.path().join("rnd/R.csv")).unwrap();
@@ -104,19 +115,24 @@ fn resume_after_a_task_matches_a_straight_run() {
     assert_eq!(strip(read("a/metrics.jsonl")), strip(read("b/metrics.jsonl")));
 }
 
-/// A fine-tuning run resumes its carried-over learner too.
+/// Fine-tuning and EWC runs resume their carried-over learner too.
 #[test]
 fn finetune_resume_matches() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut c = toy_config(Method::Ewc);
-    c.steps_per_task = 2_000;
-    let straight = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("a"))).unwrap();
-    let mut o = RunOptions::new(dir.path().join("b"));
-    o.stop_after_tasks = Some(1);
-    run_sequence(&c, &ToyTasks, &o).unwrap();
-    o.stop_after_tasks = None;
-    let resumed = run_sequence(&c, &ToyTasks, &o).unwrap();
-    assert_eq!(straight.r, resumed.r);
+    for m in [Method::Ewc, Method::Finetune] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut c = toy_config(m);
+        c.steps_per_task = 2_000;
+        let straight = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("a"))).unwrap();
+        let mut o = RunOptions::new(dir.path().join("b"));
+        o.stop_after_tasks = Some(1);
+        run_sequence(&c, &ToyTasks, &o).unwrap();
+        o.stop_after_tasks = None;
+        let resumed = run_sequence(&c, &ToyTasks, &o).unwrap();
+        assert_eq!(straight.r, resumed.r, "{m:?}");
+        // Summarising a finished run again (e.g. with a reference) reloads its checkpoint.
+        o.stop_after_tasks = Some(0);
+        assert_eq!(run_sequence(&c, &ToyTasks, &o).unwrap().r, straight.r, "{m:?}");
+    }
 }
 
 /// Every method (and the network options) runs end to end on the toy tasks
@@ -167,7 +183,9 @@ fn every_method_runs() {
 #[test]
 fn bad_input_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let err = |c: &SequenceConfig| run_sequence(c, &ToyTasks, &RunOptions::new(dir.path().join("x"))).unwrap_err().to_string();
+    let err = |c: &SequenceConfig| {
+        run_sequence(c, &ToyTasks, &RunOptions::new(dir.path().join("x"))).unwrap_err().to_string()
+    };
     let mut c = toy_config(Method::Rnd);
     c.tasks.push("toy-z".into());
     let e = err(&c);
@@ -180,9 +198,11 @@ fn bad_input_is_a_clear_error() {
     assert!(err(&c).contains("steps_per_task"));
     let e = Method::parse("distill").unwrap_err().to_string();
     assert!(e.contains("unknown") && e.contains("rnd") && e.contains("finetune"), "{e}");
-    let e = serde_json::from_str::<SequenceConfig>(r#"{"name":"x","tasks":["toy-a"],"method":"magic","algo":"sac","steps_per_task":1}"#)
-        .unwrap_err()
-        .to_string();
+    let e = serde_json::from_str::<SequenceConfig>(
+        r#"{"name":"x","tasks":["toy-a"],"method":"magic","algo":"sac","steps_per_task":1}"#,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("magic"), "{e}");
     let mut c = toy_config(Method::Clonex);
     c.algo = Algo::Ppo;

@@ -241,7 +241,14 @@ impl Mlp {
     /// Copies the trunk (hidden layers and InFeR heads) and head `src_head` of
     /// another network with the same trunk (`src`, parameters `sp`) into this
     /// network's parameters `p`, head `dst_head`. Errors if the trunks differ.
-    pub fn copy_from(&self, p: &mut [f32], src: &Mlp, sp: &[f32], src_head: usize, dst_head: usize) -> crate::Result<()> {
+    pub fn copy_from(
+        &self,
+        p: &mut [f32],
+        src: &Mlp,
+        sp: &[f32],
+        src_head: usize,
+        dst_head: usize,
+    ) -> crate::Result<()> {
         if src.cfg != self.cfg || src.in_dim != self.in_dim || src.out_dim != self.out_dim || src_head >= src.n_heads {
             return Err(crate::RlError::Config(format!(
                 "mlp copy: trunks differ ({}->{:?}->{} vs {}->{:?}->{}) or head {src_head} out of range",

@@ -223,10 +223,7 @@ impl GaussianPolicy for IndepGaussian {
         let mut meta = BTreeMap::new();
         meta.insert("format".to_string(), "crl-rl/indep-gaussian/v1".to_string());
         meta.insert("mlp_config".to_string(), serde_json::to_string(self.net.config())?);
-        meta.insert(
-            "dims".to_string(),
-            serde_json::to_string(&[self.net.in_dim(), self.act_dim, self.net.n_heads()])?,
-        );
+        meta.insert("dims".to_string(), serde_json::to_string(&[self.net.in_dim(), self.act_dim, self.net.n_heads()])?);
         weights::to_bytes(
             &[
                 Group { prefix: "policy", specs: self.net.specs(), values: &self.params[..nn] },

@@ -135,12 +135,14 @@ fn rtt_bench(args: &Args, ros: &RosArgs) -> Result<()> {
     let mut rtts = block_on(async {
         client.wait_for_service(&client_node, Duration::from_secs(20)).await?;
         for _ in 0..100 {
-            client.call(Engage_Request { engage: true }, Duration::from_secs(2)).await?;
+            client.call(Engage_Request { driver: String::new(), engage: true }, Duration::from_secs(2)).await?;
         }
         let mut rtts = Vec::with_capacity(args.calls);
         for i in 0..args.calls {
             let t = Instant::now();
-            let r = client.call(Engage_Request { engage: i % 2 == 0 }, Duration::from_secs(2)).await?;
+            let r = client
+                .call(Engage_Request { driver: String::new(), engage: i % 2 == 0 }, Duration::from_secs(2))
+                .await?;
             rtts.push(t.elapsed().as_secs_f64() * 1e6);
             if r.ok != (i % 2 == 0) {
                 bail!("wrong response");

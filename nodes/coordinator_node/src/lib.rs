@@ -46,7 +46,9 @@ struct Graph {
 
 impl Graph {
     fn switch_sim(&self, task: &str) -> Result<()> {
-        let r = block(self.sim_switch.call(SwitchTask_Request { task: task.into(), goal: vec![], reset_networks: false }, CALL))?;
+        let r = block(
+            self.sim_switch.call(SwitchTask_Request { task: task.into(), goal: vec![], reset_networks: false }, CALL),
+        )?;
         if !r.ok {
             bail!("sim/switch_task {task}: {} (known: {})", r.message, r.known_tasks.join(", "));
         }
@@ -91,10 +93,9 @@ impl Graph {
     fn wait_policy_version(&self, task: &str, version: u32) -> Result<()> {
         let t0 = Instant::now();
         loop {
-            let r = block(self.act.call(
-                Act_Request { task: task.into(), observation: vec![0.0; metaworld::OBS_DIM] },
-                CALL,
-            ))?;
+            let r = block(
+                self.act.call(Act_Request { task: task.into(), observation: vec![0.0; metaworld::OBS_DIM] }, CALL),
+            )?;
             let v = r.message.strip_prefix("version=").and_then(|v| v.parse::<u32>().ok());
             if r.ok && v.is_some_and(|v| v >= version) {
                 return Ok(());
@@ -138,17 +139,26 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         tracing::info!(task = %task, index = i, "task start");
         g.switch_sim(task)?;
         let reset = cfg.method == Method::Rnd;
-        let r = block(g.learner_switch.call(SwitchTask_Request { task: task.clone(), goal: vec![], reset_networks: reset }, CALL))?;
+        let r = block(
+            g.learner_switch.call(SwitchTask_Request { task: task.clone(), goal: vec![], reset_networks: reset }, CALL),
+        )?;
         if !r.ok {
             bail!("learner/switch_task {task}: {}", r.message);
         }
-        let tr = block(g.train.call(Train_Request { task: task.clone(), budget_steps: cfg.steps_per_task, seed: cfg.seed }, TRAIN_CALL))?;
+        let tr =
+            block(g.train.call(
+                Train_Request { task: task.clone(), budget_steps: cfg.steps_per_task, seed: cfg.seed },
+                TRAIN_CALL,
+            ))?;
         if !tr.ok {
             bail!("learner/train_task {task}: {}", tr.message);
         }
         tracing::info!(task = %task, sps = format!("{:.0}", tr.steps_per_sec), online = tr.final_success_rate, "trained");
         let version = if cfg.method == Method::Rnd {
-            let d = block(g.distill.call(Distill_Request { task: task.clone(), data_transfer_id: tr.distill_transfer_id.clone() }, TRAIN_CALL))?;
+            let d = block(g.distill.call(
+                Distill_Request { task: task.clone(), data_transfer_id: tr.distill_transfer_id.clone() },
+                TRAIN_CALL,
+            ))?;
             if !d.ok {
                 bail!("distiller/distill {task}: {}", d.message);
             }
@@ -179,7 +189,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         st.rows.push(row);
         st.online_final.push(tr.final_success_rate);
         st.online_curves.push(vec![tr.final_success_rate]);
-        st.task_reports.push(serde_json::json!({"task": task, "train_steps_per_sec": tr.steps_per_sec, "policy_version": version}));
+        st.task_reports.push(
+            serde_json::json!({"task": task, "train_steps_per_sec": tr.steps_per_sec, "policy_version": version}),
+        );
         st.completed = i + 1;
         st.global_step = (i as u64 + 1) * cfg.steps_per_task;
         let rep = write_results(&cfg, &out, None, &st, t0.elapsed().as_secs_f64())?;

@@ -11,7 +11,7 @@
 //! the learner while it trains, the policy node while the coordinator
 //! evaluates, each engaged explicitly through `sim/engage`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
@@ -95,7 +95,10 @@ pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<No
     if let Some(r) = &a.record {
         nodes.push(NodeSpec { name: "recorder_node", params: vec![p("output", &r.display().to_string())] });
     }
-    nodes.push(NodeSpec { name: "coordinator_node", params: vec![p("config", &c), p("out", &out.display().to_string())] });
+    nodes.push(NodeSpec {
+        name: "coordinator_node",
+        params: vec![p("config", &c), p("out", &out.display().to_string())],
+    });
     Ok((cfg, out, nodes))
 }
 
@@ -150,14 +153,15 @@ pub fn run_in_process(a: GraphArgs) -> Result<()> {
     Ok(())
 }
 
-fn node_binary(name: &str) -> Result<PathBuf> {
-    let exe = std::env::current_exe()?;
-    let dir = exe.parent().context("crl has no directory")?;
-    let p = dir.join(name);
-    if !p.exists() {
-        bail!("{} not found next to crl (build it: cargo build --release -p {name})", p.display());
-    }
-    Ok(p)
+/// `crl node NAME --ros-args ...`: one node of the graph in this process
+/// (what `crl launch` starts as each child, so the children are always the
+/// same build as the launcher; the standalone `*_node` binaries are equivalent).
+pub fn run_one(name: &str, ros_args: Vec<String>) -> Result<()> {
+    let args = RosArgs::parse(ros_args)?;
+    let shutdown = Shutdown::on_signals()?;
+    let stats = run_node(name, &args, &shutdown)?;
+    tracing::info!(node = name, %stats, "stopped");
+    Ok(())
 }
 
 fn terminate(children: &mut [(&'static str, Child)]) {
@@ -192,17 +196,16 @@ fn sigterm(pid: u32) {
 /// `crl launch`: the graph as supervised processes.
 pub fn launch(a: GraphArgs) -> Result<()> {
     let (cfg, out, nodes) = plan(&a)?;
-    let bins: Vec<(&'static str, PathBuf)> =
-        nodes.iter().map(|n| Ok((n.name, node_binary(n.name)?))).collect::<Result<_>>()?;
+    let exe = std::env::current_exe()?;
     let shutdown = Shutdown::on_signals()?;
     let mut children: Vec<(&'static str, Child)> = Vec::new();
-    for (spec, (_, bin)) in nodes.iter().zip(&bins) {
-        let mut cmd = Command::new(bin);
-        cmd.args(spec.ros_args());
+    for spec in &nodes {
+        let mut cmd = Command::new(&exe);
+        cmd.arg("node").arg(spec.name).args(spec.ros_args());
         if let Some(d) = a.domain {
             cmd.env("ROS_DOMAIN_ID", d.to_string());
         }
-        let child = cmd.spawn().with_context(|| format!("starting {}", bin.display()));
+        let child = cmd.spawn().with_context(|| format!("starting {}", spec.name));
         match child {
             Ok(c) => {
                 tracing::info!(node = spec.name, pid = c.id(), "started");
@@ -236,9 +239,4 @@ pub fn launch(a: GraphArgs) -> Result<()> {
     outcome?;
     println!("results: {}", out.display());
     Ok(())
-}
-
-/// The results directory's R.json, for tests and callers.
-pub fn results_path(out: &Path) -> PathBuf {
-    out.join("R.json")
 }

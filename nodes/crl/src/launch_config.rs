@@ -128,8 +128,7 @@ impl RawLaunchConfig {
         let out = self.out.clone().unwrap_or_else(|| format!("results/{}", self.name));
         let method = continual::Method::parse(&self.method)?;
         let algo: continual::Algo = serde_json::from_value(serde_json::Value::String(self.algo.clone()))?;
-        let network: Vec<continual::NetworkOption> =
-            serde_json::from_value(serde_json::to_value(&self.network)?)?;
+        let network: Vec<continual::NetworkOption> = serde_json::from_value(serde_json::to_value(&self.network)?)?;
         let tnames: Vec<&str> = tasks.iter().map(String::as_str).collect();
         let mut sequence = continual::SequenceConfig::new(&self.name, &tnames, method, algo, self.steps_per_task);
         sequence.network = network;
@@ -148,8 +147,11 @@ impl RawLaunchConfig {
         if let Some(c) = self.ppo {
             sequence.ppo = c;
         }
-        if let Some(c) = self.distill {
-            sequence.distill = c;
+        match self.distill {
+            Some(c) => sequence.distill = c,
+            // PPO has no replay buffer: distil from sampled episodes (the paper's text for PPO).
+            None if algo == continual::Algo::Ppo => sequence.distill.data = continual::DistillData::SampledRollouts,
+            None => {}
         }
         if let Some(c) = self.ewc {
             sequence.ewc = c;

@@ -32,6 +32,15 @@ enum Command {
     Run(graph_cmd::GraphArgs),
     /// Launch the node graph as supervised processes (Ctrl-C stops it cleanly).
     Launch(graph_cmd::GraphArgs),
+    /// Run one node of the graph (sim_node, learner_node, distiller_node, policy_node,
+    /// coordinator_node, recorder_node) with its ROS arguments.
+    Node {
+        /// Node name.
+        name: String,
+        /// `--ros-args ...`
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        ros_args: Vec<String>,
+    },
     /// Run a task sequence in-process (R&D or a baseline) from a launch config:
     /// success matrix, NT, forgetting, plots; resumes a stopped run.
     Sequence(sequence_cmd::SequenceArgs),
@@ -63,6 +72,7 @@ fn main() -> anyhow::Result<()> {
         Command::Sequence(args) => sequence_cmd::run(args),
         Command::Run(args) => graph_cmd::run_in_process(args),
         Command::Launch(args) => graph_cmd::launch(args),
+        Command::Node { name, ros_args } => graph_cmd::run_one(&name, ros_args),
         Command::Study(args) => sequence_cmd::run_study(args),
         Command::CheckConfig { files } => {
             for f in files {

@@ -21,10 +21,12 @@ fn check_results(out: &Path) {
     assert_eq!(r["completed"], 2);
     assert_eq!(r["online_final"].as_array().unwrap().len(), 2);
     // R&D: the online learners are the single-task references, so NT is a number.
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(s["summary"]["negative_transfer"].is_number(), "{s}");
     assert!(s["summary"]["forgetting"].is_number(), "{s}");
-    let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(cfg["method"], "rnd");
     assert_eq!(cfg["steps_per_task"], 1200);
 }
@@ -32,7 +34,7 @@ fn check_results(out: &Path) {
 fn crl(sub: &str, out: &Path, domain: u16) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_crl"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([sub, "tests/configs/e2e-tiny.yaml", "--out"])
+        .args([sub, "tests/configs/valid-e2e-tiny.yaml", "--out"])
         .arg(out)
         .args(["--domain", &domain.to_string()])
         .env("RUST_LOG", "info")
@@ -67,7 +69,8 @@ fn graph_as_processes() {
 fn graph_refuses_bad_configs() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.yaml");
-    std::fs::write(&bad, "name: x\ntasks: [reach, no-such-task]\nmethod: rnd\nalgo: sac\nsteps_per_task: 10\n").unwrap();
+    std::fs::write(&bad, "name: x\ntasks: [reach, no-such-task]\nmethod: rnd\nalgo: sac\nsteps_per_task: 10\n")
+        .unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_crl")).arg("run").arg(&bad).output().unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);

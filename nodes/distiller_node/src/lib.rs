@@ -73,10 +73,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
             let st = stats.clone();
             s.spawn(move || {
                 while !shutdown.is_set() {
-                    if let Some(Ok(BulkEvent::Rejected(e))) = futures::executor::block_on(transport::node::with_timeout(
-                        Duration::from_millis(300),
-                        rx.next_event(),
-                    )) {
+                    if let Some(Ok(BulkEvent::Rejected(e))) = futures::executor::block_on(
+                        transport::node::with_timeout(Duration::from_millis(300), rx.next_event()),
+                    ) {
                         tracing::warn!(error = %e, "transfer rejected");
                         st.lock().unwrap_or_else(|e| e.into_inner()).rejected += 1;
                     }
@@ -93,19 +92,32 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
         });
         serve_until(&srv, shutdown, |req| {
             let r = (|| -> Result<u32> {
-                let i = cfg.tasks.iter().position(|t| *t == req.task).with_context(|| format!("task {:?} is not in the sequence", req.task))?;
+                let i = cfg
+                    .tasks
+                    .iter()
+                    .position(|t| *t == req.task)
+                    .with_context(|| format!("task {:?} is not in the sequence", req.task))?;
                 let t0 = Instant::now();
                 let data = loop {
                     match data_rx.latest() {
                         Some(p) if p.transfer_id == req.data_transfer_id => break p,
-                        _ if t0.elapsed() > wait => bail!("distill data {} did not arrive in {wait:?}", req.data_transfer_id),
+                        _ if t0.elapsed() > wait => {
+                            bail!("distill data {} did not arrive in {wait:?}", req.data_transfer_id)
+                        }
                         _ => std::thread::sleep(Duration::from_millis(50)),
                     }
                 };
                 let meta: serde_json::Value = serde_json::from_str(&data.metadata)?;
                 let online_p = loop {
                     match online_rx.latest() {
-                        Some(p) if serde_json::from_str::<serde_json::Value>(&p.metadata).ok().map(|m| m["index"] == meta["index"]) == Some(true) => break p,
+                        Some(p)
+                            if serde_json::from_str::<serde_json::Value>(&p.metadata)
+                                .ok()
+                                .map(|m| m["index"] == meta["index"])
+                                == Some(true) =>
+                        {
+                            break p
+                        }
                         _ if t0.elapsed() > wait => bail!("online actor for task {i} did not arrive in {wait:?}"),
                         _ => std::thread::sleep(Duration::from_millis(50)),
                     }

@@ -29,7 +29,7 @@ use crl_msgs::crl_msgs::srv::{
     Train_Request, Train_Response,
 };
 use rand::SeedableRng;
-use rl::{Agent, GaussianPolicy, Transition};
+use rl::{GaussianPolicy, Transition};
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkSender, BulkSenderConfig, Client, Node, Publisher, RosArgs, Subscription};
 
@@ -149,7 +149,8 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     let data_pub = BulkSender::new(&mut node, names::LEARNER_DISTILL_DATA, BulkSenderConfig::default())?;
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::LEARNER_SWITCH_TASK)?;
     let train = node.server::<Train_Request, Train_Response>(names::LEARNER_TRAIN_TASK)?;
-    let state = Mutex::new(LearnerState { cfg: cfg.clone(), learner: None, task: None, stats: LearnerStats::default() });
+    let state =
+        Mutex::new(LearnerState { cfg: cfg.clone(), learner: None, task: None, stats: LearnerStats::default() });
     tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, "learner ready");
     std::thread::scope(|s| {
         s.spawn(|| {
@@ -164,7 +165,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
                 let mut g = state.lock().unwrap_or_else(|e| e.into_inner());
                 match switch_task(&mut g, &req) {
                     Ok(m) => SwitchTask_Response { ok: true, message: m, known_tasks: Vec::new() },
-                    Err(e) => SwitchTask_Response { ok: false, message: format!("{e:#}"), known_tasks: g.cfg.tasks.clone() },
+                    Err(e) => {
+                        SwitchTask_Response { ok: false, message: format!("{e:#}"), known_tasks: g.cfg.tasks.clone() }
+                    }
                 }
             })
         });
@@ -310,8 +313,9 @@ fn train_task(
     })??;
     // Head names and a version, so a policy node can serve these weights directly (fine-tuning).
     let heads: Vec<String> = if cfg.method == Method::Rnd { vec![req.task.clone()] } else { cfg.tasks.clone() };
-    let meta = serde_json::json!({"task": req.task, "index": i, "head": head, "tasks": heads, "version": g.stats.tasks + 1})
-        .to_string();
+    let meta =
+        serde_json::json!({"task": req.task, "index": i, "head": head, "tasks": heads, "version": g.stats.tasks + 1})
+            .to_string();
     let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
     let n = data.obs.len() / metaworld::OBS_DIM;
     let mut f = continual::store::TensorFile::default();

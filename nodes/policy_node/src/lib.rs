@@ -89,9 +89,10 @@ impl State {
                 Ok(p.act(&o).to_vec())
             }
             Served::Offline { actor, meta } => {
-                let head = meta.tasks.iter().position(|t| t == task).ok_or_else(|| {
-                    format!("task {task:?} has no head; the policy knows {}", meta.tasks.join(", "))
-                })?;
+                let head =
+                    meta.tasks.iter().position(|t| t == task).ok_or_else(|| {
+                        format!("task {task:?} has no head; the policy knows {}", meta.tasks.join(", "))
+                    })?;
                 let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
                 let mut a = vec![0.0f32; actor.spec.act_dim];
                 GaussianPolicy::act_deterministic(actor.as_mut(), &o, head, &mut a);
@@ -173,10 +174,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
         s.spawn(move || {
             serve_until(&engage_srv, &sd, |req| {
                 // Ask the driver first; only then start answering observations.
-                let r = futures::executor::block_on(sim_engage.call(
-                    Engage_Request { driver: me2.clone(), engage: req.engage },
-                    Duration::from_secs(5),
-                ));
+                let r = futures::executor::block_on(
+                    sim_engage.call(Engage_Request { driver: me2.clone(), engage: req.engage }, Duration::from_secs(5)),
+                );
                 match r {
                     Ok(resp) if resp.ok => {
                         let mut g = st.lock().unwrap_or_else(|e| e.into_inner());

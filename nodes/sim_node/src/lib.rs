@@ -81,10 +81,7 @@ impl Sim {
 
     fn joint_ids(env: &metaworld::SawyerEnv) -> Vec<(String, usize)> {
         let m = env.core().sim.model();
-        ARM_JOINTS
-            .iter()
-            .filter_map(|n| m.joint_id(n).ok().map(|j| (n.to_string(), m.jnt_qpos_adr(j))))
-            .collect()
+        ARM_JOINTS.iter().filter_map(|n| m.joint_id(n).ok().map(|j| (n.to_string(), m.jnt_qpos_adr(j)))).collect()
     }
 
     fn observation(&self, obs: &[f64], reward: f64, success: bool, truncated: bool) -> Observation {
@@ -132,7 +129,8 @@ struct Pubs {
 
 impl Pubs {
     fn publish(&self, sim: &Sim, o: &Observation) {
-        for r in [self.obs.publish(o.clone()), self.joints.publish(sim.joint_state()), self.pose.publish(sim.ee_pose())] {
+        for r in [self.obs.publish(o.clone()), self.joints.publish(sim.joint_state()), self.pose.publish(sim.ee_pose())]
+        {
             if let Err(e) = r {
                 tracing::warn!(error = %e, "publish failed");
             }
@@ -195,7 +193,11 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                         pubs2.publish(&g, &o);
                         Reset_Response { ok: true, message: String::new(), observation: o }
                     }
-                    Err(e) => Reset_Response { ok: false, message: format!("reset failed: {e}"), observation: Default::default() },
+                    Err(e) => Reset_Response {
+                        ok: false,
+                        message: format!("reset failed: {e}"),
+                        observation: Default::default(),
+                    },
                 }
             })
         });
@@ -205,7 +207,11 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 let mut g = sim3.lock().unwrap_or_else(|e| e.into_inner());
                 if req.engage {
                     if req.driver.is_empty() {
-                        return Engage_Response { ok: false, message: "engage: driver name is empty".into(), driver: g.driver.clone() };
+                        return Engage_Response {
+                            ok: false,
+                            message: "engage: driver name is empty".into(),
+                            driver: g.driver.clone(),
+                        };
                     }
                     if req.driver != g.driver {
                         tracing::info!(from = %g.driver, to = %req.driver, "driver engaged");
@@ -219,10 +225,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         });
         // The action loop: lockstep stepping.
         while !shutdown.is_set() {
-            let Some(r) = futures::executor::block_on(transport::node::with_timeout(
-                Duration::from_millis(200),
-                actions.recv(),
-            )) else {
+            let Some(r) =
+                futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(200), actions.recv()))
+            else {
                 continue;
             };
             let (a, _) = match r {
@@ -278,11 +283,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
 fn switch_task(g: &mut Sim, req: SwitchTask_Request) -> SwitchTask_Response {
     let known: Vec<String> = metaworld::task_names().into_iter().map(String::from).collect();
     if !known.contains(&req.task) {
-        return SwitchTask_Response {
-            ok: false,
-            message: format!("unknown task {:?}", req.task),
-            known_tasks: known,
-        };
+        return SwitchTask_Response { ok: false, message: format!("unknown task {:?}", req.task), known_tasks: known };
     }
     match Sim::make(&req.task, &req.goal, g.seed) {
         Ok((env, goal)) => {
