@@ -12,7 +12,7 @@ out = ["# Easy sub-sequence, reduced budget: R&D vs fine-tuning vs ClonEx (SAC)"
        "target/release/crl sequence launch_configs/easy3_clonex_sac.yaml --out results/easy3/clonex",
        "# NT for the baselines, R_single from R&D's from-scratch online learners:",
        "target/release/crl sequence launch_configs/easy3_finetune_sac.yaml --out results/easy3/finetune --reference results/easy3/rnd --summarize-only",
-       "```", "", "| method | tasks done | avg success | NT | forgetting |", "|---|---|---|---|---|"]
+       "```", "", "| method | tasks done | avg success | NT | forgetting | FT |", "|---|---|---|---|---|---|"]
 mats = []
 for m in ["rnd", "finetune", "clonex"]:
     d = root / m
@@ -22,7 +22,7 @@ for m in ["rnd", "finetune", "clonex"]:
     r = json.loads((d / "R.json").read_text())
     f = lambda v: "-" if v is None else f"{v:.3f}"
     su = s["summary"]
-    out.append(f"| {m} | {s['completed']}/3 | {f(su['average_success'])} | {f(su['negative_transfer'])} | {f(su['forgetting'])} |")
+    out.append(f"| {m} | {s['completed']}/3 | {f(su['average_success'])} | {f(su['negative_transfer'])} | {f(su['forgetting'])} | {f(su['forward_transfer'])} |")
     mats.append((m, r))
 out.append("")
 for m, r in mats:
