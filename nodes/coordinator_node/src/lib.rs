@@ -25,12 +25,45 @@ use crl_msgs::crl_msgs::srv::{
 use transport::runtime::{stamp, Shutdown};
 use transport::{names, qos, Client, Node, RosArgs};
 
-const CALL: Duration = Duration::from_secs(20);
 /// Training a task can take hours at the paper's budgets.
 const TRAIN_CALL: Duration = Duration::from_secs(7 * 24 * 3600);
 
 fn block<F: std::future::Future>(f: F) -> F::Output {
     futures::executor::block_on(f)
+}
+
+/// Calls an idempotent service, retrying a few times (a request written before
+/// discovery matched the server is lost; repeating it is harmless).
+fn call_retry<Req, Resp>(c: &Client<Req, Resp>, req: Req) -> Result<Resp>
+where
+    Req: crl_msgs::RosMessage + Clone + 'static,
+    Resp: crl_msgs::RosMessage + 'static,
+{
+    let mut last = None;
+    for _ in 0..4 {
+        match block(c.call(req.clone(), Duration::from_secs(8))) {
+            Ok(r) => return Ok(r),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.map(anyhow::Error::from).unwrap_or_else(|| anyhow::anyhow!("no attempt")))
+}
+
+/// Waits (up to `total`) until `c` is matched with its server, in short rounds.
+fn wait_ready<Req, Resp>(node: &Node, c: &Client<Req, Resp>, what: &str, total: Duration) -> Result<()>
+where
+    Req: crl_msgs::RosMessage + Clone + 'static,
+    Resp: crl_msgs::RosMessage + 'static,
+{
+    let t0 = Instant::now();
+    loop {
+        if block(c.wait_for_service(node, Duration::from_secs(2))).is_ok() {
+            return Ok(());
+        }
+        if t0.elapsed() > total {
+            bail!("waiting for {what}: no server matched in {total:?}");
+        }
+    }
 }
 
 struct Graph {
@@ -46,8 +79,9 @@ struct Graph {
 
 impl Graph {
     fn switch_sim(&self, task: &str) -> Result<()> {
-        let r = block(
-            self.sim_switch.call(SwitchTask_Request { task: task.into(), goal: vec![], reset_networks: false }, CALL),
+        let r = call_retry(
+            &self.sim_switch,
+            SwitchTask_Request { task: task.into(), goal: vec![], reset_networks: false },
         )?;
         if !r.ok {
             bail!("sim/switch_task {task}: {} (known: {})", r.message, r.known_tasks.join(", "));
@@ -59,7 +93,7 @@ impl Graph {
     fn evaluate(&self, episodes: usize, shutdown: &Shutdown) -> Result<f64> {
         let mut succ = 0usize;
         for _ in 0..episodes {
-            let r = block(self.sim_reset.call(Reset_Request { seed: 0 }, CALL))?;
+            let r = call_retry(&self.sim_reset, Reset_Request { seed: 0 })?;
             if !r.ok {
                 bail!("sim/reset: {}", r.message);
             }
@@ -93,9 +127,8 @@ impl Graph {
     fn wait_policy_version(&self, task: &str, version: u32) -> Result<()> {
         let t0 = Instant::now();
         loop {
-            let r = block(
-                self.act.call(Act_Request { task: task.into(), observation: vec![0.0; metaworld::OBS_DIM] }, CALL),
-            )?;
+            let r =
+                call_retry(&self.act, Act_Request { task: task.into(), observation: vec![0.0; metaworld::OBS_DIM] })?;
             let v = r.message.strip_prefix("version=").and_then(|v| v.parse::<u32>().ok());
             if r.ok && v.is_some_and(|v| v >= version) {
                 return Ok(());
@@ -126,10 +159,17 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         obs: node.subscription(names::SIM_OBSERVATION, qos::control())?,
     };
     let results = node.publisher::<Results>(names::COORDINATOR_RESULTS, qos::latched())?;
-    for (what, c) in [("sim", &g.sim_switch), ("learner", &g.learner_switch)] {
-        block(c.wait_for_service(&node, Duration::from_secs(60))).with_context(|| format!("waiting for {what}"))?;
+    let wait = Duration::from_secs(180);
+    wait_ready(&node, &g.sim_switch, "sim/switch_task", wait)?;
+    wait_ready(&node, &g.sim_reset, "sim/reset", wait)?;
+    wait_ready(&node, &g.learner_switch, "learner/switch_task", wait)?;
+    // Long, non-idempotent calls are only sent once their server is matched.
+    wait_ready(&node, &g.train, "learner/train_task", wait)?;
+    if cfg.method == Method::Rnd {
+        wait_ready(&node, &g.distill, "distiller/distill", wait)?;
     }
-    block(g.engage.wait_for_service(&node, Duration::from_secs(60))).context("waiting for the policy node")?;
+    wait_ready(&node, &g.engage, "policy/engage", wait)?;
+    wait_ready(&node, &g.act, "policy/act", wait)?;
     let t0 = Instant::now();
     let mut st = RunnerState::default();
     let n = cfg.tasks.len();
@@ -139,8 +179,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         tracing::info!(task = %task, index = i, "task start");
         g.switch_sim(task)?;
         let reset = cfg.method == Method::Rnd;
-        let r = block(
-            g.learner_switch.call(SwitchTask_Request { task: task.clone(), goal: vec![], reset_networks: reset }, CALL),
+        let r = call_retry(
+            &g.learner_switch,
+            SwitchTask_Request { task: task.clone(), goal: vec![], reset_networks: reset },
         )?;
         if !r.ok {
             bail!("learner/switch_task {task}: {}", r.message);
@@ -170,12 +211,12 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         let mut row = Vec::with_capacity(n);
         for t in &cfg.tasks {
             g.switch_sim(t)?;
-            let e = block(g.engage.call(Engage_Request { driver: String::new(), engage: true }, CALL))?;
+            let e = call_retry(&g.engage, Engage_Request { driver: String::new(), engage: true })?;
             if !e.ok {
                 bail!("policy/engage: {}", e.message);
             }
             let s = g.evaluate(cfg.eval_episodes, shutdown);
-            let _ = block(g.engage.call(Engage_Request { driver: String::new(), engage: false }, CALL));
+            let _ = call_retry(&g.engage, Engage_Request { driver: String::new(), engage: false });
             row.push(s?);
         }
         tracing::info!(task = %task, row = ?row, "row of R");

@@ -61,21 +61,35 @@ struct Io<'a> {
     shutdown: &'a Shutdown,
 }
 
-const CALL: Duration = Duration::from_secs(10);
+const CALL: Duration = Duration::from_secs(8);
+
+/// Idempotent calls are repeated a few times: a request written before
+/// discovery matched the server is lost.
+fn retry<T>(mut f: impl FnMut() -> transport::Result<T>) -> Result<T> {
+    let mut last = None;
+    for _ in 0..4 {
+        match f() {
+            Ok(v) => return Ok(v),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.map(anyhow::Error::from).unwrap_or_else(|| anyhow::anyhow!("no attempt")))
+}
 
 impl Io<'_> {
     fn block<F: std::future::Future>(f: F) -> F::Output {
         futures::executor::block_on(f)
     }
     fn engage(&self, on: bool) -> Result<()> {
-        let r = Self::block(self.engage.call(Engage_Request { driver: self.me.clone(), engage: on }, CALL))?;
+        let req = Engage_Request { driver: self.me.clone(), engage: on };
+        let r = retry(|| Self::block(self.engage.call(req.clone(), CALL)))?;
         if !r.ok {
             bail!("sim/engage: {}", r.message);
         }
         Ok(())
     }
     fn reset(&self) -> Result<Observation> {
-        let r = Self::block(self.reset.call(Reset_Request { seed: 0 }, CALL))?;
+        let r = retry(|| Self::block(self.reset.call(Reset_Request { seed: 0 }, CALL)))?;
         if !r.ok {
             bail!("sim/reset: {}", r.message);
         }
