@@ -44,7 +44,10 @@ impl Shutdown {
 /// `tracing` to stderr, filtered by `RUST_LOG` (default info).
 pub fn init_logging() {
     let _ = tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn".into()),
+        )
         .with_writer(std::io::stderr)
         .try_init();
 }
