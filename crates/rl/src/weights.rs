@@ -46,7 +46,58 @@ pub fn to_bytes(groups: &[Group<'_>], metadata: BTreeMap<String, String>) -> Res
         .map(|(n, shape, b)| Ok((n.clone(), TensorView::new(Dtype::F32, shape.clone(), b)?)))
         .collect::<Result<Vec<_>>>()?;
     let meta: HashMap<String, String> = metadata.into_iter().collect();
-    Ok(safetensors::serialize(views, Some(meta))?)
+    let bytes = safetensors::serialize(views, Some(meta))?;
+    Ok(canonical_header(bytes))
+}
+
+/// safetensors writes the metadata map in `HashMap` order, so the same weights
+/// could give different bytes; rewrite the JSON header with sorted keys (same
+/// length, same padding) so equal weights give equal files.
+fn canonical_header(mut bytes: Vec<u8>) -> Vec<u8> {
+    fn sorted(v: serde_json::Value) -> serde_json::Value {
+        match v {
+            serde_json::Value::Object(m) => {
+                let b: std::collections::BTreeMap<String, serde_json::Value> =
+                    m.into_iter().map(|(k, v)| (k, sorted(v))).collect();
+                serde_json::to_value(b).unwrap_or(serde_json::Value::Null)
+            }
+            other => other,
+        }
+    }
+    let Some(len) = bytes.get(..8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])) as usize) else {
+        return bytes;
+    };
+    let Some(header) = bytes.get(8..8 + len) else { return bytes };
+    let Ok(v) = serde_json::from_slice::<serde_json::Value>(header) else { return bytes };
+    // Serialise the sorted tree key by key (independent of serde_json's map type).
+    fn write(v: &serde_json::Value, out: &mut String) {
+        match v {
+            serde_json::Value::Object(m) => {
+                let mut keys: Vec<&String> = m.keys().collect();
+                keys.sort();
+                out.push('{');
+                for (i, k) in keys.iter().enumerate() {
+                    if i > 0 {
+                        out.push(',');
+                    }
+                    out.push_str(&serde_json::Value::String((*k).clone()).to_string());
+                    out.push(':');
+                    write(&m[*k], out);
+                }
+                out.push('}');
+            }
+            other => out.push_str(&other.to_string()),
+        }
+    }
+    let mut text = String::new();
+    write(&sorted(v), &mut text);
+    if text.len() > len {
+        return bytes;
+    }
+    let mut new_header = text.into_bytes();
+    new_header.resize(len, b' ');
+    bytes[8..8 + len].copy_from_slice(&new_header);
+    bytes
 }
 
 /// Parsed safetensors bytes.
