@@ -16,7 +16,7 @@
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use rl::{Actor, Adam, AdamConfig, GaussianPolicy, PolicyRegularizer, Sac};
+use rl::{Actor, Adam, AdamConfig, PolicyRegularizer, Sac};
 
 use crate::config::PandcConfig;
 use crate::error::{Error, Result};
@@ -175,9 +175,4 @@ impl rl::Env for LateralEnv<'_> {
         s.obs = self.widen(std::mem::take(&mut s.obs));
         Ok(s)
     }
-}
-
-/// Keeps `GaussianPolicy` in scope for trait-object callers.
-pub fn kb_policy(kb: &mut KnowledgeBase) -> &mut dyn GaussianPolicy {
-    &mut kb.kb
 }

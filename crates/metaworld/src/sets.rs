@@ -152,12 +152,6 @@ pub fn resolve(name: &str, seed: u64) -> Result<Vec<&'static str>> {
     Ok(tasks)
 }
 
-/// Which named-set tasks are not implemented yet (an empty list once every
-/// MT50 task is registered).
-pub fn missing_tasks(tasks: &[&str]) -> Vec<String> {
-    tasks.iter().filter(|t| crate::entry(t).is_err()).map(|t| t.to_string()).collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -136,13 +136,7 @@ pub fn run(cmd: EnvCommand) -> Result<()> {
         EnvCommand::Sets { seed } => {
             for name in metaworld::sets::SET_NAMES.iter().chain(metaworld::sets::GROUPS.iter().map(|(g, _)| g)) {
                 let tasks = metaworld::sets::resolve(name, seed)?;
-                let missing = metaworld::sets::missing_tasks(&tasks);
-                let note = if missing.is_empty() {
-                    String::new()
-                } else {
-                    format!("  (not yet implemented: {})", missing.join(", "))
-                };
-                println!("{name:<8} {}{note}", tasks.join(" "));
+                println!("{name:<8} {}", tasks.join(" "));
             }
             Ok(())
         }

@@ -41,36 +41,6 @@ pub struct TrainArgs {
     resume: bool,
 }
 
-/// A Meta-World task with a fixed goal as an `rl::Env` (f32 at the learner's side).
-#[derive(Debug)]
-pub struct MetaWorldEnv {
-    pub env: SawyerEnv,
-}
-
-impl rl::Env for MetaWorldEnv {
-    fn obs_dim(&self) -> usize {
-        metaworld::OBS_DIM
-    }
-    fn act_dim(&self) -> usize {
-        metaworld::ACT_DIM
-    }
-    fn reset(&mut self, _seed: u64) -> Result<Vec<f32>, rl::EnvError> {
-        // The goal is fixed per task (the paper's protocol), so resets are deterministic.
-        Ok(self.env.reset()?.iter().map(|&v| v as f32).collect())
-    }
-    fn step(&mut self, action: &[f32]) -> Result<rl::Step, rl::EnvError> {
-        let a: Vec<f64> = action.iter().map(|&v| f64::from(v)).collect();
-        let s = self.env.step(&a)?;
-        Ok(rl::Step {
-            obs: s.obs.iter().map(|&v| v as f32).collect(),
-            reward: s.reward as f32,
-            terminated: false,
-            truncated: s.truncated,
-            success: s.info.success,
-        })
-    }
-}
-
 pub fn run(a: TrainArgs) -> Result<()> {
     let mut env = metaworld::make(&a.task).with_context(|| format!("making task {}", a.task))?;
     let goal = match &a.goal {
@@ -106,7 +76,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         "options": opts,
     });
     std::fs::write(a.out.join("run.json"), serde_json::to_string_pretty(&run)?)?;
-    let mut env = MetaWorldEnv { env };
+    // The same adapter the continual runner uses.
+    let mut env = continual::MetaWorldEnv { env };
     let summary = rl::train(&mut env, &algo, &opts)?;
     println!("{}", serde_json::to_string(&summary)?);
     Ok(())

@@ -29,7 +29,7 @@ use crl_msgs::crl_msgs::srv::{
     Train_Request, Train_Response,
 };
 use rand::SeedableRng;
-use rl::{GaussianPolicy, Transition};
+use rl::Transition;
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkSender, BulkSenderConfig, Client, Node, Publisher, RosArgs, Subscription};
 
@@ -351,9 +351,4 @@ fn train_task(
         online_transfer_id: online.transfer_id,
         distill_transfer_id: dist.transfer_id,
     })
-}
-
-/// Keeps the trait in scope for `with_policy` closures.
-pub fn policy_bytes(p: &dyn GaussianPolicy) -> rl::Result<Vec<u8>> {
-    p.to_safetensors()
 }
