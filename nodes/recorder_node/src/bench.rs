@@ -204,7 +204,7 @@ fn bench_typed<T: RosMessage + 'static>(
     ])?;
     let received = Arc::new(AtomicU64::new(0));
     let stop = Shutdown::new();
-    let options = Options { domain_id: Some(domain), received: Some(received.clone()) };
+    let options = Options { domain_id: Some(domain), received: Some(received.clone()), ..Default::default() };
     let (recorded_seconds, stats) = std::thread::scope(|s| -> Result<(f64, crate::RecorderStats)> {
         let stop2 = stop.clone();
         let recorder = s.spawn(move || run_with(&args, &stop2, &options));

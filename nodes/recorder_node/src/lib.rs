@@ -41,6 +41,7 @@ use futures::stream::StreamExt;
 use futures::FutureExt;
 use record::{BulkMode, Clock, Recorder, RecorderConfig, RecordingStats, SystemClock, TopicFilter};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -167,6 +168,10 @@ pub struct Options {
     pub domain_id: Option<u16>,
     /// Incremented for every sample taken from DDS (recorded or not).
     pub received: Option<Arc<AtomicU64>>,
+    /// Samples taken from DDS per topic, for callers that must know a
+    /// subscription has matched its publisher (a reliable, volatile reader
+    /// only gets what is written after *it* has matched the writer).
+    pub received_by_topic: Option<Arc<std::sync::Mutex<BTreeMap<String, u64>>>>,
 }
 
 /// What a recorder run did.
@@ -236,6 +241,9 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
                     c.fetch_add(1, Ordering::Relaxed);
                 }
                 let (topic, type_name) = &topics[s.index];
+                if let Some(m) = &options.received_by_topic {
+                    *m.lock().unwrap_or_else(|e| e.into_inner()).entry(topic.clone()).or_default() += 1;
+                }
                 let now = clock.now_nanos();
                 rec.write_with_times(topic, type_name, &s.cdr, now, s.source_nanos.unwrap_or(now))?;
             }

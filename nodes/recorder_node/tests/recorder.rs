@@ -1,4 +1,4 @@
-//! recorder_node over real DDS (loopback), one DDS domain per test (91-94;
+//! recorder_node over real DDS (loopback), one DDS domain per test (91-95;
 //! transport uses 61-64 and 71, the interop tests 81-85, the DDS bench 97):
 //!
 //! - `in_process`: the node on a thread, fed by a publisher node; the file
@@ -18,7 +18,7 @@ use recorder_node::typed::QosClass;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use transport::runtime::Shutdown;
 use transport::{names, Node, Publisher, RosArgs, Subscription};
@@ -82,17 +82,81 @@ fn wait_matched<T: RosMessage>(p: &Publisher<T>, node: &Node) -> Result<()> {
     Ok(())
 }
 
-fn wait_for(counter: &AtomicU64, target: u64) -> Result<()> {
+type Counts = Arc<Mutex<BTreeMap<String, u64>>>;
+
+fn count(c: &Counts, topic: &str) -> u64 {
+    c.lock().unwrap().get(topic).copied().unwrap_or(0)
+}
+
+/// Waits until the recorder has taken at least `want` samples of each
+/// `(topic, want)` and then nothing more for half a second (late warm-ups,
+/// best-effort stragglers).
+fn wait_for(c: &Counts, want: &[(&str, u64)]) -> Result<()> {
     let started = Instant::now();
-    while counter.load(Ordering::Relaxed) < target {
-        ensure!(
-            started.elapsed() < Duration::from_secs(20),
-            "recorder received {} of {target} samples",
-            counter.load(Ordering::Relaxed)
-        );
+    while want.iter().any(|(t, n)| count(c, t) < *n) {
+        let got: Vec<_> = want.iter().map(|(t, n)| format!("{t}: {} of {n}", count(c, t))).collect();
+        ensure!(started.elapsed() < Duration::from_secs(30), "recorder received {}", got.join(", "));
         std::thread::sleep(Duration::from_millis(5));
     }
+    let mut last = c.lock().unwrap().clone();
+    loop {
+        std::thread::sleep(Duration::from_millis(500));
+        let now = c.lock().unwrap().clone();
+        if now == last {
+            return Ok(());
+        }
+        last = now;
+    }
+}
+
+/// Publishes warm-up samples on every topic of the mix until the recorder
+/// has taken one of each: a reliable, volatile reader only receives what is
+/// written after it has matched the writer, and that side of discovery can
+/// lag the writer's side by seconds on a loaded machine.
+fn warm_up(
+    c: &Counts,
+    obs: &Publisher<Observation>,
+    js: &Publisher<JointState>,
+    bulk: &Publisher<BulkChunk>,
+) -> Result<()> {
+    let started = Instant::now();
+    while [OBS, JOINTS, ACTOR].iter().any(|t| count(c, t) == 0) {
+        ensure!(started.elapsed() < Duration::from_secs(30), "recorder never matched: {:?}", c.lock().unwrap());
+        if count(c, OBS) == 0 {
+            obs.publish(Observation { task: WARM_UP.into(), ..Default::default() })?;
+        }
+        if count(c, JOINTS) == 0 {
+            js.publish(JointState { name: vec![WARM_UP.into()], ..Default::default() })?;
+        }
+        if count(c, ACTOR) == 0 {
+            bulk.publish(BulkChunk { transfer_id: WARM_UP.into(), count: 1, ..Default::default() })?;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
     Ok(())
+}
+
+const WARM_UP: &str = "warm-up";
+
+/// Drops the warm-up samples of a recorded topic.
+fn without_warm_up(topic: &str, msgs: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
+    let warm = |b: &Vec<u8>| match topic {
+        OBS => crl_msgs::from_cdr::<Observation>(b).map(|m| m.task == WARM_UP).unwrap_or(false),
+        JOINTS => crl_msgs::from_cdr::<JointState>(b).map(|m| m.name == [WARM_UP]).unwrap_or(false),
+        ACTOR => crl_msgs::from_cdr::<BulkChunk>(b).map(|m| m.transfer_id == WARM_UP).unwrap_or(false),
+        _ => false,
+    };
+    msgs.into_iter().filter(|b| !warm(b)).collect()
+}
+
+/// A best-effort topic's recording: in order, nothing invented, nothing
+/// duplicated, at least one sample (`got` is a subsequence of `sent`).
+fn assert_subsequence(got: &[Vec<u8>], sent: &[Vec<u8>], what: &str) {
+    assert!(!got.is_empty(), "{what}: nothing recorded");
+    let mut it = sent.iter();
+    for (i, g) in got.iter().enumerate() {
+        assert!(it.any(|s| s == g), "{what}: recorded sample {i} was not sent, or is out of order");
+    }
 }
 
 /// (topic, type, payload) of every message of `path`, in file order.
@@ -105,8 +169,9 @@ fn messages(path: &Path) -> Result<Vec<(String, String, Vec<u8>)>> {
     Ok(out)
 }
 
+/// The payloads recorded on `topic`, in file order, warm-up samples dropped.
 fn of_topic(msgs: &[(String, String, Vec<u8>)], topic: &str) -> Vec<Vec<u8>> {
-    msgs.iter().filter(|(t, _, _)| t == topic).map(|(_, _, d)| d.clone()).collect()
+    without_warm_up(topic, msgs.iter().filter(|(t, _, _)| t == topic).map(|(_, _, d)| d.clone()).collect())
 }
 
 /// What the publisher sent in [`publish_mix`].
@@ -117,8 +182,9 @@ struct Sent {
 }
 
 /// Publishes 300 observations, 30 joint states (paced: best effort) and 3
-/// bulk transfers of 3 chunks each, once the recorder has matched them all.
-fn publish_mix(domain: u16) -> Result<Sent> {
+/// bulk transfers of 3 chunks each, once the recorder has matched them all,
+/// and returns once the recorder has them.
+fn publish_mix(domain: u16, counts: &Counts) -> Result<Sent> {
     let mut node = Node::new("test_publisher", &RosArgs::default(), Some(domain))?;
     let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
     let js = node.publisher::<JointState>(names::JOINT_STATES, QosClass::Sensor.offered())?;
@@ -126,8 +192,7 @@ fn publish_mix(domain: u16) -> Result<Sent> {
     wait_matched(&obs, &node)?;
     wait_matched(&js, &node)?;
     wait_matched(&bulk, &node)?;
-    // Matching is symmetric but not simultaneous: give the reader side a moment.
-    std::thread::sleep(Duration::from_millis(300));
+    warm_up(counts, &obs, &js, &bulk)?;
     let mut sent = Sent { obs: Vec::new(), joints: Vec::new(), chunks: Vec::new() };
     for i in 0..300u32 {
         let o = observation(i);
@@ -147,6 +212,10 @@ fn publish_mix(domain: u16) -> Result<Sent> {
             }
         }
     }
+    // Reliable topics: everything (plus the warm-up); best effort: at least
+    // the warm-up. The writers stay alive meanwhile: a dropped writer cannot
+    // repair what the loaded loopback lost.
+    wait_for(counts, &[(OBS, 1 + sent.obs.len() as u64), (ACTOR, 1 + sent.chunks.len() as u64), (JOINTS, 1)])?;
     Ok(sent)
 }
 
@@ -154,15 +223,12 @@ fn publish_mix(domain: u16) -> Result<Sent> {
 fn record_mix(domain: u16, params: &[String]) -> Result<(recorder_node::RecorderStats, Sent)> {
     let args = ros_args(params)?;
     let shutdown = Shutdown::new();
-    let received = Arc::new(AtomicU64::new(0));
-    let options = recorder_node::Options { domain_id: Some(domain), received: Some(received.clone()) };
+    let counts = Counts::default();
+    let options = recorder_node::Options { domain_id: Some(domain), received_by_topic: Some(counts.clone()), ..Default::default() };
     std::thread::scope(|s| {
         let sd = shutdown.clone();
         let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
-        let fed = publish_mix(domain).and_then(|sent| {
-            wait_for(&received, (sent.obs.len() + sent.joints.len() + sent.chunks.len()) as u64)?;
-            Ok(sent)
-        });
+        let fed = publish_mix(domain, &counts);
         shutdown.trigger();
         let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
         Ok((stats, fed?))
@@ -190,14 +256,17 @@ mod in_process {
         assert_eq!(info.profile, "ros2");
         let counts: BTreeMap<&str, u64> =
             info.topics.iter().map(|t| (t.topic.as_str(), t.message_count)).filter(|(_, n)| *n > 0).collect();
-        assert_eq!(counts, BTreeMap::from([(OBS, 300), (JOINTS, 30), (ACTOR, 9)]));
         // Declared topics carry the graph's QoS, as rosbag2 writes it.
         let js = info.topics.iter().find(|t| t.topic == JOINTS).context("joint_states")?;
         assert!(js.offered_qos_profiles.contains("reliability: 2"), "{}", js.offered_qos_profiles);
 
         let msgs = messages(&path)?;
+        // The summary counts what the file holds (warm-up samples included).
+        let in_file = |topic: &str| msgs.iter().filter(|(t, _, _)| t == topic).count() as u64;
+        let want: BTreeMap<&str, u64> = [OBS, JOINTS, ACTOR].into_iter().map(|t| (t, in_file(t))).collect();
+        assert_eq!(counts, want);
         assert_eq!(of_topic(&msgs, OBS), sent.obs, "observations: payloads and order");
-        assert_eq!(of_topic(&msgs, JOINTS), sent.joints, "joint states");
+        assert_subsequence(&of_topic(&msgs, JOINTS), &sent.joints, "joint states (best effort)");
         let chunks: Vec<Vec<u8>> = sent.chunks.iter().map(cdr).collect();
         assert_eq!(of_topic(&msgs, ACTOR), chunks, "bulk chunks are recorded whole");
         for (t, ty, _) in &msgs {
@@ -225,11 +294,11 @@ mod in_process {
         assert_eq!(stats.recording.summarized_away, 6, "3 transfers x (3 chunks - 1 kept)");
         let meta = std::fs::read_to_string(bag.join("metadata.yaml"))?;
         assert!(meta.contains("storage_identifier: mcap") && meta.contains("bag_0.mcap"), "{meta}");
-        assert!(meta.contains("message_count: 300"), "{meta}");
-
         let msgs = messages(&stats.mcap_path)?;
+        let observations = msgs.iter().filter(|(t, _, _)| t == OBS).count();
+        assert!(observations > 300 && meta.contains(&format!("message_count: {observations}")), "{meta}");
         assert_eq!(of_topic(&msgs, OBS), sent.obs);
-        assert_eq!(of_topic(&msgs, JOINTS), sent.joints);
+        assert_subsequence(&of_topic(&msgs, JOINTS), &sent.joints, "joint states (best effort)");
         let summaries: Vec<BulkChunk> =
             of_topic(&msgs, ACTOR).iter().map(|b| crl_msgs::from_cdr(b)).collect::<Result<_, _>>()?;
         assert_eq!(summaries.len(), 3, "one data-less chunk per transfer");
@@ -246,7 +315,7 @@ mod in_process {
     #[test]
     fn a_pattern_matching_no_graph_topic_is_an_error() {
         let args = ros_args(&["topics:=[sim/obsrvation]".into()]).expect("args");
-        let options = recorder_node::Options { domain_id: Some(92), received: None };
+        let options = recorder_node::Options { domain_id: Some(95), ..Default::default() };
         let e = recorder_node::run_with(&args, &Shutdown::new(), &options).expect_err("typo must fail");
         assert!(e.to_string().contains("/crl/sim/obsrvation"), "{e}");
     }
