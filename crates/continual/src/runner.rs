@@ -518,6 +518,9 @@ impl Run<'_> {
                 tracing::info!(task = %name, step, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
             }
         }
+        // Training throughput (intermediate evaluations included), as the
+        // graph's learner reports it: `crl bench graph` compares the two.
+        report.insert("train_steps_per_sec".into(), (budget as f64 / t0.elapsed().as_secs_f64().max(1e-9)).into());
         // End of the task: the online learner's own success, then the method's step.
         let online = self.evaluate_point(i, budget)?;
         curve.push(online);

@@ -28,7 +28,7 @@ pub use error::{Result, RlError};
 pub use eval::{evaluate, EvalResult};
 pub use nn::{Activation, LayerNormMode, Mlp, MlpConfig, ParamSpec, Tape};
 pub use optim::{Adam, AdamConfig};
-pub use policy::{GaussianPolicy, IndepGaussian, PolicyRegularizer, Squash};
+pub use policy::{policy_from_safetensors, GaussianPolicy, IndepGaussian, PolicyRegularizer, Squash};
 pub use ppo::{Ppo, PpoConfig};
 pub use sac::{Sac, SacConfig, SacStats};
 pub use train::{build_agent, train, train_agent, AlgoConfig, TrainOptions, TrainSummary};

@@ -142,6 +142,21 @@ pub struct IndepGaussian {
 }
 
 impl IndepGaussian {
+    /// Builds a policy from bytes written by its `to_safetensors`
+    /// (architecture from the metadata; names, shapes and dtypes checked).
+    pub fn from_safetensors(bytes: &[u8]) -> Result<Self> {
+        let l = Loaded::parse(bytes)?;
+        let cfg: MlpConfig =
+            serde_json::from_str(l.meta("mlp_config")?).map_err(|e| RlError::Metadata(format!("mlp_config: {e}")))?;
+        let dims: [usize; 3] =
+            serde_json::from_str(l.meta("dims")?).map_err(|e| RlError::Metadata(format!("dims: {e}")))?;
+        let net = Mlp::new(dims[0], dims[1], dims[2], &cfg)?;
+        let n = net.n_params() + dims[2] * dims[1];
+        let mut p = Self::new(net, vec![0.0; n])?;
+        GaussianPolicy::load_safetensors(&mut p, bytes)?;
+        Ok(p)
+    }
+
     /// Wraps a network and its parameter vector (network + log stds).
     pub fn new(net: Mlp, params: Vec<f32>) -> Result<Self> {
         let act_dim = net.out_dim();
@@ -251,5 +266,60 @@ impl GaussianPolicy for IndepGaussian {
     }
     fn clone_box(&self) -> Box<dyn GaussianPolicy> {
         Box::new(self.clone())
+    }
+}
+
+/// A deployable policy from safetensors bytes of either kind, by the
+/// `format` metadata: SAC's [`Actor`] (`crl-rl/actor/v1`) or PPO's
+/// [`IndepGaussian`] (`crl-rl/indep-gaussian/v1`).
+pub fn policy_from_safetensors(bytes: &[u8]) -> Result<Box<dyn GaussianPolicy>> {
+    let l = Loaded::parse(bytes)?;
+    match l.meta("format")? {
+        "crl-rl/actor/v1" => Ok(Box::new(Actor::from_safetensors(bytes)?)),
+        "crl-rl/indep-gaussian/v1" => Ok(Box::new(IndepGaussian::from_safetensors(bytes)?)),
+        other => Err(RlError::Metadata(format!("unknown policy format {other:?}"))),
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap
+mod tests {
+    use super::*;
+    use crate::actor::ActorSpec;
+    use rand::SeedableRng;
+
+    #[test]
+    fn either_format_loads_back_with_the_same_actions() {
+        let rng = &mut ChaCha8Rng::seed_from_u64(3);
+        let spec = ActorSpec {
+            obs_dim: 5,
+            act_dim: 2,
+            n_heads: 2,
+            mlp: MlpConfig::relu(&[8]),
+            log_std_min: -5.0,
+            log_std_max: 2.0,
+        };
+        let mut sac: Box<dyn GaussianPolicy> = Box::new(Actor::new(spec, rng).unwrap());
+        let mut ppo: Box<dyn GaussianPolicy> =
+            Box::new(IndepGaussian::init(5, 2, 2, &MlpConfig::relu(&[8]), -0.3, rng).unwrap());
+        let obs = [0.3, -0.2, 0.9, 0.0, 0.5];
+        for p in [&mut sac, &mut ppo] {
+            let mut back = policy_from_safetensors(&p.to_safetensors().unwrap()).unwrap();
+            assert_eq!((back.obs_dim(), back.act_dim(), back.n_heads()), (5, 2, 2));
+            assert_eq!(back.squash(), p.squash());
+            for head in 0..2 {
+                let (mut a, mut b) = ([0.0f32; 2], [0.0f32; 2]);
+                p.act_deterministic(&obs, head, &mut a);
+                back.act_deterministic(&obs, head, &mut b);
+                assert_eq!(a, b);
+            }
+        }
+        // A file of another kind, or a truncated one, is an error, not a policy.
+        let mut meta = BTreeMap::new();
+        meta.insert("format".to_string(), "crl-rl/critic/v1".to_string());
+        let other = weights::to_bytes(&[], meta).unwrap();
+        assert!(policy_from_safetensors(&other).unwrap_err().to_string().contains("critic"));
+        let bytes = ppo.to_safetensors().unwrap();
+        assert!(policy_from_safetensors(&bytes[..bytes.len() - 4]).is_err());
     }
 }

@@ -6,9 +6,12 @@
 //! - [`node`]: a typed [`Node`] wrapper (publishers, subscriptions that count
 //!   malformed samples, service servers/clients with the mapping the
 //!   `service_mapping` parameter selects);
+//! - [`action`]: typed ROS 2 action servers and clients (goals, feedback,
+//!   results, cancel) on the same names and service mapping;
 //! - [`bulk`] and [`bulk_dds`]: chunked bulk transfer with SHA-256
 //!   verification, re-requests and pacing.
 
+pub mod action;
 pub mod bulk;
 pub mod bulk_dds;
 pub mod error;
@@ -18,6 +21,9 @@ pub mod qos;
 pub mod ros_args;
 pub mod runtime;
 
+pub use action::{
+    ActionClient, ActionServer, ActiveGoal, ClientGoal, GoalEndStatus, GoalId, GoalRejected, GoalResult, NewGoal,
+};
 pub use bulk_dds::{BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig};
 pub use error::{BulkError, Error, Result};
 pub use node::{Client, Node, Publisher, Server, Subscription};

@@ -258,6 +258,30 @@ impl Node {
             .map_err(create_err(format!("service client {resolved}")))?;
         Ok(Client { inner, service: resolved })
     }
+
+    /// An action server for `G`/`R`/`F` (`pkg/action/T_Goal`, `T_Result`,
+    /// `T_Feedback`) on `name`, with the node's service mapping; see [`crate::action`].
+    pub fn action_server<G, R, F>(&mut self, name: &str) -> Result<crate::action::ActionServer<G, R, F>>
+    where
+        G: crate::action::ActionMessage,
+        R: crate::action::ActionMessage + Default,
+        F: crate::action::ActionMessage,
+    {
+        let (resolved, ros) = self.ros_name(name)?;
+        crate::action::ActionServer::new(&mut self.inner, self.mapping, resolved, &ros)
+    }
+
+    /// An action client for `G`/`R`/`F` on `name`, with the node's service
+    /// mapping; see [`crate::action`].
+    pub fn action_client<G, R, F>(&mut self, name: &str) -> Result<crate::action::ActionClient<G, R, F>>
+    where
+        G: crate::action::ActionMessage,
+        R: crate::action::ActionMessage,
+        F: crate::action::ActionMessage,
+    {
+        let (resolved, ros) = self.ros_name(name)?;
+        crate::action::ActionClient::new(&mut self.inner, self.mapping, resolved, &ros)
+    }
 }
 
 fn env_domain_id() -> Result<u16> {
@@ -462,6 +486,36 @@ impl<Req: RosMessage + Clone + 'static, Resp: RosMessage + 'static> Client<Req, 
         with_timeout(timeout, self.inner.wait_for_service(&node.inner))
             .await
             .ok_or_else(|| Error::Timeout { service: self.service.clone(), timeout_ms: timeout.as_millis() })
+    }
+
+    /// Blocking [`Client::wait_for_service`] for up to `total`, in 2 s rounds
+    /// (so a caller's log shows progress and a late server is still found).
+    pub fn wait_ready(&self, node: &Node, total: Duration) -> Result<()> {
+        let t0 = std::time::Instant::now();
+        loop {
+            let round = total.saturating_sub(t0.elapsed()).min(Duration::from_secs(2));
+            if futures::executor::block_on(self.wait_for_service(node, round)).is_ok() {
+                return Ok(());
+            }
+            if t0.elapsed() >= total {
+                return Err(Error::Timeout { service: self.service.clone(), timeout_ms: total.as_millis() });
+            }
+        }
+    }
+
+    /// Blocking call of an idempotent service, sent up to `attempts` times
+    /// with `timeout` each: a request written before discovery matched the
+    /// server on both topics is lost, and repeating it is harmless. Only for
+    /// services whose repeat is harmless (reset, engage, switch, act).
+    pub fn call_idempotent(&self, req: Req, timeout: Duration, attempts: usize) -> Result<Resp> {
+        let mut last = None;
+        for _ in 0..attempts.max(1) {
+            match futures::executor::block_on(self.call(req.clone(), timeout)) {
+                Ok(r) => return Ok(r),
+                Err(e) => last = Some(e),
+            }
+        }
+        Err(last.unwrap_or(Error::Timeout { service: self.service.clone(), timeout_ms: 0 }))
     }
 }
 

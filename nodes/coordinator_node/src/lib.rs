@@ -32,38 +32,22 @@ fn block<F: std::future::Future>(f: F) -> F::Output {
     futures::executor::block_on(f)
 }
 
-/// Calls an idempotent service, retrying a few times (a request written before
-/// discovery matched the server is lost; repeating it is harmless).
+/// An idempotent call (switch, reset, engage, act), repeated up to 4 times.
 fn call_retry<Req, Resp>(c: &Client<Req, Resp>, req: Req) -> Result<Resp>
 where
     Req: crl_msgs::RosMessage + Clone + 'static,
     Resp: crl_msgs::RosMessage + 'static,
 {
-    let mut last = None;
-    for _ in 0..4 {
-        match block(c.call(req.clone(), Duration::from_secs(8))) {
-            Ok(r) => return Ok(r),
-            Err(e) => last = Some(e),
-        }
-    }
-    Err(last.map(anyhow::Error::from).unwrap_or_else(|| anyhow::anyhow!("no attempt")))
+    Ok(c.call_idempotent(req, Duration::from_secs(8), 4)?)
 }
 
-/// Waits (up to `total`) until `c` is matched with its server, in short rounds.
+/// Waits (up to `total`) until `c` is matched with its server.
 fn wait_ready<Req, Resp>(node: &Node, c: &Client<Req, Resp>, what: &str, total: Duration) -> Result<()>
 where
     Req: crl_msgs::RosMessage + Clone + 'static,
     Resp: crl_msgs::RosMessage + 'static,
 {
-    let t0 = Instant::now();
-    loop {
-        if block(c.wait_for_service(node, Duration::from_secs(2))).is_ok() {
-            return Ok(());
-        }
-        if t0.elapsed() > total {
-            bail!("waiting for {what}: no server matched in {total:?}");
-        }
-    }
+    c.wait_ready(node, total).with_context(|| format!("waiting for {what}: no server matched in {total:?}"))
 }
 
 struct Graph {

@@ -67,18 +67,26 @@ pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<No
         anyhow::ensure!(s > 0, "--steps-per-task: must be positive");
         cfg.steps_per_task = s;
     }
-    if !matches!(cfg.method, continual::Method::Rnd | continual::Method::Finetune) || cfg.algo != continual::Algo::Sac {
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&lc.out));
+    let nodes = plan_config(&cfg, &out, a.record.as_deref()).with_context(|| path.display().to_string())?;
+    Ok((cfg, out, nodes))
+}
+
+/// The node list for a resolved config; writes `<out>/config.json`.
+pub fn plan_config(
+    cfg: &continual::SequenceConfig,
+    out: &std::path::Path,
+    record: Option<&std::path::Path>,
+) -> Result<Vec<NodeSpec>> {
+    if !matches!(cfg.method, continual::Method::Rnd | continual::Method::Finetune) {
         bail!(
-            "{}: the node graph runs rnd and finetune on sac; use `crl sequence` for {} on {:?}",
-            path.display(),
-            cfg.method.name(),
-            cfg.algo
+            "method: the node graph runs rnd and finetune (SAC or PPO); use `crl sequence` for {}",
+            cfg.method.name()
         );
     }
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&lc.out));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let cfg_path = out.join("config.json");
-    std::fs::write(&cfg_path, serde_json::to_string_pretty(&cfg)?)?;
+    std::fs::write(&cfg_path, serde_json::to_string_pretty(cfg)?)?;
     let c = cfg_path.display().to_string();
     let p = |k: &str, v: &str| (k.to_string(), v.to_string());
     let mut nodes = vec![
@@ -92,14 +100,14 @@ pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<No
         transport::names::LEARNER_ONLINE_ACTOR
     };
     nodes.push(NodeSpec { name: "policy_node", params: vec![p("weights_topic", weights_topic)] });
-    if let Some(r) = &a.record {
+    if let Some(r) = record {
         nodes.push(NodeSpec { name: "recorder_node", params: vec![p("output", &r.display().to_string())] });
     }
     nodes.push(NodeSpec {
         name: "coordinator_node",
         params: vec![p("config", &c), p("out", &out.display().to_string())],
     });
-    Ok((cfg, out, nodes))
+    Ok(nodes)
 }
 
 fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
@@ -109,12 +117,7 @@ fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
         "distiller_node" => format!("{:?}", distiller_node::run(args, shutdown)?),
         "policy_node" => format!("{:?}", policy_node::run(args, shutdown)?),
         "recorder_node" => format!("{:?}", recorder_node::run(args, shutdown)?),
-        "coordinator_node" => {
-            let r = coordinator_node::run(args, shutdown)?;
-            print!("{}", serde_json::to_string_pretty(&r.summary)?);
-            println!();
-            String::from("finished")
-        }
+        "coordinator_node" => serde_json::to_string_pretty(&coordinator_node::run(args, shutdown)?.summary)?,
         other => bail!("unknown node {other}"),
     })
 }
@@ -128,7 +131,17 @@ pub fn run_in_process(a: GraphArgs) -> Result<()> {
     let shutdown = Shutdown::on_signals()?;
     tracing::info!(name = %cfg.name, tasks = ?cfg.tasks, method = cfg.method.name(), out = %out.display(), "graph starting (in-process)");
     let t0 = Instant::now();
-    let result = std::thread::scope(|s| -> Result<()> {
+    let summary = run_nodes(&nodes, &shutdown)?;
+    print!("{summary}");
+    println!();
+    println!("results: {} ({:.0} s)", out.display(), t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Runs `nodes` as threads of this process until the coordinator finishes;
+/// returns the coordinator's summary (pretty JSON).
+pub fn run_nodes(nodes: &[NodeSpec], shutdown: &Shutdown) -> Result<String> {
+    std::thread::scope(|s| -> Result<String> {
         let mut handles = Vec::new();
         for spec in nodes.iter().filter(|n| n.name != "coordinator_node") {
             let args = RosArgs::parse(spec.ros_args())?;
@@ -137,7 +150,7 @@ pub fn run_in_process(a: GraphArgs) -> Result<()> {
             handles.push((name, s.spawn(move || run_node(name, &args, &sd))));
         }
         let coord = nodes.iter().find(|n| n.name == "coordinator_node").context("no coordinator")?;
-        let r = run_node(coord.name, &RosArgs::parse(coord.ros_args())?, &shutdown);
+        let r = run_node(coord.name, &RosArgs::parse(coord.ros_args())?, shutdown);
         shutdown.trigger();
         for (name, h) in handles {
             match h.join() {
@@ -146,11 +159,8 @@ pub fn run_in_process(a: GraphArgs) -> Result<()> {
                 Err(_) => tracing::warn!(node = name, "node panicked"),
             }
         }
-        r.map(|_| ())
-    });
-    result?;
-    println!("results: {} ({:.0} s)", out.display(), t0.elapsed().as_secs_f64());
-    Ok(())
+        r
+    })
 }
 
 /// `crl node NAME --ros-args ...`: one node of the graph in this process
@@ -160,7 +170,10 @@ pub fn run_one(name: &str, ros_args: Vec<String>) -> Result<()> {
     let args = RosArgs::parse(ros_args)?;
     let shutdown = Shutdown::on_signals()?;
     let stats = run_node(name, &args, &shutdown)?;
-    tracing::info!(node = name, %stats, "stopped");
+    if name == "coordinator_node" {
+        println!("{stats}");
+    }
+    tracing::info!(node = name, "stopped");
     Ok(())
 }
 

@@ -2,6 +2,7 @@
 //! logging; each subcommand is a function in its own module returning `Result`.
 
 mod bag_cmd;
+mod bench_cmd;
 mod env_cmd;
 mod graph_cmd;
 mod launch_config;
@@ -50,6 +51,11 @@ enum Command {
     Plot(plot_cmd::PlotArgs),
     /// MCAP recordings: info, repair, play (--dry-run until DDS is wired), bench, record-demo.
     Bag(bag_cmd::BagArgs),
+    /// Benchmarks with ratios measured in the same run (graph vs in-process training, recorder overhead).
+    Bench {
+        #[command(subcommand)]
+        command: bench_cmd::BenchCommand,
+    },
     /// Validate launch configs (launch_configs/*.yaml) and print the resolved run.
     CheckConfig {
         /// Files to check.
@@ -72,6 +78,7 @@ fn main() -> anyhow::Result<()> {
         Command::Train(args) => train_cmd::run(args),
         Command::Plot(args) => plot_cmd::run(args),
         Command::Bag(args) => bag_cmd::run(args),
+        Command::Bench { command } => bench_cmd::run(command),
         Command::Sequence(args) => sequence_cmd::run(args),
         Command::Run(args) => graph_cmd::run_in_process(args),
         Command::Launch(args) => graph_cmd::launch(args),

@@ -7,6 +7,10 @@ use std::path::Path;
 use std::process::Command;
 
 fn check_results(out: &Path) {
+    check_results_of(out, 1200);
+}
+
+fn check_results_of(out: &Path, steps: u64) {
     for f in ["config.json", "R.json", "R.csv", "summary.json", "summary.md", "R.png", "success_curves.png"] {
         assert!(out.join(f).exists(), "{f} missing in {}", out.display());
     }
@@ -28,13 +32,17 @@ fn check_results(out: &Path) {
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(cfg["method"], "rnd");
-    assert_eq!(cfg["steps_per_task"], 1200);
+    assert_eq!(cfg["steps_per_task"], steps);
 }
 
 fn crl(sub: &str, out: &Path, domain: u16) -> std::process::Output {
+    crl_with(sub, "tests/configs/valid-e2e-tiny.yaml", out, domain)
+}
+
+fn crl_with(sub: &str, config: &str, out: &Path, domain: u16) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_crl"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([sub, "tests/configs/valid-e2e-tiny.yaml", "--out"])
+        .args([sub, config, "--out"])
         .arg(out)
         .args(["--domain", &domain.to_string()])
         .env("RUST_LOG", "info")
@@ -52,6 +60,22 @@ fn graph_in_one_process() {
     check_results(&out);
     // Progress went through the learner and the distiller really distilled task 2.
     assert!(err.contains("task trained") && err.contains("distilled"), "{}", &err[err.len().saturating_sub(3000)..]);
+}
+
+/// R&D on PPO through the graph: PPO's rollout updates in the learner node,
+/// distillation data sampled through the driver, PPO's policy distilled.
+#[test]
+fn graph_runs_ppo() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ppo");
+    let o = crl_with("run", "tests/configs/valid-e2e-tiny-ppo.yaml", &out, 185);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "crl run (ppo) failed: {}\n{}", o.status, &err[err.len().saturating_sub(4000)..]);
+    check_results_of(&out, 1000);
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["algo"], "ppo");
+    assert!(err.contains("distilled"), "{}", &err[err.len().saturating_sub(3000)..]);
 }
 
 #[test]
@@ -79,4 +103,35 @@ fn graph_refuses_bad_configs() {
     let o = Command::new(env!("CARGO_BIN_EXE_crl")).arg("run").arg(&bad).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("crl sequence"), "{err}");
+}
+
+/// The benchmarks run end to end and print their same-run ratios (numbers
+/// are not asserted: this is a 2-core CI machine running other tests).
+#[test]
+fn benchmarks_print_their_ratios() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("graph.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_crl"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["bench", "graph", "tests/configs/valid-e2e-tiny.yaml", "--steps", "700", "--domain", "183", "--out"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "crl bench graph: {}\n{out}\n{}", o.status, &err[err.len().saturating_sub(3000)..]);
+    assert!(out.contains("ratio graph / inprocess") && out.contains("ratio graph+recorder / graph"), "{out}");
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let med = j["median_steps_per_sec"].as_array().unwrap();
+    assert_eq!(med.len(), 3, "{j}");
+    assert!(med.iter().all(|v| v.as_f64().unwrap() > 0.0), "{j}");
+    assert!(j["recorded_messages"][0].as_u64().unwrap() > 700, "the recorder recorded the run: {j}");
+
+    let o = Command::new(env!("CARGO_BIN_EXE_crl"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["bench", "act", "--config", "tests/configs/valid-e2e-tiny.yaml", "--calls", "300", "--domain", "184"])
+        .output()
+        .unwrap();
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "crl bench act: {}\n{out}\n{}", o.status, &err[err.len().saturating_sub(3000)..]);
+    assert!(out.contains("policy node  p50") && out.contains("ratio policy/echo"), "{out}");
 }

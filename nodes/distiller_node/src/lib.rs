@@ -23,7 +23,6 @@ use continual::{Method, SequenceConfig};
 use crl_msgs::crl_msgs::msg::PolicyInfo;
 use crl_msgs::crl_msgs::srv::{Distill_Request, Distill_Response};
 use rand::SeedableRng;
-use rl::Actor;
 use transport::bulk::Payload;
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, Node, RosArgs};
@@ -122,10 +121,11 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                         _ => std::thread::sleep(Duration::from_millis(50)),
                     }
                 };
-                let mut online = Actor::from_safetensors(&online_p.data).context("online actor")?;
+                // SAC's actor or PPO's policy, by the weights' format.
+                let mut online = rl::policy_from_safetensors(&online_p.data).context("online actor")?;
                 let set = parse_data(&data)?;
                 let mut d = distiller.lock().unwrap_or_else(|e| e.into_inner());
-                let st = d.distill(&mut online, 0, i, cfg.head(i), &set, &mut rng)?;
+                let st = d.distill(online.as_mut(), 0, i, cfg.head(i), &set, &mut rng)?;
                 let version = d.heads_done.len() as u32;
                 tracing::info!(task = %req.task, ?st, version, "distilled");
                 let bytes = d.offline.to_safetensors()?;

@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use continual::learner::Learner;
-use continual::{Algo, Method, SequenceConfig};
+use continual::{Method, SequenceConfig};
 use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
 use crl_msgs::crl_msgs::srv::{
     Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
@@ -63,33 +63,20 @@ struct Io<'a> {
 
 const CALL: Duration = Duration::from_secs(8);
 
-/// Idempotent calls are repeated a few times: a request written before
-/// discovery matched the server is lost.
-fn retry<T>(mut f: impl FnMut() -> transport::Result<T>) -> Result<T> {
-    let mut last = None;
-    for _ in 0..4 {
-        match f() {
-            Ok(v) => return Ok(v),
-            Err(e) => last = Some(e),
-        }
-    }
-    Err(last.map(anyhow::Error::from).unwrap_or_else(|| anyhow::anyhow!("no attempt")))
-}
-
 impl Io<'_> {
     fn block<F: std::future::Future>(f: F) -> F::Output {
         futures::executor::block_on(f)
     }
     fn engage(&self, on: bool) -> Result<()> {
         let req = Engage_Request { driver: self.me.clone(), engage: on };
-        let r = retry(|| Self::block(self.engage.call(req.clone(), CALL)))?;
+        let r = self.engage.call_idempotent(req, CALL, 4)?;
         if !r.ok {
             bail!("sim/engage: {}", r.message);
         }
         Ok(())
     }
     fn reset(&self) -> Result<Observation> {
-        let r = retry(|| Self::block(self.reset.call(Reset_Request { seed: 0 }, CALL)))?;
+        let r = self.reset.call_idempotent(Reset_Request { seed: 0 }, CALL, 4)?;
         if !r.ok {
             bail!("sim/reset: {}", r.message);
         }
@@ -129,6 +116,58 @@ fn obs_f32(o: &Observation) -> Vec<f32> {
     o.observation.iter().map(|&v| v as f32).collect()
 }
 
+/// The engaged driver as an [`rl::Env`]: `reset` is `sim/reset`, `step`
+/// publishes `sim/action` for the current (episode, step) and waits for the
+/// next `sim/observation`. The learner's loops (training, evaluation,
+/// distillation rollouts) are then the in-process runner's, on another env.
+struct DriverEnv<'a, 'b> {
+    io: &'a Io<'b>,
+    current: Option<Observation>,
+    stats: &'a mut LearnerStats,
+    /// Time spent waiting for the driver (round trip + its env step).
+    wait: Duration,
+}
+
+impl<'a, 'b> DriverEnv<'a, 'b> {
+    fn new(io: &'a Io<'b>, stats: &'a mut LearnerStats) -> Self {
+        Self { io, current: None, stats, wait: Duration::ZERO }
+    }
+}
+
+impl rl::Env for DriverEnv<'_, '_> {
+    fn obs_dim(&self) -> usize {
+        metaworld::OBS_DIM
+    }
+    fn act_dim(&self) -> usize {
+        metaworld::ACT_DIM
+    }
+    fn reset(&mut self, _seed: u64) -> std::result::Result<Vec<f32>, rl::EnvError> {
+        // The goal is fixed per task (the paper's protocol): resets are deterministic.
+        let o = self.io.reset()?;
+        let x = obs_f32(&o);
+        self.current = Some(o);
+        Ok(x)
+    }
+    fn step(&mut self, action: &[f32]) -> std::result::Result<rl::Step, rl::EnvError> {
+        let o = self.current.take().ok_or("step before reset")?;
+        let t = Instant::now();
+        let n = self.io.step(&o, action, self.stats)?;
+        self.wait += t.elapsed();
+        self.stats.steps += 1;
+        let step = rl::Step {
+            obs: obs_f32(&n),
+            reward: n.reward as f32,
+            terminated: n.terminated,
+            truncated: n.truncated,
+            success: n.success,
+        };
+        if !(n.terminated || n.truncated) {
+            self.current = Some(n);
+        }
+        Ok(step)
+    }
+}
+
 struct LearnerState {
     cfg: SequenceConfig,
     learner: Option<Learner>,
@@ -141,12 +180,8 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     let mut node = Node::new("learner", args, None)?;
     node.params().check_known(&["config", transport::node::SERVICE_MAPPING_PARAM])?;
     let cfg = load_config(&node)?;
-    if !matches!(cfg.method, Method::Rnd | Method::Finetune) || cfg.algo != Algo::Sac {
-        bail!(
-            "learner_node runs rnd and finetune on SAC; {} on {:?} runs in-process (crl sequence)",
-            cfg.method.name(),
-            cfg.algo
-        );
+    if !matches!(cfg.method, Method::Rnd | Method::Finetune) {
+        bail!("learner_node runs rnd and finetune (SAC or PPO); {} runs in-process (crl sequence)", cfg.method.name());
     }
     let me = node.fully_qualified_name();
     let obs = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
@@ -242,43 +277,47 @@ fn train_task(
     let cfg = g.cfg.clone();
     let learner = g.learner.as_mut().context("no learner")?;
     io.engage(true)?;
+    let mut env = DriverEnv::new(io, &mut g.stats);
     let t0 = Instant::now();
     let start = learner.agent_ref().env_steps();
-    let mut o = io.reset()?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ (i as u64 + 77));
+    let mut obs = rl::Env::reset(&mut env, 0).map_err(|e| anyhow::anyhow!("{e}"))?;
     let (mut ret, mut recent) = (0.0f64, Vec::<bool>::new());
     let mut success = false;
     let mut next_progress = 1000u64;
-    while learner.agent_ref().env_steps() - start < budget {
-        let x = obs_f32(&o);
-        let agent = learner.agent();
-        let a = agent.act(&x)?;
-        let n = io.step(&o, &a, &mut g.stats)?;
-        let nx = obs_f32(&n);
-        agent.observe(&Transition {
-            obs: &x,
-            action: &a,
-            reward: n.reward as f32,
-            next_obs: &nx,
-            terminated: n.terminated,
-            truncated: n.truncated,
-        })?;
-        g.stats.steps += 1;
-        ret += n.reward;
-        success |= n.success;
+    loop {
         let steps = learner.agent_ref().env_steps() - start;
-        if n.truncated || n.terminated {
+        if steps >= budget {
+            break;
+        }
+        let agent = learner.agent();
+        let a = agent.act(&obs)?;
+        let st = rl::Env::step(&mut env, &a).map_err(|e| anyhow::anyhow!("{e}"))?;
+        agent.observe(&Transition {
+            obs: &obs,
+            action: &a,
+            reward: st.reward,
+            next_obs: &st.obs,
+            terminated: st.terminated,
+            truncated: st.truncated,
+        })?;
+        ret += f64::from(st.reward);
+        success |= st.success;
+        let steps = steps + 1;
+        if st.truncated || st.terminated {
             recent.push(success);
             if recent.len() > 20 {
                 recent.remove(0);
             }
             (ret, success) = (0.0, false);
-            o = io.reset()?;
+            obs = rl::Env::reset(&mut env, 0).map_err(|e| anyhow::anyhow!("{e}"))?;
         } else {
-            o = n;
+            obs = st.obs;
         }
         if steps >= next_progress {
             next_progress += 1000;
-            let sps = steps as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+            let elapsed = t0.elapsed();
+            let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
             let sr = recent.iter().filter(|s| **s).count() as f64 / recent.len().max(1) as f64;
             let _ = io.progress.publish(Progress {
                 header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
@@ -289,38 +328,51 @@ fn train_task(
                 steps_per_sec: sps,
                 success_rate: sr,
                 episodic_return: ret,
-                metric_names: Vec::new(),
-                metric_values: Vec::new(),
+                metric_names: vec!["time/driver_wait_s".into(), "time/learner_s".into()],
+                metric_values: vec![env.wait.as_secs_f64(), (elapsed - env.wait.min(elapsed)).as_secs_f64()],
             });
             if steps % 10_000 == 0 {
                 tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
             }
         }
     }
-    let sps = budget as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+    let train_secs = t0.elapsed().as_secs_f64();
+    let sps = budget as f64 / train_secs.max(1e-9);
+    let wait = env.wait.as_secs_f64();
+    tracing::info!(
+        task = %req.task,
+        sps = format!("{sps:.0}"),
+        train_s = format!("{train_secs:.1}"),
+        driver_wait_s = format!("{wait:.1}"),
+        learner_s = format!("{:.1}", train_secs - wait),
+        wait_per_step_us = format!("{:.0}", wait * 1e6 / budget.max(1) as f64),
+        "training loop done"
+    );
     // The online learner's own deterministic success, through the driver.
     let mut succ = 0usize;
     for _ in 0..cfg.eval_episodes {
-        let mut o = io.reset()?;
+        let mut o = rl::Env::reset(&mut env, 0).map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut ok = false;
         loop {
             let mut a = vec![0.0f32; metaworld::ACT_DIM];
-            learner.agent().act_deterministic(&obs_f32(&o), &mut a);
-            let n = io.step(&o, &a, &mut g.stats)?;
-            ok |= n.success;
-            if n.truncated || n.terminated {
+            learner.agent().act_deterministic(&o, &mut a);
+            let st = rl::Env::step(&mut env, &a).map_err(|e| anyhow::anyhow!("{e}"))?;
+            ok |= st.success;
+            if st.truncated || st.terminated {
                 break;
             }
-            o = n;
+            o = st.obs;
         }
         succ += ok as usize;
     }
+    // Distillation data: replay states (SAC's default) or rollouts of the
+    // online policy through the driver (sampled for PPO, or deterministic:
+    // the paper's code), as the in-process runner picks them.
+    let head = learner.head();
+    let states = distill_states(learner, &cfg, &mut env, &mut rng)?;
     io.engage(false)?;
     let final_success = succ as f64 / cfg.eval_episodes.max(1) as f64;
-    // Bulk: the online actor, then its distillation data (replay states with its Gaussian).
-    let head = learner.head();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ (i as u64 + 77));
-    let states = learner.replay_states(cfg.distill.data_size, &mut rng).context("replay states")?;
+    // Bulk: the online actor, then its distillation data (states with its Gaussian).
     let (bytes, data) = learner.with_policy(|p| -> Result<_> {
         let d = continual::distill::DistillSet::label(p, head, states);
         Ok((p.to_safetensors()?, d))
@@ -351,4 +403,24 @@ fn train_task(
         online_transfer_id: online.transfer_id,
         distill_transfer_id: dist.transfer_id,
     })
+}
+
+/// The states the online actor is distilled on (`distill.data`, `data_size`).
+fn distill_states(
+    learner: &mut Learner,
+    cfg: &SequenceConfig,
+    env: &mut DriverEnv<'_, '_>,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Result<Vec<f32>> {
+    use continual::DistillData;
+    let n = cfg.distill.data_size;
+    if cfg.distill.data == DistillData::ReplayBuffer {
+        if let Some(s) = learner.replay_states(n, rng).filter(|s| !s.is_empty()) {
+            return Ok(s);
+        }
+    }
+    let deterministic = cfg.distill.data == DistillData::ExpertRollouts;
+    let head = learner.head();
+    let mut policy = learner.policy_snapshot()?;
+    Ok(continual::learner::rollout_states(env, policy.as_mut(), head, n, deterministic, metaworld::MAX_PATH_LENGTH, rng)?)
 }

@@ -21,7 +21,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use crl_msgs::crl_msgs::msg::{Action, Observation};
 use crl_msgs::crl_msgs::srv::{Act_Request, Act_Response, Engage_Request, Engage_Response};
-use rl::{Actor, GaussianPolicy};
+use rl::GaussianPolicy;
 use serde::{Deserialize, Serialize};
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, Node, RosArgs};
@@ -55,7 +55,7 @@ pub struct PolicyStats {
 
 enum Served {
     None,
-    Offline { actor: Box<Actor>, meta: WeightsMeta },
+    Offline { actor: Box<dyn GaussianPolicy>, meta: WeightsMeta },
     Scripted,
 }
 
@@ -94,27 +94,35 @@ impl State {
                         format!("task {task:?} has no head; the policy knows {}", meta.tasks.join(", "))
                     })?;
                 let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
-                let mut a = vec![0.0f32; actor.spec.act_dim];
-                GaussianPolicy::act_deterministic(actor.as_mut(), &o, head, &mut a);
+                let mut a = vec![0.0f32; actor.act_dim()];
+                actor.act_deterministic(&o, head, &mut a);
                 Ok(a.iter().map(|&v| f64::from(v)).collect())
             }
         }
     }
 }
 
-/// Checks and builds an offline actor from verified bytes + metadata.
-pub fn load_offline(bytes: &[u8], metadata: &str, obs_dim: usize) -> Result<(Actor, WeightsMeta)> {
+/// Checks and builds the served policy from verified bytes + metadata: SAC's
+/// actor (R&D's offline actor, a fine-tuned SAC learner) or PPO's policy,
+/// with the node's observation width and one head per named task.
+pub fn load_offline(bytes: &[u8], metadata: &str, obs_dim: usize) -> Result<(Box<dyn GaussianPolicy>, WeightsMeta)> {
     let meta: WeightsMeta = serde_json::from_str(metadata).context("weights metadata")?;
-    let actor = Actor::from_safetensors(bytes).context("offline actor weights")?;
+    let actor = rl::policy_from_safetensors(bytes).context("offline actor weights")?;
     anyhow::ensure!(
-        actor.spec.obs_dim == obs_dim,
+        actor.obs_dim() == obs_dim,
         "offline actor takes {} observation values, this node serves {obs_dim}",
-        actor.spec.obs_dim
+        actor.obs_dim()
     );
     anyhow::ensure!(
-        actor.spec.n_heads == meta.tasks.len(),
+        actor.act_dim() == metaworld::ACT_DIM,
+        "offline actor gives {} action values, the driver takes {}",
+        actor.act_dim(),
+        metaworld::ACT_DIM
+    );
+    anyhow::ensure!(
+        actor.n_heads() == meta.tasks.len(),
         "offline actor has {} heads for {} tasks",
-        actor.spec.n_heads,
+        actor.n_heads(),
         meta.tasks.len()
     );
     Ok((actor, meta))
@@ -137,7 +145,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
                 let bytes = std::fs::read(&path).with_context(|| format!("parameter weights: {path}"))?;
                 let meta = serde_json::to_string(&WeightsMeta { tasks, version: 0 })?;
                 let (actor, meta) = load_offline(&bytes, &meta, obs_dim).context("parameter weights")?;
-                Served::Offline { actor: Box::new(actor), meta }
+                Served::Offline { actor, meta }
             }
             None => Served::None,
         },
@@ -202,7 +210,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
                     Some(Ok(BulkEvent::Complete(payload))) => match load_offline(&payload.data, &payload.metadata, obs_dim) {
                         Ok((actor, meta)) => {
                             tracing::info!(version = meta.version, tasks = ?meta.tasks, transfer = %payload.transfer_id, "offline actor installed");
-                            g.served = Served::Offline { actor: Box::new(actor), meta };
+                            g.served = Served::Offline { actor, meta };
                             g.stats.swaps += 1;
                         }
                         Err(e) => {

@@ -1,0 +1,340 @@
+//! `crl bench graph`: training throughput through the node graph against the
+//! in-process runner, and the cost of recording it, measured in one run.
+//!
+//! The same one-task config (the launch config's task, its SAC settings,
+//! `eval_every_steps` = the budget so no intermediate evaluation is timed)
+//! runs three ways, `--repeats` times each, interleaved so drift hits all:
+//! 1. `inprocess`: `continual::run_sequence` (env and learner in one loop);
+//! 2. `graph`: the node graph as threads of this process over DDS (`crl run`);
+//! 3. `graph+recorder`: the same graph with recorder_node recording every topic.
+//!
+//! Each run's training steps/s is what its own learner measured over the
+//! training loop (`task_reports[0].train_steps_per_sec` in `R.json`: warm-up
+//! included, the end-of-task evaluation and distillation not). Printed: the
+//! median of each and the ratios graph/inprocess (target >= 0.9) and
+//! (graph+recorder)/graph (the recorder's overhead); `--out FILE` also writes
+//! them as JSON with the command and the config.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use transport::runtime::Shutdown;
+
+use crate::{graph_cmd, launch_config};
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Training steps/s: node graph vs in-process runner, and with the recorder.
+    Graph(GraphBenchArgs),
+    /// `policy/act` round trip through the running policy node (p50/p99) vs a
+    /// bare echo service of the same type, measured in the same run.
+    Act(ActBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ActBenchArgs {
+    /// Calls per variant (after 200 warm-up calls each).
+    #[arg(long, default_value_t = 5000)]
+    calls: usize,
+    /// Launch config whose SAC actor architecture is served (default: quickstart).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// DDS domain (default: $ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Write the numbers as JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct GraphBenchArgs {
+    /// Launch config (default: launch_configs/quickstart.yaml); its method must run in the graph.
+    config: Option<PathBuf>,
+    /// Task (default: the config's first).
+    #[arg(long)]
+    task: Option<String>,
+    /// Env steps (default: the config's steps_per_task).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Runs of each variant.
+    #[arg(long, default_value_t = 1)]
+    repeats: usize,
+    /// Skip the recorder variant.
+    #[arg(long)]
+    no_recorder: bool,
+    /// DDS domain (default: $ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Write the numbers as JSON here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn run(c: BenchCommand) -> Result<()> {
+    match c {
+        BenchCommand::Graph(a) => graph(a),
+        BenchCommand::Act(a) => act(a),
+    }
+}
+
+/// `task_reports[0].train_steps_per_sec` of a results directory.
+fn train_sps(dir: &Path) -> Result<f64> {
+    let p = dir.join("R.json");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).with_context(|| p.display().to_string())?)?;
+    v["task_reports"][0]["train_steps_per_sec"].as_f64().with_context(|| format!("{}: no train_steps_per_sec", p.display()))
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match s.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => s[n / 2],
+        n => (s[n / 2 - 1] + s[n / 2]) / 2.0,
+    }
+}
+
+fn graph(a: GraphBenchArgs) -> Result<()> {
+    let path = a.config.clone().unwrap_or_else(|| PathBuf::from("launch_configs/quickstart.yaml"));
+    let lc = launch_config::load(&path)?;
+    let mut cfg = lc.sequence.clone();
+    let task = a.task.clone().unwrap_or_else(|| cfg.tasks[0].clone());
+    anyhow::ensure!(metaworld::task_names().contains(&task.as_str()), "--task: unknown task {task:?}");
+    cfg.tasks = vec![task.clone()];
+    if let Some(s) = a.steps {
+        anyhow::ensure!(s > 0, "--steps: must be positive");
+        cfg.steps_per_task = s;
+    }
+    cfg.eval_every_steps = cfg.steps_per_task;
+    cfg.eval_episodes = 1;
+    cfg.name = format!("bench-{}", cfg.name);
+    anyhow::ensure!(a.repeats > 0, "--repeats: must be positive");
+    if let Some(d) = a.domain {
+        std::env::set_var("ROS_DOMAIN_ID", d.to_string());
+    }
+    let tmp = tempfile::tempdir()?;
+    let shutdown = Shutdown::on_signals()?;
+    let variants: &[&str] = if a.no_recorder { &["inprocess", "graph"] } else { &["inprocess", "graph", "graph+recorder"] };
+    let mut sps: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+    let mut recorded_messages = Vec::new();
+    for r in 0..a.repeats {
+        for (k, v) in variants.iter().enumerate() {
+            let out = tmp.path().join(format!("{r}-{k}"));
+            let t0 = Instant::now();
+            match *v {
+                "inprocess" => {
+                    let mut opts = continual::RunOptions::new(&out);
+                    opts.command = "crl bench graph (in-process variant)".into();
+                    continual::run_sequence(&cfg, &continual::MetaWorldTasks, &opts)
+                        .map_err(|e| anyhow::anyhow!("in-process run: {e}"))?;
+                }
+                _ => {
+                    let mcap = out.with_extension("mcap");
+                    let record = (*v == "graph+recorder").then_some(mcap.as_path());
+                    let nodes = graph_cmd::plan_config(&cfg, &out, record)?;
+                    let sd = Shutdown::new();
+                    // Ctrl-C stops the graph too.
+                    let stop = &shutdown;
+                    std::thread::scope(|s| -> Result<()> {
+                        let watcher = s.spawn(|| {
+                            while !sd.is_set() {
+                                if stop.is_set() {
+                                    sd.trigger();
+                                }
+                                std::thread::sleep(std::time::Duration::from_millis(100));
+                            }
+                        });
+                        let r = graph_cmd::run_nodes(&nodes, &sd);
+                        sd.trigger();
+                        let _ = watcher.join();
+                        r.map(|_| ())
+                    })?;
+                    if record.is_some() {
+                        let info = record::info(&mcap)?;
+                        recorded_messages.push(info.topics.iter().map(|t| t.message_count).sum::<u64>());
+                    }
+                }
+            }
+            let x = train_sps(&out)?;
+            eprintln!(
+                "bench: repeat {r} {v:<15} {x:8.1} steps/s ({:.0} s wall, {} steps of {task})",
+                t0.elapsed().as_secs_f64(),
+                cfg.steps_per_task
+            );
+            sps[k].push(x);
+            if shutdown.is_set() {
+                anyhow::bail!("interrupted");
+            }
+        }
+    }
+    let med: Vec<f64> = sps.iter().map(|v| median(v)).collect();
+    println!("training steps/s, {task}, {} steps, {} repeat(s), median:", cfg.steps_per_task, a.repeats);
+    for (v, m) in variants.iter().zip(&med) {
+        println!("  {v:<15} {m:8.1}");
+    }
+    let graph_ratio = med[1] / med[0];
+    println!("ratio graph / inprocess          {graph_ratio:.3}   (target >= 0.9)");
+    let rec_ratio = (variants.len() == 3).then(|| med[2] / med[1]);
+    if let Some(r) = rec_ratio {
+        println!(
+            "ratio graph+recorder / graph     {r:.3}   (recorder overhead {:.1}%, {} messages recorded per run)",
+            (1.0 - r) * 100.0,
+            recorded_messages.first().copied().unwrap_or(0)
+        );
+    }
+    if let Some(o) = &a.out {
+        let j = serde_json::json!({
+            "command": std::env::args().collect::<Vec<_>>().join(" "),
+            "launch_config": path.display().to_string(),
+            "config": cfg,
+            "host": {"cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0)},
+            "variants": variants,
+            "steps_per_sec": sps,
+            "median_steps_per_sec": med,
+            "ratio_graph_over_inprocess": graph_ratio,
+            "ratio_recorder_over_graph": rec_ratio,
+            "recorded_messages": recorded_messages,
+        });
+        if let Some(d) = o.parent() {
+            std::fs::create_dir_all(d)?;
+        }
+        std::fs::write(o, serde_json::to_string_pretty(&j)?)?;
+        println!("wrote {}", o.display());
+    }
+    Ok(())
+}
+
+/// Cyclone DDS ddsperf loopback round trip, 12 B, median, on this machine
+/// (FACTS.md section 5): the reference, not re-measured here.
+const DDSPERF_RTT_US: f64 = 36.0;
+
+fn percentiles(mut v: Vec<f64>) -> serde_json::Value {
+    v.sort_by(f64::total_cmp);
+    let p = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    serde_json::json!({"p50": p(0.5), "p90": p(0.9), "p99": p(0.99), "max": p(1.0), "n": v.len()})
+}
+
+fn act(a: ActBenchArgs) -> Result<()> {
+    use crl_msgs::crl_msgs::srv::{Act_Request, Act_Response};
+    use transport::{names, runtime::serve_until, Node, RosArgs};
+
+    anyhow::ensure!(a.calls >= 10, "--calls: at least 10");
+    if let Some(d) = a.domain {
+        std::env::set_var("ROS_DOMAIN_ID", d.to_string());
+    }
+    let path = a.config.clone().unwrap_or_else(|| PathBuf::from("launch_configs/quickstart.yaml"));
+    let cfg = launch_config::load(&path)?.sequence;
+    let task = cfg.tasks[0].clone();
+    let tmp = tempfile::tempdir()?;
+    // A freshly initialised actor of the run's architecture, served from a file.
+    let mut learner = continual::learner::Learner::build(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM, 1, cfg.seed)?;
+    let weights = tmp.path().join("actor.safetensors");
+    std::fs::write(&weights, learner.with_policy(|p| p.to_safetensors())??)?;
+    let obs: Vec<f64> = (0..metaworld::OBS_DIM).map(|k| (k as f64 * 0.37).sin() * 0.3).collect();
+    // In-process cost of the same deterministic action, for reference.
+    let compute_us = {
+        let x: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+        let mut out = vec![0.0f32; metaworld::ACT_DIM];
+        let n = 20_000;
+        let t = Instant::now();
+        learner.with_policy(|p| {
+            for _ in 0..n {
+                p.act_deterministic(&x, 0, &mut out);
+            }
+        })?;
+        t.elapsed().as_secs_f64() * 1e6 / n as f64
+    };
+
+    let shutdown = Shutdown::new();
+    let policy_args = RosArgs::parse([
+        "--ros-args".to_string(),
+        "-p".into(),
+        format!("weights:={}", weights.display()),
+        "-p".into(),
+        format!("tasks:=[{task}]"),
+    ])?;
+    let mut echo_node = Node::new("act_echo", &RosArgs::default(), None)?;
+    // The same service type on another name: a server that answers at once.
+    let echo_srv = echo_node.server::<Act_Request, Act_Response>("/crl/bench/act_echo")?;
+    let mut client_node = Node::new("act_bench", &RosArgs::default(), None)?;
+    let policy_client = client_node.client::<Act_Request, Act_Response>(names::POLICY_ACT)?;
+    let echo_client = client_node.client::<Act_Request, Act_Response>("/crl/bench/act_echo")?;
+    let result = std::thread::scope(|s| -> Result<serde_json::Value> {
+        let sd = shutdown.clone();
+        let policy = s.spawn(move || policy_node::run(&policy_args, &sd));
+        let sd = shutdown.clone();
+        s.spawn(move || {
+            serve_until(&echo_srv, &sd, |_| Act_Response {
+                ok: true,
+                message: "echo".into(),
+                action: vec![0.0; metaworld::ACT_DIM],
+            })
+        });
+        let run = || -> Result<serde_json::Value> {
+            policy_client.wait_ready(&client_node, std::time::Duration::from_secs(30))?;
+            echo_client.wait_ready(&client_node, std::time::Duration::from_secs(30))?;
+            let req = Act_Request { task: task.clone(), observation: obs.clone() };
+            let timeout = std::time::Duration::from_secs(5);
+            for c in [&policy_client, &echo_client] {
+                for _ in 0..200 {
+                    let r = c.call_idempotent(req.clone(), timeout, 3)?;
+                    anyhow::ensure!(r.ok, "warm-up call refused: {}", r.message);
+                }
+            }
+            // Interleaved blocks, so drift on the machine hits both alike.
+            let (mut pol, mut echo) = (Vec::with_capacity(a.calls), Vec::with_capacity(a.calls));
+            let block = (a.calls / 10).max(1);
+            while pol.len() < a.calls {
+                for (c, v) in [(&policy_client, &mut pol), (&echo_client, &mut echo)] {
+                    for _ in 0..block.min(a.calls - v.len()) {
+                        let t = Instant::now();
+                        let r = futures::executor::block_on(c.call(req.clone(), timeout))?;
+                        v.push(t.elapsed().as_secs_f64() * 1e6);
+                        anyhow::ensure!(r.ok && r.action.len() == metaworld::ACT_DIM, "bad answer: {}", r.message);
+                    }
+                }
+            }
+            Ok(serde_json::json!({"policy_act_us": percentiles(pol), "echo_us": percentiles(echo)}))
+        };
+        let r = run();
+        shutdown.trigger();
+        policy.join().map_err(|_| anyhow::anyhow!("policy node panicked"))??;
+        r
+    })?;
+    let (p, e) = (&result["policy_act_us"], &result["echo_us"]);
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    println!("policy/act round trip ({} calls, {task}, actor {:?}):", a.calls, cfg.sac.actor.hidden);
+    println!("  policy node  p50 {:7.1} us  p99 {:7.1} us", f(p, "p50"), f(p, "p99"));
+    println!("  bare echo    p50 {:7.1} us  p99 {:7.1} us", f(e, "p50"), f(e, "p99"));
+    println!("  in-process deterministic action {compute_us:.1} us");
+    println!(
+        "ratio policy/echo p50 {:.2}, p99 {:.2}; policy p50 / ddsperf reference ({DDSPERF_RTT_US:.0} us) {:.1}",
+        f(p, "p50") / f(e, "p50"),
+        f(p, "p99") / f(e, "p99"),
+        f(p, "p50") / DDSPERF_RTT_US
+    );
+    if let Some(o) = &a.out {
+        let j = serde_json::json!({
+            "command": std::env::args().collect::<Vec<_>>().join(" "),
+            "launch_config": path.display().to_string(),
+            "task": task,
+            "actor_hidden": cfg.sac.actor.hidden,
+            "calls": a.calls,
+            "service_mapping": format!("{:?}", client_node.service_mapping()),
+            "policy_act_us": p,
+            "echo_us": e,
+            "in_process_action_us": compute_us,
+            "ddsperf_reference_us": DDSPERF_RTT_US,
+            "host": {"cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0)},
+        });
+        if let Some(d) = o.parent() {
+            std::fs::create_dir_all(d)?;
+        }
+        std::fs::write(o, serde_json::to_string_pretty(&j)?)?;
+        println!("wrote {}", o.display());
+    }
+    Ok(())
+}
