@@ -222,8 +222,6 @@ all_types!(
     crl_msgs::crl_msgs::srv::Reset_Response,
     crl_msgs::crl_msgs::srv::SwitchTask_Request,
     crl_msgs::crl_msgs::srv::SwitchTask_Response,
-    crl_msgs::crl_msgs::srv::Train_Request,
-    crl_msgs::crl_msgs::srv::Train_Response,
     crl_msgs::crl_msgs::action::TrainTask_Goal,
     crl_msgs::crl_msgs::action::TrainTask_Result,
     crl_msgs::crl_msgs::action::TrainTask_Feedback,

@@ -26,7 +26,7 @@ pub use action::{
 };
 pub use bulk_dds::{BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig};
 pub use error::{BulkError, Error, Result};
-pub use node::{Client, Node, Publisher, Server, Subscription};
+pub use node::{Client, Node, Publisher, Server, Subscription, Ticker};
 /// Re-exported so callers can build their own profiles and name mappings.
 pub use ros2_client::{self, QosProfile, ServiceMapping};
 pub use ros_args::{Params, RosArgs};

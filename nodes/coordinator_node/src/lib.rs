@@ -20,8 +20,9 @@ use continual::Method;
 use crl_msgs::crl_msgs::msg::{Observation, Results};
 use crl_msgs::crl_msgs::srv::{
     Act_Request, Act_Response, Distill_Request, Distill_Response, Engage_Request, Engage_Response, Reset_Request,
-    Reset_Response, SwitchTask_Request, SwitchTask_Response, Train_Request, Train_Response,
+    Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
+use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
 use transport::runtime::{stamp, Shutdown};
 use transport::{names, qos, Client, Node, RosArgs};
 
@@ -54,7 +55,7 @@ struct Graph {
     sim_switch: Client<SwitchTask_Request, SwitchTask_Response>,
     sim_reset: Client<Reset_Request, Reset_Response>,
     learner_switch: Client<SwitchTask_Request, SwitchTask_Response>,
-    train: Client<Train_Request, Train_Response>,
+    train: transport::ActionClient<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>,
     distill: Client<Distill_Request, Distill_Response>,
     engage: Client<Engage_Request, Engage_Response>,
     act: Client<Act_Request, Act_Response>,
@@ -84,11 +85,12 @@ impl Graph {
             let ep = r.observation.episode;
             let mut ok = false;
             let mut last = Instant::now();
+            let mut ticker = transport::Ticker::new(Duration::from_millis(500));
             loop {
                 if shutdown.is_set() {
                     bail!("shutdown");
                 }
-                match block(transport::node::with_timeout(Duration::from_millis(500), self.obs.recv())) {
+                match ticker.block_race(self.obs.recv()) {
                     Some(Ok((o, _))) if o.episode == ep => {
                         last = Instant::now();
                         ok |= o.success;
@@ -125,6 +127,18 @@ impl Graph {
     }
 }
 
+/// Sends the `learner/train_task` goal and waits for its result.
+fn train(g: &Graph, task: &str, budget_steps: u64, seed: u64) -> Result<TrainTask_Result> {
+    let goal = TrainTask_Goal { task: task.into(), budget_steps, seed };
+    let sent = block(g.train.send_goal(goal, Duration::from_secs(30)))?
+        .map_err(|e| anyhow::anyhow!("learner/train_task {task}: {e} (the learner's log says why)"))?;
+    let r = block(g.train.result(&sent, TRAIN_CALL))?;
+    if r.status != transport::GoalEndStatus::Succeeded || !r.result.ok {
+        bail!("learner/train_task {task}: {:?}: {}", r.status, r.result.message);
+    }
+    Ok(r.result)
+}
+
 /// Runs the sequence once; returns the report (the node then exits).
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     let mut node = Node::new("coordinator", args, None)?;
@@ -136,7 +150,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         sim_switch: node.client(names::SIM_SWITCH_TASK)?,
         sim_reset: node.client(names::SIM_RESET)?,
         learner_switch: node.client(names::LEARNER_SWITCH_TASK)?,
-        train: node.client(names::LEARNER_TRAIN_TASK)?,
+        train: node.action_client(names::LEARNER_TRAIN_TASK)?,
         distill: node.client(names::DISTILLER_DISTILL)?,
         engage: node.client(names::POLICY_ENGAGE)?,
         act: node.client(names::POLICY_ACT)?,
@@ -148,7 +162,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     wait_ready(&node, &g.sim_reset, "sim/reset", wait)?;
     wait_ready(&node, &g.learner_switch, "learner/switch_task", wait)?;
     // Long, non-idempotent calls are only sent once their server is matched.
-    wait_ready(&node, &g.train, "learner/train_task", wait)?;
+    g.train.wait_ready(&mut node, wait).context("waiting for the learner/train_task action server")?;
     if cfg.method == Method::Rnd {
         wait_ready(&node, &g.distill, "distiller/distill", wait)?;
     }
@@ -170,14 +184,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         if !r.ok {
             bail!("learner/switch_task {task}: {}", r.message);
         }
-        let tr =
-            block(g.train.call(
-                Train_Request { task: task.clone(), budget_steps: cfg.steps_per_task, seed: cfg.seed },
-                TRAIN_CALL,
-            ))?;
-        if !tr.ok {
-            bail!("learner/train_task {task}: {}", tr.message);
-        }
+        let tr = train(&g, task, cfg.steps_per_task, cfg.seed)?;
         tracing::info!(task = %task, sps = format!("{:.0}", tr.steps_per_sec), online = tr.final_success_rate, "trained");
         let version = if cfg.method == Method::Rnd {
             let d = block(g.distill.call(

@@ -11,9 +11,10 @@
 //! Each run's training steps/s is what its own learner measured over the
 //! training loop (`task_reports[0].train_steps_per_sec` in `R.json`: warm-up
 //! included, the end-of-task evaluation and distillation not). Printed: the
-//! median of each and the ratios graph/inprocess (target >= 0.9) and
-//! (graph+recorder)/graph (the recorder's overhead); `--out FILE` also writes
-//! them as JSON with the command and the config.
+//! median of each, and the ratios graph/inprocess (target >= 0.9) and
+//! (graph+recorder)/graph (the recorder's overhead), each the median of the
+//! per-repeat ratios of back-to-back runs, so drift of a shared machine
+//! cancels; `--out FILE` also writes them as JSON with the command and config.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -175,9 +176,11 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
     for (v, m) in variants.iter().zip(&med) {
         println!("  {v:<15} {m:8.1}");
     }
-    let graph_ratio = med[1] / med[0];
-    println!("ratio graph / inprocess          {graph_ratio:.3}   (target >= 0.9)");
-    let rec_ratio = (variants.len() == 3).then(|| med[2] / med[1]);
+    // Ratios of back-to-back runs of the same repeat (machine drift cancels), then their median.
+    let paired = |a: usize, b: usize| median(&sps[a].iter().zip(&sps[b]).map(|(x, y)| x / y).collect::<Vec<_>>());
+    let graph_ratio = paired(1, 0);
+    println!("ratio graph / inprocess          {graph_ratio:.3}   (target >= 0.9; median of per-repeat ratios)");
+    let rec_ratio = (variants.len() == 3).then(|| paired(2, 1));
     if let Some(r) = rec_ratio {
         println!(
             "ratio graph+recorder / graph     {r:.3}   (recorder overhead {:.1}%, {} messages recorded per run)",

@@ -116,7 +116,17 @@ fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
         "learner_node" => format!("{:?}", learner_node::run(args, shutdown)?),
         "distiller_node" => format!("{:?}", distiller_node::run(args, shutdown)?),
         "policy_node" => format!("{:?}", policy_node::run(args, shutdown)?),
-        "recorder_node" => format!("{:?}", recorder_node::run(args, shutdown)?),
+        "recorder_node" => {
+            let st = recorder_node::run(args, shutdown)?;
+            format!(
+                "{}: {} messages on {} topics, {} chunks, {} malformed",
+                st.mcap_path.display(),
+                st.recording.messages,
+                st.recording.topics.values().filter(|t| t.message_count > 0).count(),
+                st.recording.chunks,
+                st.malformed
+            )
+        }
         "coordinator_node" => serde_json::to_string_pretty(&coordinator_node::run(args, shutdown)?.summary)?,
         other => bail!("unknown node {other}"),
     })

@@ -4,15 +4,18 @@
 //! - `learner/switch_task` (crl_msgs/SwitchTask): `reset_networks=true` gives
 //!   a fresh actor and critic (R&D); false keeps them and switches the head
 //!   (fine-tuning). The task must be in the run's sequence.
-//! - `learner/train_task` (crl_msgs/Train, the service form of the TrainTask
-//!   action): engages the driver (`sim/engage`), trains for the budget in
-//!   lockstep (`sim/action` for the observation's (episode, step), then the
-//!   next `sim/observation`), resets episodes through `sim/reset`, publishes
-//!   `learner/progress` (crl_msgs/Progress) as feedback, evaluates the online
-//!   actor, releases the driver, and publishes the online actor
-//!   (`learner/online_actor`) and the distillation data
+//! - `learner/train_task` (ROS 2 action crl_msgs/action/TrainTask): a goal
+//!   for another task than the switched one is rejected. An accepted goal
+//!   engages the driver (`sim/engage`), trains for the budget in lockstep
+//!   (`sim/action` for the observation's (episode, step), then the next
+//!   `sim/observation`), resets episodes through `sim/reset`, sends feedback
+//!   every 1000 steps (also published on `learner/progress`, crl_msgs/Progress,
+//!   with the time split between waiting for the driver and learning),
+//!   evaluates the online actor, releases the driver, and publishes the
+//!   online actor (`learner/online_actor`) and the distillation data
 //!   (`learner/distill_data`: states with the online Gaussian) as bulk
-//!   transfers whose ids the response carries.
+//!   transfers whose ids the result carries. A cancel request stops training
+//!   at the next step; the goal ends CANCELED with nothing published.
 //!
 //! Parameters: `config` (path of the run's `config.json`, a
 //! `continual::SequenceConfig`).
@@ -24,9 +27,9 @@ use anyhow::{bail, Context, Result};
 use continual::learner::Learner;
 use continual::{Method, SequenceConfig};
 use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
+use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
 use crl_msgs::crl_msgs::srv::{
     Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
-    Train_Request, Train_Response,
 };
 use rand::SeedableRng;
 use rl::Transition;
@@ -59,14 +62,13 @@ struct Io<'a> {
     engage: Client<Engage_Request, Engage_Response>,
     progress: Publisher<Progress>,
     shutdown: &'a Shutdown,
+    /// Wake-ups of the lockstep wait (one timer, not one per step).
+    ticker: std::cell::RefCell<transport::Ticker>,
 }
 
 const CALL: Duration = Duration::from_secs(8);
 
 impl Io<'_> {
-    fn block<F: std::future::Future>(f: F) -> F::Output {
-        futures::executor::block_on(f)
-    }
     fn engage(&self, on: bool) -> Result<()> {
         let req = Engage_Request { driver: self.me.clone(), engage: on };
         let r = self.engage.call_idempotent(req, CALL, 4)?;
@@ -97,7 +99,8 @@ impl Io<'_> {
             if self.shutdown.is_set() {
                 bail!("shutdown");
             }
-            match Self::block(transport::node::with_timeout(Duration::from_millis(500), self.obs.recv())) {
+            let got = self.ticker.borrow_mut().block_race(self.obs.recv());
+            match got {
                 Some(Ok((n, _))) if n.episode == o.episode && n.step == o.step + 1 => return Ok(n),
                 Some(_) => {}
                 None if waited.elapsed() > Duration::from_secs(2) => {
@@ -193,11 +196,12 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
         engage: node.client(names::SIM_ENGAGE)?,
         progress: node.publisher(names::LEARNER_PROGRESS, qos::control())?,
         shutdown,
+        ticker: std::cell::RefCell::new(transport::Ticker::new(Duration::from_millis(500))),
     };
     let online_pub = BulkSender::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkSenderConfig::default())?;
     let data_pub = BulkSender::new(&mut node, names::LEARNER_DISTILL_DATA, BulkSenderConfig::default())?;
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::LEARNER_SWITCH_TASK)?;
-    let train = node.server::<Train_Request, Train_Response>(names::LEARNER_TRAIN_TASK)?;
+    let train = node.action_server::<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>(names::LEARNER_TRAIN_TASK)?;
     let state =
         Mutex::new(LearnerState { cfg: cfg.clone(), learner: None, task: None, stats: LearnerStats::default() });
     tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, "learner ready");
@@ -220,20 +224,52 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
                 }
             })
         });
-        serve_until(&train, shutdown, |req| {
+        while !shutdown.is_set() {
+            let Some(new) =
+                futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(300), train.next_goal()))
+            else {
+                continue;
+            };
+            let new = match new {
+                Ok(n) => n,
+                Err(e) => {
+                    tracing::warn!(error = %e, "learner/train_task goal");
+                    continue;
+                }
+            };
+            let goal = new.goal().clone();
             let mut g = state.lock().unwrap_or_else(|e| e.into_inner());
-            let r = train_task(&mut g, &req, &io, &online_pub, &data_pub);
+            if let Err(e) = check_goal(&g, &goal) {
+                // A ROS 2 goal response carries no reason: it goes to the log.
+                tracing::warn!(error = %format!("{e:#}"), "learner/train_task goal rejected");
+                if let Err(e) = new.reject() {
+                    tracing::warn!(error = %e, "rejecting a goal");
+                }
+                continue;
+            }
+            let active = match new.accept() {
+                Ok(a) => a,
+                Err(e) => {
+                    tracing::warn!(error = %e, "accepting a goal");
+                    continue;
+                }
+            };
+            let r = train_task(&mut g, &goal, &io, &active, &online_pub, &data_pub);
             if let Err(e) = io.engage(false) {
                 tracing::warn!(error = %format!("{e:#}"), "releasing the driver");
             }
-            match r {
-                Ok(resp) => resp,
+            let ended = match r {
+                Ok((result, false)) => active.succeed(result),
+                Ok((result, true)) => active.canceled(result),
                 Err(e) => {
                     tracing::warn!(error = %format!("{e:#}"), "train_task failed");
-                    Train_Response { ok: false, message: format!("{e:#}"), ..Default::default() }
+                    active.abort(TrainTask_Result { ok: false, message: format!("{e:#}"), ..Default::default() })
                 }
+            };
+            if let Err(e) = ended {
+                tracing::warn!(error = %e, "sending the train_task result");
             }
-        });
+        }
     });
     let st = state.lock().unwrap_or_else(|e| e.into_inner()).stats.clone();
     Ok(st)
@@ -262,17 +298,28 @@ fn switch_task(g: &mut LearnerState, req: &SwitchTask_Request) -> Result<String>
     Ok(format!("task {} (index {i}), head {head}, reset {}", req.task, req.reset_networks))
 }
 
+/// Why a goal cannot run now (it is then rejected).
+fn check_goal(g: &LearnerState, goal: &TrainTask_Goal) -> Result<()> {
+    let i = g.task.context("call learner/switch_task first")?;
+    if g.cfg.tasks[i] != goal.task {
+        bail!("train_task {:?} but the current task is {:?}", goal.task, g.cfg.tasks[i]);
+    }
+    Ok(())
+}
+
+type Goal = transport::ActiveGoal<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>;
+
+/// Trains the accepted goal; `(result, canceled)`.
 fn train_task(
     g: &mut LearnerState,
-    req: &Train_Request,
+    req: &TrainTask_Goal,
     io: &Io<'_>,
+    active: &Goal,
     online_pub: &BulkSender,
     data_pub: &BulkSender,
-) -> Result<Train_Response> {
+) -> Result<(TrainTask_Result, bool)> {
+    check_goal(g, req)?;
     let i = g.task.context("call learner/switch_task first")?;
-    if g.cfg.tasks[i] != req.task {
-        bail!("train_task {:?} but the current task is {:?}", req.task, g.cfg.tasks[i]);
-    }
     let budget = if req.budget_steps > 0 { req.budget_steps } else { g.cfg.steps_per_task };
     let cfg = g.cfg.clone();
     let learner = g.learner.as_mut().context("no learner")?;
@@ -289,6 +336,11 @@ fn train_task(
         let steps = learner.agent_ref().env_steps() - start;
         if steps >= budget {
             break;
+        }
+        if steps % 100 == 0 && active.cancel_requested() {
+            tracing::info!(task = %req.task, steps, "train_task canceled");
+            let message = format!("canceled after {steps} of {budget} steps");
+            return Ok((TrainTask_Result { ok: false, message, steps, ..Default::default() }, true));
         }
         let agent = learner.agent();
         let a = agent.act(&obs)?;
@@ -319,6 +371,12 @@ fn train_task(
             let elapsed = t0.elapsed();
             let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
             let sr = recent.iter().filter(|s| **s).count() as f64 / recent.len().max(1) as f64;
+            let _ = active.publish_feedback(TrainTask_Feedback {
+                steps,
+                steps_per_sec: sps,
+                success_rate: sr,
+                episodic_return: ret,
+            });
             let _ = io.progress.publish(Progress {
                 header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
                 node: io.me.clone(),
@@ -394,7 +452,7 @@ fn train_task(
     }
     g.stats.tasks += 1;
     tracing::info!(task = %req.task, steps = budget, sps = format!("{sps:.0}"), final_success, "task trained");
-    Ok(Train_Response {
+    let result = TrainTask_Result {
         ok: true,
         message: String::new(),
         steps: budget,
@@ -402,7 +460,8 @@ fn train_task(
         steps_per_sec: sps,
         online_transfer_id: online.transfer_id,
         distill_transfer_id: dist.transfer_id,
-    })
+    };
+    Ok((result, false))
 }
 
 /// The states the online actor is distilled on (`distill.data`, `data_size`).

@@ -226,11 +226,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
                 }
             }
         });
-        // Topic mode.
+        // Topic mode (one timer for the idle wake-ups, not one per observation).
+        let mut ticker = transport::Ticker::new(Duration::from_millis(200));
         while !shutdown.is_set() {
-            let Some(r) =
-                futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(200), obs_sub.recv()))
-            else {
+            let Some(r) = ticker.block_race(obs_sub.recv()) else {
                 continue;
             };
             let Ok((o, _)) = r else { continue };

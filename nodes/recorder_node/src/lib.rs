@@ -227,6 +227,8 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     let subscribed: Vec<String> = topics.iter().map(|(t, _)| t.clone()).collect();
     tracing::info!(output = %config.output.display(), topics = subscribed.len(), bulk = ?config.bulk, "recording");
 
+    // One timer for the loop's idle wake-ups (idle flush, shutdown), not one per message.
+    let mut ticker = transport::Ticker::new(Duration::from_millis(100));
     let mut all = futures::stream::select_all(streams);
     let (mut received, mut receive_errors) = (0u64, 0u64);
     let mut chunks_logged = 0u64;
@@ -284,9 +286,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
                 break;
             }
         }
-        if let Some(item) =
-            futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(100), all.next()))
-        {
+        if let Some(item) = ticker.block_race(all.next()) {
             write(item, &mut rec)?;
         }
         after_write(&mut rec, &mut open_since)?;

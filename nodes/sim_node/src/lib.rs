@@ -223,11 +223,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 Engage_Response { ok: true, message: String::new(), driver: g.driver.clone() }
             })
         });
-        // The action loop: lockstep stepping.
+        // The action loop: lockstep stepping (one timer for the idle wake-ups, not one per action).
+        let mut ticker = transport::Ticker::new(Duration::from_millis(200));
         while !shutdown.is_set() {
-            let Some(r) =
-                futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(200), actions.recv()))
-            else {
+            let Some(r) = ticker.block_race(actions.recv()) else {
                 continue;
             };
             let (a, _) = match r {

@@ -15,6 +15,7 @@ ppo:
   epochs: 2
   minibatch_size: 250
 distill:
+  data: sampled_rollouts
   data_size: 600
   epochs: 2
   expert_states_per_task: 300
