@@ -15,7 +15,6 @@ enum Len {
     Scalar,
     Unbounded,
     Fixed(usize),
-    Bounded(usize),
 }
 
 #[derive(Debug, Clone)]
@@ -109,8 +108,10 @@ fn parse_part(pkg: &str, kind: &'static str, name: &str, text: &str, file: &Path
                 let inner = &ty_full[i + 1..ty_full.len() - 1];
                 let len = if inner.is_empty() {
                     Len::Unbounded
-                } else if let Some(b) = inner.strip_prefix("<=") {
-                    Len::Bounded(b.parse().unwrap_or_else(|_| fail("bad bound")))
+                } else if inner.starts_with("<=") {
+                    // The generated Vec could not hold the bound, so a decoded
+                    // message could exceed it unnoticed: refuse the definition.
+                    fail("bounded sequences (T[<=N]) are not supported; use T[] and check the length in the node")
                 } else {
                     Len::Fixed(inner.parse().unwrap_or_else(|_| fail("bad array size")))
                 };
@@ -185,7 +186,7 @@ fn field_type(f: &Field, msgs: &BTreeMap<String, Msg>) -> String {
     let t = rust_path(&f.ty, msgs);
     match f.len {
         Len::Scalar => t,
-        Len::Unbounded | Len::Bounded(_) => format!("Vec<{t}>"),
+        Len::Unbounded => format!("Vec<{t}>"),
         Len::Fixed(n) => format!("[{t}; {n}]"),
     }
 }

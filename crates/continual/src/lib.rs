@@ -23,6 +23,7 @@ pub mod error;
 pub mod expert_buffer;
 pub mod kl;
 pub mod learner;
+pub mod method;
 pub mod metrics;
 pub mod pandc;
 pub mod regularizers;
@@ -35,6 +36,7 @@ pub use config::{Algo, ClonexConfig, EwcConfig, Method, NetworkOption, PandcConf
 pub use distill::{DistillConfig, DistillData, Distiller};
 pub use error::{Error, Result};
 pub use expert_buffer::ExpertBuffer;
+pub use method::MethodState;
 pub use metrics::{SuccessMatrix, Summary};
 pub use runner::{run_sequence, RunOptions, RunReport};
 pub use tasks::{MetaWorldEnv, MetaWorldTasks, TaskSet, ToyTasks};

@@ -26,16 +26,15 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use rl::{Agent, Env, GaussianPolicy, Metrics, RngState, Transition};
+use rl::{Env, Metrics, RngState, Transition};
 
-use crate::config::{Algo, Method, SequenceConfig};
-use crate::distill::{DistillData, DistillSet, Distiller};
+use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
-use crate::expert_buffer::{ExpertBuffer, TaskStore};
-use crate::learner::{rollout_states, Learner};
+use crate::learner::Learner;
+use crate::method::MethodState;
 use crate::metrics::{summarize, Summary};
-use crate::pandc::{KnowledgeBase, LateralEnv};
-use crate::regularizers::{BcRegularizer, Ewc};
+use crate::pandc::LateralEnv;
+use crate::regularizers::Ewc;
 use crate::store::{self, TensorFile};
 use crate::tasks::TaskSet;
 
@@ -167,13 +166,8 @@ struct Run<'a> {
     opts: &'a RunOptions,
     envs: Vec<Box<dyn Env>>,
     max_steps: usize,
-    obs_dim: usize,
     act_dim: usize,
-    learner: Option<Learner>,
-    distiller: Option<Distiller>,
-    kb: Option<KnowledgeBase>,
-    bc: Option<ExpertBuffer>,
-    ewc: Option<(Ewc, usize)>,
+    m: MethodState,
     rng: ChaCha8Rng,
     state: RunnerState,
     logs: Logs,
@@ -227,19 +221,13 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
         opts,
         envs,
         max_steps: tasks.max_episode_steps(),
-        obs_dim,
         act_dim,
-        learner: None,
-        distiller: None,
-        kb: None,
-        bc: None,
-        ewc: None,
+        m: MethodState::new(cfg, obs_dim, act_dim)?,
         rng,
         state,
         logs,
         start: Instant::now(),
     };
-    run.init_method_state()?;
     if resumed {
         run.load_checkpoint(&ckpt)?;
         tracing::info!(completed = run.state.completed, "resumed from checkpoint");
@@ -267,153 +255,34 @@ impl Run<'_> {
 }
 
 impl Run<'_> {
-    /// Structures that live across tasks, freshly initialised.
-    fn init_method_state(&mut self) -> Result<()> {
-        let n = self.cfg.n_heads();
-        let seed = self.cfg.seed;
-        match self.cfg.method {
-            Method::Rnd => {
-                // The offline actor has the online actor's architecture with one head per task.
-                let offline =
-                    Learner::build(self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0ff1_1e)?.policy_snapshot()?;
-                let default_batch = if self.cfg.algo == Algo::Sac { 128 } else { 512 };
-                self.distiller = Some(Distiller::new(self.cfg.distill.clone(), offline, default_batch)?);
-            }
-            Method::Pandc => {
-                let Learner::Sac(s) = Learner::build(self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)? else {
-                    return Err(Error::Config("pandc needs SAC".into()));
-                };
-                self.kb = Some(KnowledgeBase { kb: s.actor.clone(), ewc: None });
-            }
-            Method::Clonex | Method::Bc => {
-                self.bc = Some(ExpertBuffer::new(self.obs_dim, self.act_dim, self.cfg.clonex.states_per_task));
-            }
-            Method::Finetune | Method::Ewc => {}
-        }
-        Ok(())
-    }
 
-    fn learner_obs_dim(&self) -> usize {
-        match &self.kb {
-            Some(kb) => self.obs_dim + kb.feature_dim(),
-            None => self.obs_dim,
-        }
-    }
 
-    /// Builds or switches the learner for task `i` and installs the method's term.
-    fn prepare(&mut self, i: usize) -> Result<()> {
-        let n = self.cfg.n_heads();
-        let cfg = self.cfg;
-        if cfg.method == Method::Rnd {
-            // Reset: a fresh online actor and critic for every task.
-            self.learner =
-                Some(Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))?);
-        } else {
-            if self.learner.is_none() {
-                self.learner =
-                    Some(Learner::build(cfg, self.learner_obs_dim(), self.act_dim, n, cfg.seed.wrapping_add(1))?);
-            }
-            let l = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-            l.set_task(cfg.head(i))?;
-        }
-        let reg: Option<Box<dyn rl::PolicyRegularizer>> = match cfg.method {
-            Method::Ewc => self.ewc.as_ref().map(|(e, _)| Box::new(e.clone()) as Box<dyn rl::PolicyRegularizer>),
-            Method::Clonex | Method::Bc => self.bc.as_ref().filter(|b| !b.is_empty()).map(|b| {
-                Box::new(BcRegularizer::new(b.clone(), cfg.clonex.bc_batch_size, cfg.clonex.bc_weight))
-                    as Box<dyn rl::PolicyRegularizer>
-            }),
-            _ => None,
-        };
-        if let Some(l) = self.learner.as_mut() {
-            l.set_regularizer(reg);
-        }
-        Ok(())
-    }
 
-    /// ClonEx's best-return exploration: at the start of task i > 0, run each
-    /// previous head for an equal share of `exploration_steps` (whole
-    /// episodes, transitions go to the replay buffer), pick the head with the
-    /// best mean discounted return and start head i from it.
-    fn explore_best_head(&mut self, i: usize) -> Result<serde_json::Value> {
-        let budget = self.cfg.clonex.exploration_steps;
-        let Some(Learner::Sac(sac)) = self.learner.as_mut() else { return Ok(serde_json::Value::Null) };
-        if i == 0 || budget == 0 || self.cfg.shared_head {
-            return Ok(serde_json::Value::Null);
-        }
-        let env = self.envs[i].as_mut();
-        let gamma = sac.cfg.gamma as f64;
-        let per_head = (budget / i as u64).max(1);
-        let mut returns = Vec::new();
-        for k in 0..i {
-            sac.task = k;
-            let (mut steps, mut total, mut episodes) = (0u64, 0.0f64, 0usize);
-            while steps < per_head {
-                let mut obs = env.reset(self.rng.random()).map_err(Error::Env)?;
-                let (mut ret, mut disc) = (0.0f64, 1.0f64);
-                loop {
-                    let a = sac.act(&obs)?;
-                    let s = env.step(&a).map_err(Error::Env)?;
-                    Transition {
-                        obs: &obs,
-                        action: &a,
-                        reward: s.reward,
-                        next_obs: &s.obs,
-                        terminated: s.terminated,
-                        truncated: s.truncated,
-                    }
-                    .validate(sac.actor.spec.obs_dim, sac.actor.spec.act_dim, sac.env_steps + 1)?;
-                    // Straight into the buffer: no updates with a borrowed head.
-                    sac.buffer.push(&obs, &a, s.reward, &s.obs, s.terminated);
-                    sac.env_steps += 1;
-                    steps += 1;
-                    ret += disc * s.reward as f64;
-                    disc *= gamma;
-                    obs = s.obs;
-                    if s.terminated || s.truncated {
-                        break;
-                    }
-                }
-                total += ret;
-                episodes += 1;
-            }
-            returns.push(total / episodes.max(1) as f64);
-        }
-        let best = returns.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(k, _)| k).unwrap_or(0);
-        sac.actor.copy_head(best, i);
-        sac.task = i;
-        tracing::info!(task = i, best_head = best, ?returns, "clonex best-return exploration");
-        Ok(serde_json::json!({"best_head": best, "discounted_returns": returns, "steps": per_head * i as u64}))
-    }
 
     /// Success of the deployable policy (offline actor, knowledge base, or the
     /// learner itself) on every task, head j for task j.
     fn eval_all(&mut self) -> Result<Vec<f64>> {
         let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
-        let mut snapshot;
-        let policy: &mut dyn GaussianPolicy = match self.cfg.method {
-            Method::Rnd => self.distiller.as_mut().ok_or_else(|| Error::State("no distiller".into()))?.offline.as_mut(),
-            Method::Pandc => &mut self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?.kb,
-            _ => {
-                snapshot = self.learner.as_ref().ok_or_else(|| Error::State("no learner".into()))?.policy_snapshot()?;
-                snapshot.as_mut()
+        let (cfg, envs) = (self.cfg, &mut self.envs);
+        self.m.with_deployable(|policy| -> Result<Vec<f64>> {
+            let mut out = Vec::with_capacity(envs.len());
+            for (j, env) in envs.iter_mut().enumerate() {
+                let h = cfg.head(j);
+                let r =
+                    rl::evaluate(env.as_mut(), &mut |o, a| policy.act_deterministic(o, h, a), eps, seed, max_steps)?;
+                out.push(r.success_rate);
             }
-        };
-        let mut out = Vec::with_capacity(self.envs.len());
-        for (j, env) in self.envs.iter_mut().enumerate() {
-            let h = self.cfg.head(j);
-            let r = rl::evaluate(env.as_mut(), &mut |o, a| policy.act_deterministic(o, h, a), eps, seed, max_steps)?;
-            out.push(r.success_rate);
-        }
-        Ok(out)
+            Ok(out)
+        })?
     }
 
     /// Success of the online learner on task i (its current head).
     fn eval_online(&mut self, i: usize) -> Result<f64> {
         let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
-        let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+        let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
         let agent = learner.agent();
         let env = self.envs[i].as_mut();
-        let r = match self.kb.as_mut() {
+        let r = match self.m.kb.as_mut() {
             Some(kb) => {
                 let mut lat = LateralEnv::new(env, kb);
                 rl::evaluate(&mut lat, &mut |o, a| agent.act_deterministic(o, a), eps, seed, max_steps)?
@@ -437,14 +306,14 @@ impl Run<'_> {
     fn task(&mut self, i: usize) -> Result<()> {
         let name = self.cfg.tasks[i].clone();
         tracing::info!(task = %name, index = i, method = self.cfg.method.name(), "task start");
-        self.prepare(i)?;
+        self.m.prepare(i)?;
         let mut report = serde_json::Map::new();
         report.insert("task".into(), name.clone().into());
         if self.cfg.method == Method::Clonex {
-            report.insert("exploration".into(), self.explore_best_head(i)?);
+            report.insert("exploration".into(), self.m.explore_best_head(i, self.envs[i].as_mut(), &mut self.rng)?);
         }
         let budget = self.cfg.steps_per_task;
-        let task_start = self.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
+        let task_start = self.m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
         let global_start = self.state.global_step;
         let mut curve = Vec::new();
         let mut next_eval = self.cfg.eval_every_steps;
@@ -454,14 +323,14 @@ impl Run<'_> {
         let mut recent: Vec<bool> = Vec::new();
         let mut obs: Option<Vec<f32>> = None;
         loop {
-            let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+            let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
             let task_step = learner.agent_ref().env_steps() - task_start;
             if task_step >= budget {
                 break;
             }
             let env = self.envs[i].as_mut();
             let mut lat;
-            let env: &mut dyn Env = match self.kb.as_mut() {
+            let env: &mut dyn Env = match self.m.kb.as_mut() {
                 Some(kb) => {
                     lat = LateralEnv::new(env, kb);
                     &mut lat
@@ -526,7 +395,7 @@ impl Run<'_> {
         curve.push(online);
         self.state.online_final.push(online);
         self.state.online_curves.push(curve);
-        let finish = self.finish_task(i)?;
+        let finish = self.m.finish_task(i, self.envs[i].as_mut(), self.max_steps, &mut self.rng)?;
         report.insert("finish".into(), finish);
         let row = self.eval_all()?;
         tracing::info!(task = %name, online, row = ?row, "row of R");
@@ -536,12 +405,12 @@ impl Run<'_> {
         self.state.rows.push(row);
         report.insert("seconds".into(), t0.elapsed().as_secs_f64().into());
         self.state.task_reports.push(serde_json::Value::Object(report));
-        if let Some(Learner::Sac(s)) = self.learner.as_mut() {
+        if let Some(Learner::Sac(s)) = self.m.learner.as_mut() {
             // The next task starts with an empty buffer anyway; keep checkpoints small.
             s.buffer.clear();
         }
         if self.cfg.method == Method::Rnd {
-            self.learner = None;
+            self.m.learner = None;
         }
         Ok(())
     }
@@ -558,111 +427,33 @@ impl Run<'_> {
         self.logs.line(false, &serde_json::Value::Object(obj))
     }
 
-    /// States of task i for the method's end-of-task step.
-    fn task_states(&mut self, i: usize, n: usize, source: DistillData) -> Result<Vec<f32>> {
-        let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-        let (deterministic, replay) = match source {
-            DistillData::ReplayBuffer => (false, true),
-            DistillData::ExpertRollouts => (true, false),
-            DistillData::SampledRollouts => (false, false),
-        };
-        if replay {
-            if let Some(s) = learner.replay_states(n, &mut self.rng) {
-                if !s.is_empty() {
-                    return Ok(s);
-                }
-            }
-        }
-        let head = learner.head();
-        let mut policy = learner.policy_snapshot()?;
-        rollout_states(self.envs[i].as_mut(), policy.as_mut(), head, n, deterministic, self.max_steps, &mut self.rng)
-    }
 
-    fn finish_task(&mut self, i: usize) -> Result<serde_json::Value> {
-        let cfg = self.cfg;
-        Ok(match cfg.method {
-            Method::Finetune => serde_json::Value::Null,
-            Method::Rnd => {
-                let states = self.task_states(i, cfg.distill.data_size, cfg.distill.data)?;
-                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-                let distiller = self.distiller.as_mut().ok_or_else(|| Error::State("no distiller".into()))?;
-                let rng = &mut self.rng;
-                let head = cfg.head(i);
-                let stats = learner.with_policy(|online| -> Result<_> {
-                    let data = DistillSet::label(online, 0, states);
-                    distiller.distill(online, 0, i, head, &data, rng)
-                })??;
-                tracing::info!(task = i, ?stats, "distilled");
-                serde_json::to_value(stats)?
-            }
-            Method::Ewc => {
-                let source =
-                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
-                let states = self.task_states(i, cfg.ewc.fisher_states, source)?;
-                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-                let f_new = learner.fisher(&states, cfg.ewc.fisher_batch, &mut self.rng)?;
-                let anchor = learner.policy_snapshot()?.params().to_vec();
-                // Fisher averaged over the tasks so far; anchor = parameters after the last task.
-                let (fisher, tasks) = match self.ewc.take() {
-                    Some((e, k)) => {
-                        let f = e.fisher.iter().zip(&f_new).map(|(a, b)| (a * k as f32 + b) / (k + 1) as f32).collect();
-                        (f, k + 1)
-                    }
-                    None => (f_new, 1),
-                };
-                let mean_f = fisher.iter().map(|x: &f32| f64::from(*x)).sum::<f64>() / fisher.len().max(1) as f64;
-                self.ewc = Some((Ewc { fisher, anchor, coefficient: cfg.ewc.coefficient }, tasks));
-                serde_json::json!({"fisher_states": states.len() / self.obs_dim, "mean_fisher": mean_f})
-            }
-            Method::Clonex | Method::Bc => {
-                let source =
-                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
-                let states = self.task_states(i, cfg.clonex.states_per_task, source)?;
-                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-                let head = learner.head();
-                let data = learner.with_policy(|p| DistillSet::label(p, head, states))?;
-                let n = data.obs.len() / self.obs_dim;
-                let bc = self.bc.as_mut().ok_or_else(|| Error::State("no BC buffer".into()))?;
-                bc.insert(TaskStore { task: i, head, obs: data.obs, mean: data.mean, log_std: data.log_std })?;
-                serde_json::json!({"bc_states": n})
-            }
-            Method::Pandc => {
-                let Some(Learner::Sac(active)) = self.learner.as_mut() else {
-                    return Err(Error::State("pandc: no active column".into()));
-                };
-                let kb = self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?;
-                let st = kb.compress(active, cfg.head(i), &cfg.pandc, &mut self.rng)?;
-                tracing::info!(task = i, ?st, "compressed");
-                serde_json::to_value(st)?
-            }
-        })
-    }
 
     fn save_checkpoint(&mut self, dir: &Path) -> Result<()> {
         let tmp = dir.with_extension("partial");
         let _ = std::fs::remove_dir_all(&tmp);
         std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        if let Some(l) = self.learner.as_ref() {
+        if let Some(l) = self.m.learner.as_ref() {
             let (bytes, json) = l.agent_ref().save_state()?;
             store::write_atomic(&tmp.join("learner.safetensors"), &bytes)?;
             store::write_atomic(&tmp.join("learner.json"), serde_json::to_string(&json)?.as_bytes())?;
         }
         let mut extra = TensorFile::default();
-        if let Some(d) = &self.distiller {
+        if let Some(d) = &self.m.distiller {
             store::write_atomic(&tmp.join("offline.safetensors"), &d.offline.to_safetensors()?)?;
             store::add_buffer(&mut extra, "expert", &d.expert);
         }
-        if let Some(kb) = &self.kb {
+        if let Some(kb) = &self.m.kb {
             store::write_atomic(&tmp.join("kb.safetensors"), &kb.kb.to_safetensors()?)?;
             if let Some(e) = &kb.ewc {
                 extra.add("kb_ewc.fisher", vec![e.fisher.len()], &e.fisher);
                 extra.add("kb_ewc.anchor", vec![e.anchor.len()], &e.anchor);
             }
         }
-        if let Some(b) = &self.bc {
+        if let Some(b) = &self.m.bc {
             store::add_buffer(&mut extra, "bc", b);
         }
-        if let Some((e, k)) = &self.ewc {
+        if let Some((e, k)) = &self.m.ewc {
             extra.add("ewc.fisher", vec![e.fisher.len()], &e.fisher);
             extra.add("ewc.anchor", vec![e.anchor.len()], &e.anchor);
             extra.meta.insert("ewc.tasks".into(), k.to_string());
@@ -694,12 +485,12 @@ impl Run<'_> {
             return self.load_learner(dir);
         }
         let extra = rl::weights::Loaded::parse(&extra_bytes)?;
-        if let Some(d) = self.distiller.as_mut() {
+        if let Some(d) = self.m.distiller.as_mut() {
             d.offline.load_safetensors(&store::read(&dir.join("offline.safetensors"))?)?;
             d.expert = store::load_buffer(&extra, "expert")?;
             d.heads_done = (0..self.state.completed).collect();
         }
-        if let Some(kb) = self.kb.as_mut() {
+        if let Some(kb) = self.m.kb.as_mut() {
             kb.kb.load_safetensors(&store::read(&dir.join("kb.safetensors"))?)?;
             if self.state.completed > 0 {
                 kb.ewc = Some(Ewc {
@@ -709,12 +500,12 @@ impl Run<'_> {
                 });
             }
         }
-        if self.bc.is_some() {
-            self.bc = Some(store::load_buffer(&extra, "bc")?);
+        if self.m.bc.is_some() {
+            self.m.bc = Some(store::load_buffer(&extra, "bc")?);
         }
         if cfg.method == Method::Ewc && self.state.completed > 0 {
             let k: usize = extra.meta("ewc.tasks")?.parse().map_err(|_| Error::State("ewc.tasks".into()))?;
-            self.ewc = Some((
+            self.m.ewc = Some((
                 Ewc {
                     fisher: store::vector(&extra, "ewc.fisher")?,
                     anchor: store::vector(&extra, "ewc.anchor")?,
@@ -730,10 +521,10 @@ impl Run<'_> {
         let cfg = self.cfg;
         if dir.join("learner.safetensors").exists() && cfg.method != Method::Rnd {
             let mut l =
-                Learner::build(cfg, self.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))?;
+                Learner::build(cfg, self.m.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))?;
             let json: serde_json::Value = serde_json::from_slice(&store::read(&dir.join("learner.json"))?)?;
             l.agent().load_state(&store::read(&dir.join("learner.safetensors"))?, &json)?;
-            self.learner = Some(l);
+            self.m.learner = Some(l);
         }
         Ok(())
     }

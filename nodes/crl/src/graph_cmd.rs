@@ -78,11 +78,8 @@ pub fn plan_config(
     out: &std::path::Path,
     record: Option<&std::path::Path>,
 ) -> Result<Vec<NodeSpec>> {
-    if !matches!(cfg.method, continual::Method::Rnd | continual::Method::Finetune) {
-        bail!(
-            "method: the node graph runs rnd and finetune (SAC or PPO); use `crl sequence` for {}",
-            cfg.method.name()
-        );
+    if cfg.shared_head {
+        bail!("shared_head: the policy node serves one head per task; run shared-head configs with `crl sequence`");
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let cfg_path = out.join("config.json");

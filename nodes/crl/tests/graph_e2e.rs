@@ -99,10 +99,11 @@ fn graph_refuses_bad_configs() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("tasks[1]") && err.contains("no-such-task"), "{err}");
-    std::fs::write(&bad, "name: x\ntasks: [reach]\nmethod: ewc\nalgo: sac\nsteps_per_task: 10\n").unwrap();
+    std::fs::write(&bad, "name: x\ntasks: [reach]\nmethod: ewc\nalgo: sac\nsteps_per_task: 10\nshared_head: true\n")
+        .unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_crl")).arg("run").arg(&bad).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("crl sequence"), "{err}");
+    assert!(!o.status.success() && err.contains("shared_head") && err.contains("crl sequence"), "{err}");
 }
 
 /// The benchmarks run end to end and print their same-run ratios (numbers
@@ -134,4 +135,39 @@ fn benchmarks_print_their_ratios() {
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "crl bench act: {}\n{out}\n{}", o.status, &err[err.len().saturating_sub(3000)..]);
     assert!(out.contains("policy node  p50") && out.contains("ratio policy/echo"), "{out}");
+}
+
+/// The baselines run through the graph too (the learner node runs the
+/// in-process runner's method code on the driver): EWC's Fisher, ClonEx's
+/// exploration and cloning data, P&C's lateral column and compression; the
+/// policy node serves the learner (or P&C's knowledge base) with a head per task.
+#[test]
+fn graph_runs_the_baselines() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/configs/valid-e2e-tiny.yaml"))
+        .unwrap();
+    let extra = [
+        ("ewc", "ewc:\n  fisher_states: 300\n  fisher_batch: 20\n"),
+        ("clonex", "clonex:\n  states_per_task: 300\n  exploration_steps: 500\n"),
+        ("pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\n"),
+    ];
+    for (k, (method, yaml)) in extra.iter().enumerate() {
+        let cfg = dir.path().join(format!("{method}.yaml"));
+        let text = base.replace("method: rnd", &format!("method: {method}")).replace("name: e2e-tiny", &format!("name: e2e-{method}"));
+        std::fs::write(&cfg, format!("{text}{yaml}")).unwrap();
+        let out = dir.path().join(method);
+        let o = crl_with("run", cfg.to_str().unwrap(), &out, 186 + k as u16);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "crl run ({method}): {}\n{}", o.status, &err[err.len().saturating_sub(4000)..]);
+        let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("R.json")).unwrap()).unwrap();
+        assert_eq!(r["completed"], 2, "{method}: {r}");
+        assert_eq!(r["R"].as_array().unwrap().len(), 2, "{method}: {r}");
+        let cfg: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+        assert_eq!(cfg["method"], *method);
+        assert!(err.contains("method step"), "{method}: {}", &err[err.len().saturating_sub(3000)..]);
+        if *method == "clonex" {
+            assert!(err.contains("clonex best-return exploration"), "{}", &err[err.len().saturating_sub(3000)..]);
+        }
+    }
 }

@@ -1,9 +1,15 @@
 //! The learner node: the online SAC/PPO learner of the continual runner,
-//! trained through whatever driver is engaged (sim_node or a real arm).
+//! trained through whatever driver is engaged (sim_node or a real arm), with
+//! the method's state across tasks (`continual::MethodState`: the same code
+//! as `crl sequence`, on the driver instead of an in-process env). R&D's
+//! distillation runs in distiller_node; every other method's end-of-task
+//! step (EWC's Fisher, ClonEx/BC's cloning data, P&C's compression) runs
+//! here, and the deployable policy goes to the policy node.
 //!
-//! - `learner/switch_task` (crl_msgs/SwitchTask): `reset_networks=true` gives
-//!   a fresh actor and critic (R&D); false keeps them and switches the head
-//!   (fine-tuning). The task must be in the run's sequence.
+//! - `learner/switch_task` (crl_msgs/SwitchTask): prepares task i as the
+//!   method does (R&D: a fresh actor and critic; the others keep them,
+//!   switch the head and install their loss term); `reset_networks=true`
+//!   forces a fresh learner. The task must be in the run's sequence.
 //! - `learner/train_task` (ROS 2 action crl_msgs/action/TrainTask): a goal
 //!   for another task than the switched one is rejected. An accepted goal
 //!   engages the driver (`sim/engage`), trains for the budget in lockstep
@@ -12,9 +18,10 @@
 //!   every 1000 steps (also published on `learner/progress`, crl_msgs/Progress,
 //!   with the time split between waiting for the driver and learning),
 //!   evaluates the online actor, releases the driver, and publishes the
-//!   online actor (`learner/online_actor`) and the distillation data
-//!   (`learner/distill_data`: states with the online Gaussian) as bulk
-//!   transfers whose ids the result carries. A cancel request stops training
+//!   online actor (`learner/online_actor`; for the baselines, the deployable
+//!   policy: the multi-head learner or P&C's knowledge base) and, for R&D,
+//!   the distillation data (`learner/distill_data`: states with the online
+//!   Gaussian) as bulk transfers whose ids the result carries. A cancel request stops training
 //!   at the next step; the goal ends CANCELED with nothing published.
 //!
 //! Parameters: `config` (path of the run's `config.json`, a
@@ -25,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use continual::learner::Learner;
-use continual::{Method, SequenceConfig};
+use continual::{Method, MethodState, SequenceConfig};
 use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
 use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
 use crl_msgs::crl_msgs::srv::{
@@ -173,7 +180,9 @@ impl rl::Env for DriverEnv<'_, '_> {
 
 struct LearnerState {
     cfg: SequenceConfig,
-    learner: Option<Learner>,
+    /// The method's state across tasks (online learner, EWC, BC data, P&C
+    /// knowledge base), the same code as the in-process runner's.
+    m: MethodState,
     task: Option<usize>,
     stats: LearnerStats,
 }
@@ -183,8 +192,8 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     let mut node = Node::new("learner", args, None)?;
     node.params().check_known(&["config", transport::node::SERVICE_MAPPING_PARAM])?;
     let cfg = load_config(&node)?;
-    if !matches!(cfg.method, Method::Rnd | Method::Finetune) {
-        bail!("learner_node runs rnd and finetune (SAC or PPO); {} runs in-process (crl sequence)", cfg.method.name());
+    if cfg.shared_head {
+        bail!("shared_head: the policy node serves one head per task; run shared-head configs in-process (crl sequence)");
     }
     let me = node.fully_qualified_name();
     let obs = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
@@ -203,7 +212,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::LEARNER_SWITCH_TASK)?;
     let train = node.action_server::<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>(names::LEARNER_TRAIN_TASK)?;
     let state =
-        Mutex::new(LearnerState { cfg: cfg.clone(), learner: None, task: None, stats: LearnerStats::default() });
+        Mutex::new(LearnerState { m: MethodState::new(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?, cfg: cfg.clone(), task: None, stats: LearnerStats::default() });
     tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, "learner ready");
     std::thread::scope(|s| {
         s.spawn(|| {
@@ -282,20 +291,14 @@ fn switch_task(g: &mut LearnerState, req: &SwitchTask_Request) -> Result<String>
         .iter()
         .position(|t| *t == req.task)
         .with_context(|| format!("task {:?} is not in this run's sequence", req.task))?;
-    let (o, a) = (metaworld::OBS_DIM, metaworld::ACT_DIM);
-    if req.reset_networks || g.learner.is_none() {
-        // R&D: a fresh online actor and critic (seeded like the in-process runner).
-        let (heads, seed) = if g.cfg.method == Method::Rnd {
-            (1, g.cfg.seed.wrapping_add(1 + i as u64))
-        } else {
-            (g.cfg.n_heads(), g.cfg.seed.wrapping_add(1))
-        };
-        g.learner = Some(Learner::build(&g.cfg, o, a, heads, seed)?);
+    if req.reset_networks {
+        // A fresh online actor and critic (R&D always gets one).
+        g.m.learner = None;
     }
-    let head = if g.cfg.method == Method::Rnd { 0 } else { g.cfg.head(i) };
-    g.learner.as_mut().context("no learner")?.set_task(head)?;
+    g.m.prepare(i)?;
     g.task = Some(i);
-    Ok(format!("task {} (index {i}), head {head}, reset {}", req.task, req.reset_networks))
+    let head = g.m.learner.as_ref().map(|l| l.head()).unwrap_or(0);
+    Ok(format!("task {} (index {i}), head {head}, reset {}", req.task, req.reset_networks || g.cfg.method == Method::Rnd))
 }
 
 /// Why a goal cannot run now (it is then rejected).
@@ -310,6 +313,14 @@ fn check_goal(g: &LearnerState, goal: &TrainTask_Goal) -> Result<()> {
 type Goal = transport::ActiveGoal<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>;
 
 /// Trains the accepted goal; `(result, canceled)`.
+///
+/// The steps of the in-process runner's task, on the engaged driver:
+/// ClonEx's exploration over previous heads, the training loop (P&C's
+/// active column sees the knowledge base's features), the online learner's
+/// own evaluation, then R&D's distillation data for the distiller node or,
+/// for the other methods, the method's end-of-task step here and the
+/// deployable policy (multi-head learner, P&C's knowledge base) for the
+/// policy node.
 fn train_task(
     g: &mut LearnerState,
     req: &TrainTask_Goal,
@@ -322,132 +333,153 @@ fn train_task(
     let i = g.task.context("call learner/switch_task first")?;
     let budget = if req.budget_steps > 0 { req.budget_steps } else { g.cfg.steps_per_task };
     let cfg = g.cfg.clone();
-    let learner = g.learner.as_mut().context("no learner")?;
+    let max_steps = metaworld::MAX_PATH_LENGTH;
+    let err = |e: rl::EnvError| anyhow::anyhow!("{e}");
     io.engage(true)?;
     let mut env = DriverEnv::new(io, &mut g.stats);
-    let t0 = Instant::now();
-    let start = learner.agent_ref().env_steps();
+    let m = &mut g.m;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ (i as u64 + 77));
-    let mut obs = rl::Env::reset(&mut env, 0).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let (mut ret, mut recent) = (0.0f64, Vec::<bool>::new());
-    let mut success = false;
-    let mut next_progress = 1000u64;
-    loop {
-        let steps = learner.agent_ref().env_steps() - start;
-        if steps >= budget {
-            break;
-        }
-        if steps % 100 == 0 && active.cancel_requested() {
-            tracing::info!(task = %req.task, steps, "train_task canceled");
-            let message = format!("canceled after {steps} of {budget} steps");
-            return Ok((TrainTask_Result { ok: false, message, steps, ..Default::default() }, true));
-        }
-        let agent = learner.agent();
-        let a = agent.act(&obs)?;
-        let st = rl::Env::step(&mut env, &a).map_err(|e| anyhow::anyhow!("{e}"))?;
-        agent.observe(&Transition {
-            obs: &obs,
-            action: &a,
-            reward: st.reward,
-            next_obs: &st.obs,
-            terminated: st.terminated,
-            truncated: st.truncated,
-        })?;
-        ret += f64::from(st.reward);
-        success |= st.success;
-        let steps = steps + 1;
-        if st.truncated || st.terminated {
-            recent.push(success);
-            if recent.len() > 20 {
-                recent.remove(0);
-            }
-            (ret, success) = (0.0, false);
-            obs = rl::Env::reset(&mut env, 0).map_err(|e| anyhow::anyhow!("{e}"))?;
-        } else {
-            obs = st.obs;
-        }
-        if steps >= next_progress {
-            next_progress += 1000;
-            let elapsed = t0.elapsed();
-            let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
-            let sr = recent.iter().filter(|s| **s).count() as f64 / recent.len().max(1) as f64;
-            let _ = active.publish_feedback(TrainTask_Feedback {
-                steps,
-                steps_per_sec: sps,
-                success_rate: sr,
-                episodic_return: ret,
-            });
-            let _ = io.progress.publish(Progress {
-                header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
-                node: io.me.clone(),
-                task: req.task.clone(),
-                steps,
-                budget_steps: budget,
-                steps_per_sec: sps,
-                success_rate: sr,
-                episodic_return: ret,
-                metric_names: vec!["time/driver_wait_s".into(), "time/learner_s".into()],
-                metric_values: vec![env.wait.as_secs_f64(), (elapsed - env.wait.min(elapsed)).as_secs_f64()],
-            });
-            if steps % 10_000 == 0 {
-                tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
-            }
-        }
+    if cfg.method == Method::Clonex {
+        let x = m.explore_best_head(i, &mut env, &mut rng)?;
+        tracing::info!(task = %req.task, exploration = %x, "clonex exploration");
     }
-    let train_secs = t0.elapsed().as_secs_f64();
-    let sps = budget as f64 / train_secs.max(1e-9);
-    let wait = env.wait.as_secs_f64();
-    tracing::info!(
-        task = %req.task,
-        sps = format!("{sps:.0}"),
-        train_s = format!("{train_secs:.1}"),
-        driver_wait_s = format!("{wait:.1}"),
-        learner_s = format!("{:.1}", train_secs - wait),
-        wait_per_step_us = format!("{:.0}", wait * 1e6 / budget.max(1) as f64),
-        "training loop done"
-    );
-    // The online learner's own deterministic success, through the driver.
-    let mut succ = 0usize;
-    for _ in 0..cfg.eval_episodes {
-        let mut o = rl::Env::reset(&mut env, 0).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let mut ok = false;
+    let t0 = Instant::now();
+    let (sps, final_success) = {
+        let learner = m.learner.as_mut().context("no learner")?;
+        // P&C trains its active column on the observation plus the knowledge base's features.
+        let mut lateral;
+        let e: &mut dyn rl::Env = match m.kb.as_mut() {
+            Some(kb) => {
+                lateral = continual::pandc::LateralEnv::new(&mut env, kb);
+                &mut lateral
+            }
+            None => &mut env,
+        };
+        let start = learner.agent_ref().env_steps();
+        let mut obs = e.reset(0).map_err(err)?;
+        let (mut ret, mut recent) = (0.0f64, Vec::<bool>::new());
+        let mut success = false;
+        let mut next_progress = 1000u64;
+        let mut wait = Duration::ZERO;
         loop {
-            let mut a = vec![0.0f32; metaworld::ACT_DIM];
-            learner.agent().act_deterministic(&o, &mut a);
-            let st = rl::Env::step(&mut env, &a).map_err(|e| anyhow::anyhow!("{e}"))?;
-            ok |= st.success;
-            if st.truncated || st.terminated {
+            let steps = learner.agent_ref().env_steps() - start;
+            if steps >= budget {
                 break;
             }
-            o = st.obs;
+            if steps % 100 == 0 && active.cancel_requested() {
+                tracing::info!(task = %req.task, steps, "train_task canceled");
+                let message = format!("canceled after {steps} of {budget} steps");
+                return Ok((TrainTask_Result { ok: false, message, steps, ..Default::default() }, true));
+            }
+            let agent = learner.agent();
+            let a = agent.act(&obs)?;
+            let t = Instant::now();
+            let st = e.step(&a).map_err(err)?;
+            wait += t.elapsed();
+            agent.observe(&Transition {
+                obs: &obs,
+                action: &a,
+                reward: st.reward,
+                next_obs: &st.obs,
+                terminated: st.terminated,
+                truncated: st.truncated,
+            })?;
+            ret += f64::from(st.reward);
+            success |= st.success;
+            let steps = steps + 1;
+            if st.truncated || st.terminated {
+                recent.push(success);
+                if recent.len() > 20 {
+                    recent.remove(0);
+                }
+                (ret, success) = (0.0, false);
+                obs = e.reset(0).map_err(err)?;
+            } else {
+                obs = st.obs;
+            }
+            if steps >= next_progress {
+                next_progress += 1000;
+                let elapsed = t0.elapsed();
+                let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
+                let sr = recent.iter().filter(|s| **s).count() as f64 / recent.len().max(1) as f64;
+                let _ = active.publish_feedback(TrainTask_Feedback {
+                    steps,
+                    steps_per_sec: sps,
+                    success_rate: sr,
+                    episodic_return: ret,
+                });
+                let _ = io.progress.publish(Progress {
+                    header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                    node: io.me.clone(),
+                    task: req.task.clone(),
+                    steps,
+                    budget_steps: budget,
+                    steps_per_sec: sps,
+                    success_rate: sr,
+                    episodic_return: ret,
+                    metric_names: vec!["time/driver_wait_s".into(), "time/learner_s".into()],
+                    metric_values: vec![wait.as_secs_f64(), (elapsed - wait.min(elapsed)).as_secs_f64()],
+                });
+                if steps % 10_000 == 0 {
+                    tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+                }
+            }
         }
-        succ += ok as usize;
-    }
-    // Distillation data: replay states (SAC's default) or rollouts of the
-    // online policy through the driver (sampled for PPO, or deterministic:
-    // the paper's code), as the in-process runner picks them.
-    let head = learner.head();
-    let states = distill_states(learner, &cfg, &mut env, &mut rng)?;
-    io.engage(false)?;
-    let final_success = succ as f64 / cfg.eval_episodes.max(1) as f64;
-    // Bulk: the online actor, then its distillation data (states with its Gaussian).
-    let (bytes, data) = learner.with_policy(|p| -> Result<_> {
-        let d = continual::distill::DistillSet::label(p, head, states);
-        Ok((p.to_safetensors()?, d))
-    })??;
-    // Head names and a version, so a policy node can serve these weights directly (fine-tuning).
-    let heads: Vec<String> = if cfg.method == Method::Rnd { vec![req.task.clone()] } else { cfg.tasks.clone() };
-    let meta =
-        serde_json::json!({"task": req.task, "index": i, "head": head, "tasks": heads, "version": g.stats.tasks + 1})
-            .to_string();
-    let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
-    let n = data.obs.len() / metaworld::OBS_DIM;
-    let mut f = continual::store::TensorFile::default();
-    f.add("obs", vec![n, metaworld::OBS_DIM], &data.obs);
-    f.add("mean", vec![n, metaworld::ACT_DIM], &data.mean);
-    f.add("log_std", vec![n, metaworld::ACT_DIM], &data.log_std);
-    let dist = futures::executor::block_on(data_pub.send("distill/buffer", &meta, f.to_bytes()?))?;
-    if let Learner::Sac(s) = learner {
+        let train_secs = t0.elapsed().as_secs_f64();
+        let sps = budget as f64 / train_secs.max(1e-9);
+        let w = wait.as_secs_f64();
+        tracing::info!(
+            task = %req.task,
+            sps = format!("{sps:.0}"),
+            train_s = format!("{train_secs:.1}"),
+            driver_wait_s = format!("{w:.1}"),
+            learner_s = format!("{:.1}", train_secs - w),
+            wait_per_step_us = format!("{:.0}", w * 1e6 / budget.max(1) as f64),
+            "training loop done"
+        );
+        // The online learner's own deterministic success, through the driver.
+        let agent = learner.agent();
+        let r = rl::evaluate(e, &mut |o, a| agent.act_deterministic(o, a), cfg.eval_episodes, 0, max_steps)?;
+        (sps, r.success_rate)
+    };
+    let version = env.stats.tasks + 1;
+    let meta_for = |tasks: &[String]| {
+        serde_json::json!({"task": req.task, "index": i, "tasks": tasks, "version": version}).to_string()
+    };
+    let (online, dist) = if cfg.method == Method::Rnd {
+        // R&D: the distiller node distils; it gets the online actor and its
+        // states labelled with the online Gaussian (replay states, or rollouts
+        // of the online policy through the driver, as `distill.data` says).
+        let states = m.task_states(&mut env, cfg.distill.data_size, cfg.distill.data, max_steps, &mut rng)?;
+        io.engage(false)?;
+        let learner = m.learner.as_mut().context("no learner")?;
+        let head = learner.head();
+        let (bytes, data) = learner.with_policy(|p| -> Result<_> {
+            let d = continual::distill::DistillSet::label(p, head, states);
+            Ok((p.to_safetensors()?, d))
+        })??;
+        let meta = meta_for(&[req.task.clone()]);
+        let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
+        let n = data.obs.len() / metaworld::OBS_DIM;
+        let mut f = continual::store::TensorFile::default();
+        f.add("obs", vec![n, metaworld::OBS_DIM], &data.obs);
+        f.add("mean", vec![n, metaworld::ACT_DIM], &data.mean);
+        f.add("log_std", vec![n, metaworld::ACT_DIM], &data.log_std);
+        let dist = futures::executor::block_on(data_pub.send("distill/buffer", &meta, f.to_bytes()?))?;
+        (online.transfer_id, dist.transfer_id)
+    } else {
+        // The method's end-of-task step (EWC's Fisher, BC data, P&C's
+        // compression), then the deployable policy, one head per task.
+        let finish = m.finish_task(i, &mut env, max_steps, &mut rng)?;
+        io.engage(false)?;
+        tracing::info!(task = %req.task, method = cfg.method.name(), %finish, "method step");
+        let bytes = m.with_deployable(|p| p.to_safetensors())??;
+        let meta = meta_for(&cfg.tasks);
+        let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
+        (online.transfer_id, String::new())
+    };
+    if let Some(Learner::Sac(s)) = m.learner.as_mut() {
+        // The next task starts with an empty buffer anyway.
         s.buffer.clear();
     }
     g.stats.tasks += 1;
@@ -458,28 +490,8 @@ fn train_task(
         steps: budget,
         final_success_rate: final_success,
         steps_per_sec: sps,
-        online_transfer_id: online.transfer_id,
-        distill_transfer_id: dist.transfer_id,
+        online_transfer_id: online,
+        distill_transfer_id: dist,
     };
     Ok((result, false))
-}
-
-/// The states the online actor is distilled on (`distill.data`, `data_size`).
-fn distill_states(
-    learner: &mut Learner,
-    cfg: &SequenceConfig,
-    env: &mut DriverEnv<'_, '_>,
-    rng: &mut rand_chacha::ChaCha8Rng,
-) -> Result<Vec<f32>> {
-    use continual::DistillData;
-    let n = cfg.distill.data_size;
-    if cfg.distill.data == DistillData::ReplayBuffer {
-        if let Some(s) = learner.replay_states(n, rng).filter(|s| !s.is_empty()) {
-            return Ok(s);
-        }
-    }
-    let deterministic = cfg.distill.data == DistillData::ExpertRollouts;
-    let head = learner.head();
-    let mut policy = learner.policy_snapshot()?;
-    Ok(continual::learner::rollout_states(env, policy.as_mut(), head, n, deterministic, metaworld::MAX_PATH_LENGTH, rng)?)
 }

@@ -1,0 +1,289 @@
+//! The state a continual-learning method keeps across tasks, and its steps:
+//! build or switch the online learner and install the method's loss term
+//! (`prepare`), ClonEx's best-return exploration, and the end-of-task step
+//! (`finish_task`: R&D's distillation, EWC's Fisher, ClonEx/BC's cloning
+//! data, P&C's compression). Written against `rl::Env`, so the in-process
+//! runner (one env per task) and the graph's learner node (the engaged
+//! driver over DDS) run the same code.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use rl::{Agent, Env, GaussianPolicy, Transition};
+
+use crate::config::{Algo, Method, SequenceConfig};
+use crate::distill::{DistillData, DistillSet, Distiller};
+use crate::error::{Error, Result};
+use crate::expert_buffer::{ExpertBuffer, TaskStore};
+use crate::learner::{rollout_states, Learner};
+use crate::pandc::KnowledgeBase;
+use crate::regularizers::{BcRegularizer, Ewc};
+
+/// What a method keeps across tasks.
+pub struct MethodState {
+    /// The run's config.
+    pub cfg: SequenceConfig,
+    /// Environment observation width.
+    pub obs_dim: usize,
+    /// Action width.
+    pub act_dim: usize,
+    /// The online learner (rebuilt per task for R&D).
+    pub learner: Option<Learner>,
+    /// R&D's offline actor and expert buffer (in-process runs; the graph's distiller node has its own).
+    pub distiller: Option<Distiller>,
+    /// P&C's knowledge base.
+    pub kb: Option<KnowledgeBase>,
+    /// ClonEx/BC's stored states with their targets.
+    pub bc: Option<ExpertBuffer>,
+    /// EWC's penalty and the number of tasks its Fisher averages.
+    pub ewc: Option<(Ewc, usize)>,
+}
+
+impl std::fmt::Debug for MethodState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MethodState").field("method", &self.cfg.method).field("learner", &self.learner.is_some()).finish_non_exhaustive()
+    }
+}
+
+impl MethodState {
+    /// Structures that live across tasks, freshly initialised.
+    pub fn new(cfg: &SequenceConfig, obs_dim: usize, act_dim: usize) -> Result<Self> {
+        let mut m = Self { cfg: cfg.clone(), obs_dim, act_dim, learner: None, distiller: None, kb: None, bc: None, ewc: None };
+        m.init()?;
+        Ok(m)
+    }
+
+    fn init(&mut self) -> Result<()> {
+        let n = self.cfg.n_heads();
+        let seed = self.cfg.seed;
+        match self.cfg.method {
+            Method::Rnd => {
+                // The offline actor has the online actor's architecture with one head per task.
+                let offline =
+                    Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0ff1_1e)?.policy_snapshot()?;
+                let default_batch = if self.cfg.algo == Algo::Sac { 128 } else { 512 };
+                self.distiller = Some(Distiller::new(self.cfg.distill.clone(), offline, default_batch)?);
+            }
+            Method::Pandc => {
+                let Learner::Sac(s) = Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)? else {
+                    return Err(Error::Config("pandc needs SAC".into()));
+                };
+                self.kb = Some(KnowledgeBase { kb: s.actor.clone(), ewc: None });
+            }
+            Method::Clonex | Method::Bc => {
+                self.bc = Some(ExpertBuffer::new(self.obs_dim, self.act_dim, self.cfg.clonex.states_per_task));
+            }
+            Method::Finetune | Method::Ewc => {}
+        }
+        Ok(())
+    }
+
+    /// Observation width of the online learner (P&C's active column also sees the knowledge base's features).
+    pub fn learner_obs_dim(&self) -> usize {
+        match &self.kb {
+            Some(kb) => self.obs_dim + kb.feature_dim(),
+            None => self.obs_dim,
+        }
+    }
+
+    /// Builds or switches the learner for task `i` and installs the method's term.
+    pub fn prepare(&mut self, i: usize) -> Result<()> {
+        let n = self.cfg.n_heads();
+        let cfg = &self.cfg.clone();
+        if cfg.method == Method::Rnd {
+            // Reset: a fresh online actor and critic for every task.
+            self.learner =
+                Some(Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))?);
+        } else {
+            if self.learner.is_none() {
+                self.learner =
+                    Some(Learner::build(cfg, self.learner_obs_dim(), self.act_dim, n, cfg.seed.wrapping_add(1))?);
+            }
+            let l = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+            l.set_task(cfg.head(i))?;
+        }
+        let reg: Option<Box<dyn rl::PolicyRegularizer>> = match cfg.method {
+            Method::Ewc => self.ewc.as_ref().map(|(e, _)| Box::new(e.clone()) as Box<dyn rl::PolicyRegularizer>),
+            Method::Clonex | Method::Bc => self.bc.as_ref().filter(|b| !b.is_empty()).map(|b| {
+                Box::new(BcRegularizer::new(b.clone(), cfg.clonex.bc_batch_size, cfg.clonex.bc_weight))
+                    as Box<dyn rl::PolicyRegularizer>
+            }),
+            _ => None,
+        };
+        if let Some(l) = self.learner.as_mut() {
+            l.set_regularizer(reg);
+        }
+        Ok(())
+    }
+
+    /// ClonEx's best-return exploration: at the start of task i > 0, run each
+    /// previous head for an equal share of `exploration_steps` (whole
+    /// episodes, transitions go to the replay buffer), pick the head with the
+    /// best mean discounted return and start head i from it.
+    pub fn explore_best_head(
+        &mut self,
+        i: usize,
+        env: &mut dyn Env,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<serde_json::Value> {
+        let budget = self.cfg.clonex.exploration_steps;
+        let Some(Learner::Sac(sac)) = self.learner.as_mut() else { return Ok(serde_json::Value::Null) };
+        if i == 0 || budget == 0 || self.cfg.shared_head {
+            return Ok(serde_json::Value::Null);
+        }
+        let gamma = sac.cfg.gamma as f64;
+        let per_head = (budget / i as u64).max(1);
+        let mut returns = Vec::new();
+        for k in 0..i {
+            sac.task = k;
+            let (mut steps, mut total, mut episodes) = (0u64, 0.0f64, 0usize);
+            while steps < per_head {
+                let mut obs = env.reset(rng.random()).map_err(Error::Env)?;
+                let (mut ret, mut disc) = (0.0f64, 1.0f64);
+                loop {
+                    let a = sac.act(&obs)?;
+                    let s = env.step(&a).map_err(Error::Env)?;
+                    Transition {
+                        obs: &obs,
+                        action: &a,
+                        reward: s.reward,
+                        next_obs: &s.obs,
+                        terminated: s.terminated,
+                        truncated: s.truncated,
+                    }
+                    .validate(sac.actor.spec.obs_dim, sac.actor.spec.act_dim, sac.env_steps + 1)?;
+                    // Straight into the buffer: no updates with a borrowed head.
+                    sac.buffer.push(&obs, &a, s.reward, &s.obs, s.terminated);
+                    sac.env_steps += 1;
+                    steps += 1;
+                    ret += disc * s.reward as f64;
+                    disc *= gamma;
+                    obs = s.obs;
+                    if s.terminated || s.truncated {
+                        break;
+                    }
+                }
+                total += ret;
+                episodes += 1;
+            }
+            returns.push(total / episodes.max(1) as f64);
+        }
+        let best = returns.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(k, _)| k).unwrap_or(0);
+        sac.actor.copy_head(best, i);
+        sac.task = i;
+        tracing::info!(task = i, best_head = best, ?returns, "clonex best-return exploration");
+        Ok(serde_json::json!({"best_head": best, "discounted_returns": returns, "steps": per_head * i as u64}))
+    }
+
+    /// States of task i for the method's end-of-task step.
+    /// States of the current task for the method's end-of-task step: replay
+    /// states, or rollouts of the learner (sampled or deterministic) in `env`.
+    pub fn task_states(
+        &mut self,
+        env: &mut dyn Env,
+        n: usize,
+        source: DistillData,
+        max_steps: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<f32>> {
+        let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+        let (deterministic, replay) = match source {
+            DistillData::ReplayBuffer => (false, true),
+            DistillData::ExpertRollouts => (true, false),
+            DistillData::SampledRollouts => (false, false),
+        };
+        if replay {
+            if let Some(s) = learner.replay_states(n, rng) {
+                if !s.is_empty() {
+                    return Ok(s);
+                }
+            }
+        }
+        let head = learner.head();
+        let mut policy = learner.policy_snapshot()?;
+        rollout_states(env, policy.as_mut(), head, n, deterministic, max_steps, rng)
+    }
+
+    /// The method's step at the end of task `i` (distillation, Fisher,
+    /// behavioural-cloning data, P&C compression), with `env` on task `i`.
+    pub fn finish_task(
+        &mut self,
+        i: usize,
+        env: &mut dyn Env,
+        max_steps: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<serde_json::Value> {
+        let cfg = &self.cfg.clone();
+        Ok(match cfg.method {
+            Method::Finetune => serde_json::Value::Null,
+            Method::Rnd => {
+                let states = self.task_states(env, cfg.distill.data_size, cfg.distill.data, max_steps, rng)?;
+                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                let distiller = self.distiller.as_mut().ok_or_else(|| Error::State("no distiller".into()))?;
+                let head = cfg.head(i);
+                let stats = learner.with_policy(|online| -> Result<_> {
+                    let data = DistillSet::label(online, 0, states);
+                    distiller.distill(online, 0, i, head, &data, rng)
+                })??;
+                tracing::info!(task = i, ?stats, "distilled");
+                serde_json::to_value(stats)?
+            }
+            Method::Ewc => {
+                let source =
+                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                let states = self.task_states(env, cfg.ewc.fisher_states, source, max_steps, rng)?;
+                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                let f_new = learner.fisher(&states, cfg.ewc.fisher_batch, rng)?;
+                let anchor = learner.policy_snapshot()?.params().to_vec();
+                // Fisher averaged over the tasks so far; anchor = parameters after the last task.
+                let (fisher, tasks) = match self.ewc.take() {
+                    Some((e, k)) => {
+                        let f = e.fisher.iter().zip(&f_new).map(|(a, b)| (a * k as f32 + b) / (k + 1) as f32).collect();
+                        (f, k + 1)
+                    }
+                    None => (f_new, 1),
+                };
+                let mean_f = fisher.iter().map(|x: &f32| f64::from(*x)).sum::<f64>() / fisher.len().max(1) as f64;
+                self.ewc = Some((Ewc { fisher, anchor, coefficient: cfg.ewc.coefficient }, tasks));
+                serde_json::json!({"fisher_states": states.len() / self.obs_dim, "mean_fisher": mean_f})
+            }
+            Method::Clonex | Method::Bc => {
+                let source =
+                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                let states = self.task_states(env, cfg.clonex.states_per_task, source, max_steps, rng)?;
+                let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                let head = learner.head();
+                let data = learner.with_policy(|p| DistillSet::label(p, head, states))?;
+                let n = data.obs.len() / self.obs_dim;
+                let bc = self.bc.as_mut().ok_or_else(|| Error::State("no BC buffer".into()))?;
+                bc.insert(TaskStore { task: i, head, obs: data.obs, mean: data.mean, log_std: data.log_std })?;
+                serde_json::json!({"bc_states": n})
+            }
+            Method::Pandc => {
+                let Some(Learner::Sac(active)) = self.learner.as_mut() else {
+                    return Err(Error::State("pandc: no active column".into()));
+                };
+                let kb = self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?;
+                let st = kb.compress(active, cfg.head(i), &cfg.pandc, rng)?;
+                tracing::info!(task = i, ?st, "compressed");
+                serde_json::to_value(st)?
+            }
+        })
+    }
+
+    /// Runs `f` on the deployable policy: the offline actor (R&D), the
+    /// knowledge base (P&C), or a snapshot of the learner (the others);
+    /// head j serves task j.
+    pub fn with_deployable<R>(&mut self, f: impl FnOnce(&mut dyn GaussianPolicy) -> R) -> Result<R> {
+        let mut snapshot;
+        let policy: &mut dyn GaussianPolicy = match self.cfg.method {
+            Method::Rnd => self.distiller.as_mut().ok_or_else(|| Error::State("no distiller".into()))?.offline.as_mut(),
+            Method::Pandc => &mut self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?.kb,
+            _ => {
+                snapshot = self.learner.as_ref().ok_or_else(|| Error::State("no learner".into()))?.policy_snapshot()?;
+                snapshot.as_mut()
+            }
+        };
+        Ok(f(policy))
+    }
+}
