@@ -264,7 +264,13 @@ fn replaying_a_recording_into_the_policy_node_reproduces_its_actions() -> Result
             None => differ.push(format!("{k:?}: no action on replay")),
         }
     }
-    ensure!(differ.is_empty(), "{} of {} actions not reproduced: {:?}", differ.len(), acts.len(), &differ[..differ.len().min(5)]);
+    ensure!(
+        differ.is_empty(),
+        "{} of {} actions not reproduced: {:?}",
+        differ.len(),
+        acts.len(),
+        &differ[..differ.len().min(5)]
+    );
     println!("{} recorded actions reproduced exactly", acts.len());
     Ok(())
 }

@@ -41,14 +41,18 @@ pub struct MethodState {
 
 impl std::fmt::Debug for MethodState {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MethodState").field("method", &self.cfg.method).field("learner", &self.learner.is_some()).finish_non_exhaustive()
+        f.debug_struct("MethodState")
+            .field("method", &self.cfg.method)
+            .field("learner", &self.learner.is_some())
+            .finish_non_exhaustive()
     }
 }
 
 impl MethodState {
     /// Structures that live across tasks, freshly initialised.
     pub fn new(cfg: &SequenceConfig, obs_dim: usize, act_dim: usize) -> Result<Self> {
-        let mut m = Self { cfg: cfg.clone(), obs_dim, act_dim, learner: None, distiller: None, kb: None, bc: None, ewc: None };
+        let mut m =
+            Self { cfg: cfg.clone(), obs_dim, act_dim, learner: None, distiller: None, kb: None, bc: None, ewc: None };
         m.init()?;
         Ok(m)
     }

@@ -255,10 +255,6 @@ impl Run<'_> {
 }
 
 impl Run<'_> {
-
-
-
-
     /// Success of the deployable policy (offline actor, knowledge base, or the
     /// learner itself) on every task, head j for task j.
     fn eval_all(&mut self) -> Result<Vec<f64>> {
@@ -426,8 +422,6 @@ impl Run<'_> {
         }
         self.logs.line(false, &serde_json::Value::Object(obj))
     }
-
-
 
     fn save_checkpoint(&mut self, dir: &Path) -> Result<()> {
         let tmp = dir.with_extension("partial");

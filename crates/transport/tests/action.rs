@@ -159,7 +159,10 @@ fn goals_feedback_results_rejection_and_cancel() {
         assert_in_order(&fb, 5);
         let r = client.result(&g, WAIT).await.unwrap();
         assert_eq!(r.status, GoalEndStatus::Succeeded);
-        assert_eq!(r.result, Res { ok: true, message: "push seed 7".into(), steps: 5, final_success_rate: 0.75, ..Default::default() });
+        assert_eq!(
+            r.result,
+            Res { ok: true, message: "push seed 7".into(), steps: 5, final_success_rate: 0.75, ..Default::default() }
+        );
         // Asked again after the end: the server kept it.
         assert_eq!(client.result(&g, WAIT).await.unwrap(), r);
         // Cancelling an ended goal is refused.

@@ -17,12 +17,12 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use continual::runner::{write_results, EvalPoint, RunReport, RunnerState};
 use continual::Method;
+use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
 use crl_msgs::crl_msgs::msg::{Observation, Results};
 use crl_msgs::crl_msgs::srv::{
     Act_Request, Act_Response, Distill_Request, Distill_Response, Engage_Request, Engage_Response, Reset_Request,
     Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
-use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
 use transport::runtime::{stamp, Shutdown};
 use transport::{names, qos, Client, Node, RosArgs};
 

@@ -85,7 +85,9 @@ pub fn run(c: BenchCommand) -> Result<()> {
 fn train_sps(dir: &Path) -> Result<f64> {
     let p = dir.join("R.json");
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).with_context(|| p.display().to_string())?)?;
-    v["task_reports"][0]["train_steps_per_sec"].as_f64().with_context(|| format!("{}: no train_steps_per_sec", p.display()))
+    v["task_reports"][0]["train_steps_per_sec"]
+        .as_f64()
+        .with_context(|| format!("{}: no train_steps_per_sec", p.display()))
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -118,7 +120,8 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
     }
     let tmp = tempfile::tempdir()?;
     let shutdown = Shutdown::on_signals()?;
-    let variants: &[&str] = if a.no_recorder { &["inprocess", "graph"] } else { &["inprocess", "graph", "graph+recorder"] };
+    let variants: &[&str] =
+        if a.no_recorder { &["inprocess", "graph"] } else { &["inprocess", "graph", "graph+recorder"] };
     let mut sps: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let mut recorded_messages = Vec::new();
     for r in 0..a.repeats {

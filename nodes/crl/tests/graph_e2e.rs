@@ -153,7 +153,9 @@ fn graph_runs_the_baselines() {
     ];
     for (k, (method, yaml)) in extra.iter().enumerate() {
         let cfg = dir.path().join(format!("{method}.yaml"));
-        let text = base.replace("method: rnd", &format!("method: {method}")).replace("name: e2e-tiny", &format!("name: e2e-{method}"));
+        let text = base
+            .replace("method: rnd", &format!("method: {method}"))
+            .replace("name: e2e-tiny", &format!("name: e2e-{method}"));
         std::fs::write(&cfg, format!("{text}{yaml}")).unwrap();
         let out = dir.path().join(method);
         let o = crl_with("run", cfg.to_str().unwrap(), &out, 186 + k as u16);

@@ -33,8 +33,8 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use continual::learner::Learner;
 use continual::{Method, MethodState, SequenceConfig};
-use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
 use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
+use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
 use crl_msgs::crl_msgs::srv::{
     Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
@@ -193,7 +193,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     node.params().check_known(&["config", transport::node::SERVICE_MAPPING_PARAM])?;
     let cfg = load_config(&node)?;
     if cfg.shared_head {
-        bail!("shared_head: the policy node serves one head per task; run shared-head configs in-process (crl sequence)");
+        bail!(
+            "shared_head: the policy node serves one head per task; run shared-head configs in-process (crl sequence)"
+        );
     }
     let me = node.fully_qualified_name();
     let obs = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
@@ -210,9 +212,14 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     let online_pub = BulkSender::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkSenderConfig::default())?;
     let data_pub = BulkSender::new(&mut node, names::LEARNER_DISTILL_DATA, BulkSenderConfig::default())?;
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::LEARNER_SWITCH_TASK)?;
-    let train = node.action_server::<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>(names::LEARNER_TRAIN_TASK)?;
-    let state =
-        Mutex::new(LearnerState { m: MethodState::new(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?, cfg: cfg.clone(), task: None, stats: LearnerStats::default() });
+    let train =
+        node.action_server::<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>(names::LEARNER_TRAIN_TASK)?;
+    let state = Mutex::new(LearnerState {
+        m: MethodState::new(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?,
+        cfg: cfg.clone(),
+        task: None,
+        stats: LearnerStats::default(),
+    });
     tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, "learner ready");
     std::thread::scope(|s| {
         s.spawn(|| {
@@ -234,9 +241,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
             })
         });
         while !shutdown.is_set() {
-            let Some(new) =
-                futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(300), train.next_goal()))
-            else {
+            let Some(new) = futures::executor::block_on(transport::node::with_timeout(
+                Duration::from_millis(300),
+                train.next_goal(),
+            )) else {
                 continue;
             };
             let new = match new {
@@ -298,7 +306,11 @@ fn switch_task(g: &mut LearnerState, req: &SwitchTask_Request) -> Result<String>
     g.m.prepare(i)?;
     g.task = Some(i);
     let head = g.m.learner.as_ref().map(|l| l.head()).unwrap_or(0);
-    Ok(format!("task {} (index {i}), head {head}, reset {}", req.task, req.reset_networks || g.cfg.method == Method::Rnd))
+    Ok(format!(
+        "task {} (index {i}), head {head}, reset {}",
+        req.task,
+        req.reset_networks || g.cfg.method == Method::Rnd
+    ))
 }
 
 /// Why a goal cannot run now (it is then rejected).

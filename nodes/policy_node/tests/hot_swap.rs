@@ -81,8 +81,12 @@ fn bad_weights_are_refused_while_the_old_policy_keeps_serving() {
             }
         });
         let call = || {
-            act.call_idempotent(Act_Request { task: "reach".into(), observation: obs.clone() }, Duration::from_secs(5), 3)
-                .expect("policy/act answers")
+            act.call_idempotent(
+                Act_Request { task: "reach".into(), observation: obs.clone() },
+                Duration::from_secs(5),
+                3,
+            )
+            .expect("policy/act answers")
         };
         let send = |bytes: Vec<u8>, metadata: &str| {
             futures::executor::block_on(sender.send("weights/safetensors", metadata, bytes)).expect("sent");

@@ -224,7 +224,11 @@ fn record_mix(domain: u16, params: &[String]) -> Result<(recorder_node::Recorder
     let args = ros_args(params)?;
     let shutdown = Shutdown::new();
     let counts = Counts::default();
-    let options = recorder_node::Options { domain_id: Some(domain), received_by_topic: Some(counts.clone()), ..Default::default() };
+    let options = recorder_node::Options {
+        domain_id: Some(domain),
+        received_by_topic: Some(counts.clone()),
+        ..Default::default()
+    };
     std::thread::scope(|s| {
         let sd = shutdown.clone();
         let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
