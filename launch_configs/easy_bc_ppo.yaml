@@ -1,0 +1,8 @@
+# The paper's Easy sequence with bc on PPO (Table 1's PPO column; 3M steps per task).
+name: easy_bc_ppo
+set: easy
+method: bc
+algo: ppo
+steps_per_task: 3000000
+seed: 0
+eval_episodes: 50

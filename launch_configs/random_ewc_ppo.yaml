@@ -1,0 +1,8 @@
+# The paper's Random sequence with ewc on PPO (Table 1's PPO column; 3M steps per task).
+name: random_ewc_ppo
+set: random
+method: ewc
+algo: ppo
+steps_per_task: 3000000
+seed: 0
+eval_episodes: 50
