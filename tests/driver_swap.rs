@@ -20,10 +20,10 @@ use crl_msgs::crl_msgs::msg::Observation;
 use crl_msgs::crl_msgs::srv::{
     Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
-use crl_tests::{floats, json_lines, max_abs_diff, ref_venv, repo_root, run_python};
+use crl_tests::{floats, json_lines, max_abs_diff, ref_venv, repo_root, run_python, Reap, Stop};
 use futures::executor::block_on;
 use std::io::BufRead;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use transport::node::with_timeout;
 use transport::runtime::Shutdown;
@@ -34,21 +34,6 @@ const TASKS: [&str; 3] = ["reach", "push", "button-press"];
 /// MT1 train goals per task.
 const GOALS: usize = 2;
 const MAX_STEPS: u32 = 500;
-
-struct Reap(Child);
-impl Drop for Reap {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-struct Stop(Shutdown);
-impl Drop for Stop {
-    fn drop(&mut self) {
-        self.0.trigger();
-    }
-}
 
 /// The orchestrator: what a coordinator would hold.
 struct Orchestrator {

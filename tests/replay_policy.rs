@@ -194,13 +194,7 @@ fn replay(mcap: &Path, weights: &str, want: &BTreeMap<Key, Vec<f64>>) -> Result<
                     })
                 });
                 // The stand-in stops however this scope ends.
-                struct StopOnDrop(Shutdown);
-                impl Drop for StopOnDrop {
-                    fn drop(&mut self) {
-                        self.0.trigger();
-                    }
-                }
-                let _stop = StopOnDrop(driver_stop.clone());
+                let _stop = crl_tests::Stop(driver_stop.clone());
                 engage(&node, &policy_engage)?;
                 let mut player = Node::new("replay_player", &RosArgs::default(), None)?;
                 let mut sink = recorder_node::replay::DdsSink::new(&mut player, recorder_node::replay::DEFAULT_DEPTH);

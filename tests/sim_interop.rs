@@ -12,8 +12,8 @@
 //! from `ROS_DOMAIN_ID`, so this binary sets it once, before any node starts.
 
 use anyhow::{bail, Context, Result};
-use crl_tests::{json_lines, ref_venv, repo_root, run_python};
-use std::process::{Child, Command, Stdio};
+use crl_tests::{json_lines, ref_venv, repo_root, run_python, Reap, Stop};
+use std::process::{Command, Stdio};
 use std::time::Instant;
 use transport::runtime::Shutdown;
 use transport::RosArgs;
@@ -23,23 +23,6 @@ const PY_DRIVER_DOMAIN: u16 = 151;
 
 const ARM_JOINTS: [&str; 9] =
     ["right_j0", "right_j1", "right_j2", "right_j3", "right_j4", "right_j5", "right_j6", "r_close", "l_close"];
-
-/// Kills the child when dropped, so a failing test leaves no peer behind.
-struct Reap(Child);
-impl Drop for Reap {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Stops a node thread when dropped (also when an assertion fails first).
-struct Stop(Shutdown);
-impl Drop for Stop {
-    fn drop(&mut self) {
-        self.0.trigger();
-    }
-}
 
 /// What the probe reports; the checks every driver must pass.
 fn check_probe(out: &str) -> Result<serde_json::Value> {

@@ -5,7 +5,7 @@
 
 use anyhow::{bail, Context, Result};
 use crl_msgs::crl_msgs::{msg, srv};
-use crl_tests::{json_lines, ref_venv, repo_root, run_python};
+use crl_tests::{json_lines, ref_venv, repo_root, run_python, Reap};
 use futures::executor::block_on;
 use futures::future::{self, Either};
 use std::process::{Child, Command, Stdio};
@@ -29,15 +29,6 @@ fn spawn_peer(args: &[&str]) -> Result<Child> {
         .stderr(Stdio::piped())
         .spawn()
         .with_context(|| format!("starting {PEER}"))
-}
-
-/// Kills the child when dropped, so a failing test leaves no peer behind.
-struct Reap(Child);
-impl Drop for Reap {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 fn known_values(o: &serde_json::Value) {

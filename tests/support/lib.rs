@@ -4,7 +4,29 @@
 
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Child, Command};
+use transport::runtime::Shutdown;
+
+/// Kills the child when dropped, so a failing test leaves no peer behind.
+#[derive(Debug)]
+pub struct Reap(pub Child);
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Stops node threads when dropped (also when an assertion fails first).
+#[derive(Debug)]
+pub struct Stop(pub Shutdown);
+
+impl Drop for Stop {
+    fn drop(&mut self) {
+        self.0.trigger();
+    }
+}
 
 /// The reference venv, where `scripts/setup.sh` puts it: `$CRL_REF_VENV`, else
 /// `$XDG_CACHE_HOME/crl/ref-venv`, else `~/.cache/crl/ref-venv`.
