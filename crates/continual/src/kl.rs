@@ -7,8 +7,8 @@
 
 /// KL(p || q) for one action dimension.
 pub fn kl_1d(m_p: f32, ls_p: f32, m_q: f32, ls_q: f32) -> f32 {
-    let var_p = (2.0 * ls_p).exp();
-    let inv_var_q = (-2.0 * ls_q).exp();
+    let var_p = rl::math::exp(2.0 * ls_p);
+    let inv_var_q = rl::math::exp(-2.0 * ls_q);
     let d = m_p - m_q;
     ls_q - ls_p + 0.5 * (var_p + d * d) * inv_var_q - 0.5
 }
@@ -50,16 +50,16 @@ pub fn kl_loss_grad(
         match dir {
             Direction::Forward => {
                 // KL(t || x) = l - l_t + (s_t^2 + d^2) / (2 s^2) - 1/2
-                let inv_var = (-2.0 * l).exp();
-                let num = (2.0 * l_t).exp() + d * d;
+                let inv_var = rl::math::exp(-2.0 * l);
+                let num = rl::math::exp(2.0 * l_t) + d * d;
                 loss += f64::from(l - l_t + 0.5 * num * inv_var - 0.5);
                 dm[k] = scale * inv_b * d * inv_var;
                 dls[k] = scale * inv_b * (1.0 - num * inv_var);
             }
             Direction::Reverse => {
                 // KL(x || t) = l_t - l + (s^2 + d^2) / (2 s_t^2) - 1/2
-                let inv_var_t = (-2.0 * l_t).exp();
-                let var = (2.0 * l).exp();
+                let inv_var_t = rl::math::exp(-2.0 * l_t);
+                let var = rl::math::exp(2.0 * l);
                 loss += f64::from(l_t - l + 0.5 * (var + d * d) * inv_var_t - 0.5);
                 dm[k] = scale * inv_b * d * inv_var_t;
                 dls[k] = scale * inv_b * (var * inv_var_t - 1.0);

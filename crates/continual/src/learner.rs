@@ -4,7 +4,7 @@
 
 use rand::seq::index::sample;
 use rand::Rng;
-use rand_distr::StandardNormal;
+use rl::math::StandardNormal;
 
 use rl::{Activation, Agent, GaussianPolicy, MlpConfig, PolicyRegularizer, Ppo, Sac, Squash};
 
@@ -188,9 +188,9 @@ pub fn rollout_states(
                 let (m, ls) = policy.gaussian(&obs, 1, head);
                 for j in 0..action.len() {
                     let e: f32 = rng.sample(StandardNormal);
-                    let u = m[j] + ls[j].exp() * e;
+                    let u = m[j] + rl::math::exp(ls[j]) * e;
                     action[j] = match squash {
-                        Squash::Tanh => u.tanh(),
+                        Squash::Tanh => rl::math::tanh(u),
                         Squash::Clip => u.clamp(-1.0, 1.0),
                     };
                 }

@@ -161,8 +161,8 @@ pub fn loglik_fisher(
         let mut dm = vec![0.0f32; m.len()];
         let mut dls = vec![0.0f32; m.len()];
         for k in 0..m.len() {
-            let z: f32 = rng.sample(rand_distr::StandardNormal);
-            dm[k] = -z * (-ls[k]).exp() / b as f32;
+            let z: f32 = rng.sample(rl::math::StandardNormal);
+            dm[k] = -z * rl::math::exp(-ls[k]) / b as f32;
             dls[k] = (1.0 - z * z) / b as f32;
         }
         g.fill(0.0);
@@ -204,8 +204,8 @@ mod tests {
         actor.params.fill(0.0);
         // head.b = [mean0, mean1, log_std0, log_std1]; set log_std = ln 0.5 -> sigma^2 = 0.25.
         let nb = actor.params.len();
-        actor.params[nb - 2] = 0.5f32.ln();
-        actor.params[nb - 1] = 0.5f32.ln();
+        actor.params[nb - 2] = rl::math::ln(0.5);
+        actor.params[nb - 1] = rl::math::ln(0.5);
         let states = vec![0.0f32; 40_000];
         let f = loglik_fisher(&mut actor, &states, 0, 1, &mut rng);
         // Mean entries: E[(z/s)^2] = 1/s^2 = 4. Log-std entries: E[(1 - z^2)^2] = 2.

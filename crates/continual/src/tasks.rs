@@ -82,21 +82,41 @@ impl TaskSet for MetaWorldTasks {
     }
 }
 
-/// The built-in toy tasks for tests and smoke runs: a 2-D point mass that
-/// does not observe its goal but a task cue (`[x, y, cue, 0]`): `toy-a`
-/// (goal (0.6, 0.6), cue +1), `toy-b` (goal (-0.6, -0.6), cue -1), `toy-c`
-/// (goal (0.6, -0.6), cue 0). One policy can solve all of them by reading the
-/// cue, but positions alone call for opposite actions, so a policy trained on
-/// toy-b alone (fine-tuning with a shared head) overwrites toy-a.
+/// The built-in toy tasks for tests and smoke runs, on a 2-D point mass
+/// that does not observe its goal.
+///
+/// - `toy-a` (goal (0.6, 0.6), cue +1), `toy-b` (goal (-0.6, -0.6), cue -1),
+///   `toy-c` (goal (0.6, -0.6), cue 0): the observation is `[x, y, cue, 0]`,
+///   so one policy can solve all of them by reading the cue.
+/// - `conflict-a` (goal (0.6, 0.6)) and `conflict-b` (goal (-0.6, -0.6)):
+///   the SAME observation `[x, y, 0, 0]` in both, and a horizon (12 steps,
+///   start in [-0.2, 0.2]^2, at most 0.1 per axis per step) too short to pass
+///   both goals in one episode (that needs at least 3 + 10 steps). A policy
+///   of the observation alone (one shared head) therefore succeeds on at most
+///   one of the two from any start: after learning `conflict-b` it fails
+///   `conflict-a` by construction, not by chance. Telling them apart needs
+///   the task identity (a head per task).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct ToyTasks;
 
+/// Goal, cue, horizon and start range of a toy task.
+struct ToySpec {
+    goal: [f32; 2],
+    cue: f32,
+    horizon: usize,
+    start_range: f32,
+}
+
 impl ToyTasks {
-    fn goal(name: &str) -> Option<([f32; 2], f32)> {
+    fn spec(name: &str) -> Option<ToySpec> {
+        let cued = |goal, cue| ToySpec { goal, cue, horizon: 30, start_range: 0.3 };
+        let conflict = |goal| ToySpec { goal, cue: 0.0, horizon: 12, start_range: 0.2 };
         match name {
-            "toy-a" => Some(([0.6, 0.6], 1.0)),
-            "toy-b" => Some(([-0.6, -0.6], -1.0)),
-            "toy-c" => Some(([0.6, -0.6], 0.0)),
+            "toy-a" => Some(cued([0.6, 0.6], 1.0)),
+            "toy-b" => Some(cued([-0.6, -0.6], -1.0)),
+            "toy-c" => Some(cued([0.6, -0.6], 0.0)),
+            "conflict-a" => Some(conflict([0.6, 0.6])),
+            "conflict-b" => Some(conflict([-0.6, -0.6])),
             _ => None,
         }
     }
@@ -104,20 +124,20 @@ impl ToyTasks {
 
 impl TaskSet for ToyTasks {
     fn known_tasks(&self) -> Vec<String> {
-        vec!["toy-a".into(), "toy-b".into(), "toy-c".into()]
+        ["toy-a", "toy-b", "toy-c", "conflict-a", "conflict-b"].iter().map(|s| s.to_string()).collect()
     }
     fn make(&self, name: &str, _seed: u64) -> Result<Box<dyn rl::Env>> {
         self.check(name)?;
-        let (goal, task_cue) = Self::goal(name).ok_or_else(|| Error::Config(format!("toy task {name}")))?;
+        let t = Self::spec(name).ok_or_else(|| Error::Config(format!("toy task {name}")))?;
         Ok(Box::new(rl::PointMass::new(rl::PointMassConfig {
-            goal,
-            horizon: 30,
+            goal: t.goal,
+            horizon: t.horizon,
             success_radius: 0.15,
             max_step: 0.1,
-            start_range: 0.3,
+            start_range: t.start_range,
             terminate_on_success: false,
             observe_goal: false,
-            task_cue,
+            task_cue: t.cue,
         })))
     }
     fn max_episode_steps(&self) -> usize {

@@ -29,27 +29,55 @@ fn toy_config(method: Method) -> SequenceConfig {
     c
 }
 
-/// Fine-tuning measurably forgets toy-a after learning toy-b; R&D keeps it.
-/// Would fail if distillation or the expert-buffer BC term were broken.
+/// Seeds every behavioural claim below is checked on: a claim must hold on
+/// each (or on their mean, where stated), so no test rests on one lucky seed.
+const SEEDS: [u64; 3] = [1, 2, 3];
+
+fn with_seed(mut c: SequenceConfig, seed: u64) -> SequenceConfig {
+    c.seed = seed;
+    c
+}
+
+/// Fine-tuning one shared head through `conflict-a` -> `conflict-b` forgets
+/// by construction: the two tasks show the same observations and no episode
+/// can pass both goals (see `ToyTasks`), so once the policy solves b from a
+/// start it fails a from that start. The test checks the premise (both tasks
+/// learned, R[1][0] + R[1][1] <= 1 on the shared evaluation starts), then the
+/// forgetting that follows from it.
 #[test]
-fn finetune_forgets_and_rnd_does_not() {
+fn finetune_forgets_by_construction() {
     let dir = tempfile::tempdir().unwrap();
-    let ft = run_sequence(&toy_config(Method::Finetune), &ToyTasks, &RunOptions::new(dir.path().join("ft"))).unwrap();
-    let rnd = run_sequence(&toy_config(Method::Rnd), &ToyTasks, &RunOptions::new(dir.path().join("rnd"))).unwrap();
-    eprintln!("finetune R = {:?}\nrnd R = {:?}", ft.r, rnd.r);
-    eprintln!("finetune {:?}\nrnd {:?}", ft.summary, rnd.summary);
-    // Both learned each task when it was current.
-    assert!(ft.r[0][0] >= 0.8 && ft.r[1][1] >= 0.8, "finetune did not learn: {:?}", ft.r);
-    assert!(rnd.r[0][0] >= 0.8 && rnd.r[1][1] >= 0.8, "rnd did not learn: {:?}", rnd.r);
-    // Fine-tuning forgets toy-a ...
-    let f_ft = ft.summary.forgetting.unwrap();
-    assert!(f_ft >= 0.5, "fine-tuning forgetting {f_ft}");
-    // ... R&D does not.
-    let f_rnd = rnd.summary.forgetting.unwrap();
-    assert!(f_rnd <= 0.1, "R&D forgetting {f_rnd}");
-    assert!(rnd.r[1][0] >= 0.8);
-    // R&D's own online learners give R_single, so NT is defined.
-    assert!(rnd.summary.negative_transfer.unwrap().abs() <= 0.2);
+    for seed in SEEDS {
+        let mut c = toy_config(Method::Finetune);
+        c.tasks = vec!["conflict-a".into(), "conflict-b".into()];
+        c.steps_per_task = 10_000;
+        let ft = run_sequence(&with_seed(c, seed), &ToyTasks, &RunOptions::new(dir.path().join(format!("ft{seed}"))))
+            .unwrap();
+        eprintln!("seed {seed}: finetune R = {:?}", ft.r);
+        assert!(ft.r[0][0] >= 0.8 && ft.r[1][1] >= 0.8, "seed {seed}: finetune did not learn: {:?}", ft.r);
+        assert!(ft.r[1][0] + ft.r[1][1] <= 1.0 + 1e-9, "seed {seed}: both conflict tasks solved: {:?}", ft.r);
+        let f = ft.summary.forgetting.unwrap();
+        assert!(f >= 0.6, "seed {seed}: fine-tuning forgetting {f}");
+    }
+}
+
+/// R&D keeps `toy-a` while learning `toy-b` through one shared head, on
+/// every seed: distillation plus the expert-buffer BC term on toy-a's states.
+/// Would fail if distillation or the BC term were broken.
+#[test]
+fn rnd_does_not_forget() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in SEEDS {
+        let out = dir.path().join(format!("rnd{seed}"));
+        let rnd = run_sequence(&with_seed(toy_config(Method::Rnd), seed), &ToyTasks, &RunOptions::new(&out)).unwrap();
+        eprintln!("seed {seed}: rnd R = {:?} {:?}", rnd.r, rnd.summary);
+        assert!(rnd.r[0][0] >= 0.8 && rnd.r[1][1] >= 0.8, "seed {seed}: rnd did not learn: {:?}", rnd.r);
+        let f_rnd = rnd.summary.forgetting.unwrap();
+        assert!(f_rnd <= 0.1, "seed {seed}: R&D forgetting {f_rnd}");
+        assert!(rnd.r[1][0] >= 0.8);
+        // R&D's own online learners give R_single, so NT is defined.
+        assert!(rnd.summary.negative_transfer.unwrap().abs() <= 0.2);
+    }
     for f in [
         "config.json",
         "run.json",
@@ -62,23 +90,53 @@ fn finetune_forgets_and_rnd_does_not() {
         "success_curves.png",
         "R.png",
     ] {
-        assert!(dir.path().join("rnd").join(f).exists(), "{f} missing");
+        assert!(dir.path().join("rnd1").join(f).exists(), "{f} missing");
     }
-    let csv = std::fs::read_to_string(dir.path().join("rnd/R.csv")).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("rnd1/R.csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "{csv}");
 }
 
-/// The same R&D run without the expert-buffer BC term forgets toy-a: the
-/// term, not luck, is what keeps it.
+/// The same R&D runs without the expert-buffer BC term forget toy-a (mean
+/// over the seeds): the term, not luck, is what keeps it.
 #[test]
 fn rnd_without_bc_forgets() {
     let dir = tempfile::tempdir().unwrap();
-    let mut c = toy_config(Method::Rnd);
-    c.distill.bc_weight = 0.0;
-    let r = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path())).unwrap();
-    eprintln!("rnd without BC: R = {:?}", r.r);
-    assert!(r.r[0][0] >= 0.8 && r.r[1][1] >= 0.8, "{:?}", r.r);
-    assert!(r.summary.forgetting.unwrap() >= 0.5, "forgetting {:?}", r.summary.forgetting);
+    let mut total = 0.0;
+    for seed in SEEDS {
+        let mut c = with_seed(toy_config(Method::Rnd), seed);
+        c.distill.bc_weight = 0.0;
+        let r = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join(format!("s{seed}")))).unwrap();
+        eprintln!("seed {seed}: rnd without BC: R = {:?}", r.r);
+        assert!(r.r[0][0] >= 0.8 && r.r[1][1] >= 0.8, "seed {seed}: {:?}", r.r);
+        total += r.summary.forgetting.unwrap();
+    }
+    let mean = total / SEEDS.len() as f64;
+    assert!(mean >= 0.5, "mean forgetting without BC {mean}");
+}
+
+/// Golden digest of a fixed 2-task R&D sequence (issue 11): the offline
+/// actor's bytes and the R matrix are the same on every machine. Regenerate
+/// after an intended numeric change with
+///   CRL_GOLDEN_PRINT=1 cargo test -p continual --release --test toy golden -- --nocapture
+/// (see crates/rl/tests/golden.rs for the rules).
+#[test]
+fn golden_two_task_sequence() {
+    use sha2::{Digest, Sha256};
+    const OFFLINE_SHA256: &str = "a55512ab2e9986da81329beca92e348b33c4c2b22093f43e8f60f12f6068bdaa";
+    const R: [[f64; 2]; 2] = [[1.0, 0.0], [1.0, 1.0]];
+    let dir = tempfile::tempdir().unwrap();
+    let r = run_sequence(&toy_config(Method::Rnd), &ToyTasks, &RunOptions::new(dir.path())).unwrap();
+    let bytes = std::fs::read(dir.path().join("checkpoint/offline.safetensors")).unwrap();
+    let digest: String = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+    if std::env::var_os("CRL_GOLDEN_PRINT").is_some() {
+        println!("    const OFFLINE_SHA256: &str = {digest:?};\n    const R: [[f64; 2]; 2] = {:?};", r.r);
+    }
+    let got: Vec<Vec<f64>> = r.r.clone();
+    assert_eq!(
+        (digest.as_str(), got),
+        (OFFLINE_SHA256, R.iter().map(|row| row.to_vec()).collect::<Vec<_>>()),
+        "golden two-task sequence differs (regenerate only after an intended numeric change)"
+    );
 }
 
 /// A run stopped after the first task and resumed gives the same R, the same

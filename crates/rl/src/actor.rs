@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
+use crate::math::StandardNormal;
 use rand::Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::linalg::{resize, softplus};
@@ -125,8 +125,8 @@ impl Actor {
             for j in 0..a {
                 let k = r * a + j;
                 let ls = self.log_std[k];
-                let u = self.mean[k] + ls.exp() * eps[k];
-                out.action[k] = u.tanh();
+                let u = self.mean[k] + crate::math::exp(ls) * eps[k];
+                out.action[k] = crate::math::tanh(u);
                 // log(1 - tanh(u)^2), stable form.
                 let corr = 2.0 * (LN_2 - u - softplus(-2.0 * u));
                 lp += -0.5 * eps[k] * eps[k] - ls - HALF_LN_2PI - corr;
@@ -146,7 +146,7 @@ impl Actor {
     pub fn act_deterministic(&mut self, obs: &[f32], head: usize, action: &mut [f32]) {
         self.net.forward(&self.params, obs, 1, head, &mut self.tape);
         for (a, m) in action.iter_mut().zip(&self.tape.out[..self.spec.act_dim]) {
-            *a = m.tanh();
+            *a = crate::math::tanh(*m);
         }
     }
 

@@ -12,6 +12,7 @@ pub mod env;
 pub mod error;
 pub mod eval;
 pub mod linalg;
+pub mod math;
 pub mod nn;
 pub mod optim;
 pub mod policy;

@@ -59,7 +59,7 @@ pub trait GaussianPolicy: std::fmt::Debug + Send {
         let (mean, _) = self.gaussian(obs, 1, head);
         for (a, m) in out.iter_mut().zip(mean) {
             *a = match squash {
-                Squash::Tanh => m.tanh(),
+                Squash::Tanh => crate::math::tanh(*m),
                 Squash::Clip => m.clamp(-1.0, 1.0),
             };
         }

@@ -4,10 +4,10 @@
 
 use std::collections::BTreeMap;
 
+use crate::math::StandardNormal;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{check_finite, check_len, Agent, Metrics, RngState, Transition};
@@ -241,11 +241,11 @@ impl Ppo {
                 for r in 0..b {
                     let mut lp = 0.0f32;
                     for j in 0..a {
-                        let z = (act[r * a + j] - self.tp.out[r * a + j]) * (-ls[j]).exp();
+                        let z = (act[r * a + j] - self.tp.out[r * a + j]) * crate::math::exp(-ls[j]);
                         lp += -0.5 * z * z - ls[j] - HALF_LN_2PI;
                     }
                     let log_ratio = lp - lp_old[r];
-                    let ratio = log_ratio.exp();
+                    let ratio = crate::math::exp(log_ratio);
                     sum_kl += ((ratio - 1.0) - log_ratio) as f64;
                     let c = self.cfg.clip_coef;
                     let unclipped = -adv[r] * ratio;
@@ -257,7 +257,7 @@ impl Ppo {
                     // d loss / d logp: the max picks the unclipped branch, or the clipped one (constant).
                     let dlp = if unclipped >= clipped { -adv[r] * ratio * inv_b } else { 0.0 };
                     for j in 0..a {
-                        let isd = (-ls[j]).exp();
+                        let isd = crate::math::exp(-ls[j]);
                         let z = (act[r * a + j] - self.tp.out[r * a + j]) * isd;
                         d_mean[r * a + j] = dlp * z * isd;
                         self.g_pi[nn + head * a + j] += dlp * (z * z - 1.0);
@@ -347,7 +347,7 @@ impl Agent for Ppo {
         let mut logp = 0.0f32;
         for j in 0..self.act_dim {
             let e: f32 = self.rng.sample(StandardNormal);
-            raw[j] = self.tp.out[j] + ls[j].exp() * e;
+            raw[j] = self.tp.out[j] + crate::math::exp(ls[j]) * e;
             logp += -0.5 * e * e - ls[j] - HALF_LN_2PI;
         }
         let value = self.value_of(obs);

@@ -5,9 +5,9 @@
 
 use std::collections::BTreeMap;
 
+use crate::math::StandardNormal;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::actor::{Actor, ActorSpec, Sampled};
@@ -255,7 +255,7 @@ impl Sac {
 
     /// Current temperature.
     pub fn alpha(&self) -> f32 {
-        self.log_alpha[0].exp()
+        crate::math::exp(self.log_alpha[0])
     }
 
     fn target_entropy(&self) -> f32 {
@@ -469,7 +469,7 @@ impl Sac {
                 // d/du of [alpha/b * log pi] is alpha/b * 2 tanh(u) (the tanh correction).
                 let du = da * (1.0 - act * act) + alpha * inv_b * 2.0 * act;
                 sc.d_mean[k] = du;
-                sc.d_ls[k] = du * self.actor.log_std[k].exp() * eps[k] - alpha * inv_b;
+                sc.d_ls[k] = du * crate::math::exp(self.actor.log_std[k]) * eps[k] - alpha * inv_b;
             }
         }
         let mut infer = 0.0;

@@ -551,6 +551,45 @@ mod kernels {
         assert!(worst < 2e-6, "max |fast_tanh - tanh| = {worst}");
     }
 
+    /// The pinned kernel's promise: each output is `fma`-accumulated over k in
+    /// order from 0, then stored or added once. The SIMD path, the scalar path
+    /// and a naive loop written from that sentence agree to the bit on shapes
+    /// that exercise every edge (partial tiles in m and n, k = 1, transposes).
+    #[test]
+    fn pinned_kernel_is_bitwise_the_naive_fixed_order_loop() {
+        use rl::linalg::{matmul_with, Kernel};
+        let mut r = super::rng(5);
+        for &(m, k, n) in &[(1, 1, 1), (5, 7, 3), (6, 16, 16), (7, 33, 17), (64, 39, 256), (13, 256, 8), (64, 1, 5)] {
+            for (ta, tb, acc) in [(false, false, false), (true, false, true), (false, true, false), (true, true, true)]
+            {
+                let a = super::randn(&mut r, m * k);
+                let b = super::randn(&mut r, k * n);
+                let c0 = super::randn(&mut r, m * n);
+                let ai = |i: usize, p: usize| if ta { a[p * m + i] } else { a[i * k + p] };
+                let bi = |p: usize, j: usize| if tb { b[j * k + p] } else { b[p * n + j] };
+                let mut want = c0.clone();
+                for i in 0..m {
+                    for j in 0..n {
+                        let mut s = 0.0f32;
+                        for p in 0..k {
+                            s = ai(i, p).mul_add(bi(p, j), s);
+                        }
+                        want[i * n + j] = if acc { c0[i * n + j] + s } else { s };
+                    }
+                }
+                for kern in [Kernel::Pinned, Kernel::Portable] {
+                    let mut c = c0.clone();
+                    matmul_with(kern, m, k, n, &a, ta, &b, tb, &mut c, acc);
+                    let same = c.iter().zip(&want).all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(
+                        same,
+                        "{kern:?} m{m} k{k} n{n} ta={ta} tb={tb} acc={acc} differs from the fixed-order loop"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn matmul_transposes_match_naive() {
         let (m, k, n) = (5, 7, 3);

@@ -36,6 +36,11 @@ struct Args {
     /// Only the SAC update (for profiling).
     #[arg(long)]
     sac_only: bool,
+    /// Compare the pinned (reproducible, default) kernel with the opt-in `gemm`
+    /// dispatching kernel in the same run instead of comparing with PyTorch:
+    /// SAC updates/s per batch and the PPO epoch, interleaved, with ratios.
+    #[arg(long)]
+    compare_kernels: bool,
     /// Python interpreter with torch; default: the managed venv (created if missing).
     #[arg(long)]
     python: Option<PathBuf>,
@@ -124,6 +129,41 @@ fn ppo_epoch_secs() -> anyhow::Result<f64> {
     Ok(best)
 }
 
+/// Pinned vs gemm kernel in one run; each measurement alternates kernels
+/// twice (pinned, gemm, pinned, gemm) and keeps each kernel's best.
+fn compare_kernels(args: &Args) -> anyhow::Result<()> {
+    use rl::linalg::{set_kernel, Kernel};
+    let kernels = [Kernel::Pinned, Kernel::GemmDispatch];
+    println!("{:<28} {:>12} {:>12} {:>14}", "measurement", "pinned", "gemm", "pinned/gemm");
+    for &b in &args.batches {
+        let mut best = [0.0f64; 2];
+        for _ in 0..2 {
+            for (i, k) in kernels.iter().enumerate() {
+                set_kernel(*k);
+                best[i] = best[i].max(sac_updates_per_sec(b, &args.hidden, args.seconds)?);
+            }
+        }
+        println!(
+            "{:<28} {:>12.1} {:>12.1} {:>14.3}",
+            format!("SAC updates/s, batch {b}"),
+            best[0],
+            best[1],
+            best[0] / best[1]
+        );
+    }
+    let mut best = [f64::INFINITY; 2];
+    for _ in 0..2 {
+        for (i, k) in kernels.iter().enumerate() {
+            set_kernel(*k);
+            best[i] = best[i].min(ppo_epoch_secs()?);
+        }
+    }
+    println!("{:<28} {:>12.3} {:>12.3} {:>14.3}", "PPO epoch (15k, mb 128), s", best[0], best[1], best[1] / best[0]);
+    set_kernel(Kernel::Pinned);
+    println!("(ratios > 1: the pinned kernel is faster; pinned SIMD path: {})", rl::linalg::pinned_uses_simd());
+    Ok(())
+}
+
 fn torch_python(explicit: Option<PathBuf>) -> anyhow::Result<PathBuf> {
     if let Some(p) = explicit {
         return Ok(p);
@@ -155,6 +195,9 @@ fn main() -> anyhow::Result<()> {
         bail!("this crate's kernels are single-threaded; compare at --threads 1");
     }
     println!("rl-bench: obs {OBS}, act {ACT}, hidden {:?}, {} thread", args.hidden, args.threads);
+    if args.compare_kernels {
+        return compare_kernels(&args);
+    }
     let mut ours = Vec::new();
     for &b in &args.batches {
         let u = sac_updates_per_sec(b, &args.hidden, args.seconds)?;
