@@ -7,6 +7,8 @@ Every command prints JSON on stdout; the Rust tests and `crl env compare` call i
                                        one JSON line per step: action, obs, reward, info, state
   scripted TASK --seed S --n N         scripted-policy success over the first N MT1 goals
   bench TASK --steps T --seed S        env steps/s on uniform random actions
+  mt50-goals --seeds 0-9               per seed, each env's goal in MT50(seed): the first train
+                                       task of that env (the paper's code, task_sampler.py)
 """
 
 from __future__ import annotations
@@ -104,6 +106,23 @@ def cmd_goals(a):
     print(json.dumps([pickle.loads(t.data)["rand_vec"].tolist() for t in tasks]))
 
 
+def cmd_mt50_goals(a):
+    """{"seeds": {seed: {task: rand_vec}}} with task names without the -v3 suffix."""
+    import pickle
+
+    lo, hi = (int(x) for x in a.seeds.split("-"))
+    out = {}
+    for seed in range(lo, hi + 1):
+        mt50 = metaworld.MT50(seed=seed)
+        first = {}
+        for t in mt50.train_tasks:  # grouped by env in order; the first one per env is the paper's goal
+            name = t.env_name[: -len("-v3")] if t.env_name.endswith("-v3") else t.env_name
+            if name not in first:
+                first[name] = [float(x) for x in pickle.loads(t.data)["rand_vec"]]
+        out[str(seed)] = dict(sorted(first.items()))
+    print(json.dumps({"source": f"metaworld {metaworld.__version__ if hasattr(metaworld, '__version__') else '3.1.1'}: MT50(seed).train_tasks, first task per env", "seeds": out}, indent=1))
+
+
 def cmd_rollout(a):
     env = make_env(a.task, json.loads(a.rand_vec), a.seed)
     rng = np.random.default_rng(a.seed)
@@ -194,7 +213,11 @@ def main():
     b.add_argument("task")
     b.add_argument("--steps", type=int, default=5000)
     b.add_argument("--seed", type=int, default=0)
+    m = sub.add_parser("mt50-goals")
+    m.add_argument("--seeds", default="0-9")
     a = p.parse_args()
+    if a.cmd == "mt50-goals":
+        return cmd_mt50_goals(a)
     if versioned(a.task) not in ALL_V3_ENVIRONMENTS:
         sys.exit(f"unknown task {a.task}")
     {"goals": cmd_goals, "rollout": cmd_rollout, "scripted": cmd_scripted, "bench": cmd_bench}[a.cmd](a)

@@ -18,7 +18,7 @@ use rl::{Adam, AdamConfig, GaussianPolicy};
 
 use crate::error::{Error, Result};
 use crate::expert_buffer::{ExpertBuffer, HeadBatch, TaskStore};
-use crate::kl::{kl_loss_grad, Direction};
+use crate::kl::{policy_kl_loss_grad, Direction, KlSpace};
 use crate::regularizers::bc_step;
 
 /// Where the distillation states come from.
@@ -51,38 +51,56 @@ pub struct DistillConfig {
     pub bc_weight: f32,
     /// States per task kept in the expert buffer (paper: 10,000).
     pub expert_states_per_task: usize,
+    /// Which Gaussians every policy KL compares: R&D's distillation and BC,
+    /// ClonEx's BC, P&C's compression (paper: the squashed mean with the
+    /// pre-squash std; `pre_tanh` is the exact KL before the tanh).
+    pub kl_space: KlSpace,
+    /// Start the distiller's Adam afresh at every task (paper: kept).
+    pub reset_optimizer_per_task: bool,
 }
 
 impl Default for DistillConfig {
     fn default() -> Self {
         Self {
-            data: DistillData::ReplayBuffer,
+            data: DistillData::ExpertRollouts,
             data_size: 1_000_000,
             epochs: 5,
             batch_size: None,
             lr: 3e-4,
             bc_weight: 1.0,
             expert_states_per_task: 10_000,
+            kl_space: KlSpace::SquashedMean,
+            reset_optimizer_per_task: false,
         }
     }
 }
 
-/// States with the online actor's Gaussian on them.
+/// States with the online actor's Gaussian on them. The `u` stored rows
+/// stand for `rows` states (row `r` is stored row `r % u`): a repeated
+/// deterministic episode is kept once (issue 18).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct DistillSet {
-    /// `[n × obs_dim]`.
+    /// `[u × obs_dim]`.
     pub obs: Vec<f32>,
-    /// `[n × act_dim]` online means.
+    /// `[u × act_dim]` online means.
     pub mean: Vec<f32>,
-    /// `[n × act_dim]` online log stds.
+    /// `[u × act_dim]` online log stds.
     pub log_std: Vec<f32>,
+    /// States the set stands for (`>= u`).
+    pub rows: usize,
 }
 
 impl DistillSet {
     /// Labels `obs` with `policy`'s Gaussian on `head` (in batches).
     pub fn label(policy: &mut dyn GaussianPolicy, head: usize, obs: Vec<f32>) -> Self {
         let o = policy.obs_dim();
-        let mut s = Self { obs, ..Default::default() };
+        let rows = obs.len() / o.max(1);
+        Self::label_states(policy, head, crate::learner::States { obs, rows })
+    }
+    /// Labels collected states (a repeated episode is labelled once).
+    pub fn label_states(policy: &mut dyn GaussianPolicy, head: usize, states: crate::learner::States) -> Self {
+        let o = policy.obs_dim();
+        let mut s = Self { obs: states.obs, rows: states.rows, ..Default::default() };
         for chunk in s.obs.chunks(1024 * o) {
             let (m, ls) = policy.gaussian(chunk, chunk.len() / o, head);
             s.mean.extend_from_slice(m);
@@ -90,9 +108,38 @@ impl DistillSet {
         }
         s
     }
-    /// Number of states.
-    pub fn len(&self, obs_dim: usize) -> usize {
-        self.obs.len() / obs_dim
+    /// Number of states the set stands for.
+    pub fn len(&self, _obs_dim: usize) -> usize {
+        self.rows
+    }
+    /// Stored (distinct) rows.
+    pub fn stored(&self, obs_dim: usize) -> usize {
+        self.obs.len() / obs_dim.max(1)
+    }
+    /// The set as tensors (`obs`, `mean`, `log_std`, and `rows` in the
+    /// metadata): the one wire and file form, for the learner and distiller nodes.
+    pub fn to_tensor_file(&self, obs_dim: usize, act_dim: usize) -> crate::store::TensorFile {
+        let u = self.stored(obs_dim);
+        let mut f = crate::store::TensorFile::default();
+        f.add("obs", vec![u, obs_dim], &self.obs);
+        f.add("mean", vec![u, act_dim], &self.mean);
+        f.add("log_std", vec![u, act_dim], &self.log_std);
+        f.meta.insert("rows".into(), self.rows.to_string());
+        f
+    }
+    /// Reads [`DistillSet::to_tensor_file`]'s bytes back; shapes checked.
+    pub fn from_bytes(bytes: &[u8], obs_dim: usize, act_dim: usize) -> Result<Self> {
+        let l = rl::weights::Loaded::parse(bytes)?;
+        let obs = crate::store::vector_2d(&l, "obs", obs_dim)?;
+        let u = obs.len() / obs_dim;
+        let rows = match l.meta("rows") {
+            Ok(r) => r.parse::<usize>().map_err(|_| Error::State(format!("distill data: rows {r:?}")))?,
+            Err(_) => u,
+        };
+        if rows < u || (u == 0 && rows > 0) {
+            return Err(Error::State(format!("distill data: {rows} rows from {u} stored")));
+        }
+        Ok(Self { obs, mean: l.tensor("mean", &[u, act_dim])?, log_std: l.tensor("log_std", &[u, act_dim])?, rows })
     }
 }
 
@@ -128,6 +175,9 @@ pub struct Distiller {
     pub expert: ExpertBuffer,
     /// Tasks distilled so far, in order.
     pub heads_done: Vec<usize>,
+    /// The offline actor's Adam, kept from task to task (the paper's rnd.py
+    /// reuses the policy optimiser; `reset_optimizer_per_task` starts fresh).
+    pub opt: Adam,
 }
 
 impl Distiller {
@@ -139,7 +189,34 @@ impl Distiller {
             ));
         }
         let expert = ExpertBuffer::new(offline.obs_dim(), offline.act_dim(), cfg.expert_states_per_task);
-        Ok(Self { batch_size: cfg.batch_size.unwrap_or(default_batch), cfg, offline, expert, heads_done: Vec::new() })
+        let opt = Adam::new(AdamConfig::with_lr(cfg.lr), offline.params().len());
+        Ok(Self {
+            batch_size: cfg.batch_size.unwrap_or(default_batch),
+            cfg,
+            offline,
+            expert,
+            heads_done: Vec::new(),
+            opt,
+        })
+    }
+
+    /// THE distiller of a sequence config, for the in-process runner and the
+    /// distiller node alike (one constructor, so the two cannot drift): the
+    /// offline actor has the online actor's architecture with one head per
+    /// task; the minibatch defaults to 128 for SAC and 512 for PPO (the
+    /// paper's rnd.py).
+    pub fn for_sequence(seq: &crate::config::SequenceConfig, obs_dim: usize, act_dim: usize) -> Result<Self> {
+        let offline = crate::learner::Learner::build(seq, obs_dim, act_dim, seq.n_heads(), seq.seed ^ 0x0ff1_1e)?
+            .policy_snapshot()?;
+        Self::new(seq.distill.clone(), offline, Self::default_batch(seq.algo))
+    }
+
+    /// The paper's distillation minibatch for `algo`.
+    pub fn default_batch(algo: crate::config::Algo) -> usize {
+        match algo {
+            crate::config::Algo::Sac => 128,
+            crate::config::Algo::Ppo => 512,
+        }
     }
 
     /// Distils `online` (its head `online_head`) into the offline head `head`
@@ -157,8 +234,12 @@ impl Distiller {
         let o = self.offline.obs_dim();
         let a = self.offline.act_dim();
         let n = data.len(o);
-        if n == 0 || data.mean.len() != n * a || data.log_std.len() != n * a {
-            return Err(Error::State(format!("distill: {n} states with {} targets", data.mean.len() / a.max(1))));
+        let u = data.stored(o);
+        if n == 0 || u == 0 || n < u || data.mean.len() != u * a || data.log_std.len() != u * a {
+            return Err(Error::State(format!(
+                "distill: {n} states ({u} stored) with {} targets",
+                data.mean.len() / a.max(1)
+            )));
         }
         if head >= self.offline.n_heads() {
             return Err(Error::Config(format!("distill: head {head} >= {} offline heads", self.offline.n_heads())));
@@ -170,13 +251,27 @@ impl Distiller {
             stats.copied = true;
         } else {
             let b = self.batch_size;
-            let mut opt = Adam::new(AdamConfig::with_lr(self.cfg.lr), self.offline.params().len());
+            if self.cfg.reset_optimizer_per_task {
+                self.opt.reset();
+            }
             let mut grads = vec![0.0f32; self.offline.params().len()];
             let mut idx: Vec<usize> = (0..n).collect();
             let (mut obs, mut tm, mut tls) = (Vec::new(), Vec::new(), Vec::new());
             let (mut dm, mut dls) = (Vec::new(), Vec::new());
             let mut groups: Vec<HeadBatch> = Vec::new();
+            let started = std::time::Instant::now();
             for epoch in 0..self.cfg.epochs {
+                if epoch > 0 {
+                    let secs = started.elapsed().as_secs_f64();
+                    tracing::info!(
+                        task,
+                        epoch,
+                        of = self.cfg.epochs,
+                        kl = stats.kl_last_epoch,
+                        eta_secs = (secs / epoch as f64 * (self.cfg.epochs - epoch) as f64).round(),
+                        "distilling"
+                    );
+                }
                 idx.shuffle(rng);
                 let (mut kl_sum, mut bc_sum, mut count) = (0.0f64, 0.0f64, 0usize);
                 for chunk in idx.chunks(b) {
@@ -184,7 +279,8 @@ impl Distiller {
                     obs.clear();
                     tm.clear();
                     tls.clear();
-                    for &i in chunk {
+                    for &v in chunk {
+                        let i = v % u;
                         obs.extend_from_slice(&data.obs[i * o..(i + 1) * o]);
                         tm.extend_from_slice(&data.mean[i * a..(i + 1) * a]);
                         tls.extend_from_slice(&data.log_std[i * a..(i + 1) * a]);
@@ -195,19 +291,41 @@ impl Distiller {
                     dm.resize(m.len(), 0.0);
                     dls.resize(m.len(), 0.0);
                     // Forward KL: the online actor is the target distribution p, the offline head is q.
-                    let kl = kl_loss_grad(Direction::Forward, &m, &ls, &tm, &tls, nb, 1.0, &mut dm, &mut dls);
+                    let squash = self.offline.squash();
+                    let space = self.cfg.kl_space;
+                    let kl = policy_kl_loss_grad(
+                        space,
+                        squash,
+                        Direction::Forward,
+                        &m,
+                        &ls,
+                        &tm,
+                        &tls,
+                        nb,
+                        1.0,
+                        &mut dm,
+                        &mut dls,
+                    );
                     self.offline.backward(&dm, &dls, &mut grads);
                     let mut bc = 0.0;
                     if self.cfg.bc_weight > 0.0 && !self.expert.is_empty() {
                         self.expert.sample(b, rng, &mut groups);
-                        bc = bc_step(self.offline.as_mut(), &groups, self.cfg.bc_weight, &mut grads, &mut dm, &mut dls);
+                        bc = bc_step(
+                            self.offline.as_mut(),
+                            &groups,
+                            self.cfg.bc_weight,
+                            space,
+                            &mut grads,
+                            &mut dm,
+                            &mut dls,
+                        );
                     }
                     if !kl.is_finite() || !bc.is_finite() {
                         return Err(Error::State(format!(
                             "distill: non-finite loss (kl {kl}, bc {bc}) in epoch {epoch}"
                         )));
                     }
-                    opt.step(self.offline.params_mut(), &grads);
+                    self.opt.step(self.offline.params_mut(), &grads);
                     kl_sum += f64::from(kl);
                     bc_sum += f64::from(bc);
                     count += 1;
@@ -225,6 +343,7 @@ impl Distiller {
         let rows = self.expert.choose_rows(n, rng);
         let mut sub = Vec::with_capacity(rows.len() * o);
         for &r in &rows {
+            let r = r % u;
             sub.extend_from_slice(&data.obs[r * o..(r + 1) * o]);
         }
         let labelled = DistillSet::label(self.offline.as_mut(), head, sub);
@@ -258,8 +377,11 @@ pub fn copy_policy(
     dnet.copy_from(&mut dp[..dn], &snet, &sp[..sn], src_head, dst_head)?;
     let a = src.act_dim();
     if sp.len() > sn {
-        // State-independent log stds follow the network parameters.
-        dp[dn + dst_head * a..dn + (dst_head + 1) * a].copy_from_slice(&sp[sn + src_head * a..sn + (src_head + 1) * a]);
+        // State-independent log stds follow the network parameters: one
+        // vector per head, or one shared by all heads (the paper's PPO).
+        let s0 = if sp.len() == sn + a { sn } else { sn + src_head * a };
+        let d0 = if dp.len() == dn + a { dn } else { dn + dst_head * a };
+        dp[d0..d0 + a].copy_from_slice(&sp[s0..s0 + a]);
     }
     Ok(())
 }

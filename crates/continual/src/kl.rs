@@ -1,7 +1,12 @@
 //! KL divergence between diagonal Gaussians given as (mean, log std), with
-//! gradients. R&D, ClonEx and P&C take every KL between the Gaussians BEFORE
-//! the tanh squash (the paper's code), summed over action dimensions and
-//! averaged over the batch.
+//! gradients, summed over action dimensions and averaged over the batch.
+//!
+//! Which Gaussians ([`KlSpace`]): the paper's code feeds its KL the
+//! distribution garage's tanh-Gaussian policy reports, whose mean is
+//! `tanh(mu)` while its std is the PRE-squash std (tanh_gaussian_mlp_policy.py,
+//! distributions/tanh_normal.py, algos/rnd.py): [`KlSpace::SquashedMean`],
+//! the default. The exact KL of the pre-tanh Gaussians is
+//! [`KlSpace::PreTanh`]. Policies without a tanh (PPO) are the same in both.
 //!
 //! `KL(p || q) = sum_j [ log s_q - log s_p + (s_p^2 + (m_p - m_q)^2) / (2 s_q^2) - 1/2 ]`
 
@@ -11,6 +16,46 @@ pub fn kl_1d(m_p: f32, ls_p: f32, m_q: f32, ls_q: f32) -> f32 {
     let inv_var_q = rl::math::exp(-2.0 * ls_q);
     let d = m_p - m_q;
     ls_q - ls_p + 0.5 * (var_p + d * d) * inv_var_q - 0.5
+}
+
+/// Which Gaussians a policy KL compares (see the module doc).
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum KlSpace {
+    /// Mean `tanh(mu)`, std the pre-squash std (the paper's code).
+    #[default]
+    SquashedMean,
+    /// The pre-tanh Gaussians `N(mu, sigma^2)` (the exact KL before the squash).
+    PreTanh,
+}
+
+/// [`kl_loss_grad`] for a policy that forms actions with `squash`: under
+/// [`KlSpace::SquashedMean`] a tanh policy's means (trained and target) go
+/// through tanh first and the gradient is taken back through it.
+#[allow(clippy::too_many_arguments)]
+pub fn policy_kl_loss_grad(
+    space: KlSpace,
+    squash: rl::Squash,
+    dir: Direction,
+    m: &[f32],
+    ls: &[f32],
+    mt: &[f32],
+    lst: &[f32],
+    batch: usize,
+    scale: f32,
+    dm: &mut [f32],
+    dls: &mut [f32],
+) -> f32 {
+    if space == KlSpace::PreTanh || squash != rl::Squash::Tanh {
+        return kl_loss_grad(dir, m, ls, mt, lst, batch, scale, dm, dls);
+    }
+    let tm: Vec<f32> = m.iter().map(|&x| rl::math::tanh(x)).collect();
+    let tt: Vec<f32> = mt.iter().map(|&x| rl::math::tanh(x)).collect();
+    let loss = kl_loss_grad(dir, &tm, ls, &tt, lst, batch, scale, dm, dls);
+    for (d, t) in dm.iter_mut().zip(&tm) {
+        *d *= 1.0 - t * t;
+    }
+    loss
 }
 
 /// Which argument of the KL is being trained.
@@ -72,6 +117,86 @@ pub fn kl_loss_grad(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// SquashedMean: the loss is the KL of N(tanh m, s) and its mean gradient
+    /// matches central differences; PreTanh and non-tanh policies are the plain KL.
+    #[test]
+    fn squashed_mean_space_and_its_gradient() {
+        let (m, ls, mt, lst) = (vec![0.7f32, -1.3], vec![-0.4f32, 0.2], vec![0.1f32, -0.2], vec![-0.1f32, -0.5]);
+        let (mut dm, mut dls) = (vec![0.0; 2], vec![0.0; 2]);
+        for dir in [Direction::Forward, Direction::Reverse] {
+            let l = policy_kl_loss_grad(
+                KlSpace::SquashedMean,
+                rl::Squash::Tanh,
+                dir,
+                &m,
+                &ls,
+                &mt,
+                &lst,
+                1,
+                1.0,
+                &mut dm,
+                &mut dls,
+            );
+            let tm: Vec<f32> = m.iter().map(|x| x.tanh()).collect();
+            let tt: Vec<f32> = mt.iter().map(|x| x.tanh()).collect();
+            let (mut a, mut b) = (vec![0.0; 2], vec![0.0; 2]);
+            let want = kl_loss_grad(dir, &tm, &ls, &tt, &lst, 1, 1.0, &mut a, &mut b);
+            assert!((l - want).abs() < 1e-6);
+            for k in 0..2 {
+                let h = 1e-3f32;
+                let f = |x: f32| {
+                    let mut mm = m.clone();
+                    mm[k] = x;
+                    let (mut a, mut b) = (vec![0.0; 2], vec![0.0; 2]);
+                    policy_kl_loss_grad(
+                        KlSpace::SquashedMean,
+                        rl::Squash::Tanh,
+                        dir,
+                        &mm,
+                        &ls,
+                        &mt,
+                        &lst,
+                        1,
+                        1.0,
+                        &mut a,
+                        &mut b,
+                    )
+                };
+                let fd = (f(m[k] + h) - f(m[k] - h)) / (2.0 * h);
+                assert!((fd - dm[k]).abs() < 2e-3 * (1.0 + fd.abs()), "{dir:?} dim {k}: fd {fd} vs {}", dm[k]);
+            }
+            let pre = policy_kl_loss_grad(
+                KlSpace::PreTanh,
+                rl::Squash::Tanh,
+                dir,
+                &m,
+                &ls,
+                &mt,
+                &lst,
+                1,
+                1.0,
+                &mut dm,
+                &mut dls,
+            );
+            let clip = policy_kl_loss_grad(
+                KlSpace::SquashedMean,
+                rl::Squash::Clip,
+                dir,
+                &m,
+                &ls,
+                &mt,
+                &lst,
+                1,
+                1.0,
+                &mut dm,
+                &mut dls,
+            );
+            let plain = kl_loss_grad(dir, &m, &ls, &mt, &lst, 1, 1.0, &mut a, &mut b);
+            assert_eq!((pre, clip), (plain, plain));
+            assert_ne!(l, plain);
+        }
+    }
 
     /// Closed form against a Monte-Carlo estimate of E_p[log p - log q].
     #[test]

@@ -160,8 +160,43 @@ impl Learner {
     }
 }
 
+/// States collected from a task, possibly as one repeated episode: row `r`
+/// of the `rows` states is row `r % unique` of `obs` (what `rows` copies of
+/// the episode laid end to end would give).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct States {
+    /// The distinct rows, `[unique × obs_dim]`.
+    pub obs: Vec<f32>,
+    /// How many states they stand for.
+    pub rows: usize,
+}
+
+impl States {
+    /// Rows stored as they are (no repetition).
+    pub fn plain(obs: Vec<f32>, obs_dim: usize) -> Self {
+        let rows = obs.len() / obs_dim.max(1);
+        Self { obs, rows }
+    }
+    /// Every row written out (for users that need them one by one).
+    pub fn expanded(&self, obs_dim: usize) -> Vec<f32> {
+        let unique = self.obs.len() / obs_dim.max(1);
+        if unique == self.rows {
+            return self.obs.clone();
+        }
+        (0..self.rows)
+            .flat_map(|r| self.obs[(r % unique) * obs_dim..(r % unique + 1) * obs_dim].iter().copied())
+            .collect()
+    }
+}
+
 /// Runs `policy` (head `head`) on `env` until `n` observations are
 /// collected; deterministic actions or samples from the Gaussian.
+///
+/// Deterministic rollouts of a fixed-goal task repeat one episode (issue 18):
+/// when the first two episodes are bit-identical and complete, the rest are
+/// not played; the result holds that episode once with `rows = n`, which is
+/// exactly what collecting all of them gives, and the RNG is advanced as if
+/// every reset had been drawn, so everything after is unchanged too.
 pub fn rollout_states(
     env: &mut dyn rl::Env,
     policy: &mut dyn GaussianPolicy,
@@ -170,12 +205,17 @@ pub fn rollout_states(
     deterministic: bool,
     max_steps: usize,
     rng: &mut impl Rng,
-) -> Result<Vec<f32>> {
+) -> Result<States> {
     let o = env.obs_dim();
-    let mut out = Vec::with_capacity(n * o);
+    let mut out = Vec::with_capacity(n.min(1 << 20) * o);
     let mut action = vec![0.0f32; env.act_dim()];
+    let mut episodes = 0usize;
+    let mut first_len = None::<usize>;
+    let started = std::time::Instant::now();
     while out.len() < n * o {
         let mut obs = env.reset(rng.random()).map_err(Error::Env)?;
+        let ep_start = out.len();
+        let mut complete = false;
         for _ in 0..max_steps {
             if out.len() >= n * o {
                 break;
@@ -198,9 +238,40 @@ pub fn rollout_states(
             let s = env.step(&action).map_err(Error::Env)?;
             obs = s.obs;
             if s.terminated || s.truncated {
+                complete = true;
                 break;
             }
         }
+        episodes += 1;
+        let len = (out.len() - ep_start) / o;
+        if deterministic && complete {
+            match first_len {
+                None if episodes == 1 => first_len = Some(len),
+                Some(l) if episodes == 2 && l == len && out[..l * o] == out[l * o..2 * l * o] && l > 0 => {
+                    // The episode repeats: the full collection would have played
+                    // ceil(n / l) episodes, each drawing one reset seed.
+                    let total = n.div_ceil(l);
+                    for _ in 2..total {
+                        let _: u64 = rng.random();
+                    }
+                    out.truncate(l * o);
+                    tracing::info!(
+                        states = n,
+                        unique = l,
+                        episodes_skipped = total - 2,
+                        "deterministic rollouts repeat one episode: played it once"
+                    );
+                    return Ok(States { obs: out, rows: n });
+                }
+                _ => {}
+            }
+        }
+        if episodes % 200 == 0 {
+            let done = out.len() / o;
+            let secs = started.elapsed().as_secs_f64();
+            let eta = secs / done.max(1) as f64 * n.saturating_sub(done) as f64;
+            tracing::info!(states = done, of = n, episodes, eta_secs = eta.round(), "collecting rollout states");
+        }
     }
-    Ok(out)
+    Ok(States::plain(out, o))
 }

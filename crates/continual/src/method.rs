@@ -15,7 +15,7 @@ use crate::config::{Algo, Method, SequenceConfig};
 use crate::distill::{DistillData, DistillSet, Distiller};
 use crate::error::{Error, Result};
 use crate::expert_buffer::{ExpertBuffer, TaskStore};
-use crate::learner::{rollout_states, Learner};
+use crate::learner::{rollout_states, Learner, States};
 use crate::pandc::KnowledgeBase;
 use crate::regularizers::{BcRegularizer, Ewc};
 
@@ -62,11 +62,7 @@ impl MethodState {
         let seed = self.cfg.seed;
         match self.cfg.method {
             Method::Rnd => {
-                // The offline actor has the online actor's architecture with one head per task.
-                let offline =
-                    Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0ff1_1e)?.policy_snapshot()?;
-                let default_batch = if self.cfg.algo == Algo::Sac { 128 } else { 512 };
-                self.distiller = Some(Distiller::new(self.cfg.distill.clone(), offline, default_batch)?);
+                self.distiller = Some(Distiller::for_sequence(&self.cfg, self.obs_dim, self.act_dim)?);
             }
             Method::Pandc => {
                 let Learner::Sac(s) = Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)? else {
@@ -109,8 +105,12 @@ impl MethodState {
         let reg: Option<Box<dyn rl::PolicyRegularizer>> = match cfg.method {
             Method::Ewc => self.ewc.as_ref().map(|(e, _)| Box::new(e.clone()) as Box<dyn rl::PolicyRegularizer>),
             Method::Clonex | Method::Bc => self.bc.as_ref().filter(|b| !b.is_empty()).map(|b| {
-                Box::new(BcRegularizer::new(b.clone(), cfg.clonex.bc_batch_size, cfg.clonex.bc_weight))
-                    as Box<dyn rl::PolicyRegularizer>
+                Box::new(BcRegularizer::new(
+                    b.clone(),
+                    cfg.clonex.bc_batch_size,
+                    cfg.clonex.bc_weight,
+                    cfg.distill.kl_space,
+                )) as Box<dyn rl::PolicyRegularizer>
             }),
             _ => None,
         };
@@ -179,9 +179,9 @@ impl MethodState {
         Ok(serde_json::json!({"best_head": best, "discounted_returns": returns, "steps": per_head * i as u64}))
     }
 
-    /// States of task i for the method's end-of-task step.
     /// States of the current task for the method's end-of-task step: replay
-    /// states, or rollouts of the learner (sampled or deterministic) in `env`.
+    /// states, or rollouts of the learner (sampled or deterministic) in `env`;
+    /// a repeated deterministic episode comes back once (`States::rows`).
     pub fn task_states(
         &mut self,
         env: &mut dyn Env,
@@ -189,7 +189,8 @@ impl MethodState {
         source: DistillData,
         max_steps: usize,
         rng: &mut ChaCha8Rng,
-    ) -> Result<Vec<f32>> {
+    ) -> Result<States> {
+        let obs_dim = self.obs_dim;
         let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
         let (deterministic, replay) = match source {
             DistillData::ReplayBuffer => (false, true),
@@ -199,13 +200,25 @@ impl MethodState {
         if replay {
             if let Some(s) = learner.replay_states(n, rng) {
                 if !s.is_empty() {
-                    return Ok(s);
+                    return Ok(States::plain(s, obs_dim));
                 }
             }
         }
         let head = learner.head();
         let mut policy = learner.policy_snapshot()?;
         rollout_states(env, policy.as_mut(), head, n, deterministic, max_steps, rng)
+    }
+
+    /// States R&D collects at the end of the next task: the distillation
+    /// budget, or for the first task (the offline actor becomes a copy of
+    /// the expert, nothing is distilled) only what the expert buffer keeps.
+    pub fn distill_data_size(&self) -> usize {
+        match &self.distiller {
+            Some(d) if d.heads_done.is_empty() => {
+                self.cfg.distill.expert_states_per_task.min(self.cfg.distill.data_size)
+            }
+            _ => self.cfg.distill.data_size,
+        }
     }
 
     /// The method's step at the end of task `i` (distillation, Fisher,
@@ -221,12 +234,13 @@ impl MethodState {
         Ok(match cfg.method {
             Method::Finetune => serde_json::Value::Null,
             Method::Rnd => {
-                let states = self.task_states(env, cfg.distill.data_size, cfg.distill.data, max_steps, rng)?;
+                let n = self.distill_data_size();
+                let states = self.task_states(env, n, cfg.distill.data, max_steps, rng)?;
                 let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
                 let distiller = self.distiller.as_mut().ok_or_else(|| Error::State("no distiller".into()))?;
                 let head = cfg.head(i);
                 let stats = learner.with_policy(|online| -> Result<_> {
-                    let data = DistillSet::label(online, 0, states);
+                    let data = DistillSet::label_states(online, 0, states);
                     distiller.distill(online, 0, i, head, &data, rng)
                 })??;
                 tracing::info!(task = i, ?stats, "distilled");
@@ -236,6 +250,7 @@ impl MethodState {
                 let source =
                     if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
                 let states = self.task_states(env, cfg.ewc.fisher_states, source, max_steps, rng)?;
+                let states = states.expanded(self.obs_dim);
                 let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
                 let f_new = learner.fisher(&states, cfg.ewc.fisher_batch, rng)?;
                 let anchor = learner.policy_snapshot()?.params().to_vec();
@@ -257,6 +272,7 @@ impl MethodState {
                 let states = self.task_states(env, cfg.clonex.states_per_task, source, max_steps, rng)?;
                 let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
                 let head = learner.head();
+                let states = states.expanded(self.obs_dim);
                 let data = learner.with_policy(|p| DistillSet::label(p, head, states))?;
                 let n = data.obs.len() / self.obs_dim;
                 let bc = self.bc.as_mut().ok_or_else(|| Error::State("no BC buffer".into()))?;
@@ -268,7 +284,7 @@ impl MethodState {
                     return Err(Error::State("pandc: no active column".into()));
                 };
                 let kb = self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?;
-                let st = kb.compress(active, cfg.head(i), &cfg.pandc, rng)?;
+                let st = kb.compress(active, cfg.head(i), &cfg.pandc, cfg.distill.kl_space, rng)?;
                 tracing::info!(task = i, ?st, "compressed");
                 serde_json::to_value(st)?
             }

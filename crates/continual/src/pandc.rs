@@ -20,7 +20,7 @@ use rl::{Actor, Adam, AdamConfig, PolicyRegularizer, Sac};
 
 use crate::config::PandcConfig;
 use crate::error::{Error, Result};
-use crate::kl::{kl_loss_grad, Direction};
+use crate::kl::{policy_kl_loss_grad, Direction, KlSpace};
 use crate::regularizers::{loglik_fisher, Ewc};
 
 /// The knowledge base and its online-EWC state.
@@ -66,6 +66,7 @@ impl KnowledgeBase {
         active: &mut Sac,
         head: usize,
         cfg: &PandcConfig,
+        space: KlSpace,
         rng: &mut impl Rng,
     ) -> Result<CompressStats> {
         let o = self.kb.spec.obs_dim;
@@ -95,7 +96,19 @@ impl KnowledgeBase {
             let (tm, tls) = (active.actor.mean.clone(), active.actor.log_std.clone());
             Actor::gaussian(&mut self.kb, &raw, b, head);
             let (m, ls) = (self.kb.mean.clone(), self.kb.log_std.clone());
-            let kl = kl_loss_grad(Direction::Reverse, &m, &ls, &tm, &tls, b, 1.0, &mut dm, &mut dls);
+            let kl = policy_kl_loss_grad(
+                space,
+                rl::Squash::Tanh,
+                Direction::Reverse,
+                &m,
+                &ls,
+                &tm,
+                &tls,
+                b,
+                1.0,
+                &mut dm,
+                &mut dls,
+            );
             grads.fill(0.0);
             self.kb.backward_gaussian(&dm, &dls, None, &mut grads);
             let mut pen = 0.0;

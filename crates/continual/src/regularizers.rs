@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use rl::GaussianPolicy;
 
 use crate::expert_buffer::{ExpertBuffer, HeadBatch};
-use crate::kl::{kl_loss_grad, Direction};
+use crate::kl::{policy_kl_loss_grad, Direction, KlSpace};
 
 /// Behavioural cloning: `weight * KL(pi_theta(head_k | s) || stored_k(s))`
 /// (reverse KL, before the squash) on a minibatch drawn uniformly over the
@@ -19,6 +19,8 @@ pub struct BcRegularizer {
     pub batch_size: usize,
     /// Coefficient of the term.
     pub weight: f32,
+    /// Which Gaussians the KL compares (paper: the squashed mean).
+    pub space: KlSpace,
     groups: Vec<HeadBatch>,
     dm: Vec<f32>,
     dls: Vec<f32>,
@@ -26,8 +28,8 @@ pub struct BcRegularizer {
 
 impl BcRegularizer {
     /// A BC term on `buffer`.
-    pub fn new(buffer: ExpertBuffer, batch_size: usize, weight: f32) -> Self {
-        Self { buffer, batch_size, weight, groups: Vec::new(), dm: Vec::new(), dls: Vec::new() }
+    pub fn new(buffer: ExpertBuffer, batch_size: usize, weight: f32, space: KlSpace) -> Self {
+        Self { buffer, batch_size, weight, space, groups: Vec::new(), dm: Vec::new(), dls: Vec::new() }
     }
 }
 
@@ -37,6 +39,7 @@ pub fn bc_step(
     policy: &mut dyn GaussianPolicy,
     groups: &[HeadBatch],
     weight: f32,
+    space: KlSpace,
     grads: &mut [f32],
     dm: &mut Vec<f32>,
     dls: &mut Vec<f32>,
@@ -49,7 +52,20 @@ pub fn bc_step(
         let (m, ls) = (m.to_vec(), ls.to_vec());
         dm.resize(m.len(), 0.0);
         dls.resize(m.len(), 0.0);
-        let l = kl_loss_grad(Direction::Reverse, &m, &ls, &g.mean, &g.log_std, g.n, weight * share, dm, dls);
+        let squash = policy.squash();
+        let l = policy_kl_loss_grad(
+            space,
+            squash,
+            Direction::Reverse,
+            &m,
+            &ls,
+            &g.mean,
+            &g.log_std,
+            g.n,
+            weight * share,
+            dm,
+            dls,
+        );
         policy.backward(dm, dls, grads);
         loss += share * l;
     }
@@ -67,7 +83,7 @@ impl rl::PolicyRegularizer for BcRegularizer {
             return Ok(0.0);
         }
         self.buffer.sample(self.batch_size, rng, &mut self.groups);
-        Ok(bc_step(policy, &self.groups, self.weight, grads, &mut self.dm, &mut self.dls))
+        Ok(bc_step(policy, &self.groups, self.weight, self.space, grads, &mut self.dm, &mut self.dls))
     }
 }
 
@@ -248,7 +264,7 @@ mod tests {
             log_std: vec![-1.0; 512],
         })
         .unwrap();
-        let mut bc = BcRegularizer::new(buf, 64, 1.0);
+        let mut bc = BcRegularizer::new(buf, 64, 1.0, KlSpace::SquashedMean);
         let mut opt = rl::Adam::new(rl::AdamConfig::with_lr(1e-2), actor.params.len());
         let mut g = vec![0.0f32; actor.params.len()];
         let first = bc.add_loss_grad(&mut actor, &mut g, &mut rng).unwrap();

@@ -436,6 +436,9 @@ impl Run<'_> {
         if let Some(d) = &self.m.distiller {
             store::write_atomic(&tmp.join("offline.safetensors"), &d.offline.to_safetensors()?)?;
             store::add_buffer(&mut extra, "expert", &d.expert);
+            extra.add("distill_opt.m", vec![d.opt.m.len()], &d.opt.m);
+            extra.add("distill_opt.v", vec![d.opt.v.len()], &d.opt.v);
+            extra.meta.insert("distill_opt.t".into(), d.opt.t.to_string());
         }
         if let Some(kb) = &self.m.kb {
             store::write_atomic(&tmp.join("kb.safetensors"), &kb.kb.to_safetensors()?)?;
@@ -483,6 +486,19 @@ impl Run<'_> {
             d.offline.load_safetensors(&store::read(&dir.join("offline.safetensors"))?)?;
             d.expert = store::load_buffer(&extra, "expert")?;
             d.heads_done = (0..self.state.completed).collect();
+            // Checkpoints from before the distiller kept its Adam have none: start it fresh.
+            if let (Ok(m), Ok(v), Ok(t)) = (
+                store::vector(&extra, "distill_opt.m"),
+                store::vector(&extra, "distill_opt.v"),
+                extra.meta("distill_opt.t"),
+            ) {
+                if m.len() != d.opt.m.len() || v.len() != d.opt.v.len() {
+                    return Err(Error::State("checkpoint: distiller optimiser has the wrong size".into()));
+                }
+                d.opt.m = m;
+                d.opt.v = v;
+                d.opt.t = t.parse().map_err(|_| Error::State("distill_opt.t".into()))?;
+            }
         }
         if let Some(kb) = self.m.kb.as_mut() {
             kb.kb.load_safetensors(&store::read(&dir.join("kb.safetensors"))?)?;

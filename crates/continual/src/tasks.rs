@@ -2,9 +2,6 @@
 //! into an `rl::Env` with that task's fixed goal. Meta-World for real runs;
 //! a tiny built-in two-task problem for tests.
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-
 use crate::error::{Error, Result};
 
 /// A family of tasks addressed by name.
@@ -12,7 +9,7 @@ pub trait TaskSet: std::fmt::Debug {
     /// Every task name this set knows (for error messages).
     fn known_tasks(&self) -> Vec<String>;
     /// The env of task `name`; `seed` fixes its goal (the paper trains and
-    /// evaluates each task on one fixed goal).
+    /// evaluates each task on one fixed goal: Meta-World's MT50(seed) one).
     fn make(&self, name: &str, seed: u64) -> Result<Box<dyn rl::Env>>;
     /// Episode length cap for evaluations.
     fn max_episode_steps(&self) -> usize;
@@ -71,14 +68,14 @@ impl TaskSet for MetaWorldTasks {
     fn make(&self, name: &str, seed: u64) -> Result<Box<dyn rl::Env>> {
         self.check(name)?;
         let mut env = metaworld::make(name).map_err(|e| Error::Env(Box::new(e)))?;
-        env.sample_goal(&mut ChaCha8Rng::seed_from_u64(seed));
+        metaworld::goals::set_mt50_goal(&mut env, seed).map_err(|e| Error::Env(Box::new(e)))?;
         Ok(Box::new(MetaWorldEnv { env }))
     }
     fn max_episode_steps(&self) -> usize {
         metaworld::MAX_PATH_LENGTH
     }
     fn describe(&self) -> String {
-        "Meta-World v3 (crates/metaworld, MuJoCo 2.2.2), goal sampled from the run seed".into()
+        "Meta-World v3 (crates/metaworld, MuJoCo 2.2.2), fixed goal: the task's first train task in MT50(seed)".into()
     }
 }
 

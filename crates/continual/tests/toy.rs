@@ -96,14 +96,26 @@ fn rnd_does_not_forget() {
     assert_eq!(csv.lines().count(), 3, "{csv}");
 }
 
-/// The same R&D runs without the expert-buffer BC term forget toy-a (mean
-/// over the seeds): the term, not luck, is what keeps it.
+/// Where distillation alone overwrites toy-a, R&D without the expert-buffer
+/// BC term forgets toy-a (mean over the seeds) and with it keeps toy-a on
+/// every seed: the term, not luck, is what keeps it. That setting is the
+/// replay-buffer distillation data (the paper's text for SAC) with PyTorch's
+/// default init. Measured (seeds 1-3): with the official defaults
+/// (deterministic-rollout data, Xavier init with zero biases) the offline
+/// actor keeps toy-a on this toy even without BC, so those defaults cannot
+/// show what the term does here.
 #[test]
 fn rnd_without_bc_forgets() {
     let dir = tempfile::tempdir().unwrap();
     let mut total = 0.0;
     for seed in SEEDS {
         let mut c = with_seed(toy_config(Method::Rnd), seed);
+        c.distill.data = continual::DistillData::ReplayBuffer;
+        c.sac.actor_init = rl::InitScheme::TorchDefault;
+        c.sac.critic_init = rl::InitScheme::TorchDefault;
+        let with_bc = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join(format!("bc{seed}")))).unwrap();
+        eprintln!("seed {seed}: rnd (replay data) with BC: R = {:?}", with_bc.r);
+        assert!(with_bc.summary.forgetting.unwrap() <= 0.1, "seed {seed}: {:?}", with_bc.r);
         c.distill.bc_weight = 0.0;
         let r = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join(format!("s{seed}")))).unwrap();
         eprintln!("seed {seed}: rnd without BC: R = {:?}", r.r);
@@ -122,8 +134,8 @@ fn rnd_without_bc_forgets() {
 #[test]
 fn golden_two_task_sequence() {
     use sha2::{Digest, Sha256};
-    const OFFLINE_SHA256: &str = "a55512ab2e9986da81329beca92e348b33c4c2b22093f43e8f60f12f6068bdaa";
-    const R: [[f64; 2]; 2] = [[1.0, 0.0], [1.0, 1.0]];
+    const OFFLINE_SHA256: &str = "634edd490b16ac5c71d1bd42b4d632dc79783ebaeb7d2506556b6b3399f7a41b";
+    const R: [[f64; 2]; 2] = [[1.0, 0.0], [1.0, 0.6]];
     let dir = tempfile::tempdir().unwrap();
     let r = run_sequence(&toy_config(Method::Rnd), &ToyTasks, &RunOptions::new(dir.path())).unwrap();
     let bytes = std::fs::read(dir.path().join("checkpoint/offline.safetensors")).unwrap();

@@ -27,6 +27,13 @@ pub enum Error {
     GoalLength { task: &'static str, expected: usize, got: usize },
     #[error("task {task}: goal vector {rand_vec:?} is outside the task's reset space or rejected by it ({why})")]
     BadGoal { task: &'static str, rand_vec: Vec<f64>, why: String },
+    #[error(
+        "no MT50 goal for task {task:?} with seed {seed}: the shipped table (crates/metaworld/data/mt50_goals.json) \
+         covers seeds {lo}-{hi}; regenerate it for more with `tests/python/mw_oracle.py mt50-goals --seeds LO-HI`"
+    )]
+    NoGoal { task: String, seed: u64, lo: u64, hi: u64 },
+    #[error("the MT50 goal table does not parse: {0}")]
+    GoalTable(String),
     #[error("task {task}: unknown state field {field:?}")]
     UnknownStateField { task: &'static str, field: String },
     #[error("state field {field}: expected {expected} values, got {got}")]

@@ -15,6 +15,7 @@
 pub mod assets;
 pub mod env;
 mod error;
+pub mod goals;
 pub mod policies;
 pub mod reward;
 pub mod sets;

@@ -159,6 +159,22 @@ impl Rollout {
         self.next_value.clear();
         self.episode_end.clear();
     }
+    /// Monte-Carlo discounted returns: `R_t = r_t + gamma * R_{t+1}` inside an
+    /// episode; at an episode's end (and at the rollout's last step, for an
+    /// episode the rollout cut) `R_{t+1}` is `next_value[t]` (0 where the
+    /// episode terminated, or ended without bootstrap).
+    pub fn discounted_returns(&self, gamma: f32) -> Vec<f32> {
+        let n = self.len();
+        let mut ret = vec![0.0f32; n];
+        let mut next = 0.0f32;
+        for t in (0..n).rev() {
+            let tail = if self.episode_end[t] > 0.0 || t + 1 == n { self.next_value[t] } else { next };
+            next = self.reward[t] + gamma * tail;
+            ret[t] = next;
+        }
+        ret
+    }
+
     /// Generalised advantage estimates and returns (advantage + value).
     pub fn gae(&self, gamma: f32, lambda: f32) -> (Vec<f32>, Vec<f32>) {
         let n = self.len();

@@ -67,6 +67,21 @@ impl MlpConfig {
     }
 }
 
+/// How [`Mlp::init_with`] draws the initial weights (biases are zero except
+/// for `TorchDefault`).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum InitScheme {
+    /// PyTorch `nn.Linear`'s default: weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in)).
+    TorchDefault,
+    /// Xavier (Glorot) uniform, U(-b, b) with b = sqrt(6 / (fan_in + fan_out)); zero biases
+    /// (garage's policies and value functions).
+    XavierUniform,
+    /// Xavier normal, N(0, 2 / (fan_in + fan_out)); zero biases (garage's MLPModule default:
+    /// the paper's SAC critics).
+    XavierNormal,
+}
+
 /// One named parameter tensor inside a flat parameter vector.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ParamSpec {
@@ -276,30 +291,63 @@ impl Mlp {
         Ok(())
     }
 
-    /// PyTorch `nn.Linear` default init: weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in));
-    /// layer-norm gains 1, biases 0.
+    /// PyTorch `nn.Linear` default init:
+    /// weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in)); layer-norm gains 1, biases 0.
     pub fn init(&self, rng: &mut impl rand::Rng) -> Vec<f32> {
+        self.init_with(rng, InitScheme::TorchDefault, 1)
+    }
+
+    /// Initial parameters under `scheme`. Each output head is `head_groups`
+    /// separate linear layers side by side for Xavier's fan-out (the SAC
+    /// actor's head is garage's two layers, mean and log std: 2); layer-norm
+    /// gains 1, biases 0.
+    pub fn init_with(&self, rng: &mut impl rand::Rng, scheme: InitScheme, head_groups: usize) -> Vec<f32> {
+        use rand::distr::Distribution;
         let mut p = vec![0.0f32; self.n_params];
-        let uni = |p: &mut [f32], fan_in: usize, rng: &mut dyn rand::RngCore| {
-            let bound = 1.0 / (fan_in as f32).sqrt();
-            for v in p.iter_mut() {
-                *v = (rand::Rng::random::<f32>(rng) * 2.0 - 1.0) * bound;
+        let weights = |p: &mut [f32], fan_in: usize, fan_out: usize, rng: &mut dyn rand::RngCore| match scheme {
+            InitScheme::TorchDefault => {
+                let bound = 1.0 / (fan_in as f32).sqrt();
+                for v in p.iter_mut() {
+                    *v = (rand::Rng::random::<f32>(rng) * 2.0 - 1.0) * bound;
+                }
+            }
+            InitScheme::XavierUniform => {
+                let bound = (6.0 / (fan_in + fan_out) as f32).sqrt();
+                for v in p.iter_mut() {
+                    *v = (rand::Rng::random::<f32>(rng) * 2.0 - 1.0) * bound;
+                }
+            }
+            InitScheme::XavierNormal => {
+                let sd = (2.0 / (fan_in + fan_out) as f32).sqrt();
+                for v in p.iter_mut() {
+                    let z: f32 = crate::math::StandardNormal.sample(rng);
+                    *v = z * sd;
+                }
+            }
+        };
+        let biases = |p: &mut [f32], fan_in: usize, rng: &mut dyn rand::RngCore| {
+            if scheme == InitScheme::TorchDefault {
+                let bound = 1.0 / (fan_in as f32).sqrt();
+                for v in p.iter_mut() {
+                    *v = (rand::Rng::random::<f32>(rng) * 2.0 - 1.0) * bound;
+                }
             }
         };
         for l in &self.layers {
-            uni(&mut p[l.w..l.w + l.in_dim * l.lin], l.in_dim, rng);
-            uni(&mut p[l.b..l.b + l.lin], l.in_dim, rng);
+            weights(&mut p[l.w..l.w + l.in_dim * l.lin], l.in_dim, l.lin, rng);
+            biases(&mut p[l.b..l.b + l.lin], l.in_dim, rng);
             if let Some((g, _)) = l.ln {
                 p[g..g + l.lin].fill(1.0);
             }
         }
         let d = self.last_width();
-        uni(&mut p[self.head_w..self.head_w + self.n_heads * d * self.out_dim], d, rng);
-        uni(&mut p[self.head_b..self.head_b + self.n_heads * self.out_dim], d, rng);
+        let fan_out = (self.out_dim / head_groups.max(1)).max(1);
+        weights(&mut p[self.head_w..self.head_w + self.n_heads * d * self.out_dim], d, fan_out, rng);
+        biases(&mut p[self.head_b..self.head_b + self.n_heads * self.out_dim], d, rng);
         if let Some((w, b)) = self.aux {
             let k = self.cfg.infer_heads;
-            uni(&mut p[w..w + d * k], d, rng);
-            uni(&mut p[b..b + k], d, rng);
+            weights(&mut p[w..w + d * k], d, k, rng);
+            biases(&mut p[b..b + k], d, rng);
         }
         p
     }

@@ -151,24 +151,43 @@ impl IndepGaussian {
         let dims: [usize; 3] =
             serde_json::from_str(l.meta("dims")?).map_err(|e| RlError::Metadata(format!("dims: {e}")))?;
         let net = Mlp::new(dims[0], dims[1], dims[2], &cfg)?;
-        let n = net.n_params() + dims[2] * dims[1];
+        let groups = match l.meta("log_std_shared") {
+            Ok("true") => 1,
+            _ => dims[2],
+        };
+        let n = net.n_params() + groups * dims[1];
         let mut p = Self::new(net, vec![0.0; n])?;
         GaussianPolicy::load_safetensors(&mut p, bytes)?;
         Ok(p)
     }
 
-    /// Wraps a network and its parameter vector (network + log stds).
+    /// Wraps a network and its parameter vector: the network's parameters,
+    /// then either one log-std vector per head or ONE shared by every head
+    /// (the paper's PPO), told apart by the length.
     pub fn new(net: Mlp, params: Vec<f32>) -> Result<Self> {
         let act_dim = net.out_dim();
-        if params.len() != net.n_params() + net.n_heads() * act_dim {
+        let extra = params.len().checked_sub(net.n_params());
+        if extra != Some(net.n_heads() * act_dim) && extra != Some(act_dim) {
             return Err(RlError::Config(format!(
-                "policy: {} parameters, expected {} (network) + {} (log stds)",
+                "policy: {} parameters, expected {} (network) + {} (log stds per head) or {} (shared)",
                 params.len(),
                 net.n_params(),
-                net.n_heads() * act_dim
+                net.n_heads() * act_dim,
+                act_dim
             )));
         }
         Ok(Self { net, params, act_dim, tape: Tape::default(), mean: Vec::new(), log_std: Vec::new(), head: 0 })
+    }
+
+    /// True when every head samples with the same log-std vector.
+    pub fn shared_log_std(&self) -> bool {
+        self.net.n_heads() > 1 && self.params.len() == self.net.n_params() + self.act_dim
+    }
+
+    /// Offset of head `head`'s log std in `params`.
+    fn log_std_at(&self, head: usize) -> usize {
+        let per_head = self.params.len() == self.net.n_params() + self.net.n_heads() * self.act_dim;
+        self.net.n_params() + if per_head { head * self.act_dim } else { 0 }
     }
 
     /// A freshly initialised policy (log stds at `init_log_std`).
@@ -213,7 +232,8 @@ impl GaussianPolicy for IndepGaussian {
         resize(&mut self.mean, batch * a);
         self.mean.copy_from_slice(&self.tape.out[..batch * a]);
         resize(&mut self.log_std, batch * a);
-        let ls = &self.params[nn + head * a..nn + (head + 1) * a];
+        let o = self.log_std_at(head);
+        let ls = &self.params[o..o + a];
         for r in 0..batch {
             self.log_std[r * a..(r + 1) * a].copy_from_slice(ls);
         }
@@ -223,10 +243,11 @@ impl GaussianPolicy for IndepGaussian {
     fn backward(&mut self, d_mean: &[f32], d_log_std: &[f32], grads: &mut [f32]) {
         let nn = self.net.n_params();
         let a = self.act_dim;
+        let o = self.log_std_at(self.head) - nn;
         let (g_net, g_ls) = grads.split_at_mut(nn);
         self.net.backward(&self.params[..nn], &mut self.tape, d_mean, None, Some(g_net), None);
         for (k, d) in d_log_std.iter().enumerate() {
-            g_ls[self.head * a + k % a] += d;
+            g_ls[o + k % a] += d;
         }
     }
     fn squash(&self) -> Squash {
@@ -234,9 +255,12 @@ impl GaussianPolicy for IndepGaussian {
     }
     fn to_safetensors(&self) -> Result<Vec<u8>> {
         let nn = self.net.n_params();
-        let ls = vector_spec("log_std", self.net.n_heads() * self.act_dim);
+        let ls = vector_spec("log_std", self.params.len() - nn);
         let mut meta = BTreeMap::new();
         meta.insert("format".to_string(), "crl-rl/indep-gaussian/v1".to_string());
+        if self.shared_log_std() {
+            meta.insert("log_std_shared".to_string(), "true".to_string());
+        }
         meta.insert("mlp_config".to_string(), serde_json::to_string(self.net.config())?);
         meta.insert("dims".to_string(), serde_json::to_string(&[self.net.in_dim(), self.act_dim, self.net.n_heads()])?);
         weights::to_bytes(
@@ -251,7 +275,7 @@ impl GaussianPolicy for IndepGaussian {
         let l = Loaded::parse(bytes)?;
         let nn = self.net.n_params();
         let specs = self.net.specs().to_vec();
-        let ls = vector_spec("log_std", self.net.n_heads() * self.act_dim);
+        let ls = vector_spec("log_std", self.params.len() - nn);
         let mut p = self.params.clone();
         let (a, b) = p.split_at_mut(nn);
         l.fill(&mut [("policy", &specs, a), ("policy", &ls, b)], true)?;
@@ -262,7 +286,8 @@ impl GaussianPolicy for IndepGaussian {
         let nn = self.net.n_params();
         let a = self.act_dim;
         self.net.copy_head(&mut self.params[..nn], from, to);
-        self.params.copy_within(nn + from * a..nn + (from + 1) * a, nn + to * a);
+        let (f, t) = (self.log_std_at(from), self.log_std_at(to));
+        self.params.copy_within(f..f + a, t);
     }
     fn clone_box(&self) -> Box<dyn GaussianPolicy> {
         Box::new(self.clone())

@@ -1,6 +1,14 @@
-//! PPO as in the paper's code: separate 128x128 tanh policy and value
-//! networks, a state-independent log std per head, clipped surrogate, GAE,
-//! no entropy bonus. Truncated episodes bootstrap from V(final observation).
+//! PPO as in the paper's code (garage's PPO, FACTS.md section 1): separate
+//! 128x128 tanh policy and value networks; ONE state-independent log-std
+//! vector shared by every head and carried from task to task; clipped
+//! surrogate, GAE, no entropy bonus, no gradient clipping; advantages
+//! normalised once per iteration by their variance (vpg.py); a Gaussian value
+//! function (learned std, negative log-likelihood) fitted on Monte-Carlo
+//! returns with no bootstrap at the 500-step cut (garage treats the time
+//! limit as the episode's end). All policy epochs run, then all value epochs.
+//! [`PpoConfig::cleanrl`] gives the earlier CleanRL-style choices (per-head log
+//! std, per-minibatch advantage normalisation, gradient clipping, MSE value
+//! loss on GAE returns, bootstrap at truncation) as a named variant.
 
 use std::collections::BTreeMap;
 
@@ -13,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{check_finite, check_len, Agent, Metrics, RngState, Transition};
 use crate::buffer::Rollout;
 use crate::linalg::resize;
-use crate::nn::{clip_grad_norm, Mlp, MlpConfig, ParamSpec, Tape};
+use crate::nn::{clip_grad_norm, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
 use crate::policy::{IndepGaussian, PolicyRegularizer};
 use crate::weights::{self, vector_spec, Group, Loaded};
@@ -50,14 +58,68 @@ pub struct PpoConfig {
     pub clip_coef: f32,
     /// Entropy bonus weight (paper: none).
     pub ent_coef: f32,
-    /// Value loss weight on 0.5 * MSE (CleanRL default).
+    /// Value loss weight on 0.5 * MSE (only for `value_loss: mse`; CleanRL 0.5).
     pub vf_coef: f32,
-    /// Normalise advantages per minibatch (CleanRL default).
-    pub norm_adv: bool,
-    /// Per-network gradient-norm clip (CleanRL default 0.5; None = off).
+    /// How advantages are normalised (paper: once per iteration, by the variance).
+    pub adv_norm: AdvNorm,
+    /// Per-network gradient-norm clip (paper: none; CleanRL 0.5).
     pub max_grad_norm: Option<f32>,
-    /// Initial log std of the Gaussian.
+    /// Initial log std of the Gaussian (paper: log 1.0 = 0).
     pub init_log_std: f32,
+    /// One log-std vector for all heads (paper) or one per head.
+    pub log_std: LogStdMode,
+    /// Initial weights of the policy and value networks (paper: Xavier
+    /// uniform, zero biases, garage's GaussianMLPPolicy and value function).
+    pub init: InitScheme,
+    /// Value loss (paper: Gaussian NLL with a learned std).
+    pub value_loss: ValueLoss,
+    /// Value targets (paper: Monte-Carlo discounted returns).
+    pub value_target: ValueTarget,
+    /// Bootstrap from V(final observation) when an episode is truncated by
+    /// the time limit (paper: no, garage treats the cut as the end).
+    pub bootstrap_truncated: bool,
+}
+
+/// Advantage normalisation.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum AdvNorm {
+    /// `(A - mean) / (variance + 1e-8)` over the whole iteration (garage's vpg.py).
+    IterationVariance,
+    /// `(A - mean) / (std + 1e-8)` per minibatch (CleanRL).
+    MinibatchStd,
+    /// None.
+    Off,
+}
+
+/// Where the Gaussian's log std lives.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LogStdMode {
+    /// One vector shared by every head (garage's GaussianMLPModule with an int output_dim).
+    Shared,
+    /// One vector per head.
+    PerHead,
+}
+
+/// Value-function loss.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ValueLoss {
+    /// `-log N(target; V(s), sigma^2)` with a learned scalar log sigma (garage's GaussianMLPValueFunction).
+    GaussianNll,
+    /// `vf_coef * 0.5 * (V(s) - target)^2` (CleanRL).
+    Mse,
+}
+
+/// Value-function targets.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ValueTarget {
+    /// Discounted sum of the episode's remaining rewards (garage).
+    MonteCarlo,
+    /// GAE advantage + V(s) (CleanRL).
+    Gae,
 }
 
 impl Default for PpoConfig {
@@ -76,9 +138,40 @@ impl Default for PpoConfig {
             clip_coef: 0.2,
             ent_coef: 0.0,
             vf_coef: 0.5,
-            norm_adv: true,
-            max_grad_norm: Some(0.5),
+            adv_norm: AdvNorm::IterationVariance,
+            max_grad_norm: None,
             init_log_std: 0.0,
+            log_std: LogStdMode::Shared,
+            init: InitScheme::XavierUniform,
+            value_loss: ValueLoss::GaussianNll,
+            value_target: ValueTarget::MonteCarlo,
+            bootstrap_truncated: false,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// The CleanRL-style variant this crate used before matching the paper's
+    /// code: per-head log std, per-minibatch advantage normalisation,
+    /// gradient clipping at 0.5, 0.5 * MSE value loss on GAE returns,
+    /// bootstrap from V(final observation) at truncation.
+    pub fn cleanrl() -> Self {
+        Self {
+            adv_norm: AdvNorm::MinibatchStd,
+            max_grad_norm: Some(0.5),
+            log_std: LogStdMode::PerHead,
+            value_loss: ValueLoss::Mse,
+            value_target: ValueTarget::Gae,
+            bootstrap_truncated: true,
+            init: InitScheme::TorchDefault,
+            ..Self::default()
+        }
+    }
+    /// Number of log-std vectors stored after the policy network.
+    pub fn log_std_groups(&self) -> usize {
+        match self.log_std {
+            LogStdMode::Shared => 1,
+            LogStdMode::PerHead => self.n_heads,
         }
     }
 }
@@ -100,11 +193,13 @@ pub struct Ppo {
     act_dim: usize,
     /// Policy mean network.
     pub pi_net: Mlp,
-    /// Policy parameters, then `n_heads × act_dim` log stds at the end.
+    /// Policy parameters, then the log stds at the end (`act_dim` of them,
+    /// or `n_heads × act_dim` with `LogStdMode::PerHead`).
     pub pi: Vec<f32>,
     /// Value network.
     pub v_net: Mlp,
-    /// Value parameters.
+    /// Value parameters, then (with `ValueLoss::GaussianNll`) the value
+    /// function's log std.
     pub v: Vec<f32>,
     pi_opt: Adam,
     v_opt: Adam,
@@ -137,9 +232,12 @@ impl Ppo {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let pi_net = Mlp::new(obs_dim, act_dim, cfg.n_heads, &cfg.policy)?;
         let v_net = Mlp::new(obs_dim, 1, 1, &cfg.value)?;
-        let mut pi = pi_net.init(&mut rng);
-        pi.extend(std::iter::repeat_n(cfg.init_log_std, cfg.n_heads * act_dim));
-        let v = v_net.init(&mut rng);
+        let mut pi = pi_net.init_with(&mut rng, cfg.init, 1);
+        pi.extend(std::iter::repeat_n(cfg.init_log_std, cfg.log_std_groups() * act_dim));
+        let mut v = v_net.init_with(&mut rng, cfg.init, 1);
+        if cfg.value_loss == ValueLoss::GaussianNll {
+            v.push(0.0); // log 1.0: garage's init_std
+        }
         Ok(Self {
             obs_dim,
             act_dim,
@@ -168,9 +266,20 @@ impl Ppo {
     fn n_net(&self) -> usize {
         self.pi_net.n_params()
     }
-    fn log_std(&self, head: usize) -> &[f32] {
-        let o = self.n_net() + head * self.act_dim;
+    /// Offset of head `head`'s log std in `pi`.
+    fn log_std_at(&self, head: usize) -> usize {
+        match self.cfg.log_std {
+            LogStdMode::Shared => self.n_net(),
+            LogStdMode::PerHead => self.n_net() + head * self.act_dim,
+        }
+    }
+    /// The log std head `head` samples with.
+    pub fn log_std(&self, head: usize) -> &[f32] {
+        let o = self.log_std_at(head);
         &self.pi[o..o + self.act_dim]
+    }
+    fn n_value_net(&self) -> usize {
+        self.v_net.n_params()
     }
 
     /// The policy (network + log stds) as a standalone [`IndepGaussian`].
@@ -190,23 +299,40 @@ impl Ppo {
     }
 
     fn value_of(&mut self, obs: &[f32]) -> f32 {
-        self.v_net.forward(&self.v, obs, 1, 0, &mut self.tv);
+        let nv = self.n_value_net();
+        self.v_net.forward(&self.v[..nv], obs, 1, 0, &mut self.tv);
         self.tv.out[0]
     }
 
     /// One PPO iteration over the stored rollout: `epochs` passes of shuffled
-    /// minibatches. Returns averaged diagnostics.
+    /// minibatches for the policy, then `epochs` for the value function
+    /// (garage's order). Returns averaged diagnostics.
     pub fn update(&mut self) -> Result<Metrics> {
         let n = self.rollout.len();
         let (o, a) = (self.obs_dim, self.act_dim);
-        let (adv_all, ret_all) = self.rollout.gae(self.cfg.gamma, self.cfg.gae_lambda);
+        let (mut adv_all, gae_ret) = self.rollout.gae(self.cfg.gamma, self.cfg.gae_lambda);
+        let ret_all = match self.cfg.value_target {
+            ValueTarget::MonteCarlo => self.rollout.discounted_returns(self.cfg.gamma),
+            ValueTarget::Gae => gae_ret,
+        };
+        if self.cfg.adv_norm == AdvNorm::IterationVariance && n > 1 {
+            // garage vpg.py: (A - mean) / (var + 1e-8), torch's unbiased var.
+            let m = adv_all.iter().map(|&x| x as f64).sum::<f64>() / n as f64;
+            let var = adv_all.iter().map(|&x| (x as f64 - m) * (x as f64 - m)).sum::<f64>() / (n - 1) as f64;
+            for x in adv_all.iter_mut() {
+                *x = ((*x as f64 - m) / (var + 1e-8)) as f32;
+            }
+        }
         let mut idx: Vec<usize> = (0..n).collect();
         let (mut obs, mut act, mut lp_old, mut adv, mut ret) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let (mut d_mean, mut d_v) = (Vec::new(), Vec::new());
         let nn = self.n_net();
+        let nv = self.n_value_net();
         let head = self.task;
-        let (mut sum_pg, mut sum_v, mut sum_kl, mut sum_clip, mut count) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0usize);
+        let ls_at = self.log_std_at(head);
+        let (mut sum_pg, mut sum_v, mut sum_kl, mut sum_clip) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut count_pi, mut count_v, mut samples) = (0usize, 0usize, 0usize);
         let mut sum_reg = 0.0f64;
         for _ in 0..self.cfg.epochs {
             idx.shuffle(&mut self.rng);
@@ -216,15 +342,13 @@ impl Ppo {
                 act.clear();
                 lp_old.clear();
                 adv.clear();
-                ret.clear();
                 for &i in chunk {
                     obs.extend_from_slice(&self.rollout.obs[i * o..(i + 1) * o]);
                     act.extend_from_slice(&self.rollout.action[i * a..(i + 1) * a]);
                     lp_old.push(self.rollout.logp[i]);
                     adv.push(adv_all[i]);
-                    ret.push(ret_all[i]);
                 }
-                if self.cfg.norm_adv && b > 1 {
+                if self.cfg.adv_norm == AdvNorm::MinibatchStd && b > 1 {
                     let m = adv.iter().sum::<f32>() / b as f32;
                     let sd = (adv.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / (b - 1) as f32).sqrt();
                     for x in adv.iter_mut() {
@@ -260,12 +384,12 @@ impl Ppo {
                         let isd = crate::math::exp(-ls[j]);
                         let z = (act[r * a + j] - self.tp.out[r * a + j]) * isd;
                         d_mean[r * a + j] = dlp * z * isd;
-                        self.g_pi[nn + head * a + j] += dlp * (z * z - 1.0);
+                        self.g_pi[ls_at + j] += dlp * (z * z - 1.0);
                     }
                 }
                 for j in 0..a {
                     // Entropy bonus: -ent_coef * mean(sum(log_std + const)).
-                    self.g_pi[nn + head * a + j] -= self.cfg.ent_coef;
+                    self.g_pi[ls_at + j] -= self.cfg.ent_coef;
                 }
                 pg *= inv_b;
                 self.pi_net.backward(&self.pi[..nn], &mut self.tp, &d_mean, None, Some(&mut self.g_pi[..nn]), None);
@@ -283,39 +407,72 @@ impl Ppo {
                     clip_grad_norm(&mut self.g_pi, mg);
                 }
                 self.pi_opt.step(&mut self.pi, &self.g_pi);
-                // Value: vf_coef * 0.5 * MSE against the GAE returns.
-                self.v_net.forward(&self.v, &obs, b, 0, &mut self.tv);
-                resize(&mut d_v, b);
-                let mut vl = 0.0f32;
-                for r in 0..b {
-                    let e = self.tv.out[r] - ret[r];
-                    vl += 0.5 * e * e * inv_b;
-                    d_v[r] = self.cfg.vf_coef * e * inv_b;
+                sum_pg += pg as f64;
+                samples += b;
+                count_pi += 1;
+                if !pg.is_finite() {
+                    return Err(RlError::Diverged { what: "ppo policy loss", update: self.iterations });
                 }
+            }
+        }
+        for _ in 0..self.cfg.epochs {
+            idx.shuffle(&mut self.rng);
+            for chunk in idx.chunks(self.cfg.minibatch_size) {
+                let b = chunk.len();
+                obs.clear();
+                ret.clear();
+                for &i in chunk {
+                    obs.extend_from_slice(&self.rollout.obs[i * o..(i + 1) * o]);
+                    ret.push(ret_all[i]);
+                }
+                let inv_b = 1.0 / b as f32;
+                self.v_net.forward(&self.v[..nv], &obs, b, 0, &mut self.tv);
+                resize(&mut d_v, b);
                 self.g_v.fill(0.0);
-                self.v_net.backward(&self.v, &mut self.tv, &d_v, None, Some(&mut self.g_v), None);
+                let mut vl = 0.0f32;
+                match self.cfg.value_loss {
+                    ValueLoss::Mse => {
+                        for r in 0..b {
+                            let e = self.tv.out[r] - ret[r];
+                            vl += 0.5 * e * e * inv_b;
+                            d_v[r] = self.cfg.vf_coef * e * inv_b;
+                        }
+                    }
+                    ValueLoss::GaussianNll => {
+                        let log_sigma = self.v[nv];
+                        let inv_sigma = crate::math::exp(-log_sigma);
+                        let mut d_ls = 0.0f32;
+                        for r in 0..b {
+                            let z = (ret[r] - self.tv.out[r]) * inv_sigma;
+                            vl += (0.5 * z * z + log_sigma + HALF_LN_2PI) * inv_b;
+                            d_v[r] = -z * inv_sigma * inv_b;
+                            d_ls += (1.0 - z * z) * inv_b;
+                        }
+                        self.g_v[nv] = d_ls;
+                    }
+                }
+                self.v_net.backward(&self.v[..nv], &mut self.tv, &d_v, None, Some(&mut self.g_v[..nv]), None);
                 if let Some(mg) = self.cfg.max_grad_norm {
                     clip_grad_norm(&mut self.g_v, mg);
                 }
                 self.v_opt.step(&mut self.v, &self.g_v);
-                sum_pg += pg as f64;
                 sum_v += vl as f64;
-                count += 1;
-                if !pg.is_finite() || !vl.is_finite() {
-                    return Err(RlError::Diverged { what: "ppo loss", update: self.iterations });
+                count_v += 1;
+                if !vl.is_finite() {
+                    return Err(RlError::Diverged { what: "ppo value loss", update: self.iterations });
                 }
             }
         }
         self.iterations += 1;
         let mut m = BTreeMap::new();
-        let c = count.max(1) as f64;
-        m.insert("losses/policy_loss".into(), sum_pg / c);
-        m.insert("losses/value_loss".into(), sum_v / c);
-        m.insert("losses/reg_loss".into(), sum_reg / c);
-        m.insert("losses/approx_kl".into(), sum_kl / (c * self.cfg.minibatch_size as f64));
-        m.insert("losses/clipfrac".into(), sum_clip / (c * self.cfg.minibatch_size as f64));
+        m.insert("losses/policy_loss".into(), sum_pg / count_pi.max(1) as f64);
+        m.insert("losses/value_loss".into(), sum_v / count_v.max(1) as f64);
+        m.insert("losses/reg_loss".into(), sum_reg / count_pi.max(1) as f64);
+        m.insert("losses/approx_kl".into(), sum_kl / samples.max(1) as f64);
+        m.insert("losses/clipfrac".into(), sum_clip / samples.max(1) as f64);
         let ent: f32 = self.log_std(head).iter().map(|l| l + 0.5 + HALF_LN_2PI).sum();
         m.insert("losses/entropy".into(), ent as f64);
+        m.insert("charts/mean_log_std".into(), self.log_std(head).iter().map(|&l| l as f64).sum::<f64>() / a as f64);
         m.insert("charts/iterations".into(), self.iterations as f64);
         Ok(m)
     }
@@ -369,7 +526,10 @@ impl Agent for Ppo {
             .take()
             .filter(|p| p.obs == tr.obs)
             .ok_or_else(|| RlError::Config("ppo: observe() must follow act() on the same observation".into()))?;
-        let next_value = if tr.terminated { 0.0 } else { self.value_of(tr.next_obs) };
+        // garage treats the time limit as the episode's end (no bootstrap);
+        // `bootstrap_truncated` restores V(final observation) there.
+        let cut = tr.terminated || (tr.truncated && !self.cfg.bootstrap_truncated);
+        let next_value = if cut { 0.0 } else { self.value_of(tr.next_obs) };
         let r = &mut self.rollout;
         r.obs.extend_from_slice(&p.obs);
         r.action.extend_from_slice(&p.raw);
@@ -443,7 +603,7 @@ impl Agent for Ppo {
     }
     fn policy_safetensors(&self) -> Result<Vec<u8>> {
         let nn = self.n_net();
-        let ls = vector_spec("log_std", self.cfg.n_heads * self.act_dim);
+        let ls = vector_spec("log_std", self.cfg.log_std_groups() * self.act_dim);
         let mut meta = BTreeMap::new();
         meta.insert("format".to_string(), "crl-rl/ppo-policy/v1".to_string());
         meta.insert("ppo_config".to_string(), serde_json::to_string(&self.cfg)?);

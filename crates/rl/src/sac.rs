@@ -14,7 +14,7 @@ use crate::actor::{Actor, ActorSpec, Sampled};
 use crate::agent::{Agent, Metrics, RngState, Transition};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::linalg::{concat_cols, resize};
-use crate::nn::{polyak, Mlp, MlpConfig, ParamSpec, Tape};
+use crate::nn::{polyak, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
 use crate::policy::PolicyRegularizer;
 use crate::weights::{self, vector_spec, Group, Loaded};
@@ -70,6 +70,14 @@ pub struct SacConfig {
     pub infer_scale: f32,
     /// InFeR: weight of the auxiliary MSE loss.
     pub infer_weight: f32,
+    /// Initial actor weights (paper: Xavier uniform, zero biases).
+    pub actor_init: InitScheme,
+    /// Initial critic weights (paper: Xavier normal, zero biases: garage's
+    /// MLPModule default, which the paper's critics get).
+    pub critic_init: InitScheme,
+    /// At a task change, copy the online critics into the target critics
+    /// (paper: yes, sac.py task_change).
+    pub resync_targets_on_task: bool,
     /// Include the replay buffer in checkpoints (needed for exact resume and
     /// for distillation from the buffer).
     pub checkpoint_buffer: bool,
@@ -101,6 +109,9 @@ impl Default for SacConfig {
             log_std_max: 2.0,
             infer_scale: 10.0,
             infer_weight: 1.0,
+            actor_init: InitScheme::XavierUniform,
+            critic_init: InitScheme::XavierNormal,
+            resync_targets_on_task: true,
             checkpoint_buffer: true,
         }
     }
@@ -215,10 +226,12 @@ impl Sac {
             log_std_min: cfg.log_std_min,
             log_std_max: cfg.log_std_max,
         };
-        let actor = Actor::new(spec, &mut rng)?;
+        let mut actor = Actor::new(spec, &mut rng)?;
+        // The head is [mean | log std]: garage's two linear layers (fan-out act_dim each).
+        actor.params = actor.net.init_with(&mut rng, cfg.actor_init, 2);
         let qnet = Mlp::new(obs_dim + act_dim, 1, 1, &cfg.critic)?;
-        let q1 = qnet.init(&mut rng);
-        let q2 = qnet.init(&mut rng);
+        let q1 = qnet.init_with(&mut rng, cfg.critic_init, 1);
+        let q2 = qnet.init_with(&mut rng, cfg.critic_init, 1);
         let infer_init = (cfg.actor.infer_heads > 0 || cfg.critic.infer_heads > 0)
             .then(|| (actor.params.clone(), q1.clone(), q2.clone()));
         let na = actor.net.n_params();
@@ -262,9 +275,16 @@ impl Sac {
         self.cfg.target_entropy.unwrap_or(-(self.act_dim as f32))
     }
 
-    /// Switches the actor head to `task`. Per the paper's protocol a new task
-    /// resets the temperature (and its optimiser) and clears the buffer, as
-    /// configured; networks are kept (fine-tuning) unless the caller rebuilds.
+    /// Adam step counts of (actor, critic 1, critic 2, temperature): the
+    /// first three carry across tasks, the last restarts at every task.
+    pub fn optimizer_steps(&self) -> [u64; 4] {
+        [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t]
+    }
+
+    /// Switches to task `task` (the paper's sac.py task_change): head, alpha and
+    /// its Adam reset, buffer cleared, target critics re-synced to the online
+    /// critics; actor and critic Adam state kept. Networks are kept
+    /// (fine-tuning) unless the caller rebuilds.
     pub fn set_task(&mut self, task: usize) -> Result<()> {
         if task >= self.cfg.n_heads {
             return Err(RlError::Config(format!("task {task} >= n_heads {}", self.cfg.n_heads)));
@@ -274,6 +294,10 @@ impl Sac {
         self.log_alpha[0] = self.cfg.initial_log_alpha;
         self.alpha_opt.reset();
         self.buffer.clear();
+        if self.cfg.resync_targets_on_task {
+            self.q1_targ.copy_from_slice(&self.q1);
+            self.q2_targ.copy_from_slice(&self.q2);
+        }
         Ok(())
     }
 

@@ -32,15 +32,15 @@ struct Golden {
 const GOLDEN: &[Golden] = &[
     Golden {
         name: "sac",
-        state_sha256: "d1692e96f67bfd0b62cdcc645012d088f923c9d1376f161bd441f3b2e773298a",
-        mean_return_bits: 0xc032084cd14bd99a,
-        success_rate: 0.8,
+        state_sha256: "8d4fc1b82366b3db662d71b8fa5bab7952f9dc2a468a8dabda3e440664892449",
+        mean_return_bits: 0xc02d9e84d9680000,
+        success_rate: 1.0,
     },
     Golden {
         name: "ppo",
-        state_sha256: "ae4414c4704113054a8870645fb4d83923998aac0d428708001d7e7493d2b2be",
-        mean_return_bits: 0xc033374f57bdcccd,
-        success_rate: 0.7,
+        state_sha256: "fee1b3bb3dbdc4e43765d302e88f31065a57085f15b95ca1e8b0bbbee6860a21",
+        mean_return_bits: 0xc02d4b047bd9999a,
+        success_rate: 1.0,
     },
 ];
 

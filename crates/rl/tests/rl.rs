@@ -174,6 +174,11 @@ mod grad {
                 c.actor =
                     MlpConfig { infer_heads: infer, ..MlpConfig { activation: act, ..MlpConfig::relu(&[32, 32]) } };
                 c.critic = MlpConfig::tanh(&[32, 32]);
+                // PyTorch's default init keeps this loss small enough for f32
+                // central differences (Xavier heads make the InFeR term ~30x
+                // larger and the difference quotient hits f32 resolution).
+                c.actor_init = InitScheme::TorchDefault;
+                c.critic_init = InitScheme::TorchDefault;
             });
             let (mut sac, obs, _, _) = sac_with_data(cfg);
             if infer > 0 {

@@ -2,8 +2,6 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 
 #[derive(Debug, Args)]
@@ -20,7 +18,7 @@ pub struct TrainArgs {
     /// Seed of networks, exploration and (unless --goal is given) the task's fixed goal.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Fixed goal (Meta-World rand_vec, JSON); default: sampled from --seed.
+    /// Fixed goal (Meta-World rand_vec, JSON); default: the task's first train task in MT50(--seed).
     #[arg(long)]
     goal: Option<String>,
     /// Algorithm config as JSON (fields not given take the paper's defaults), e.g. '{"batch_size": 128}'.
@@ -48,7 +46,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
             env.set_goal(&g)?;
             g
         }
-        None => env.sample_goal(&mut ChaCha8Rng::seed_from_u64(a.seed)),
+        // The paper's fixed goal: the task's first train task in MT50(seed).
+        None => metaworld::goals::set_mt50_goal(&mut env, a.seed)?,
     };
     let mut algo: serde_json::Value = match &a.config {
         Some(c) => serde_json::from_str(c).context("--config must be a JSON object")?,

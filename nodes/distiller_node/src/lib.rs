@@ -18,7 +18,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use continual::distill::{DistillSet, Distiller};
-use continual::learner::Learner;
 use continual::{Method, SequenceConfig};
 use crl_msgs::crl_msgs::msg::PolicyInfo;
 use crl_msgs::crl_msgs::srv::{Distill_Request, Distill_Response};
@@ -37,14 +36,7 @@ pub struct DistillerStats {
 }
 
 fn parse_data(p: &Payload) -> Result<DistillSet> {
-    let l = rl::weights::Loaded::parse(&p.data).context("distill data")?;
-    let obs = continual::store::vector_2d(&l, "obs", metaworld::OBS_DIM)?;
-    let n = obs.len() / metaworld::OBS_DIM;
-    Ok(DistillSet {
-        obs,
-        mean: l.tensor("mean", &[n, metaworld::ACT_DIM])?,
-        log_std: l.tensor("log_std", &[n, metaworld::ACT_DIM])?,
-    })
+    DistillSet::from_bytes(&p.data, metaworld::OBS_DIM, metaworld::ACT_DIM).context("distill data")
 }
 
 /// Runs the node until `shutdown`.
@@ -56,9 +48,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
         bail!("distiller_node is R&D's; the config's method is {}", cfg.method.name());
     }
     let wait = Duration::from_secs(node.params().u64("wait_secs", 120)?);
-    let offline = Learner::build(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM, cfg.n_heads(), cfg.seed ^ 0x0ff1_1e)?
-        .policy_snapshot()?;
-    let distiller = Mutex::new(Distiller::new(cfg.distill.clone(), offline, 128)?);
+    let distiller = Mutex::new(Distiller::for_sequence(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?);
     let online_rx = BulkReceiver::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkReceiverConfig::default())?;
     let data_rx = BulkReceiver::new(&mut node, names::LEARNER_DISTILL_DATA, BulkReceiverConfig::default())?;
     let offline_tx = BulkSender::new(&mut node, names::DISTILLER_OFFLINE_ACTOR, BulkSenderConfig::default())?;

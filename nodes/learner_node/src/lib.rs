@@ -462,21 +462,19 @@ fn train_task(
         // R&D: the distiller node distils; it gets the online actor and its
         // states labelled with the online Gaussian (replay states, or rollouts
         // of the online policy through the driver, as `distill.data` says).
-        let states = m.task_states(&mut env, cfg.distill.data_size, cfg.distill.data, max_steps, &mut rng)?;
+        let n =
+            if i == 0 { cfg.distill.expert_states_per_task.min(cfg.distill.data_size) } else { cfg.distill.data_size };
+        let states = m.task_states(&mut env, n, cfg.distill.data, max_steps, &mut rng)?;
         io.engage(false)?;
         let learner = m.learner.as_mut().context("no learner")?;
         let head = learner.head();
         let (bytes, data) = learner.with_policy(|p| -> Result<_> {
-            let d = continual::distill::DistillSet::label(p, head, states);
+            let d = continual::distill::DistillSet::label_states(p, head, states);
             Ok((p.to_safetensors()?, d))
         })??;
         let meta = meta_for(&[req.task.clone()]);
         let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
-        let n = data.obs.len() / metaworld::OBS_DIM;
-        let mut f = continual::store::TensorFile::default();
-        f.add("obs", vec![n, metaworld::OBS_DIM], &data.obs);
-        f.add("mean", vec![n, metaworld::ACT_DIM], &data.mean);
-        f.add("log_std", vec![n, metaworld::ACT_DIM], &data.log_std);
+        let f = data.to_tensor_file(metaworld::OBS_DIM, metaworld::ACT_DIM);
         let dist = futures::executor::block_on(data_pub.send("distill/buffer", &meta, f.to_bytes()?))?;
         (online.transfer_id, dist.transfer_id)
     } else {

@@ -13,7 +13,8 @@
 //!   tasks), `sim/reset` (starts an episode, returns and publishes its first
 //!   observation) and `sim/engage` (chooses the one driver explicitly).
 //!
-//! Parameters: `task` (initial task, default `reach`), `seed` (goal seed, 0).
+//! Parameters: `task` (initial task, default `reach`), `seed` (goal seed, 0: a task's goal
+//! without an explicit one is its first train task in Meta-World's MT50(seed), the paper's).
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -25,7 +26,6 @@ use crl_msgs::crl_msgs::srv::{
 };
 use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion};
 use crl_msgs::sensor_msgs::msg::JointState;
-use rand::SeedableRng;
 use transport::runtime::{stamp, Shutdown};
 use transport::{names, qos, Node, RosArgs};
 
@@ -71,7 +71,7 @@ impl Sim {
     fn make(task: &str, goal: &[f64], seed: u64) -> Result<(metaworld::SawyerEnv, Vec<f64>)> {
         let mut env = metaworld::make(task)?;
         let goal = if goal.is_empty() {
-            env.sample_goal(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed))
+            metaworld::goals::set_mt50_goal(&mut env, seed)?
         } else {
             env.set_goal(goal)?;
             goal.to_vec()

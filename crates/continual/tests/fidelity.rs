@@ -1,0 +1,96 @@
+//! The protocol choices of the paper's official code that live in
+//! `continual` (FIDELITY.md names each test). Each would fail if the default
+//! or the behaviour changed.
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
+use continual::distill::{DistillSet, Distiller};
+use continual::kl::KlSpace;
+use continual::learner::Learner;
+use continual::{Algo, DistillConfig, DistillData, Method, SequenceConfig};
+use rand::SeedableRng;
+
+fn cfg(algo: Algo) -> SequenceConfig {
+    let mut c = SequenceConfig::new("t", &["toy-a", "toy-b", "toy-c"], Method::Rnd, algo, 1_000);
+    c.sac.actor = rl::MlpConfig::relu(&[16, 16]);
+    c.ppo.policy = rl::MlpConfig::tanh(&[16, 16]);
+    c
+}
+
+/// The distillation minibatch comes from one constructor for the in-process
+/// runner and the distiller node (`Distiller::for_sequence`): 128 for SAC,
+/// 512 for PPO, or the config's value.
+#[test]
+fn distiller_batch_is_the_papers_and_comes_from_one_constructor() {
+    assert_eq!(Distiller::for_sequence(&cfg(Algo::Sac), 4, 2).unwrap().batch_size, 128);
+    assert_eq!(Distiller::for_sequence(&cfg(Algo::Ppo), 4, 2).unwrap().batch_size, 512);
+    let mut c = cfg(Algo::Ppo);
+    c.distill.batch_size = Some(64);
+    assert_eq!(Distiller::for_sequence(&c, 4, 2).unwrap().batch_size, 64);
+    // Both paths call it: the distiller node's source names it, and so does the runner's.
+    for src in [include_str!("../../../nodes/distiller_node/src/lib.rs"), include_str!("../src/method.rs")] {
+        assert!(src.contains("Distiller::for_sequence("), "a path builds its distiller another way");
+        assert!(!src.contains("Distiller::new("), "a path builds its distiller another way");
+    }
+}
+
+/// The official R&D defaults: deterministic expert rollouts as distillation
+/// data (1e6 states), 5 epochs, Adam 3e-4 kept across tasks, BC weight 1,
+/// 10k expert-buffer states per task, KL on the squashed mean.
+#[test]
+fn distill_defaults_are_the_official_code() {
+    let d = DistillConfig::default();
+    assert_eq!(d.data, DistillData::ExpertRollouts);
+    assert_eq!((d.data_size, d.epochs, d.lr, d.bc_weight, d.expert_states_per_task), (1_000_000, 5, 3e-4, 1.0, 10_000));
+    assert_eq!(d.kl_space, KlSpace::SquashedMean);
+    assert!(!d.reset_optimizer_per_task);
+    assert_eq!(d.batch_size, None);
+}
+
+/// The distiller's Adam state carries from one task's distillation to the next.
+#[test]
+fn distiller_adam_state_is_kept_across_tasks() {
+    let c = cfg(Algo::Sac);
+    let mut d = Distiller::for_sequence(&c, 4, 2).unwrap();
+    d.batch_size = 32;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut t_after = Vec::new();
+    for task in 0..3 {
+        let mut online = Learner::build(&c, 4, 2, 1, 10 + task as u64).unwrap().policy_snapshot().unwrap();
+        let obs: Vec<f32> = (0..64 * 4).map(|i| ((i * 37) % 11) as f32 * 0.1 - 0.5).collect();
+        let data = DistillSet::label(online.as_mut(), 0, obs);
+        let st = d.distill(online.as_mut(), 0, task, task, &data, &mut rng).unwrap();
+        t_after.push((d.opt.t, st.steps));
+    }
+    // Task 0 is a copy (no steps); task 1 and task 2 each take 5 epochs x 2 batches.
+    assert_eq!(t_after[0], (0, 0));
+    assert_eq!(t_after[1], (10, 10));
+    assert_eq!(t_after[2], (20, 10), "Adam's step count restarted: the state was not kept");
+    let mut r = cfg(Algo::Sac);
+    r.distill.reset_optimizer_per_task = true;
+    let mut d2 = Distiller::for_sequence(&r, 4, 2).unwrap();
+    d2.batch_size = 32;
+    for task in 0..3 {
+        let mut online = Learner::build(&r, 4, 2, 1, 10 + task as u64).unwrap().policy_snapshot().unwrap();
+        let obs: Vec<f32> = (0..64 * 4).map(|i| ((i * 37) % 11) as f32 * 0.1 - 0.5).collect();
+        let data = DistillSet::label(online.as_mut(), 0, obs);
+        d2.distill(online.as_mut(), 0, task, task, &data, &mut rng).unwrap();
+    }
+    assert_eq!(d2.opt.t, 10);
+}
+
+/// Each Meta-World task's goal comes from the MT50(seed) table (tests/goals.rs
+/// checks the table against Python Meta-World): a seed the table lacks is a
+/// clear error, not a goal drawn some other way.
+#[test]
+fn metaworld_goal_comes_from_the_mt50_table() {
+    use continual::TaskSet;
+    let g = metaworld::goals::mt50_goal("push", 0).unwrap();
+    assert_eq!(g.len(), 6);
+    if metaworld::make("push").is_ok() {
+        assert!(continual::MetaWorldTasks.make("push", 9).is_ok());
+        let err = continual::MetaWorldTasks.make("push", 10).err().unwrap().to_string();
+        assert!(err.contains("seeds 0-9") && err.contains("mt50-goals"), "{err}");
+    }
+    let err = metaworld::goals::mt50_goal("push", 10).unwrap_err().to_string();
+    assert!(err.contains("seeds 0-9") && err.contains("mt50-goals"), "{err}");
+}

@@ -1,0 +1,197 @@
+//! The protocol choices of the paper's official code that live in `rl`, one
+//! test each (the table in FIDELITY.md names them). Each would fail if the
+//! default changed.
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
+use rl::*;
+
+fn step(agent: &mut dyn Agent, obs: &[f32], truncated: bool) {
+    let a = agent.act(obs).unwrap();
+    let next: Vec<f32> = obs.iter().map(|x| x + 0.01).collect();
+    let tr = Transition { obs, action: &a, reward: 0.5, next_obs: &next, terminated: false, truncated };
+    agent.observe(&tr).unwrap();
+}
+
+fn small_ppo(heads: usize) -> PpoConfig {
+    PpoConfig {
+        policy: MlpConfig::tanh(&[16, 16]),
+        value: MlpConfig::tanh(&[16, 16]),
+        n_heads: heads,
+        steps_per_iteration: 64,
+        epochs: 2,
+        minibatch_size: 32,
+        ..PpoConfig::default()
+    }
+}
+
+/// ONE log-std vector for every head, learned and carried to the next task:
+/// the log std head 1 samples with right after the switch is the one head 0
+/// ended with (and it moved during training).
+#[test]
+fn ppo_log_std_is_shared_and_carried_across_tasks() {
+    let mut ppo = Ppo::new(small_ppo(2), 3, 2, 0).unwrap();
+    let nn = ppo.pi_net.n_params();
+    assert_eq!(ppo.pi.len(), nn + 2, "one log-std vector (act_dim values), not one per head");
+    let before = ppo.log_std(0).to_vec();
+    for i in 0..128 {
+        step(&mut ppo, &[0.1 * (i % 7) as f32, 0.2, -0.3], i % 50 == 49);
+    }
+    let end_of_task0 = ppo.log_std(0).to_vec();
+    assert_ne!(before, end_of_task0, "the log std is learned");
+    ppo.set_task(1).unwrap();
+    assert_eq!(ppo.log_std(1), &end_of_task0[..]);
+    // The named CleanRL variant keeps one per head, fresh for a new head.
+    let mut v = Ppo::new(
+        PpoConfig { n_heads: 2, ..PpoConfig { policy: MlpConfig::tanh(&[16]), ..PpoConfig::cleanrl() } },
+        3,
+        2,
+        0,
+    )
+    .unwrap();
+    assert_eq!(v.pi.len(), v.pi_net.n_params() + 4);
+    v.set_task(1).unwrap();
+    assert_eq!(v.log_std(1), &[0.0, 0.0]);
+}
+
+/// garage's PPO defaults: no gradient clipping, advantages normalised once
+/// per iteration by the variance, Gaussian-NLL value function on
+/// Monte-Carlo returns, no bootstrap at the time-limit cut, Xavier-uniform
+/// weights with zero biases.
+#[test]
+fn ppo_defaults_are_the_official_code() {
+    let c = PpoConfig::default();
+    assert_eq!(c.max_grad_norm, None);
+    assert_eq!(c.adv_norm, AdvNorm::IterationVariance);
+    assert_eq!(c.value_loss, ValueLoss::GaussianNll);
+    assert_eq!(c.value_target, ValueTarget::MonteCarlo);
+    assert!(!c.bootstrap_truncated);
+    assert_eq!(c.log_std, LogStdMode::Shared);
+    assert_eq!(c.init, InitScheme::XavierUniform);
+    assert_eq!(
+        (c.policy_lr, c.value_lr, c.steps_per_iteration, c.epochs, c.minibatch_size),
+        (5e-4, 5e-4, 15_000, 32, 128)
+    );
+    assert_eq!((c.gamma, c.gae_lambda, c.clip_coef, c.ent_coef), (0.99, 0.95, 0.2, 0.0));
+    // The value function is single-headed with one learned log std.
+    let ppo = Ppo::new(small_ppo(3), 3, 2, 0).unwrap();
+    assert_eq!(ppo.v_net.n_heads(), 1);
+    assert_eq!(ppo.v.len(), ppo.v_net.n_params() + 1);
+}
+
+/// At the 500-step cut the rollout stores next value 0 (garage treats the
+/// time limit as the end), and the Monte-Carlo returns stop there.
+#[test]
+fn ppo_truncation_is_not_bootstrapped_and_returns_are_monte_carlo() {
+    let mut ppo = Ppo::new(PpoConfig { steps_per_iteration: 1000, ..small_ppo(1) }, 3, 2, 0).unwrap();
+    for i in 0..4 {
+        step(&mut ppo, &[0.1, 0.2, 0.3 + i as f32], i == 2);
+    }
+    assert_eq!(ppo.rollout.next_value[2], 0.0);
+    assert_ne!(ppo.rollout.next_value[0], 0.0);
+    let ret = ppo.rollout.discounted_returns(0.99);
+    // steps 0..2 are one episode cut at step 2: 0.5 + 0.99*0.5 + 0.99^2*0.5; step 3 is a
+    // partial episode bootstrapped from V(next) at the rollout's end.
+    assert!((ret[0] - (0.5 + 0.99 * 0.5 + 0.99 * 0.99 * 0.5)).abs() < 1e-6, "{ret:?}");
+    assert!((ret[2] - 0.5).abs() < 1e-6);
+    assert!((ret[3] - (0.5 + 0.99 * ppo.rollout.next_value[3])).abs() < 1e-6);
+    let mut b =
+        Ppo::new(PpoConfig { bootstrap_truncated: true, steps_per_iteration: 1000, ..small_ppo(1) }, 3, 2, 0).unwrap();
+    for i in 0..3 {
+        step(&mut b, &[0.1, 0.2, 0.3 + i as f32], i == 2);
+    }
+    assert_ne!(b.rollout.next_value[2], 0.0);
+}
+
+/// At a task change: target critics equal the online critics, alpha and its
+/// Adam restart, actor and critic Adam state is kept, the buffer is cleared.
+#[test]
+fn sac_task_change_resyncs_targets_keeps_adam_resets_alpha() {
+    let cfg = SacConfig {
+        actor: MlpConfig::relu(&[16, 16]),
+        critic: MlpConfig::relu(&[16, 16]),
+        n_heads: 2,
+        batch_size: 8,
+        warmup_steps: 16,
+        update_every_steps: 16,
+        target_entropy: None,
+        ..SacConfig::default()
+    };
+    let mut sac = Sac::new(cfg, 3, 2, 0).unwrap();
+    for i in 0..64 {
+        step(&mut sac, &[0.1 * (i % 5) as f32, 0.2, -0.1], i % 20 == 19);
+    }
+    let steps = sac.optimizer_steps();
+    assert!(steps[0] > 0 && steps[3] > 0);
+    assert_ne!(sac.q1_targ, sac.q1, "Polyak targets lag the critics during a task");
+    assert_ne!(sac.log_alpha[0], 0.0);
+    sac.set_task(1).unwrap();
+    assert_eq!(sac.q1_targ, sac.q1);
+    assert_eq!(sac.q2_targ, sac.q2);
+    assert_eq!(sac.optimizer_steps(), [steps[0], steps[1], steps[2], 0]);
+    assert_eq!(sac.log_alpha[0], 0.0);
+    assert!(sac.buffer.is_empty());
+}
+
+/// garage's initialisation: Xavier-uniform actor (mean and log-std heads as
+/// two layers), Xavier-normal critics (MLPModule's default), zero biases.
+#[test]
+fn sac_init_is_xavier_with_zero_biases() {
+    let sac = Sac::new(SacConfig::default(), 39, 4, 3).unwrap();
+    let spec = |net: &Mlp, name: &str| net.specs().iter().find(|s| s.name == name).unwrap().clone();
+    for (name, fan_in, fan_out) in [("l0.w", 39, 256), ("l1.w", 256, 256), ("head.w", 256, 4)] {
+        let s = spec(&sac.actor.net, name);
+        let w = &sac.actor.params[s.offset..s.offset + s.len()];
+        let bound = (6.0 / (fan_in + fan_out) as f32).sqrt();
+        let max = w.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(max <= bound && max > 0.9 * bound, "actor {name}: max |w| {max}, bound {bound}");
+    }
+    for name in ["l0.b", "l1.b", "head.b"] {
+        let s = spec(&sac.actor.net, name);
+        assert!(sac.actor.params[s.offset..s.offset + s.len()].iter().all(|&v| v == 0.0), "actor {name}");
+        let s = spec(&sac.qnet, name);
+        assert!(sac.q1[s.offset..s.offset + s.len()].iter().all(|&v| v == 0.0), "critic {name}");
+    }
+    let s = spec(&sac.qnet, "l1.w");
+    let w = &sac.q1[s.offset..s.offset + s.len()];
+    let var = w.iter().map(|v| (v * v) as f64).sum::<f64>() / w.len() as f64;
+    let want = 2.0 / 512.0;
+    assert!((var / want - 1.0).abs() < 0.05, "critic l1.w variance {var}, Xavier normal {want}");
+    let c = SacConfig::default();
+    assert_eq!(
+        (c.actor_init, c.critic_init, c.resync_targets_on_task),
+        (InitScheme::XavierUniform, InitScheme::XavierNormal, true)
+    );
+}
+
+/// Issue 18: a deterministic policy on an env that resets to one state plays
+/// two episodes and gets the 50-episode result exactly; starts drawn from the
+/// seed, or a noisy policy, fall back to playing every episode.
+#[test]
+fn evaluation_plays_a_repeated_episode_once_and_only_then() {
+    let fixed = PointMassConfig { start_range: 0.0, ..PointMassConfig::default() };
+    let mut pol = |o: &[f32], a: &mut [f32]| {
+        a[0] = (o[2] * 3.0).clamp(-1.0, 1.0);
+        a[1] = (o[3] * 3.0).clamp(-1.0, 1.0);
+    };
+    let mut env = PointMass::new(fixed.clone());
+    let d = evaluate(&mut env, &mut pol, 50, 7, 1000).unwrap();
+    let all = evaluate_all(&mut env, &mut pol, 50, 7, 1000).unwrap();
+    assert_eq!(d.played, 2);
+    assert_eq!(all.played, 50);
+    assert_eq!(
+        (d.success_rate, d.mean_return.to_bits(), d.mean_length),
+        (all.success_rate, all.mean_return.to_bits(), all.mean_length)
+    );
+    // Random starts: every episode differs, so all 50 are played.
+    let mut env = PointMass::new(PointMassConfig::default());
+    assert_eq!(evaluate(&mut env, &mut pol, 50, 7, 1000).unwrap().played, 50);
+    // A noisy policy on the fixed start: episodes differ, all played.
+    let mut r = 0u32;
+    let mut noisy = |o: &[f32], a: &mut [f32]| {
+        r = r.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        a[0] = (o[2] * 3.0).clamp(-1.0, 1.0) * (0.5 + (r >> 24) as f32 / 512.0);
+        a[1] = (o[3] * 3.0).clamp(-1.0, 1.0);
+    };
+    let mut env = PointMass::new(fixed);
+    assert_eq!(evaluate(&mut env, &mut noisy, 50, 7, 1000).unwrap().played, 50);
+}
