@@ -88,20 +88,37 @@ impl MethodState {
 
     /// Builds or switches the learner for task `i` and installs the method's term.
     pub fn prepare(&mut self, i: usize) -> Result<()> {
-        let n = self.cfg.n_heads();
         let cfg = &self.cfg.clone();
         if cfg.method == Method::Rnd {
             // Reset: a fresh online actor and critic for every task.
-            self.learner =
-                Some(Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))?);
+            self.learner = Some(self.fresh_learner(i)?);
         } else {
             if self.learner.is_none() {
-                self.learner =
-                    Some(Learner::build(cfg, self.learner_obs_dim(), self.act_dim, n, cfg.seed.wrapping_add(1))?);
+                self.learner = Some(self.fresh_learner(i)?);
             }
             let l = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
             l.set_task(cfg.head(i))?;
         }
+        self.install_term(i)
+    }
+
+    /// The learner a task starts from when none is carried over: R&D's reset
+    /// online learner (one head, a seed per task) or the carried learner's
+    /// first build (a head per task). A checkpoint's learner state is loaded
+    /// into exactly this shape.
+    pub fn fresh_learner(&self, i: usize) -> Result<Learner> {
+        let cfg = &self.cfg;
+        if cfg.method == Method::Rnd {
+            Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))
+        } else {
+            Learner::build(cfg, self.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))
+        }
+    }
+
+    /// Installs the method's loss term for task `i` on the current learner
+    /// (part of [`MethodState::prepare`]; alone when a task resumes mid-way).
+    pub fn install_term(&mut self, _i: usize) -> Result<()> {
+        let cfg = &self.cfg.clone();
         let reg: Option<Box<dyn rl::PolicyRegularizer>> = match cfg.method {
             Method::Ewc => self.ewc.as_ref().map(|(e, _)| Box::new(e.clone()) as Box<dyn rl::PolicyRegularizer>),
             Method::Clonex | Method::Bc => self.bc.as_ref().filter(|b| !b.is_empty()).map(|b| {

@@ -52,6 +52,9 @@ pub struct RunOptions {
     pub log_every_steps: u64,
     /// Stop after this many tasks of this invocation (to test resuming).
     pub stop_after_tasks: Option<usize>,
+    /// Stop after this many mid-task checkpoints of this invocation (to test
+    /// resuming inside a task, as after a kill).
+    pub stop_after_checkpoints: Option<usize>,
 }
 
 impl RunOptions {
@@ -63,6 +66,7 @@ impl RunOptions {
             command: std::env::args().collect::<Vec<_>>().join(" "),
             log_every_steps: 10_000,
             stop_after_tasks: None,
+            stop_after_checkpoints: None,
         }
     }
 }
@@ -105,6 +109,29 @@ pub struct RunnerState {
     pub log_bytes: (u64, u64),
     /// Wall-clock seconds spent, over all invocations.
     pub elapsed_secs: f64,
+    /// Where a task stood at its last mid-task checkpoint (taken at each
+    /// evaluation, an episode boundary); `None` between tasks.
+    #[serde(default)]
+    pub in_task: Option<InTask>,
+}
+
+/// A task's loop state at a mid-task checkpoint.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct InTask {
+    /// Task index.
+    pub index: usize,
+    /// The learner's env-step counter when the task started.
+    pub task_start: u64,
+    /// `global_step` when the task started.
+    pub global_start: u64,
+    /// The online learner's evaluations so far in this task.
+    pub curve: Vec<f64>,
+    /// Task step of the next evaluation.
+    pub next_eval: u64,
+    /// Success of the last (up to 20) training episodes.
+    pub recent: Vec<bool>,
+    /// The task report so far (ClonEx exploration).
+    pub report: serde_json::Map<String, serde_json::Value>,
 }
 
 /// What a finished (or stopped) run reports.
@@ -166,12 +193,13 @@ struct Run<'a> {
     opts: &'a RunOptions,
     envs: Vec<Box<dyn Env>>,
     max_steps: usize,
-    act_dim: usize,
     m: MethodState,
     rng: ChaCha8Rng,
     state: RunnerState,
     logs: Logs,
     start: Instant,
+    /// Mid-task checkpoints written by this invocation.
+    checkpoints_now: usize,
 }
 
 /// Runs (or resumes) a sequence. See the module docs for what it writes.
@@ -221,12 +249,12 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
         opts,
         envs,
         max_steps: tasks.max_episode_steps(),
-        act_dim,
         m: MethodState::new(cfg, obs_dim, act_dim)?,
         rng,
         state,
         logs,
         start: Instant::now(),
+        checkpoints_now: 0,
     };
     if resumed {
         run.load_checkpoint(&ckpt)?;
@@ -238,7 +266,9 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
             break;
         }
         let i = run.state.completed;
-        run.task(i)?;
+        if !run.task(i)? {
+            return run.write_results();
+        }
         run.state.completed += 1;
         done_now += 1;
         run.save_checkpoint(&ckpt)?;
@@ -299,24 +329,39 @@ impl Run<'_> {
     }
 
     /// Trains task `i` and finishes it (method step, row i of R).
-    fn task(&mut self, i: usize) -> Result<()> {
+    /// Returns `false` when it stopped at a mid-task checkpoint
+    /// (`RunOptions::stop_after_checkpoints`).
+    fn task(&mut self, i: usize) -> Result<bool> {
         let name = self.cfg.tasks[i].clone();
-        tracing::info!(task = %name, index = i, method = self.cfg.method.name(), "task start");
-        self.m.prepare(i)?;
-        let mut report = serde_json::Map::new();
-        report.insert("task".into(), name.clone().into());
-        if self.cfg.method == Method::Clonex {
-            report.insert("exploration".into(), self.m.explore_best_head(i, self.envs[i].as_mut(), &mut self.rng)?);
-        }
         let budget = self.cfg.steps_per_task;
-        let task_start = self.m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
-        let global_start = self.state.global_step;
-        let mut curve = Vec::new();
-        let mut next_eval = self.cfg.eval_every_steps;
-        let mut next_log = self.opts.log_every_steps.max(1);
+        let resume = self.state.in_task.take().filter(|t| t.index == i && self.m.learner.is_some());
+        let (mut report, task_start, global_start, mut curve, mut next_eval, mut recent) = match resume {
+            Some(t) => {
+                // The learner came back from the checkpoint as it was; only the
+                // method's term goes back on (no reset, no head switch).
+                self.m.install_term(i)?;
+                let step = self.state.global_step - t.global_start;
+                tracing::info!(task = %name, index = i, step, "task resumes from a mid-task checkpoint");
+                (t.report, t.task_start, t.global_start, t.curve, t.next_eval, t.recent)
+            }
+            None => {
+                tracing::info!(task = %name, index = i, method = self.cfg.method.name(), "task start");
+                self.m.prepare(i)?;
+                let mut report = serde_json::Map::new();
+                report.insert("task".into(), name.clone().into());
+                if self.cfg.method == Method::Clonex {
+                    let ex = self.m.explore_best_head(i, self.envs[i].as_mut(), &mut self.rng)?;
+                    report.insert("exploration".into(), ex);
+                }
+                let task_start = self.m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
+                (report, task_start, self.state.global_step, Vec::new(), self.cfg.eval_every_steps, Vec::new())
+            }
+        };
+        let log_every = self.opts.log_every_steps.max(1);
+        let first_step = self.state.global_step - global_start;
+        let mut next_log = (first_step / log_every + 1) * log_every;
         let t0 = Instant::now();
         let (mut ep_ret, mut ep_len, mut ep_success) = (0.0f64, 0u64, false);
-        let mut recent: Vec<bool> = Vec::new();
         let mut obs: Option<Vec<f32>> = None;
         loop {
             let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
@@ -372,6 +417,23 @@ impl Run<'_> {
                     while next_eval <= step {
                         next_eval += self.cfg.eval_every_steps;
                     }
+                    // Mid-task checkpoint at this episode boundary.
+                    self.state.in_task = Some(InTask {
+                        index: i,
+                        task_start,
+                        global_start,
+                        curve: curve.clone(),
+                        next_eval,
+                        recent: recent.clone(),
+                        report: report.clone(),
+                    });
+                    let ckpt = self.opts.out_dir.join("checkpoint");
+                    self.save_checkpoint(&ckpt)?;
+                    self.state.in_task = None;
+                    self.checkpoints_now += 1;
+                    if self.opts.stop_after_checkpoints.is_some_and(|k| self.checkpoints_now >= k) {
+                        return Ok(false);
+                    }
                 }
             } else {
                 obs = Some(s.obs);
@@ -408,7 +470,7 @@ impl Run<'_> {
         if self.cfg.method == Method::Rnd {
             self.m.learner = None;
         }
-        Ok(())
+        Ok(true)
     }
 
     fn log_metrics(&mut self, i: usize, m: Metrics, t0: Instant, step: u64) -> Result<()> {
@@ -529,9 +591,10 @@ impl Run<'_> {
 
     fn load_learner(&mut self, dir: &Path) -> Result<()> {
         let cfg = self.cfg;
-        if dir.join("learner.safetensors").exists() && cfg.method != Method::Rnd {
-            let mut l =
-                Learner::build(cfg, self.m.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))?;
+        // R&D's learner lives only inside a task: it is in a checkpoint only mid-task.
+        let mid_task = self.state.in_task.as_ref().map(|t| t.index);
+        if dir.join("learner.safetensors").exists() && (cfg.method != Method::Rnd || mid_task.is_some()) {
+            let mut l = self.m.fresh_learner(mid_task.unwrap_or(self.state.completed))?;
             let json: serde_json::Value = serde_json::from_slice(&store::read(&dir.join("learner.json"))?)?;
             l.agent().load_state(&store::read(&dir.join("learner.safetensors"))?, &json)?;
             self.m.learner = Some(l);

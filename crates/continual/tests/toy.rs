@@ -185,6 +185,57 @@ fn resume_after_a_task_matches_a_straight_run() {
     assert_eq!(strip(read("a/metrics.jsonl")), strip(read("b/metrics.jsonl")));
 }
 
+/// A run killed inside a task resumes from the last mid-task checkpoint (taken
+/// at each evaluation) and ends exactly as a run straight through: R, the
+/// deployable weights, the evaluation log and the metrics (SPS aside), for
+/// R&D and fine-tuning on SAC and R&D on PPO, stopped in the first and in the
+/// second task.
+#[test]
+fn resume_inside_a_task_matches_a_straight_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let strip = |b: Vec<u8>| -> Vec<String> {
+        String::from_utf8(b)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("charts/SPS");
+                v.to_string()
+            })
+            .collect()
+    };
+    let ppo = {
+        let mut c = toy_config(Method::Rnd);
+        c.algo = Algo::Ppo;
+        c.ppo.policy = MlpConfig::tanh(&[32, 32]);
+        c.ppo.value = MlpConfig::tanh(&[32, 32]);
+        c.ppo.steps_per_iteration = 1_000;
+        c.ppo.epochs = 4;
+        c
+    };
+    for (name, c) in [("rnd", toy_config(Method::Rnd)), ("finetune", toy_config(Method::Finetune)), ("rnd-ppo", ppo)] {
+        let a = dir.path().join(format!("{name}-a"));
+        let straight = run_sequence(&c, &ToyTasks, &RunOptions::new(&a)).unwrap();
+        for stop in [1usize, 2] {
+            let b = dir.path().join(format!("{name}-b{stop}"));
+            let mut o = RunOptions::new(&b);
+            o.stop_after_checkpoints = Some(stop);
+            let first = run_sequence(&c, &ToyTasks, &o).unwrap();
+            assert!(!first.finished, "{name}: stopped at checkpoint {stop}");
+            o.stop_after_checkpoints = None;
+            let resumed = run_sequence(&c, &ToyTasks, &o).unwrap();
+            assert!(resumed.finished);
+            assert_eq!(straight.r, resumed.r, "{name} stop {stop}");
+            let read = |p: &std::path::Path, f: &str| std::fs::read(p.join(f)).unwrap();
+            assert_eq!(read(&a, "eval.jsonl"), read(&b, "eval.jsonl"), "{name} stop {stop}");
+            assert_eq!(strip(read(&a, "metrics.jsonl")), strip(read(&b, "metrics.jsonl")), "{name} stop {stop}");
+            if name.starts_with("rnd") {
+                assert_eq!(read(&a, "checkpoint/offline.safetensors"), read(&b, "checkpoint/offline.safetensors"));
+            }
+        }
+    }
+}
+
 /// Fine-tuning and EWC runs resume their carried-over learner too.
 #[test]
 fn finetune_resume_matches() {

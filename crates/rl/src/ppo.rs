@@ -485,6 +485,22 @@ struct PpoState {
     task: usize,
     adam_t: [u64; 2],
     rng: RngState,
+    /// Steps of the partly collected rollout saved with the state (0: none).
+    #[serde(default)]
+    rollout_len: usize,
+}
+
+/// The rollout's columns as (name, values), in a fixed order.
+fn rollout_columns(r: &Rollout) -> [(&'static str, &Vec<f32>); 7] {
+    [
+        ("rollout.obs", &r.obs),
+        ("rollout.action", &r.action),
+        ("rollout.logp", &r.logp),
+        ("rollout.value", &r.value),
+        ("rollout.reward", &r.reward),
+        ("rollout.next_value", &r.next_value),
+        ("rollout.episode_end", &r.episode_end),
+    ]
 }
 
 impl Agent for Ppo {
@@ -558,7 +574,7 @@ impl Agent for Ppo {
     fn save_state(&self) -> Result<(Vec<u8>, serde_json::Value)> {
         let full = vector_spec("all", self.pi.len());
         let vfull = vector_spec("all", self.v.len());
-        let groups = [
+        let mut groups = vec![
             Group { prefix: "policy", specs: &full, values: &self.pi },
             Group { prefix: "value", specs: &vfull, values: &self.v },
             Group { prefix: "opt.policy.m", specs: &full, values: &self.pi_opt.m },
@@ -566,6 +582,15 @@ impl Agent for Ppo {
             Group { prefix: "opt.value.m", specs: &vfull, values: &self.v_opt.m },
             Group { prefix: "opt.value.v", specs: &vfull, values: &self.v_opt.v },
         ];
+        // A partly collected rollout goes with the state, so a resume at any
+        // episode boundary continues exactly.
+        let cols = rollout_columns(&self.rollout);
+        let col_specs: Vec<Vec<ParamSpec>> = cols.iter().map(|(_, v)| vector_spec("all", v.len())).collect();
+        if !self.rollout.is_empty() {
+            for ((name, v), spec) in cols.iter().zip(&col_specs) {
+                groups.push(Group { prefix: name, specs: spec, values: v });
+            }
+        }
         let bytes = weights::to_bytes(&groups, BTreeMap::new())?;
         let st = PpoState {
             env_steps: self.env_steps,
@@ -573,6 +598,7 @@ impl Agent for Ppo {
             task: self.task,
             adam_t: [self.pi_opt.t, self.v_opt.t],
             rng: RngState::capture(&self.rng),
+            rollout_len: self.rollout.len(),
         };
         Ok((bytes, serde_json::to_value(st)?))
     }
@@ -581,23 +607,48 @@ impl Agent for Ppo {
         let l = Loaded::parse(tensors)?;
         let full = vector_spec("all", self.pi.len());
         let vfull = vector_spec("all", self.v.len());
-        l.fill(
-            &mut [
-                ("policy", &full, &mut self.pi),
-                ("value", &vfull, &mut self.v),
-                ("opt.policy.m", &full, &mut self.pi_opt.m),
-                ("opt.policy.v", &full, &mut self.pi_opt.v),
-                ("opt.value.m", &vfull, &mut self.v_opt.m),
-                ("opt.value.v", &vfull, &mut self.v_opt.v),
-            ],
-            true,
-        )?;
+        let n = st.rollout_len;
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let mut ro = Rollout {
+            obs: vec![0.0; n * o],
+            action: vec![0.0; n * a],
+            logp: vec![0.0; n],
+            value: vec![0.0; n],
+            reward: vec![0.0; n],
+            next_value: vec![0.0; n],
+            episode_end: vec![0.0; n],
+        };
+        let specs: Vec<Vec<ParamSpec>> = [n * o, n * a, n, n, n, n, n].iter().map(|&k| vector_spec("all", k)).collect();
+        let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
+            ("policy", &full, &mut self.pi),
+            ("value", &vfull, &mut self.v),
+            ("opt.policy.m", &full, &mut self.pi_opt.m),
+            ("opt.policy.v", &full, &mut self.pi_opt.v),
+            ("opt.value.m", &vfull, &mut self.v_opt.m),
+            ("opt.value.v", &vfull, &mut self.v_opt.v),
+        ];
+        if n > 0 {
+            let Rollout { obs, action, logp, value, reward, next_value, episode_end } = &mut ro;
+            let cols: [(&str, &mut Vec<f32>); 7] = [
+                ("rollout.obs", obs),
+                ("rollout.action", action),
+                ("rollout.logp", logp),
+                ("rollout.value", value),
+                ("rollout.reward", reward),
+                ("rollout.next_value", next_value),
+                ("rollout.episode_end", episode_end),
+            ];
+            for ((name, v), spec) in cols.into_iter().zip(&specs) {
+                groups.push((name, spec, v.as_mut_slice()));
+            }
+        }
+        l.fill(&mut groups, true)?;
         self.env_steps = st.env_steps;
         self.iterations = st.iterations;
         self.task = st.task;
         [self.pi_opt.t, self.v_opt.t] = st.adam_t;
         self.rng = st.rng.restore()?;
-        self.rollout.clear();
+        self.rollout = ro;
         self.pending = None;
         Ok(())
     }
