@@ -192,7 +192,8 @@ impl States {
 /// Runs `policy` (head `head`) on `env` until `n` observations are
 /// collected; deterministic actions or samples from the Gaussian.
 ///
-/// Deterministic rollouts of a fixed-goal task repeat one episode (issue 18):
+/// Deterministic rollouts of a fixed-goal task repeat one episode (issue 18),
+/// unless `fold` is false:
 /// when the first two episodes are bit-identical and complete, the rest are
 /// not played; the result holds that episode once with `rows = n`, which is
 /// exactly what collecting all of them gives, and the RNG is advanced as if
@@ -204,6 +205,7 @@ pub fn rollout_states(
     n: usize,
     deterministic: bool,
     max_steps: usize,
+    fold: bool,
     rng: &mut impl Rng,
 ) -> Result<States> {
     let o = env.obs_dim();
@@ -244,7 +246,7 @@ pub fn rollout_states(
         }
         episodes += 1;
         let len = (out.len() - ep_start) / o;
-        if deterministic && complete {
+        if fold && deterministic && complete {
             match first_len {
                 None if episodes == 1 => first_len = Some(len),
                 Some(l) if episodes == 2 && l == len && out[..l * o] == out[l * o..2 * l * o] && l > 0 => {

@@ -37,6 +37,9 @@ pub struct MethodState {
     pub bc: Option<ExpertBuffer>,
     /// EWC's penalty and the number of tasks its Fisher averages.
     pub ewc: Option<(Ewc, usize)>,
+    /// Keep a repeated deterministic rollout episode once (same results,
+    /// less work; issue 18). False plays every episode.
+    pub fold_repeats: bool,
 }
 
 impl std::fmt::Debug for MethodState {
@@ -51,8 +54,17 @@ impl std::fmt::Debug for MethodState {
 impl MethodState {
     /// Structures that live across tasks, freshly initialised.
     pub fn new(cfg: &SequenceConfig, obs_dim: usize, act_dim: usize) -> Result<Self> {
-        let mut m =
-            Self { cfg: cfg.clone(), obs_dim, act_dim, learner: None, distiller: None, kb: None, bc: None, ewc: None };
+        let mut m = Self {
+            cfg: cfg.clone(),
+            obs_dim,
+            act_dim,
+            learner: None,
+            distiller: None,
+            kb: None,
+            bc: None,
+            ewc: None,
+            fold_repeats: true,
+        };
         m.init()?;
         Ok(m)
     }
@@ -137,10 +149,13 @@ impl MethodState {
         Ok(())
     }
 
-    /// ClonEx's best-return exploration: at the start of task i > 0, run each
-    /// previous head for an equal share of `exploration_steps` (whole
-    /// episodes, transitions go to the replay buffer), pick the head with the
-    /// best mean discounted return and start head i from it.
+    /// ClonEx's best-return exploration (the paper's sac.py ~402-424): at the
+    /// start of task i > 0 every head 0..=i (the new one included) collects
+    /// `exploration_steps` env steps with its own policy; a head's score is the
+    /// discounted return of its LAST episode; the best head's transitions
+    /// alone become the task's warm-up data in the replay buffer, the others
+    /// are dropped. No weights are copied between heads. Every step counts in
+    /// the task's budget (the learner's env-step counter).
     pub fn explore_best_head(
         &mut self,
         i: usize,
@@ -153,47 +168,83 @@ impl MethodState {
             return Ok(serde_json::Value::Null);
         }
         let gamma = sac.cfg.gamma as f64;
-        let per_head = (budget / i as u64).max(1);
-        let mut returns = Vec::new();
-        for k in 0..i {
+        let (o, a) = (sac.actor.spec.obs_dim, sac.actor.spec.act_dim);
+        struct Collected {
+            obs: Vec<f32>,
+            act: Vec<f32>,
+            rew: Vec<f32>,
+            next: Vec<f32>,
+            term: Vec<bool>,
+            last_return: f64,
+        }
+        let mut heads = Vec::new();
+        for k in 0..=i {
             sac.task = k;
-            let (mut steps, mut total, mut episodes) = (0u64, 0.0f64, 0usize);
-            while steps < per_head {
+            let mut c = Collected {
+                obs: Vec::new(),
+                act: Vec::new(),
+                rew: Vec::new(),
+                next: Vec::new(),
+                term: Vec::new(),
+                last_return: f64::NEG_INFINITY,
+            };
+            let mut steps = 0u64;
+            while steps < budget {
                 let mut obs = env.reset(rng.random()).map_err(Error::Env)?;
                 let (mut ret, mut disc) = (0.0f64, 1.0f64);
                 loop {
-                    let a = sac.act(&obs)?;
-                    let s = env.step(&a).map_err(Error::Env)?;
+                    let act = sac.act(&obs)?;
+                    let s = env.step(&act).map_err(Error::Env)?;
                     Transition {
                         obs: &obs,
-                        action: &a,
+                        action: &act,
                         reward: s.reward,
                         next_obs: &s.obs,
                         terminated: s.terminated,
                         truncated: s.truncated,
                     }
-                    .validate(sac.actor.spec.obs_dim, sac.actor.spec.act_dim, sac.env_steps + 1)?;
-                    // Straight into the buffer: no updates with a borrowed head.
-                    sac.buffer.push(&obs, &a, s.reward, &s.obs, s.terminated);
+                    .validate(o, a, sac.env_steps + 1)?;
+                    c.obs.extend_from_slice(&obs);
+                    c.act.extend_from_slice(&act);
+                    c.rew.push(s.reward);
+                    c.next.extend_from_slice(&s.obs);
+                    c.term.push(s.terminated);
                     sac.env_steps += 1;
                     steps += 1;
                     ret += disc * s.reward as f64;
                     disc *= gamma;
                     obs = s.obs;
-                    if s.terminated || s.truncated {
+                    if s.terminated || s.truncated || steps >= budget {
                         break;
                     }
                 }
-                total += ret;
-                episodes += 1;
+                // The official code overwrites the score with each episode's return: the last one counts.
+                c.last_return = ret;
             }
-            returns.push(total / episodes.max(1) as f64);
+            heads.push(c);
         }
-        let best = returns.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(k, _)| k).unwrap_or(0);
-        sac.actor.copy_head(best, i);
+        let best = heads
+            .iter()
+            .enumerate()
+            .max_by(|x, y| x.1.last_return.total_cmp(&y.1.last_return))
+            .map(|(k, _)| k)
+            .unwrap_or(i);
+        let c = &heads[best];
+        for t in 0..c.rew.len() {
+            sac.buffer.push(
+                &c.obs[t * o..(t + 1) * o],
+                &c.act[t * a..(t + 1) * a],
+                c.rew[t],
+                &c.next[t * o..(t + 1) * o],
+                c.term[t],
+            );
+        }
         sac.task = i;
+        let returns: Vec<f64> = heads.iter().map(|h| h.last_return).collect();
         tracing::info!(task = i, best_head = best, ?returns, "clonex best-return exploration");
-        Ok(serde_json::json!({"best_head": best, "discounted_returns": returns, "steps": per_head * i as u64}))
+        Ok(
+            serde_json::json!({"best_head": best, "last_episode_discounted_returns": returns, "steps": budget * (i as u64 + 1)}),
+        )
     }
 
     /// States of the current task for the method's end-of-task step: replay
@@ -223,7 +274,7 @@ impl MethodState {
         }
         let head = learner.head();
         let mut policy = learner.policy_snapshot()?;
-        rollout_states(env, policy.as_mut(), head, n, deterministic, max_steps, rng)
+        rollout_states(env, policy.as_mut(), head, n, deterministic, max_steps, self.fold_repeats, rng)
     }
 
     /// States R&D collects at the end of the next task: the distillation

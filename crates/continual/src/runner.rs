@@ -55,6 +55,10 @@ pub struct RunOptions {
     /// Stop after this many mid-task checkpoints of this invocation (to test
     /// resuming inside a task, as after a kill).
     pub stop_after_checkpoints: Option<usize>,
+    /// Play every evaluation episode and every deterministic rollout episode
+    /// even when they repeat (the results are the same; for timing the
+    /// saving, issue 18).
+    pub play_every_episode: bool,
 }
 
 impl RunOptions {
@@ -67,6 +71,7 @@ impl RunOptions {
             log_every_steps: 10_000,
             stop_after_tasks: None,
             stop_after_checkpoints: None,
+            play_every_episode: false,
         }
     }
 }
@@ -249,7 +254,11 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
         opts,
         envs,
         max_steps: tasks.max_episode_steps(),
-        m: MethodState::new(cfg, obs_dim, act_dim)?,
+        m: {
+            let mut m = MethodState::new(cfg, obs_dim, act_dim)?;
+            m.fold_repeats = !opts.play_every_episode;
+            m
+        },
         rng,
         state,
         logs,
@@ -284,18 +293,29 @@ impl Run<'_> {
     }
 }
 
+/// An evaluation function: [`rl::evaluate`] or [`rl::evaluate_all`].
+type EvalFn = fn(&mut dyn Env, &mut dyn FnMut(&[f32], &mut [f32]), usize, u64, usize) -> rl::Result<rl::EvalResult>;
+
 impl Run<'_> {
+    fn eval_fn(&self) -> EvalFn {
+        if self.opts.play_every_episode {
+            rl::evaluate_all
+        } else {
+            rl::evaluate
+        }
+    }
+
     /// Success of the deployable policy (offline actor, knowledge base, or the
     /// learner itself) on every task, head j for task j.
     fn eval_all(&mut self) -> Result<Vec<f64>> {
         let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
+        let eval_fn = self.eval_fn();
         let (cfg, envs) = (self.cfg, &mut self.envs);
         self.m.with_deployable(|policy| -> Result<Vec<f64>> {
             let mut out = Vec::with_capacity(envs.len());
             for (j, env) in envs.iter_mut().enumerate() {
                 let h = cfg.head(j);
-                let r =
-                    rl::evaluate(env.as_mut(), &mut |o, a| policy.act_deterministic(o, h, a), eps, seed, max_steps)?;
+                let r = eval_fn(env.as_mut(), &mut |o, a| policy.act_deterministic(o, h, a), eps, seed, max_steps)?;
                 out.push(r.success_rate);
             }
             Ok(out)
@@ -305,15 +325,16 @@ impl Run<'_> {
     /// Success of the online learner on task i (its current head).
     fn eval_online(&mut self, i: usize) -> Result<f64> {
         let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
+        let eval_fn = self.eval_fn();
         let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
         let agent = learner.agent();
         let env = self.envs[i].as_mut();
         let r = match self.m.kb.as_mut() {
             Some(kb) => {
                 let mut lat = LateralEnv::new(env, kb);
-                rl::evaluate(&mut lat, &mut |o, a| agent.act_deterministic(o, a), eps, seed, max_steps)?
+                eval_fn(&mut lat, &mut |o, a| agent.act_deterministic(o, a), eps, seed, max_steps)?
             }
-            None => rl::evaluate(env, &mut |o, a| agent.act_deterministic(o, a), eps, seed, max_steps)?,
+            None => eval_fn(env, &mut |o, a| agent.act_deterministic(o, a), eps, seed, max_steps)?,
         };
         Ok(r.success_rate)
     }
@@ -349,11 +370,12 @@ impl Run<'_> {
                 self.m.prepare(i)?;
                 let mut report = serde_json::Map::new();
                 report.insert("task".into(), name.clone().into());
+                // ClonEx's exploration steps count in the task's budget (the official code).
+                let task_start = self.m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
                 if self.cfg.method == Method::Clonex {
                     let ex = self.m.explore_best_head(i, self.envs[i].as_mut(), &mut self.rng)?;
                     report.insert("exploration".into(), ex);
                 }
-                let task_start = self.m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
                 (report, task_start, self.state.global_step, Vec::new(), self.cfg.eval_every_steps, Vec::new())
             }
         };

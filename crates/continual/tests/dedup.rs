@@ -34,7 +34,7 @@ fn metaworld_evaluation_and_expert_rollouts_are_played_once() {
     );
 
     let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let s = rollout_states(env.as_mut(), pol.as_mut(), 0, 1200, true, 500, &mut rng).unwrap();
+    let s = rollout_states(env.as_mut(), pol.as_mut(), 0, 1200, true, 500, true, &mut rng).unwrap();
     assert_eq!((s.obs.len() / 39, s.rows), (500, 1200));
     let mut by_hand = Vec::new();
     let mut rng2 = ChaCha8Rng::seed_from_u64(9);
@@ -54,7 +54,7 @@ fn metaworld_evaluation_and_expert_rollouts_are_played_once() {
     assert_eq!(rng.random::<u64>(), rng2.random::<u64>(), "the RNG is not where the full collection leaves it");
 
     // Sampled (stochastic) rollouts are never folded.
-    let s = rollout_states(env.as_mut(), pol.as_mut(), 0, 1000, false, 500, &mut rng).unwrap();
+    let s = rollout_states(env.as_mut(), pol.as_mut(), 0, 1000, false, 500, true, &mut rng).unwrap();
     assert_eq!((s.obs.len() / 39, s.rows), (1000, 1000));
 }
 

@@ -94,3 +94,30 @@ fn metaworld_goal_comes_from_the_mt50_table() {
     let err = metaworld::goals::mt50_goal("push", 10).unwrap_err().to_string();
     assert!(err.contains("seeds 0-9") && err.contains("mt50-goals"), "{err}");
 }
+
+/// ClonEx's exploration as the official code: every head 0..=i collects the
+/// budget, the best head's data alone becomes the warm-up, every step counts,
+/// and no weights are copied (the new head is untouched).
+#[test]
+fn clonex_exploration_copies_no_weights_and_keeps_the_best_heads_data() {
+    use continual::{MethodState, TaskSet};
+    let mut c = SequenceConfig::new("t", &["toy-a", "toy-b"], Method::Clonex, Algo::Sac, 1_000);
+    c.sac.actor = rl::MlpConfig::relu(&[16, 16]);
+    c.sac.critic = rl::MlpConfig::relu(&[16, 16]);
+    c.clonex.exploration_steps = 300;
+    let mut m = MethodState::new(&c, 4, 2).unwrap();
+    m.prepare(0).unwrap();
+    m.prepare(1).unwrap();
+    let mut env = continual::ToyTasks.make("toy-b", 0).unwrap();
+    let Some(Learner::Sac(s)) = m.learner.as_ref() else { panic!("sac") };
+    let before = s.actor.params.clone();
+    let steps0 = s.env_steps;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let r = m.explore_best_head(1, env.as_mut(), &mut rng).unwrap();
+    let Some(Learner::Sac(s)) = m.learner.as_ref() else { panic!("sac") };
+    assert_eq!(s.actor.params, before, "exploration changed the actor's weights");
+    assert_eq!(s.env_steps - steps0, 600, "heads 0 and 1 each collect the budget, all counted");
+    assert_eq!(s.buffer.len(), 300, "only the best head's transitions are kept");
+    assert_eq!(s.task, 1);
+    assert_eq!(r["last_episode_discounted_returns"].as_array().unwrap().len(), 2);
+}

@@ -34,6 +34,10 @@ pub struct SequenceArgs {
     /// Recompute the summary (with --reference) without training.
     #[arg(long)]
     summarize_only: bool,
+    /// Play every evaluation and rollout episode even when they repeat bit
+    /// for bit (same results, slower: for timing what folding saves).
+    #[arg(long)]
+    play_every_episode: bool,
 }
 
 pub fn run(a: SequenceArgs) -> Result<()> {
@@ -54,6 +58,7 @@ pub fn run(a: SequenceArgs) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&lc.out));
     let mut opts = continual::RunOptions::new(&out);
     opts.reference = a.reference.clone();
+    opts.play_every_episode = a.play_every_episode;
     if a.summarize_only {
         opts.stop_after_tasks = Some(0);
     }

@@ -351,6 +351,8 @@ fn train_task(
     let mut env = DriverEnv::new(io, &mut g.stats);
     let m = &mut g.m;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ (i as u64 + 77));
+    // ClonEx's exploration steps count in the task's budget (the official code).
+    let task_start = m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
     if cfg.method == Method::Clonex {
         let x = m.explore_best_head(i, &mut env, &mut rng)?;
         tracing::info!(task = %req.task, exploration = %x, "clonex exploration");
@@ -367,7 +369,7 @@ fn train_task(
             }
             None => &mut env,
         };
-        let start = learner.agent_ref().env_steps();
+        let start = task_start;
         let mut obs = e.reset(0).map_err(err)?;
         let (mut ret, mut recent) = (0.0f64, Vec::<bool>::new());
         let mut success = false;
