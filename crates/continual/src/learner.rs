@@ -129,27 +129,31 @@ impl Learner {
         Some(out)
     }
 
-    /// EWC's diagonal Fisher: SAC uses squared gradients of its own actor loss
-    /// on replay batches (the paper's code); PPO the squared gradients of the
-    /// policy's log-likelihood of its own samples.
+    /// EWC's diagonal Fisher: SAC as the paper's ewc.py (squared, batch-size
+    /// scaled gradients of its actor loss on batches of replay states, summed
+    /// and divided by the states); PPO the squared gradients of the policy's
+    /// log-likelihood of its own samples (the official code uses the clipped
+    /// surrogate on deterministic rollouts: not matched yet, FIDELITY.md).
     pub fn fisher(&mut self, states: &[f32], batch: usize, rng: &mut impl Rng) -> Result<Vec<f32>> {
         match self {
             Learner::Sac(s) => {
                 let o = s.actor.spec.obs_dim;
                 let a = s.actor.spec.act_dim;
                 let alpha = s.alpha();
+                // ewc.py l.74-89: per batch of 20, (20 * grad of the mean actor
+                // loss)^2, summed and divided by the number of states.
                 let mut fisher = vec![0.0f32; s.actor.params.len()];
-                let mut nb = 0usize;
+                let n = states.len() / o;
                 for chunk in states.chunks(batch * o) {
                     let b = chunk.len() / o;
                     let eps: Vec<f32> = (0..b * a).map(|_| rng.sample(StandardNormal)).collect();
                     s.actor_loss_grad(chunk, b, &eps, alpha)?;
+                    let scale = batch as f32;
                     for (f, g) in fisher.iter_mut().zip(s.actor_grads()) {
-                        *f += g * g;
+                        *f += (scale * g) * (scale * g);
                     }
-                    nb += 1;
                 }
-                fisher.iter_mut().for_each(|f| *f /= nb.max(1) as f32);
+                fisher.iter_mut().for_each(|f| *f /= n.max(1) as f32);
                 Ok(fisher)
             }
             Learner::Ppo(p) => {

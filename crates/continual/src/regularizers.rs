@@ -87,7 +87,8 @@ impl rl::PolicyRegularizer for BcRegularizer {
     }
 }
 
-/// EWC: `coefficient / 2 * sum_i F_i (theta_i - theta*_i)^2`.
+/// EWC: `coefficient * sum_i F_i (theta_i - theta*_i)^2`, without the usual
+/// 1/2 (the paper's ewc.py l.30-31 and pandc.py's online EWC).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ewc {
     /// Diagonal Fisher information (averaged over the tasks so far).
@@ -108,7 +109,7 @@ impl Ewc {
             .zip(&self.anchor)
             .map(|((f, p), a)| f64::from(*f) * f64::from(p - a).powi(2))
             .sum();
-        0.5 * self.coefficient * s as f32
+        self.coefficient * s as f32
     }
 }
 
@@ -124,7 +125,7 @@ impl rl::PolicyRegularizer for Ewc {
             return Err(rl::RlError::Config(format!("ewc: {} parameters, Fisher has {}", p.len(), self.fisher.len())));
         }
         for ((g, (f, a)), x) in grads.iter_mut().zip(self.fisher.iter().zip(&self.anchor)).zip(p) {
-            *g += self.coefficient * f * (x - a);
+            *g += 2.0 * self.coefficient * f * (x - a);
         }
         Ok(self.penalty(p))
     }
@@ -233,8 +234,9 @@ mod tests {
         actor.params[nb - 4] += 0.1;
         let mut g = vec![0.0f32; nb];
         let loss = ewc.add_loss_grad(&mut actor, &mut g, &mut rng).unwrap();
-        assert!((loss - 0.5 * f[nb - 4] * 0.01).abs() < 1e-5);
-        assert!((g[nb - 4] - f[nb - 4] * 0.1).abs() < 1e-5);
+        // No 1/2 (the paper's code): loss F d^2, gradient 2 F d.
+        assert!((loss - f[nb - 4] * 0.01).abs() < 1e-5);
+        assert!((g[nb - 4] - 2.0 * f[nb - 4] * 0.1).abs() < 1e-5);
         assert!(g.iter().enumerate().all(|(i, v)| i == nb - 4 || *v == 0.0));
         let wrong = Ewc { fisher: vec![0.0; 3], anchor: vec![0.0; 3], coefficient: 1.0 };
         assert!(Sum(vec![Box::new(wrong)]).add_loss_grad(&mut actor, &mut g, &mut rng).is_err());

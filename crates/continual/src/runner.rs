@@ -418,7 +418,7 @@ impl Run<'_> {
             self.state.global_step = global_start + task_step + 1;
             let step = task_step + 1;
             if let Some(m) = m {
-                self.log_metrics(i, m, t0, step)?;
+                self.log_metrics(i, m, t0, step - first_step)?;
             }
             ep_ret += s.reward as f64;
             ep_len += 1;
@@ -428,7 +428,7 @@ impl Run<'_> {
                 m.insert("charts/episodic_return".into(), ep_ret);
                 m.insert("charts/episodic_length".into(), ep_len as f64);
                 m.insert("charts/success".into(), ep_success as u8 as f64);
-                self.log_metrics(i, m, t0, step)?;
+                self.log_metrics(i, m, t0, step - first_step)?;
                 recent.push(ep_success);
                 if recent.len() > 20 {
                     recent.remove(0);
@@ -463,13 +463,15 @@ impl Run<'_> {
             if step >= next_log {
                 next_log += self.opts.log_every_steps.max(1);
                 let sr = recent.iter().filter(|x| **x).count() as f64 / recent.len().max(1) as f64;
-                let sps = step as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+                // Steps of this invocation: a resumed task started at `first_step`.
+                let sps = (step - first_step) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
                 tracing::info!(task = %name, step, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
             }
         }
         // Training throughput (intermediate evaluations included), as the
         // graph's learner reports it: `crl bench graph` compares the two.
-        report.insert("train_steps_per_sec".into(), (budget as f64 / t0.elapsed().as_secs_f64().max(1e-9)).into());
+        let steps_now = budget.saturating_sub(first_step) as f64;
+        report.insert("train_steps_per_sec".into(), (steps_now / t0.elapsed().as_secs_f64().max(1e-9)).into());
         // End of the task: the online learner's own success, then the method's step.
         let online = self.evaluate_point(i, budget)?;
         curve.push(online);
@@ -495,12 +497,13 @@ impl Run<'_> {
         Ok(true)
     }
 
-    fn log_metrics(&mut self, i: usize, m: Metrics, t0: Instant, step: u64) -> Result<()> {
+    /// `steps_now`: env steps of this invocation since `t0` (for SPS).
+    fn log_metrics(&mut self, i: usize, m: Metrics, t0: Instant, steps_now: u64) -> Result<()> {
         let mut obj = serde_json::Map::new();
         obj.insert("global_step".into(), self.state.global_step.into());
         obj.insert("task".into(), self.cfg.tasks[i].clone().into());
         obj.insert("task_index".into(), i.into());
-        obj.insert("charts/SPS".into(), serde_json::json!(step as f64 / t0.elapsed().as_secs_f64().max(1e-9)));
+        obj.insert("charts/SPS".into(), serde_json::json!(steps_now as f64 / t0.elapsed().as_secs_f64().max(1e-9)));
         for (k, v) in m {
             obj.insert(k, serde_json::json!(v));
         }

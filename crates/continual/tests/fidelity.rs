@@ -121,3 +121,30 @@ fn clonex_exploration_copies_no_weights_and_keeps_the_best_heads_data() {
     assert_eq!(s.task, 1);
     assert_eq!(r["last_episode_discounted_returns"].as_array().unwrap().len(), 2);
 }
+
+/// EWC's SAC Fisher as ewc.py: per batch of 20 states, the squared gradient of
+/// the mean actor loss times 20^2, summed over batches and divided by the
+/// number of states (so one batch of 20 gives 20 g^2).
+#[test]
+fn ewc_sac_fisher_is_the_official_scaling() {
+    use rand::Rng;
+    let mut c = cfg(Algo::Sac);
+    c.method = Method::Ewc;
+    let mut l = Learner::build(&c, 4, 2, 1, 3).unwrap();
+    let states: Vec<f32> = (0..20 * 4).map(|i| ((i * 13) % 7) as f32 * 0.1 - 0.3).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let mut rng2 = rng.clone();
+    let f = l.fisher(&states, 20, &mut rng).unwrap();
+    let Learner::Sac(s) = &mut l else { panic!("sac") };
+    let eps: Vec<f32> = (0..20 * 2).map(|_| rng2.sample(rl::math::StandardNormal)).collect();
+    let alpha = s.alpha();
+    s.actor_loss_grad(&states, 20, &eps, alpha).unwrap();
+    let g = s.actor_grads().to_vec();
+    let mut nonzero = 0;
+    for (fi, gi) in f.iter().zip(&g) {
+        let want = 20.0 * gi * gi;
+        assert!((fi - want).abs() <= 1e-5 * want.abs().max(1e-12), "{fi} vs {want}");
+        nonzero += (want > 0.0) as usize;
+    }
+    assert!(nonzero > f.len() / 4);
+}

@@ -29,6 +29,20 @@ fn toy_config(method: Method) -> SequenceConfig {
     c
 }
 
+/// A metrics log's lines without `charts/SPS` (wall-clock): everything else
+/// of a resumed run must match a straight run line for line.
+fn strip(b: Vec<u8>) -> Vec<String> {
+    String::from_utf8(b)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("charts/SPS");
+            v.to_string()
+        })
+        .collect()
+}
+
 /// Seeds every behavioural claim below is checked on: a claim must hold on
 /// each (or on their mean, where stated), so no test rests on one lucky seed.
 const SEEDS: [u64; 3] = [1, 2, 3];
@@ -170,18 +184,6 @@ fn resume_after_a_task_matches_a_straight_run() {
     let read = |p: &str| std::fs::read(dir.path().join(p)).unwrap();
     assert_eq!(read("a/checkpoint/offline.safetensors"), read("b/checkpoint/offline.safetensors"));
     assert_eq!(read("a/eval.jsonl"), read("b/eval.jsonl"));
-    let strip = |b: Vec<u8>| -> Vec<String> {
-        // SPS is wall-clock; everything else must match line for line.
-        String::from_utf8(b)
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                v.as_object_mut().unwrap().remove("charts/SPS");
-                v.to_string()
-            })
-            .collect()
-    };
     assert_eq!(strip(read("a/metrics.jsonl")), strip(read("b/metrics.jsonl")));
 }
 
@@ -193,17 +195,6 @@ fn resume_after_a_task_matches_a_straight_run() {
 #[test]
 fn resume_inside_a_task_matches_a_straight_run() {
     let dir = tempfile::tempdir().unwrap();
-    let strip = |b: Vec<u8>| -> Vec<String> {
-        String::from_utf8(b)
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                v.as_object_mut().unwrap().remove("charts/SPS");
-                v.to_string()
-            })
-            .collect()
-    };
     let ppo = {
         let mut c = toy_config(Method::Rnd);
         c.algo = Algo::Ppo;
