@@ -164,6 +164,11 @@ impl Learner {
     }
 }
 
+/// Bit-for-bit equality (`==` on floats would equate 0.0 and -0.0).
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 /// States collected from a task, possibly as one repeated episode: row `r`
 /// of the `rows` states is row `r % unique` of `obs` (what `rows` copies of
 /// the episode laid end to end would give).
@@ -253,7 +258,7 @@ pub fn rollout_states(
         if fold && deterministic && complete {
             match first_len {
                 None if episodes == 1 => first_len = Some(len),
-                Some(l) if episodes == 2 && l == len && out[..l * o] == out[l * o..2 * l * o] && l > 0 => {
+                Some(l) if episodes == 2 && l == len && l > 0 && same_bits(&out[..l * o], &out[l * o..2 * l * o]) => {
                     // The episode repeats: the full collection would have played
                     // ceil(n / l) episodes, each drawing one reset seed.
                     let total = n.div_ceil(l);
