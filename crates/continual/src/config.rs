@@ -189,6 +189,12 @@ pub struct SequenceConfig {
     /// P&C.
     #[serde(default)]
     pub pandc: PandcConfig,
+    /// Start the first task from the final networks of another, finished run
+    /// (its results directory): the two-task study's second task, which the
+    /// official code runs as a one-task run that loads the first task's
+    /// policy and critics and keeps training them. Fine-tuning only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<String>,
 }
 
 fn default_eval_every() -> u64 {
@@ -235,6 +241,7 @@ impl SequenceConfig {
             ewc: EwcConfig::default(),
             clonex: ClonexConfig::default(),
             pandc: PandcConfig::default(),
+            init_from: None,
         }
     }
 
@@ -286,6 +293,12 @@ impl SequenceConfig {
         }
         if self.method == Method::Ewc && (self.ewc.fisher_states == 0 || self.ewc.fisher_batch == 0) {
             return Err(Error::Config("ewc: fisher_states and fisher_batch must be > 0".into()));
+        }
+        if self.init_from.is_some() && self.method != Method::Finetune {
+            return Err(Error::Config(format!(
+                "init_from: only fine-tuning starts from another run's networks (method is {})",
+                self.method.name()
+            )));
         }
         if self.method == Method::Pandc && (self.pandc.batch_size == 0 || self.pandc.fisher_batch == 0) {
             return Err(Error::Config("pandc: batch_size and fisher_batch must be > 0".into()));

@@ -78,6 +78,17 @@ impl Learner {
         Ok(())
     }
 
+    /// Loads another run's final networks (weights only: optimisers, SAC's
+    /// temperature and buffer, counters and RNG stay fresh), from the
+    /// `checkpoint/learner.safetensors` of its results directory.
+    pub fn load_networks(&mut self, tensors: &[u8]) -> Result<()> {
+        match self {
+            Learner::Sac(s) => s.load_networks(tensors)?,
+            Learner::Ppo(p) => p.load_networks(tensors)?,
+        }
+        Ok(())
+    }
+
     /// Current head.
     pub fn head(&self) -> usize {
         match self {

@@ -20,6 +20,7 @@
 pub mod config;
 pub mod distill;
 pub mod error;
+pub mod experiment;
 pub mod expert_buffer;
 pub mod kl;
 pub mod learner;

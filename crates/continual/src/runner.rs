@@ -370,6 +370,10 @@ impl Run<'_> {
                 self.m.prepare(i)?;
                 let mut report = serde_json::Map::new();
                 report.insert("task".into(), name.clone().into());
+                if let (0, Some(src)) = (i, self.cfg.init_from.as_deref()) {
+                    self.init_from_run(Path::new(src))?;
+                    report.insert("init_from".into(), src.into());
+                }
                 // ClonEx's exploration steps count in the task's budget (the official code).
                 let task_start = self.m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
                 if self.cfg.method == Method::Clonex {
@@ -495,6 +499,32 @@ impl Run<'_> {
             self.m.learner = None;
         }
         Ok(true)
+    }
+
+    /// Loads the final networks of the finished run in `src` into the fresh
+    /// learner of task 0 (`SequenceConfig::init_from`).
+    fn init_from_run(&mut self, src: &Path) -> Result<()> {
+        let bad = |why: String| Error::Config(format!("init_from: {}: {why}", src.display()));
+        if !src.join("R.json").exists() {
+            return Err(bad("that run has no R.json (not run yet)".into()));
+        }
+        let r: serde_json::Value = serde_json::from_slice(&store::read(&src.join("R.json"))?)?;
+        let (done, n) = (r["completed"].as_u64().unwrap_or(0), r["tasks"].as_array().map_or(0, |t| t.len()));
+        if n == 0 || done < n as u64 {
+            return Err(bad(format!("that run has not finished ({done} of {n} tasks)")));
+        }
+        let theirs: SequenceConfig = serde_json::from_slice(&store::read(&src.join("config.json"))?)?;
+        if theirs.algo != self.cfg.algo || theirs.network != self.cfg.network {
+            return Err(bad(format!(
+                "that run used {:?} {:?}, this one {:?} {:?}",
+                theirs.algo, theirs.network, self.cfg.algo, self.cfg.network
+            )));
+        }
+        let bytes = store::read(&src.join("checkpoint").join("learner.safetensors"))?;
+        let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+        learner.load_networks(&bytes).map_err(|e| bad(e.to_string()))?;
+        tracing::info!(from = %src.display(), "task 0 starts from that run's final networks");
+        Ok(())
     }
 
     /// `steps_now`: env steps of this invocation since `t0` (for SPS).

@@ -1,90 +1,374 @@
-//! The two-task study (the paper's Figure 2): for pairs (first, second) of
-//! tasks from the 8 groups, fine-tune on `second` after learning `first`
-//! and compare with learning `second` from scratch. The matrix entry is the
-//! success on `second` after fine-tuning from `first`; the from-scratch
-//! success is the reference row. Each pair is one sequence run (resumable).
+//! The two-task study (the paper's Figure 2), as the paper and its official
+//! code run it:
+//! - 8 task groups (tasks sharing their first word); every ordered pair of
+//!   groups, same-group pairs included (then two DIFFERENT tasks of the
+//!   group); the specific (first, second) tasks of a pair are drawn once per
+//!   pair from `pair_seed`, so a slice of the study draws the same tasks as
+//!   the whole of it;
+//! - every task is first learned from scratch in a one-task run (these are
+//!   both the top row of the figure and the first-task runs the pairs start
+//!   from: one run per task and seed, shared by every pair);
+//! - the second task is a ONE-task run that starts from the first task's
+//!   final networks and keeps training them with the same single head
+//!   (`SequenceConfig::init_from`; the official `--first_task A` run loads
+//!   A's policy, critics and target critics, `sac.py` l.316-350, `vpg.py`
+//!   l.218-241), with fresh optimisers, temperature and buffer (a new process
+//!   in the official code), on the same seed.
+//!
+//! The plan is a list of runs for the experiment runner
+//! ([`crate::experiment`]); [`aggregate`] turns finished runs into the 8x8
+//! matrix plus the from-scratch row.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::Path;
 
+use rand::seq::IndexedRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
-use crate::runner::{run_sequence, RunOptions};
+use crate::experiment::{final_success, PlannedRun, Stats};
 use crate::store;
 use crate::tasks::TaskSet;
 
-/// One task per group by default (the group's first task SAC learns).
-pub const DEFAULT_TASKS: [&str; 8] =
-    ["button-press-topdown", "door-open", "faucet-open", "handle-press", "plate-slide", "push", "sweep", "window-open"];
+/// The paper's 8 groups {Button, Door, Faucet, Handle, Plate, Push, Sweep,
+/// Window} and their 24 tasks. The paper lists the 24 in its supplementary
+/// material, which we do not have: Meta-World has 25 tasks whose names start
+/// with those words, and we leave out `push-back`, the one of them that is
+/// known not to be learned reliably from scratch in 3M steps (our assumption;
+/// a spec can give its own groups).
+pub const GROUPS: [(&str, &[&str]); 8] = [
+    ("button", &["button-press", "button-press-topdown", "button-press-topdown-wall", "button-press-wall"]),
+    ("door", &["door-close", "door-lock", "door-open", "door-unlock"]),
+    ("faucet", &["faucet-close", "faucet-open"]),
+    ("handle", &["handle-press", "handle-press-side", "handle-pull", "handle-pull-side"]),
+    ("plate", &["plate-slide", "plate-slide-back", "plate-slide-back-side", "plate-slide-side"]),
+    ("push", &["push", "push-wall"]),
+    ("sweep", &["sweep", "sweep-into"]),
+    ("window", &["window-close", "window-open"]),
+];
 
-/// Study configuration.
+/// A named group of tasks.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct StudyConfig {
-    /// The tasks (rows and columns of the matrix).
+pub struct Group {
+    /// Group name (a row and a column of the matrix).
+    pub name: String,
+    /// Its tasks.
     pub tasks: Vec<String>,
-    /// Template for each run (method, tasks and name are overwritten).
+}
+
+/// The paper's groups as [`Group`]s.
+pub fn paper_groups() -> Vec<Group> {
+    GROUPS
+        .iter()
+        .map(|(n, t)| Group { name: n.to_string(), tasks: t.iter().map(|s| s.to_string()).collect() })
+        .collect()
+}
+
+/// What to run of the study.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct StudySpec {
+    /// The groups (default: the paper's 8).
+    pub groups: Vec<Group>,
+    /// First-task groups of the pairs to run (rows; default: all).
+    pub rows: Vec<String>,
+    /// Second-task groups (columns; default: all).
+    pub cols: Vec<String>,
+    /// Also run every same-group pair (the diagonal), whatever `rows` says.
+    pub diagonal: bool,
+    /// Seed of the draw of each pair's two tasks (recorded in the plan).
+    pub pair_seed: u64,
+    /// Seeds of the runs.
+    pub seeds: Vec<u64>,
+    /// Template of every run: algorithm, budget, evaluation, hyperparameters
+    /// (its name, tasks, method, seed and `init_from` are set per run).
     pub base: SequenceConfig,
 }
 
-/// The study's results.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct StudyResult {
-    /// Task names.
-    pub tasks: Vec<String>,
-    /// `finetuned[a][b]`: success on b after fine-tuning from a (NaN on the diagonal).
-    pub finetuned: Vec<Vec<f64>>,
-    /// `scratch[b]`: success on b learned from scratch.
-    pub scratch: Vec<f64>,
-    /// `finetuned[a][b] - scratch[b]`: negative values are negative transfer.
-    pub transfer: Vec<Vec<f64>>,
+/// One ordered pair of groups with the tasks drawn for it.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub struct Pair {
+    /// First group.
+    pub first_group: String,
+    /// Second group.
+    pub second_group: String,
+    /// First task (from the first group).
+    pub first: String,
+    /// Second task (from the second group; another task when the groups are the same).
+    pub second: String,
 }
 
-/// Runs every pair (and the from-scratch references) under `out`.
-pub fn run_study(cfg: &StudyConfig, tasks: &dyn TaskSet, out: &std::path::Path, command: &str) -> Result<StudyResult> {
-    if cfg.tasks.len() < 2 {
-        return Err(Error::Config("study.tasks: need at least two tasks".into()));
+/// Draws the tasks of the pair (groups `a`, `b`: indices into `groups`).
+/// The draw depends only on `pair_seed` and the two group indices.
+pub fn draw_pair(groups: &[Group], a: usize, b: usize, pair_seed: u64) -> Result<Pair> {
+    let (ga, gb) = (&groups[a], &groups[b]);
+    let mut rng = ChaCha8Rng::seed_from_u64(pair_seed ^ 0x7a11_7a5c);
+    rng.set_stream(((a as u64) << 16) | b as u64);
+    let first = ga.tasks.choose(&mut rng).ok_or_else(|| Error::Config(format!("study: group {} is empty", ga.name)))?;
+    let others: Vec<&String> = gb.tasks.iter().filter(|t| a != b || *t != first).collect();
+    let second = others
+        .choose(&mut rng)
+        .ok_or_else(|| Error::Config(format!("study: group {} needs two tasks for its same-group pair", gb.name)))?;
+    Ok(Pair {
+        first_group: ga.name.clone(),
+        second_group: gb.name.clone(),
+        first: first.clone(),
+        second: (*second).clone(),
+    })
+}
+
+impl StudySpec {
+    /// The paper's design over `seeds` with `base` as the template: all 64 pairs.
+    pub fn paper(base: SequenceConfig, seeds: Vec<u64>) -> Self {
+        let groups = paper_groups();
+        let all: Vec<String> = groups.iter().map(|g| g.name.clone()).collect();
+        Self { groups, rows: all.clone(), cols: all, diagonal: true, pair_seed: 0, seeds, base }
     }
-    for (i, t) in cfg.tasks.iter().enumerate() {
-        tasks.check(t).map_err(|e| Error::Config(format!("study.tasks[{i}]: {e}")))?;
+
+    fn index(&self, name: &str, field: &str) -> Result<usize> {
+        self.groups.iter().position(|g| g.name == name).ok_or_else(|| {
+            let known: Vec<&str> = self.groups.iter().map(|g| g.name.as_str()).collect();
+            Error::Config(format!("study.{field}: unknown group {name:?}; the groups are {}", known.join(", ")))
+        })
     }
-    let n = cfg.tasks.len();
-    let mut scratch = vec![f64::NAN; n];
-    for (b, t) in cfg.tasks.iter().enumerate() {
-        let mut c = cfg.base.clone();
-        c.name = format!("scratch-{t}");
-        c.tasks = vec![t.clone()];
-        c.method = Method::Finetune;
-        let dir = out.join(&c.name);
-        let r = run_sequence(&c, tasks, &RunOptions { command: command.into(), ..RunOptions::new(dir) })?;
-        scratch[b] = r.r[0][0];
-    }
-    let mut finetuned = vec![vec![f64::NAN; n]; n];
-    for (a, ta) in cfg.tasks.iter().enumerate() {
-        for (b, tb) in cfg.tasks.iter().enumerate() {
-            if a == b {
-                continue;
+
+    /// Checks the groups and tasks.
+    pub fn validate(&self, tasks: &dyn TaskSet) -> Result<()> {
+        if self.groups.is_empty() || self.seeds.is_empty() {
+            return Err(Error::Config("study: needs at least one group and one seed".into()));
+        }
+        for g in &self.groups {
+            for (i, t) in g.tasks.iter().enumerate() {
+                tasks.check(t).map_err(|e| Error::Config(format!("study.groups.{}[{i}]: {e}", g.name)))?;
             }
-            let mut c = cfg.base.clone();
-            c.name = format!("{ta}--{tb}");
-            c.tasks = vec![ta.clone(), tb.clone()];
-            c.method = Method::Finetune;
-            let dir: PathBuf = out.join(&c.name);
-            let r = run_sequence(&c, tasks, &RunOptions { command: command.into(), ..RunOptions::new(dir) })?;
-            finetuned[a][b] = r.r[1][1];
+        }
+        for r in &self.rows {
+            self.index(r, "rows")?;
+        }
+        for c in &self.cols {
+            self.index(c, "cols")?;
+        }
+        if self.base.method != Method::Finetune || self.base.init_from.is_some() {
+            return Err(Error::Config(
+                "study.base: the two-task study fine-tunes (method finetune, no init_from of its own)".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The ordered pairs to run, with their tasks, in row-major order.
+    pub fn pairs(&self) -> Result<Vec<Pair>> {
+        let mut out = Vec::new();
+        let n = self.groups.len();
+        for a in 0..n {
+            for b in 0..n {
+                let (ga, gb) = (&self.groups[a].name, &self.groups[b].name);
+                let in_slice = self.rows.contains(ga) && self.cols.contains(gb);
+                if in_slice || (self.diagonal && a == b) {
+                    out.push(draw_pair(&self.groups, a, b, self.pair_seed)?);
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Every run: one from-scratch run per task (of every group in `cols`,
+    /// for the top row, and every first task of a pair) and seed, then one
+    /// run per pair and seed that starts from its first task's run.
+    /// `runs_dir` makes `init_from` an absolute path.
+    pub fn plan(&self, runs_dir: &Path, tasks: &dyn TaskSet) -> Result<Vec<PlannedRun>> {
+        self.validate(tasks)?;
+        let pairs = self.pairs()?;
+        let mut scratch: Vec<String> = Vec::new();
+        let mut add = |t: &String| {
+            if !scratch.contains(t) {
+                scratch.push(t.clone());
+            }
+        };
+        for g in self.groups.iter().filter(|g| self.cols.contains(&g.name)) {
+            g.tasks.iter().for_each(&mut add);
+        }
+        for p in &pairs {
+            add(&p.first);
+            add(&p.second);
+        }
+        let mut runs = Vec::new();
+        for &seed in &self.seeds {
+            for t in &scratch {
+                runs.push(PlannedRun::new(scratch_id(t, seed), self.one_task(t, seed, None)));
+            }
+            for p in &pairs {
+                let from = scratch_id(&p.first, seed);
+                let src = runs_dir.join(&from).to_string_lossy().into_owned();
+                let mut r = PlannedRun::new(pair_id(p, seed), self.one_task(&p.second, seed, Some((&p.first, src))));
+                r.after = Some(from);
+                runs.push(r);
+            }
+        }
+        Ok(runs)
+    }
+
+    /// A one-task run of `task`, from scratch or from `(first task, its run's directory)`.
+    fn one_task(&self, task: &str, seed: u64, from: Option<(&str, String)>) -> SequenceConfig {
+        let mut c = self.base.clone();
+        c.name = match &from {
+            Some((first, _)) => format!("{first}--{task}"),
+            None => format!("{task}-scratch"),
+        };
+        c.tasks = vec![task.to_string()];
+        c.method = Method::Finetune;
+        c.seed = seed;
+        c.init_from = from.map(|(_, dir)| dir);
+        c
+    }
+}
+
+/// Run id of task `t` learned from scratch.
+pub fn scratch_id(t: &str, seed: u64) -> String {
+    format!("scratch/{t}_s{seed}")
+}
+
+/// Run id of a pair.
+pub fn pair_id(p: &Pair, seed: u64) -> String {
+    format!("pair/{}--{}_s{seed}", p.first, p.second)
+}
+
+/// One cell of the matrix (or of the from-scratch row).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Cell {
+    /// The tasks it averages (for a pair: "first -> second").
+    pub tasks: Vec<String>,
+    /// Final success of every finished run in it, one per (task, seed).
+    pub values: Vec<f64>,
+    /// Mean, interval and count of `values`.
+    pub stats: Option<Stats>,
+}
+
+/// The study's aggregated results.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct StudyResult {
+    /// Group names (matrix rows and columns).
+    pub groups: Vec<String>,
+    /// The pairs and their tasks.
+    pub pairs: Vec<Pair>,
+    /// `matrix[a][b]`: success on the second task after fine-tuning from the
+    /// first (groups a, b), over seeds; `None` where not run.
+    pub matrix: Vec<Vec<Option<Cell>>>,
+    /// `scratch[b]`: success of every task of group b learned from scratch,
+    /// over tasks and seeds (the figure's top row).
+    pub scratch: Vec<Cell>,
+    /// Per task from scratch, over seeds.
+    pub scratch_per_task: BTreeMap<String, Cell>,
+    /// Runs finished / planned.
+    pub finished_runs: usize,
+    /// Runs planned.
+    pub planned_runs: usize,
+}
+
+/// Aggregates the finished runs under `runs_dir` into the matrix and writes
+/// `study.json`, `two_task_matrix.png` and `summary.md` to `out`.
+pub fn aggregate(spec: &StudySpec, runs_dir: &Path, out: &Path) -> Result<StudyResult> {
+    let pairs = spec.pairs()?;
+    let n = spec.groups.len();
+    let mut finished_runs = 0usize;
+    let mut planned_runs = 0usize;
+    let mut read = |id: &str| -> Result<Option<f64>> {
+        planned_runs += 1;
+        let v = final_success(&runs_dir.join(id))?;
+        finished_runs += v.is_some() as usize;
+        Ok(v)
+    };
+    let mut scratch_per_task = BTreeMap::new();
+    let mut scratch = Vec::new();
+    let mut want: Vec<String> = Vec::new();
+    for g in &spec.groups {
+        let in_cols = spec.cols.contains(&g.name);
+        for t in &g.tasks {
+            let used = in_cols || pairs.iter().any(|p| &p.first == t || &p.second == t);
+            if used && !want.contains(t) {
+                want.push(t.clone());
+            }
         }
     }
-    let transfer = finetuned.iter().map(|row| row.iter().zip(&scratch).map(|(f, s)| f - s).collect()).collect();
-    let res = StudyResult { tasks: cfg.tasks.clone(), finetuned, scratch, transfer };
+    for t in &want {
+        let mut values = Vec::new();
+        for &s in &spec.seeds {
+            if let Some(v) = read(&scratch_id(t, s))? {
+                values.push(v);
+            }
+        }
+        scratch_per_task.insert(t.clone(), Cell { tasks: vec![t.clone()], stats: Stats::of(&values), values });
+    }
+    for g in &spec.groups {
+        let mut values = Vec::new();
+        let mut ts = Vec::new();
+        for t in &g.tasks {
+            if let Some(c) = scratch_per_task.get(t) {
+                values.extend(&c.values);
+                ts.push(t.clone());
+            }
+        }
+        scratch.push(Cell { tasks: ts, stats: Stats::of(&values), values });
+    }
+    let mut matrix = vec![vec![None; n]; n];
+    for p in &pairs {
+        let a = spec.index(&p.first_group, "rows")?;
+        let b = spec.index(&p.second_group, "cols")?;
+        let mut values = Vec::new();
+        for &s in &spec.seeds {
+            if let Some(v) = read(&pair_id(p, s))? {
+                values.push(v);
+            }
+        }
+        matrix[a][b] =
+            Some(Cell { tasks: vec![format!("{} -> {}", p.first, p.second)], stats: Stats::of(&values), values });
+    }
+    let groups: Vec<String> = spec.groups.iter().map(|g| g.name.clone()).collect();
+    let res =
+        StudyResult { groups: groups.clone(), pairs, matrix, scratch, scratch_per_task, finished_runs, planned_runs };
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     store::write_atomic(&out.join("study.json"), serde_json::to_string_pretty(&res)?.as_bytes())?;
-    let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("from {t}")).collect();
+    let mean = |c: Option<&Cell>| c.and_then(|c| c.stats.as_ref()).map_or(f64::NAN, |s| s.mean);
+    let mut values = vec![res.scratch.iter().map(|c| mean(Some(c))).collect::<Vec<f64>>()];
+    for row in &res.matrix {
+        values.push(row.iter().map(|c| mean(c.as_ref())).collect());
+    }
+    let mut rows = vec!["from scratch".to_string()];
+    rows.extend(groups.iter().map(|g| format!("after {g}")));
     report::heatmap(
         &out.join("two_task_matrix.png"),
-        "success on the second task after fine-tuning from the first",
+        &format!("{:?}: success on the 2nd task (cols) after the 1st (rows)", spec.base.algo),
         &rows,
-        &cfg.tasks,
-        &res.finetuned,
+        &groups,
+        &values,
     )?;
+    store::write_atomic(&out.join("summary.md"), summary_md(spec, &res).as_bytes())?;
     Ok(res)
+}
+
+fn summary_md(spec: &StudySpec, r: &StudyResult) -> String {
+    let cell = |c: Option<&Cell>| match c.and_then(|c| c.stats.as_ref()) {
+        Some(s) => format!("{:.2} (n={})", s.mean, s.n),
+        None => "-".into(),
+    };
+    let mut s = format!(
+        "# Two-task study: {:?}, {} env steps per task, seeds {:?}, pair seed {}\n\n{} of {} runs finished.\n\n",
+        spec.base.algo, spec.base.steps_per_task, spec.seeds, spec.pair_seed, r.finished_runs, r.planned_runs
+    );
+    s.push_str(&format!("| first \\ second | {} |\n|---|{}\n", r.groups.join(" | "), "---|".repeat(r.groups.len())));
+    s.push_str(&format!(
+        "| from scratch | {} |\n",
+        r.scratch.iter().map(|c| cell(Some(c))).collect::<Vec<_>>().join(" | ")
+    ));
+    for (g, row) in r.groups.iter().zip(&r.matrix) {
+        s.push_str(&format!("| {g} | {} |\n", row.iter().map(|c| cell(c.as_ref())).collect::<Vec<_>>().join(" | ")));
+    }
+    s.push_str("\nPairs (first -> second):\n");
+    for p in &r.pairs {
+        s.push_str(&format!("- {} -> {}: {} -> {}\n", p.first_group, p.second_group, p.first, p.second));
+    }
+    s
 }

@@ -329,34 +329,126 @@ fn bad_input_is_a_clear_error() {
     assert!(e.contains("different config") && e.contains("seed"), "{e}");
 }
 
-/// The two-task study on the toy tasks: every ordered pair plus the
-/// from-scratch references, the matrix JSON and its plot.
+/// The two-task study on the toy tasks, as the official code runs it: every
+/// task from scratch once per seed (shared by the pairs), then each ordered
+/// group pair's second task as a one-task run starting from its first task's
+/// final networks; the matrix, the from-scratch row and the plot.
 #[test]
-fn two_task_study_fills_the_matrix() {
+fn two_task_study_runs_the_official_design() {
+    use continual::experiment::{final_success, Design, Experiment};
+    use continual::study::{Group, StudySpec};
     let dir = tempfile::tempdir().unwrap();
     let mut base = toy_config(Method::Finetune);
+    base.shared_head = false;
     base.steps_per_task = 1_500;
     base.eval_every_steps = 1_500;
     base.eval_episodes = 5;
     base.sac.actor = MlpConfig::relu(&[32, 32]);
     base.sac.critic = MlpConfig::relu(&[32, 32]);
-    let cfg = continual::study::StudyConfig { tasks: vec!["toy-a".into(), "toy-b".into()], base };
-    let r = continual::study::run_study(&cfg, &ToyTasks, dir.path(), "test").unwrap();
-    assert_eq!(r.finetuned.len(), 2);
-    for (a, row) in r.finetuned.iter().enumerate() {
-        for (b, v) in row.iter().enumerate() {
-            assert_eq!(a == b, v.is_nan(), "cell ({a}, {b}) = {v}");
-            if a != b {
-                assert!((r.transfer[a][b] - (v - r.scratch[b])).abs() < 1e-12);
-            }
+    let mut spec = StudySpec::paper(base, vec![1]);
+    spec.groups = vec![
+        Group { name: "a".into(), tasks: vec!["toy-a".into(), "conflict-a".into()] },
+        Group { name: "b".into(), tasks: vec!["toy-b".into(), "conflict-b".into()] },
+    ];
+    spec.rows = vec!["a".into(), "b".into()];
+    spec.cols = spec.rows.clone();
+    let exp = Experiment {
+        name: "toy-study".into(),
+        runs_dir: dir.path().join("runs"),
+        results_dir: dir.path().join("results"),
+        design: Design::Study(spec.clone()),
+    };
+    let plan = exp.plan(&ToyTasks).unwrap();
+    // 4 tasks from scratch + 4 ordered pairs (2 same-group), one seed.
+    assert_eq!(plan.len(), 8, "{:?}", plan.iter().map(|r| &r.id).collect::<Vec<_>>());
+    let pairs = spec.pairs().unwrap();
+    assert_eq!(pairs.len(), 4);
+    for p in &pairs {
+        if p.first_group == p.second_group {
+            assert_ne!(p.first, p.second, "a same-group pair uses two different tasks");
         }
     }
-    assert!(r.scratch.iter().all(|s| (0.0..=1.0).contains(s)));
-    assert!(dir.path().join("two_task_matrix.png").exists() && dir.path().join("study.json").exists());
-    assert!(dir.path().join("toy-a--toy-b/R.json").exists());
-    // Unknown task in the study: a clear error.
-    let mut bad = cfg.clone();
-    bad.tasks.insert(0, "nope".into());
-    let e = continual::study::run_study(&bad, &ToyTasks, &dir.path().join("bad"), "test").unwrap_err().to_string();
-    assert!(e.contains("nope"), "{e}");
+    // Scratch runs first, then pairs that start from them.
+    for r in &plan {
+        assert_eq!(r.config.tasks.len(), 1);
+        if let Some(after) = &r.after {
+            assert_eq!(r.config.init_from.as_deref(), Some(exp.run_dir(after).to_str().unwrap()));
+            let i = plan.iter().position(|x| &x.id == after).unwrap();
+            assert!(i < plan.iter().position(|x| x.id == r.id).unwrap());
+        }
+    }
+    // A pair cannot start before its first task's run finished: a clear error.
+    let pair = plan.iter().find(|r| r.after.is_some()).unwrap();
+    let e = run_sequence(&pair.config, &ToyTasks, &RunOptions::new(exp.run_dir(&pair.id))).unwrap_err().to_string();
+    assert!(e.contains("init_from") && e.contains("R.json"), "{e}");
+    let _ = std::fs::remove_dir_all(exp.run_dir(&pair.id));
+    for r in &plan {
+        run_sequence(&r.config, &ToyTasks, &RunOptions::new(exp.run_dir(&r.id))).unwrap();
+    }
+    let res = continual::study::aggregate(&spec, &exp.runs_dir, &exp.results_dir).unwrap();
+    assert_eq!((res.finished_runs, res.planned_runs), (8, 8));
+    for (a, row) in res.matrix.iter().enumerate() {
+        for (b, c) in row.iter().enumerate() {
+            let c = c.as_ref().unwrap_or_else(|| panic!("cell ({a}, {b}) missing"));
+            assert_eq!(c.values.len(), 1);
+            let p = pairs.iter().find(|p| p.first_group == res.groups[a] && p.second_group == res.groups[b]).unwrap();
+            let v = final_success(&exp.run_dir(&continual::study::pair_id(p, 1))).unwrap().unwrap();
+            assert_eq!(c.values[0], v);
+        }
+    }
+    // The top row averages every task of the group from scratch.
+    for (g, c) in spec.groups.iter().zip(&res.scratch) {
+        assert_eq!(c.tasks, g.tasks);
+        let want: f64 = g
+            .tasks
+            .iter()
+            .map(|t| final_success(&exp.run_dir(&continual::study::scratch_id(t, 1))).unwrap().unwrap())
+            .sum::<f64>()
+            / g.tasks.len() as f64;
+        assert!((c.stats.as_ref().unwrap().mean - want).abs() < 1e-12);
+    }
+    for f in ["study.json", "two_task_matrix.png", "summary.md"] {
+        assert!(exp.results_dir.join(f).exists(), "{f}");
+    }
+    // Unknown task in a group: a clear error naming it.
+    let mut bad = spec.clone();
+    bad.groups[0].tasks.push("nope".into());
+    let e = bad.plan(&exp.runs_dir, &ToyTasks).unwrap_err().to_string();
+    assert!(e.contains("nope") && e.contains("study.groups.a"), "{e}");
+}
+
+/// The second task of a pair starts from the first task's FINAL networks
+/// (weights only): a one-step continuation of a finished run evaluates like
+/// that run's end, while the same step from scratch does not.
+#[test]
+fn init_from_starts_from_the_first_runs_final_networks() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut a = toy_config(Method::Finetune);
+    a.tasks = vec!["toy-a".into()];
+    a.steps_per_task = 3_000;
+    a.eval_every_steps = 3_000;
+    let ra = run_sequence(&a, &ToyTasks, &RunOptions::new(dir.path().join("a"))).unwrap();
+    assert!(
+        ra.online_final[0] > 0.5,
+        "the first run must learn for the check to mean something: {:?}",
+        ra.online_final
+    );
+    let mut b = a.clone();
+    b.steps_per_task = 1;
+    b.init_from = Some(dir.path().join("a").to_string_lossy().into_owned());
+    let rb = run_sequence(&b, &ToyTasks, &RunOptions::new(dir.path().join("b"))).unwrap();
+    assert_eq!(rb.online_final[0], ra.online_final[0]);
+    let mut c = b.clone();
+    c.init_from = None;
+    let rc = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("c"))).unwrap();
+    assert!(rc.online_final[0] < ra.online_final[0], "from scratch {:?} vs {:?}", rc.online_final, ra.online_final);
+    // Weights only: the continued run's optimiser, counters and buffer are its own.
+    let st: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("b/checkpoint/learner.json")).unwrap()).unwrap();
+    assert_eq!(st["env_steps"], 1);
+    // Only fine-tuning continues another run; other methods are refused by name.
+    let mut d = b.clone();
+    d.method = Method::Rnd;
+    let e = run_sequence(&d, &ToyTasks, &RunOptions::new(dir.path().join("d"))).unwrap_err().to_string();
+    assert!(e.contains("init_from"), "{e}");
 }

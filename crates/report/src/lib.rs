@@ -64,8 +64,34 @@ pub fn line_chart(
     series: &[Series],
     y_range: Option<(f64, f64)>,
 ) -> Result<()> {
+    let bands: Vec<BandSeries> = series
+        .iter()
+        .map(|s| BandSeries { name: s.name.clone(), points: s.points.iter().map(|&(x, y)| (x, y, y, y)).collect() })
+        .collect();
+    band_chart(path, title, x_label, y_label, &bands, y_range)
+}
+
+/// One named curve with a band: (x, y, low, high) points (e.g. the mean and
+/// the min-max over seeds).
+#[derive(Debug, Clone)]
+pub struct BandSeries {
+    pub name: String,
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+/// A line chart whose series carry a shaded band (drawn where low < high),
+/// written as PNG.
+pub fn band_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[BandSeries],
+    y_range: Option<(f64, f64)>,
+) -> Result<()> {
     ensure_font()?;
-    let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).collect();
+    let all: Vec<(f64, f64)> =
+        series.iter().flat_map(|s| s.points.iter().flat_map(|p| [(p.0, p.2), (p.0, p.3)])).collect();
     if all.is_empty() {
         return Err(Error::Empty("no points in any series"));
     }
@@ -95,13 +121,20 @@ pub fn line_chart(
         .map_err(|e| err(e.to_string()))?;
     for (i, s) in series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
+        if s.points.iter().any(|p| p.2 < p.3) {
+            let mut poly: Vec<(f64, f64)> = s.points.iter().map(|p| (p.0, p.3)).collect();
+            poly.extend(s.points.iter().rev().map(|p| (p.0, p.2)));
+            chart
+                .draw_series(std::iter::once(Polygon::new(poly, color.mix(0.2).filled())))
+                .map_err(|e| err(e.to_string()))?;
+        }
         chart
-            .draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
+            .draw_series(LineSeries::new(s.points.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
             .map_err(|e| err(e.to_string()))?
             .label(s.name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         chart
-            .draw_series(s.points.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .draw_series(s.points.iter().map(|p| Circle::new((p.0, p.1), 3, color.filled())))
             .map_err(|e| err(e.to_string()))?;
     }
     if series.len() > 1 || !series[0].name.is_empty() {

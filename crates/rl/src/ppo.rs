@@ -288,6 +288,20 @@ impl Ppo {
     }
 
     /// Switches the policy head.
+    /// Loads the policy (its shared log std included) and the value function
+    /// of a state file written by [`Agent::save_state`] and nothing else: the
+    /// optimisers, counters, rollout and RNG stay this agent's own (the
+    /// two-task study's second task, as the official `load_model`). Shapes
+    /// must match; on an error nothing is changed.
+    pub fn load_networks(&mut self, tensors: &[u8]) -> Result<()> {
+        let l = Loaded::parse(tensors)?;
+        let full = vector_spec("all", self.pi.len());
+        let vfull = vector_spec("all", self.v.len());
+        let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> =
+            vec![("policy", &full, &mut self.pi), ("value", &vfull, &mut self.v)];
+        l.fill(&mut groups, false)
+    }
+
     pub fn set_task(&mut self, task: usize) -> Result<()> {
         if task >= self.cfg.n_heads {
             return Err(RlError::Config(format!("task {task} >= n_heads {}", self.cfg.n_heads)));

@@ -301,6 +301,26 @@ impl Sac {
         Ok(())
     }
 
+    /// Loads the networks (actor, both critics and both target critics) of a
+    /// state file written by [`Agent::save_state`] and nothing else: the
+    /// optimisers, temperature, buffer, counters and RNG stay this agent's own.
+    /// This is how the two-task study starts its second task from the first
+    /// task's run (the official `load_model` into a new process). Shapes must
+    /// match; on an error nothing is changed.
+    pub fn load_networks(&mut self, tensors: &[u8]) -> Result<()> {
+        let l = Loaded::parse(tensors)?;
+        let a = self.actor.net.specs().to_vec();
+        let q = self.qnet.specs().to_vec();
+        let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
+            ("actor", &a, &mut self.actor.params),
+            ("qf1", &q, &mut self.q1),
+            ("qf2", &q, &mut self.q2),
+            ("qf1_target", &q, &mut self.q1_targ),
+            ("qf2_target", &q, &mut self.q2_targ),
+        ];
+        l.fill(&mut groups, false)
+    }
+
     fn infer_mse(scale: f32, weight: f32, aux: &[f32], aux0: &[f32], d_aux: &mut Vec<f32>) -> f32 {
         resize(d_aux, aux.len());
         let n = aux.len() as f32;

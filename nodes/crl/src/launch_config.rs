@@ -147,11 +147,10 @@ impl RawLaunchConfig {
         if let Some(c) = self.ppo {
             sequence.ppo = c;
         }
-        match self.distill {
-            Some(c) => sequence.distill = c,
-            // PPO has no replay buffer: distil from sampled episodes (the paper's text for PPO).
-            None if algo == continual::Algo::Ppo => sequence.distill.data = continual::DistillData::SampledRollouts,
-            None => {}
+        // No protocol default is decided here: what is not given keeps the
+        // continual crate's default (the official code's, FIDELITY.md).
+        if let Some(c) = self.distill {
+            sequence.distill = c;
         }
         if let Some(c) = self.ewc {
             sequence.ewc = c;
@@ -183,4 +182,26 @@ pub fn load(path: &Path) -> Result<LaunchConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let raw: RawLaunchConfig = serde_yaml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     raw.validate().with_context(|| format!("{}: invalid launch config", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A launch config that leaves a section out gets the continual crate's
+    /// defaults (the official protocol) for it: the launch layer decides no
+    /// protocol of its own. (It once replaced R&D-PPO's distillation data,
+    /// the official deterministic expert rollouts, with sampled ones.)
+    #[test]
+    fn omitted_sections_keep_the_protocol_defaults() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../launch_configs");
+        for f in ["fig1_rnd_ppo.yaml", "hard_rnd_ppo.yaml", "hard_rnd_sac.yaml"] {
+            let c = load(&root.join(f)).expect("shipped config");
+            let d = continual::SequenceConfig::new("x", &["push"], c.sequence.method, c.sequence.algo, 1);
+            assert_eq!(c.sequence.distill, d.distill, "{f}: distill");
+            assert_eq!(c.sequence.distill.data, continual::DistillData::ExpertRollouts, "{f}");
+            assert_eq!(c.sequence.ppo, d.ppo, "{f}: ppo");
+            assert_eq!(c.sequence.sac, d.sac, "{f}: sac");
+        }
+    }
 }

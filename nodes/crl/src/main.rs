@@ -4,6 +4,7 @@
 mod bag_cmd;
 mod bench_cmd;
 mod env_cmd;
+mod experiment_cmd;
 mod graph_cmd;
 mod launch_config;
 mod plot_cmd;
@@ -45,8 +46,14 @@ enum Command {
     /// Run a task sequence in-process (R&D or a baseline) from a launch config:
     /// success matrix, NT, forgetting, plots; resumes a stopped run.
     Sequence(sequence_cmd::SequenceArgs),
-    /// The two-task study (the paper's Figure 2): fine-tuning vs from scratch over task pairs.
-    Study(sequence_cmd::StudyArgs),
+    /// The two-task study (the paper's Figure 2) as the official code runs it: every
+    /// task from scratch, then each ordered group pair's second task fine-tuned from
+    /// its first task's networks; writes a spec and runs it as `crl experiment`.
+    Study(experiment_cmd::StudyArgs),
+    /// Run an experiment spec (launch_configs/experiments/*.yaml): its runs in
+    /// parallel (--jobs), skipping finished ones and resuming stopped ones;
+    /// --status shows what is done and left; results aggregated over seeds.
+    Experiment(experiment_cmd::ExperimentArgs),
     /// Plot a metric of one or more runs (metrics.jsonl) against env steps, as PNG.
     Plot(plot_cmd::PlotArgs),
     /// MCAP recordings: info, repair, play (--dry-run until DDS is wired), bench, record-demo.
@@ -83,7 +90,8 @@ fn main() -> anyhow::Result<()> {
         Command::Run(args) => graph_cmd::run_in_process(args),
         Command::Launch(args) => graph_cmd::launch(args),
         Command::Node { name, ros_args } => graph_cmd::run_one(&name, ros_args),
-        Command::Study(args) => sequence_cmd::run_study(args),
+        Command::Study(args) => experiment_cmd::run_study(args),
+        Command::Experiment(args) => experiment_cmd::run(args),
         Command::CheckConfig { files } => {
             for f in files {
                 let c = launch_config::load(&f)?;

@@ -1,6 +1,5 @@
 //! `crl sequence`: run a task sequence in-process (no DDS) from a launch
-//! config, writing the continual runner's results directory; `crl study`:
-//! the two-task study (the paper's Figure 2).
+//! config, writing the continual runner's results directory.
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -66,45 +65,5 @@ pub fn run(a: SequenceArgs) -> Result<()> {
         .with_context(|| format!("sequence {} -> {}", cfg.name, out.display()))?;
     print!("{}", continual::runner::table_row(&cfg, &report.summary, report.completed));
     println!("results: {}", out.display());
-    Ok(())
-}
-
-#[derive(Debug, Args)]
-pub struct StudyArgs {
-    /// Tasks (default: one per group of the paper's 8).
-    #[arg(long, value_delimiter = ',')]
-    tasks: Option<Vec<String>>,
-    /// Env steps per task.
-    #[arg(long, default_value_t = 100_000)]
-    steps_per_task: u64,
-    /// Evaluation episodes.
-    #[arg(long, default_value_t = 10)]
-    eval_episodes: usize,
-    /// Seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Results directory.
-    #[arg(long, default_value = "results/two-task")]
-    out: PathBuf,
-}
-
-pub fn run_study(a: StudyArgs) -> Result<()> {
-    let tasks: Vec<String> =
-        a.tasks.unwrap_or_else(|| continual::study::DEFAULT_TASKS.iter().map(|s| s.to_string()).collect());
-    let names: Vec<&str> = tasks.iter().map(String::as_str).collect();
-    let mut base = continual::SequenceConfig::new(
-        "two-task",
-        &names,
-        continual::Method::Finetune,
-        continual::Algo::Sac,
-        a.steps_per_task,
-    );
-    base.seed = a.seed;
-    base.eval_episodes = a.eval_episodes;
-    base.eval_every_steps = a.steps_per_task;
-    let cfg = continual::study::StudyConfig { tasks, base };
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let r = continual::study::run_study(&cfg, &continual::MetaWorldTasks, &a.out, &command)?;
-    println!("{}", serde_json::to_string_pretty(&r)?);
     Ok(())
 }

@@ -1,0 +1,536 @@
+//! Experiments: a spec expanded into independent runs (sequence x method x
+//! algo x seed, or the two-task study's pairs), their state on disk, and the
+//! aggregation of finished runs over seeds into small result files.
+//!
+//! Each run is an ordinary sequence run ([`crate::run_sequence`]) in its own
+//! directory `<runs_dir>/<id>`, so it resumes from its own checkpoint after
+//! any interruption; the process pool that runs them in parallel is the
+//! `crl experiment` command's. A run holds an exclusive lock on
+//! `<dir>/run.lock` while it runs (released by the kernel when the process
+//! dies), which is how a status query tells running from stopped and how
+//! two invocations are kept from running the same run.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Method, SequenceConfig};
+use crate::error::{Error, Result};
+use crate::metrics::{summarize, Summary};
+use crate::runner::{EvalPoint, RunnerState};
+use crate::store;
+use crate::study::StudySpec;
+use crate::tasks::TaskSet;
+
+/// One run of an experiment.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PlannedRun {
+    /// Its directory under the runs directory (`/`-separated, unique).
+    pub id: String,
+    /// Its fully resolved config (seed included).
+    pub config: SequenceConfig,
+    /// A run that must finish first (the two-task study's first task).
+    pub after: Option<String>,
+    /// A run whose from-scratch online learners give this run's R_single
+    /// (fine-tuning's negative transfer): an R&D run of the same tasks and seed.
+    pub reference: Option<String>,
+}
+
+impl PlannedRun {
+    /// A run with no dependency and no reference.
+    pub fn new(id: String, config: SequenceConfig) -> Self {
+        Self { id, config, after: None, reference: None }
+    }
+}
+
+/// A named sequence config run over the experiment's seeds.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SequenceEntry {
+    /// Entry id: runs are `<id>_s<seed>`.
+    pub id: String,
+    /// The config (its seed is replaced by each of the experiment's seeds).
+    pub config: SequenceConfig,
+    /// Entry whose run of the same seed is this entry's reference.
+    pub reference: Option<String>,
+}
+
+/// What an experiment runs.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum Design {
+    /// Sequence runs: every entry x every seed.
+    Sequences {
+        /// The entries.
+        entries: Vec<SequenceEntry>,
+        /// Seeds.
+        seeds: Vec<u64>,
+    },
+    /// The two-task study.
+    Study(StudySpec),
+}
+
+/// A resolved experiment.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Experiment {
+    /// Name (results go to `results_dir`).
+    pub name: String,
+    /// Where the runs (checkpoints included) live, outside the work tree.
+    pub runs_dir: PathBuf,
+    /// Where the small aggregated results go (committed).
+    pub results_dir: PathBuf,
+    /// The design.
+    pub design: Design,
+}
+
+impl Experiment {
+    /// Expands the design into runs (validated against `tasks`).
+    pub fn plan(&self, tasks: &dyn TaskSet) -> Result<Vec<PlannedRun>> {
+        let runs = match &self.design {
+            Design::Sequences { entries, seeds } => {
+                if entries.is_empty() || seeds.is_empty() {
+                    return Err(Error::Config("experiment: needs at least one sequence and one seed".into()));
+                }
+                let mut runs = Vec::new();
+                for e in entries {
+                    if let Some(r) = &e.reference {
+                        if !entries.iter().any(|x| &x.id == r) {
+                            return Err(Error::Config(format!("sequences.{}.reference: no entry {r:?}", e.id)));
+                        }
+                    }
+                    for &seed in seeds {
+                        let mut c = e.config.clone();
+                        c.seed = seed;
+                        c.validate(tasks).map_err(|err| Error::Config(format!("sequences.{}: {err}", e.id)))?;
+                        let mut r = PlannedRun::new(seq_run_id(&e.id, seed), c);
+                        r.reference = e.reference.as_ref().map(|x| seq_run_id(x, seed));
+                        runs.push(r);
+                    }
+                }
+                runs
+            }
+            Design::Study(s) => s.plan(&self.runs_dir, tasks)?,
+        };
+        let mut ids: Vec<&str> = runs.iter().map(|r| r.id.as_str()).collect();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(Error::Config(format!("experiment: two runs share the id {:?}", w[0])));
+        }
+        Ok(runs)
+    }
+
+    /// The directory of run `id`.
+    pub fn run_dir(&self, id: &str) -> PathBuf {
+        self.runs_dir.join(id)
+    }
+
+    /// Aggregates what has finished (and, for sequences, what is partly
+    /// done) into `results_dir`; returns the aggregate as JSON.
+    pub fn aggregate(&self, tasks: &dyn TaskSet) -> Result<serde_json::Value> {
+        let out = &self.results_dir;
+        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        let runs = self.plan(tasks)?;
+        let status: Vec<RunProgress> = runs.iter().map(|r| progress(r, &self.run_dir(&r.id))).collect::<Result<_>>()?;
+        store::write_atomic(&out.join("status.json"), serde_json::to_string_pretty(&status)?.as_bytes())?;
+        match &self.design {
+            Design::Study(s) => Ok(serde_json::to_value(crate::study::aggregate(s, &self.runs_dir, out)?)?),
+            Design::Sequences { entries, seeds } => {
+                let mut all = serde_json::Map::new();
+                for e in entries {
+                    let a = aggregate_entry(self, e, seeds)?;
+                    all.insert(e.id.clone(), serde_json::to_value(&a)?);
+                }
+                plot_online_overlay(self, entries, seeds)?;
+                let v = serde_json::Value::Object(all);
+                store::write_atomic(&out.join("aggregate.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
+                store::write_atomic(&out.join("summary.md"), sequences_md(self, entries, seeds, &v).as_bytes())?;
+                Ok(v)
+            }
+        }
+    }
+}
+
+/// Run id of a sequence entry's seed.
+pub fn seq_run_id(entry: &str, seed: u64) -> String {
+    format!("{entry}_s{seed}")
+}
+
+/// Mean, spread and a 95% interval of a few numbers.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Stats {
+    /// How many.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Smallest.
+    pub min: f64,
+    /// Largest.
+    pub max: f64,
+    /// Sample standard deviation (0 for one value).
+    pub std: f64,
+    /// Half width of the 95% Student-t interval of the mean (`None` for one value).
+    pub ci95: Option<f64>,
+}
+
+/// Two-sided 97.5% quantiles of Student's t for 1..=30 degrees of freedom.
+const T975: [f64; 30] = [
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
+    2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+];
+
+impl Stats {
+    /// Statistics of `v`; `None` when empty. NaNs are not expected (success rates).
+    pub fn of(v: &[f64]) -> Option<Self> {
+        if v.is_empty() {
+            return None;
+        }
+        let n = v.len();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let std = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
+        let ci95 = (n > 1).then(|| T975.get(n - 2).copied().unwrap_or(1.96) * std / (n as f64).sqrt());
+        Some(Self { n, mean, min, max, std, ci95 })
+    }
+}
+
+/// Where a run stands on disk.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunProgress {
+    /// Run id.
+    pub id: String,
+    /// Tasks in its sequence.
+    pub tasks: usize,
+    /// Tasks finished.
+    pub completed: usize,
+    /// Env steps done (at the last checkpoint).
+    pub global_step: u64,
+    /// Env steps of the whole run.
+    pub total_steps: u64,
+    /// Wall-clock seconds spent so far (at the last checkpoint).
+    pub elapsed_secs: f64,
+    /// Every task done.
+    pub finished: bool,
+    /// A process holds its lock now.
+    pub running: bool,
+}
+
+impl RunProgress {
+    /// "done", "running", "partial" or "pending".
+    pub fn state(&self) -> &'static str {
+        match (self.finished, self.running, self.global_step > 0) {
+            (true, _, _) => "done",
+            (false, true, _) => "running",
+            (false, false, true) => "partial",
+            _ => "pending",
+        }
+    }
+}
+
+/// The state of `run` in `dir`.
+pub fn progress(run: &PlannedRun, dir: &Path) -> Result<RunProgress> {
+    let n = run.config.tasks.len();
+    let mut p = RunProgress {
+        id: run.id.clone(),
+        tasks: n,
+        completed: 0,
+        global_step: 0,
+        total_steps: run.config.steps_per_task * n as u64,
+        elapsed_secs: 0.0,
+        finished: false,
+        running: is_locked(dir)?,
+    };
+    let state = dir.join("checkpoint").join("runner.json");
+    if state.exists() {
+        let s: RunnerState = serde_json::from_slice(&store::read(&state)?)?;
+        p.completed = s.completed;
+        p.global_step = s.global_step;
+        p.elapsed_secs = s.elapsed_secs;
+        p.finished = s.completed >= n;
+    }
+    Ok(p)
+}
+
+/// The final success of a finished one-task run (`R[0][0]`), `None` when it
+/// has not finished.
+pub fn final_success(dir: &Path) -> Result<Option<f64>> {
+    let p = dir.join("R.json");
+    if !p.exists() {
+        return Ok(None);
+    }
+    let v: serde_json::Value = serde_json::from_slice(&store::read(&p)?)?;
+    let n = v["tasks"].as_array().map_or(0, |t| t.len());
+    if n == 0 || v["completed"].as_u64() != Some(n as u64) {
+        return Ok(None);
+    }
+    Ok(v["R"][n - 1][n - 1].as_f64())
+}
+
+const LOCK: &str = "run.lock";
+
+/// Takes the run's lock (creating its directory); `None` when another
+/// process holds it. The lock lasts as long as the returned file is open.
+pub fn lock(dir: &Path) -> Result<Option<File>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let p = dir.join(LOCK);
+    let f =
+        std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&p).map_err(|e| Error::io(&p, e))?;
+    match f.try_lock() {
+        Ok(()) => {
+            use std::io::Write;
+            let mut g = &f;
+            let _ = g.write_all(format!("{}\n", std::process::id()).as_bytes());
+            Ok(Some(f))
+        }
+        Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+        Err(std::fs::TryLockError::Error(e)) => Err(Error::io(&p, e)),
+    }
+}
+
+/// True when a process holds the run's lock.
+pub fn is_locked(dir: &Path) -> Result<bool> {
+    let p = dir.join(LOCK);
+    if !p.exists() {
+        return Ok(false);
+    }
+    let f = File::open(&p).map_err(|e| Error::io(&p, e))?;
+    match f.try_lock_shared() {
+        Ok(()) => Ok(false),
+        Err(std::fs::TryLockError::WouldBlock) => Ok(true),
+        Err(std::fs::TryLockError::Error(e)) => Err(Error::io(&p, e)),
+    }
+}
+
+/// One seed's run of an entry, as read back.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SeedResult {
+    /// Seed.
+    pub seed: u64,
+    /// Tasks finished.
+    pub completed: usize,
+    /// The rows of R filled.
+    pub r: Vec<Vec<f64>>,
+    /// Its metrics (negative transfer against the entry's reference).
+    pub summary: Summary,
+}
+
+/// An entry over its seeds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EntryAggregate {
+    /// Task names.
+    pub tasks: Vec<String>,
+    /// Method and algorithm.
+    pub method: String,
+    /// Algorithm.
+    pub algo: String,
+    /// Env steps per task.
+    pub steps_per_task: u64,
+    /// Every seed with at least one finished task.
+    pub seeds: Vec<SeedResult>,
+    /// Seeds with every task finished.
+    pub finished_seeds: Vec<u64>,
+    /// Mean R over the finished seeds (cell by cell), with its stats.
+    pub r_stats: Vec<Vec<Option<Stats>>>,
+    /// Average success, negative transfer, forgetting, forward transfer over
+    /// the finished seeds.
+    pub metrics: BTreeMap<String, Option<Stats>>,
+}
+
+fn read_json(p: &Path) -> Result<serde_json::Value> {
+    Ok(serde_json::from_slice(&store::read(p)?)?)
+}
+
+/// The evaluations of a run (its `eval.jsonl`, rows of R left out).
+pub fn read_evals(dir: &Path) -> Result<Vec<EvalPoint>> {
+    let p = dir.join("eval.jsonl");
+    if !p.exists() {
+        return Ok(Vec::new());
+    }
+    let text = String::from_utf8_lossy(&store::read(&p)?).into_owned();
+    let mut out = Vec::new();
+    for line in text.lines().filter(|l| l.contains("\"task_index\"")) {
+        out.push(serde_json::from_str(line)?);
+    }
+    Ok(out)
+}
+
+fn aggregate_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<EntryAggregate> {
+    let n = e.config.tasks.len();
+    let mut res = Vec::new();
+    for &seed in seeds {
+        let dir = x.run_dir(&seq_run_id(&e.id, seed));
+        if !dir.join("R.json").exists() {
+            continue;
+        }
+        let v = read_json(&dir.join("R.json"))?;
+        let mut s = RunnerState {
+            rows: serde_json::from_value(v["R"].clone())?,
+            online_final: serde_json::from_value(v["online_final"].clone())?,
+            online_curves: serde_json::from_value(v["online_curves"].clone())?,
+            ..Default::default()
+        };
+        s.completed = s.rows.len();
+        if s.completed == 0 {
+            continue;
+        }
+        let reference = e.reference.as_ref().map(|r| x.run_dir(&seq_run_id(r, seed)));
+        let reference = reference.filter(|d| d.join("R.json").exists());
+        let mut cfg = e.config.clone();
+        cfg.seed = seed;
+        let (single, ref_curves) = crate::runner::references(&cfg, reference.as_deref(), &s)?;
+        let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
+        res.push(SeedResult { seed, completed: s.completed, r: s.rows, summary });
+    }
+    let done: Vec<&SeedResult> = res.iter().filter(|r| r.completed == n).collect();
+    let r_stats = (0..n)
+        .map(|i| (0..n).map(|j| Stats::of(&done.iter().map(|r| r.r[i][j]).collect::<Vec<_>>())).collect())
+        .collect();
+    let mut metrics = BTreeMap::new();
+    let pick: [(&str, fn(&Summary) -> Option<f64>); 4] = [
+        ("average_success", |s| s.average_success),
+        ("negative_transfer", |s| s.negative_transfer),
+        ("forgetting", |s| s.forgetting),
+        ("forward_transfer", |s| s.forward_transfer),
+    ];
+    for (name, f) in pick {
+        let v: Vec<f64> = done.iter().filter_map(|r| f(&r.summary)).collect();
+        metrics.insert(name.to_string(), Stats::of(&v));
+    }
+    let agg = EntryAggregate {
+        tasks: e.config.tasks.clone(),
+        method: e.config.method.name().into(),
+        algo: format!("{:?}", e.config.algo).to_lowercase(),
+        steps_per_task: e.config.steps_per_task,
+        finished_seeds: done.iter().map(|r| r.seed).collect(),
+        seeds: res,
+        r_stats,
+        metrics,
+    };
+    plot_entry(x, e, seeds)?;
+    Ok(agg)
+}
+
+/// (x, mean, min, max) over the seeds that have a value at x.
+fn band(points: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64, f64)> {
+    let mut at: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for run in points {
+        for &(x, y) in run {
+            at.entry(x as u64).or_default().push(y);
+        }
+    }
+    at.into_iter().filter_map(|(x, v)| Stats::of(&v).map(|s| (x as f64, s.mean, s.min, s.max))).collect()
+}
+
+fn seed_evals(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<Vec<EvalPoint>>> {
+    seeds.iter().map(|&s| read_evals(&x.run_dir(&seq_run_id(entry, s)))).collect()
+}
+
+/// `<id>_deployable.png`: the deployable policy's success on every task over
+/// the sequence; `<id>_online.png`: the online learner on the task it trains
+/// (for R&D: each task learned from scratch); with min-max bands over seeds.
+/// `curves.csv` rows go to `<id>_curves.csv`.
+fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
+    let evals = seed_evals(x, &e.id, seeds)?;
+    if evals.iter().all(|v| v.is_empty()) {
+        return Ok(());
+    }
+    let mut csv = String::from("curve,task,global_step,mean,min,max\n");
+    let mut series = Vec::new();
+    for (j, t) in e.config.tasks.iter().enumerate() {
+        let pts: Vec<Vec<(f64, f64)>> = evals
+            .iter()
+            .map(|v| v.iter().filter_map(|p| p.success.get(j).map(|s| (p.global_step as f64, *s))).collect())
+            .collect();
+        let b = band(&pts);
+        for (gx, m, lo, hi) in &b {
+            csv.push_str(&format!("deployable,{t},{gx},{m},{lo},{hi}\n"));
+        }
+        series.push(report::BandSeries { name: t.clone(), points: b });
+    }
+    let title = format!("{}: {} / {:?}, deployable policy, {} seed(s)", x.name, e.id, e.config.algo, seeds.len());
+    let png = x.results_dir.join(format!("{}_deployable.png", e.id));
+    report::band_chart(&png, &title, "env steps (sequence)", "success rate", &series, Some((-0.02, 1.02)))?;
+    let online = online_band(&evals);
+    for (gx, m, lo, hi) in &online {
+        csv.push_str(&format!("online,,{gx},{m},{lo},{hi}\n"));
+    }
+    let title = format!("{}: {}, online learner on the task it trains", x.name, e.id);
+    let png = x.results_dir.join(format!("{}_online.png", e.id));
+    let s = [report::BandSeries { name: e.id.clone(), points: online }];
+    report::band_chart(&png, &title, "env steps (sequence)", "success rate", &s, Some((-0.02, 1.02)))?;
+    store::write_atomic(&x.results_dir.join(format!("{}_curves.csv", e.id)), csv.as_bytes())
+}
+
+fn online_band(evals: &[Vec<EvalPoint>]) -> Vec<(f64, f64, f64, f64)> {
+    let pts: Vec<Vec<(f64, f64)>> =
+        evals.iter().map(|v| v.iter().map(|p| (p.global_step as f64, p.online)).collect()).collect();
+    band(&pts)
+}
+
+/// `online.png`: every entry's online learner over the sequence in one chart
+/// (the paper's Figure 1 (c), with R&D's reset learners beside fine-tuning).
+fn plot_online_overlay(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64]) -> Result<()> {
+    let mut series = Vec::new();
+    for e in entries {
+        let b = online_band(&seed_evals(x, &e.id, seeds)?);
+        if !b.is_empty() {
+            series.push(report::BandSeries { name: e.id.clone(), points: b });
+        }
+    }
+    if series.is_empty() {
+        return Ok(());
+    }
+    let title = format!("{}: online learner on the task being trained (mean, min-max over seeds)", x.name);
+    report::band_chart(
+        &x.results_dir.join("online.png"),
+        &title,
+        "env steps (sequence)",
+        "success rate",
+        &series,
+        Some((-0.02, 1.02)),
+    )?;
+    Ok(())
+}
+
+fn fmt_stats(v: &serde_json::Value) -> String {
+    let Ok(Some(s)) = serde_json::from_value::<Option<Stats>>(v.clone()) else { return "-".into() };
+    match s.ci95 {
+        Some(c) => format!("{:.3} ± {:.3} [{:.3}, {:.3}]", s.mean, c, s.min, s.max),
+        None => format!("{:.3}", s.mean),
+    }
+}
+
+fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &serde_json::Value) -> String {
+    let mut s = format!(
+        "# {}\n\nSeeds {seeds:?}. Each cell: mean ± 95% t-interval half width [min, max] over the seeds \
+         whose runs finished; the online learner's references come from the `reference` entry.\n\n\
+         | entry | method | algo | steps/task | seeds done | avg success | NT | forgetting | FT |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+        x.name
+    );
+    for e in entries {
+        let a = &v[&e.id];
+        let m = &a["metrics"];
+        s.push_str(&format!(
+            "| {} | {} | {:?} | {} | {} | {} | {} | {} | {} |\n",
+            e.id,
+            e.config.method.name(),
+            e.config.algo,
+            e.config.steps_per_task,
+            a["finished_seeds"].as_array().map_or(0, |x| x.len()),
+            fmt_stats(&m["average_success"]),
+            fmt_stats(&m["negative_transfer"]),
+            fmt_stats(&m["forgetting"]),
+            fmt_stats(&m["forward_transfer"]),
+        ));
+    }
+    s
+}
+
+/// Method of a planned run (for listings).
+pub fn describe(run: &PlannedRun) -> String {
+    let m = if run.config.init_from.is_some() { "finetune (from first task)" } else { run.config.method.name() };
+    let m = if run.config.method == Method::Finetune { m } else { run.config.method.name() };
+    format!("{} {:?} {} x {} steps", m, run.config.algo, run.config.tasks.join(">"), run.config.steps_per_task)
+}

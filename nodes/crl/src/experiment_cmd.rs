@@ -1,0 +1,644 @@
+//! `crl experiment FILE`: runs an experiment spec (`launch_configs/experiments/`)
+//! as independent processes, `--jobs` at a time; skips finished runs, resumes
+//! interrupted ones from their checkpoints, shows progress (`--status`), and
+//! aggregates over seeds into `results/<experiment>/`. `crl study` writes a
+//! two-task-study spec and runs it the same way.
+//!
+//! Running the same command again after any interruption continues where it
+//! stopped: every run is a sequence run in `<runs_dir>/<id>` with its own
+//! checkpoint (one at every evaluation), and its lock (`run.lock`) tells a
+//! running run from a stopped one.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context, Result};
+use clap::Args;
+use serde::Deserialize;
+
+use continual::experiment::{self, Design, Experiment, PlannedRun, RunProgress, SequenceEntry};
+use continual::study::{Group, StudySpec};
+use continual::{MetaWorldTasks, TaskSet, ToyTasks};
+
+use crate::launch_config;
+
+/// An experiment spec as written (YAML). Paths are relative to the spec file,
+/// except `results_dir` (relative to the current directory, the checkout).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpec {
+    /// Experiment name.
+    pub name: String,
+    /// Runs directory: absolute, or relative to `$CRL_RUNS` (default
+    /// `$XDG_CACHE_HOME/crl/runs`, i.e. `~/.cache/crl/runs`). Default: the name.
+    #[serde(default)]
+    pub runs_dir: Option<String>,
+    /// Where aggregated results go. Default: `results/<name>`.
+    #[serde(default)]
+    pub results_dir: Option<String>,
+    /// `metaworld` (default) or `toy` (the built-in point-mass tasks, for tests).
+    #[serde(default)]
+    pub task_set: Option<String>,
+    /// Seeds of every run.
+    pub seeds: Vec<u64>,
+    /// Applied to every run's config.
+    #[serde(default)]
+    pub overrides: Overrides,
+    /// Sequence entries (each x every seed) ...
+    #[serde(default)]
+    pub sequences: Vec<RawEntry>,
+    /// ... or the two-task study.
+    #[serde(default)]
+    pub study: Option<RawStudy>,
+}
+
+/// Budget overrides applied to every run (a reduced budget, a tiny test).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Overrides {
+    pub steps_per_task: Option<u64>,
+    pub eval_every_steps: Option<u64>,
+    pub eval_episodes: Option<usize>,
+}
+
+/// One sequence entry.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawEntry {
+    /// Entry id (runs are `<id>_s<seed>`). Default: the config's name.
+    #[serde(default)]
+    pub id: Option<String>,
+    /// A launch config (`launch_configs/*.yaml`) ...
+    #[serde(default)]
+    pub config: Option<String>,
+    /// ... or the continual runner's config inline (any task set).
+    #[serde(default)]
+    pub sequence: Option<continual::SequenceConfig>,
+    /// Entry whose run of the same seed gives this one's R_single (an R&D entry).
+    #[serde(default)]
+    pub reference: Option<String>,
+}
+
+/// The two-task study.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawStudy {
+    /// `sac` or `ppo` (when no `config` is given).
+    #[serde(default)]
+    pub algo: Option<String>,
+    /// A launch config as the template of every run (its tasks and method are replaced) ...
+    #[serde(default)]
+    pub config: Option<String>,
+    /// ... or the runner's config inline.
+    #[serde(default)]
+    pub sequence: Option<continual::SequenceConfig>,
+    /// Groups (default: the paper's 8 with their 24 tasks).
+    #[serde(default)]
+    pub groups: Option<BTreeMap<String, Vec<String>>>,
+    /// First-task groups to run (default: all).
+    #[serde(default)]
+    pub rows: Option<Vec<String>>,
+    /// Second-task groups (default: all).
+    #[serde(default)]
+    pub cols: Option<Vec<String>>,
+    /// Run the same-group pairs of every group too (default: true).
+    #[serde(default)]
+    pub diagonal: Option<bool>,
+    /// Seed of the per-pair task draw (default 0).
+    #[serde(default)]
+    pub pair_seed: u64,
+}
+
+/// Default runs root: `$CRL_RUNS`, else `$XDG_CACHE_HOME/crl/runs`, else `~/.cache/crl/runs`.
+pub fn runs_root() -> PathBuf {
+    if let Some(p) = std::env::var_os("CRL_RUNS") {
+        return PathBuf::from(p);
+    }
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(|| PathBuf::from(".cache"));
+    cache.join("crl").join("runs")
+}
+
+fn task_set(name: Option<&str>) -> Result<&'static dyn TaskSet> {
+    match name.unwrap_or("metaworld") {
+        "metaworld" => Ok(&MetaWorldTasks),
+        "toy" => Ok(&ToyTasks),
+        other => bail!("task_set: unknown {other:?}; expected metaworld or toy"),
+    }
+}
+
+/// A loaded spec: the experiment and its task set.
+pub struct Loaded {
+    pub exp: Experiment,
+    pub tasks: &'static dyn TaskSet,
+    pub spec_path: PathBuf,
+}
+
+fn resolve_config(
+    base: &Path,
+    file: Option<&str>,
+    inline: Option<continual::SequenceConfig>,
+    what: &str,
+) -> Result<Option<continual::SequenceConfig>> {
+    match (file, inline) {
+        (Some(_), Some(_)) => bail!("{what}: give config or sequence, not both"),
+        (Some(f), None) => {
+            let p = base.join(f);
+            Ok(Some(launch_config::load(&p).with_context(|| format!("{what}.config"))?.sequence))
+        }
+        (None, s) => Ok(s),
+    }
+}
+
+impl Overrides {
+    fn apply(&self, c: &mut continual::SequenceConfig) {
+        if let Some(s) = self.steps_per_task {
+            c.steps_per_task = s;
+        }
+        if let Some(s) = self.eval_every_steps {
+            c.eval_every_steps = s;
+        }
+        if let Some(s) = self.eval_episodes {
+            c.eval_episodes = s;
+        }
+    }
+}
+
+/// Reads, validates and resolves a spec file.
+pub fn load(path: &Path, runs_dir: Option<&Path>, results_dir: Option<&Path>) -> Result<Loaded> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    // YAML merge keys (`<<: *base`) let entries share a config.
+    let mut v: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    v.apply_merge().map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let raw: RawSpec = serde_yaml::from_value(v).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let spec_path = path.canonicalize().with_context(|| format!("{}", path.display()))?;
+    let base = spec_path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let ctx = || format!("{}: invalid experiment spec", path.display());
+    if raw.name.trim().is_empty() || raw.name.contains('/') {
+        bail!("{}: name: must be a non-empty file name", path.display());
+    }
+    let tasks = task_set(raw.task_set.as_deref()).with_context(ctx)?;
+    let runs_dir = match (runs_dir, &raw.runs_dir) {
+        (Some(d), _) => d.to_path_buf(),
+        (None, Some(d)) if Path::new(d).is_absolute() => PathBuf::from(d),
+        (None, Some(d)) => runs_root().join(d),
+        (None, None) => runs_root().join(&raw.name),
+    };
+    let runs_dir = std::path::absolute(&runs_dir)?;
+    let results_dir = match (results_dir, &raw.results_dir) {
+        (Some(d), _) => d.to_path_buf(),
+        (None, Some(d)) => PathBuf::from(d),
+        (None, None) => PathBuf::from("results").join(&raw.name),
+    };
+    let design = match (raw.sequences.is_empty(), raw.study) {
+        (false, Some(_)) => bail!("{}: give sequences or study, not both", path.display()),
+        (true, None) => bail!("{}: nothing to run: give sequences or study", path.display()),
+        (false, None) => {
+            let mut entries = Vec::new();
+            for (i, e) in raw.sequences.into_iter().enumerate() {
+                let what = format!("sequences[{i}]");
+                let mut c = resolve_config(&base, e.config.as_deref(), e.sequence, &what)
+                    .with_context(ctx)?
+                    .ok_or_else(|| anyhow!("{}: {what}: needs config or sequence", path.display()))?;
+                raw.overrides.apply(&mut c);
+                let id = e.id.unwrap_or_else(|| c.name.clone());
+                if id.is_empty() || id.contains('/') {
+                    bail!("{}: {what}.id: must be a non-empty file name", path.display());
+                }
+                entries.push(SequenceEntry { id, config: c, reference: e.reference });
+            }
+            Design::Sequences { entries, seeds: raw.seeds }
+        }
+        (true, Some(s)) => {
+            let algo: continual::Algo = match &s.algo {
+                Some(a) => serde_json::from_value(serde_json::Value::String(a.clone()))
+                    .map_err(|_| anyhow!("{}: study.algo: unknown {a:?}; expected sac or ppo", path.display()))?,
+                None => continual::Algo::Sac,
+            };
+            let mut b = resolve_config(&base, s.config.as_deref(), s.sequence, "study")
+                .with_context(ctx)?
+                .unwrap_or_else(|| {
+                    continual::SequenceConfig::new("two-task", &["push"], continual::Method::Finetune, algo, 3_000_000)
+                });
+            if s.algo.is_some() && b.algo != algo {
+                bail!("{}: study.algo is {algo:?} but its config says {:?}", path.display(), b.algo);
+            }
+            b.method = continual::Method::Finetune;
+            raw.overrides.apply(&mut b);
+            let mut spec = StudySpec::paper(b, raw.seeds);
+            if let Some(g) = s.groups {
+                spec.groups = g.into_iter().map(|(name, tasks)| Group { name, tasks }).collect();
+                spec.rows = spec.groups.iter().map(|g| g.name.clone()).collect();
+                spec.cols = spec.rows.clone();
+            }
+            if let Some(r) = s.rows {
+                spec.rows = r;
+            }
+            if let Some(c) = s.cols {
+                spec.cols = c;
+            }
+            spec.diagonal = s.diagonal.unwrap_or(true);
+            spec.pair_seed = s.pair_seed;
+            Design::Study(spec)
+        }
+    };
+    let exp = Experiment { name: raw.name, runs_dir, results_dir, design };
+    exp.plan(tasks).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(Loaded { exp, tasks, spec_path })
+}
+
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// Experiment spec (launch_configs/experiments/*.yaml).
+    spec: PathBuf,
+    /// Runs at a time (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Show what is done, running and left (with an ETA) and exit.
+    #[arg(long)]
+    status: bool,
+    /// List the planned runs and exit.
+    #[arg(long)]
+    plan: bool,
+    /// Only aggregate what has finished into the results directory.
+    #[arg(long)]
+    aggregate: bool,
+    /// Override the spec's runs directory.
+    #[arg(long)]
+    runs_dir: Option<PathBuf>,
+    /// Override the spec's results directory.
+    #[arg(long)]
+    results_dir: Option<PathBuf>,
+    /// Internal: run this one run in this process.
+    #[arg(long, hide = true)]
+    run: Option<String>,
+}
+
+pub fn run(a: ExperimentArgs) -> Result<()> {
+    let l = load(&a.spec, a.runs_dir.as_deref(), a.results_dir.as_deref())?;
+    let plan = l.exp.plan(l.tasks)?;
+    if let Some(id) = &a.run {
+        return run_one(&l, &plan, id);
+    }
+    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    if a.plan {
+        for r in &plan {
+            let after = r.after.as_deref().map(|x| format!(" (after {x})")).unwrap_or_default();
+            println!("{}  {}{after}", r.id, experiment::describe(r));
+        }
+        println!("{} runs in {}", plan.len(), l.exp.runs_dir.display());
+        return Ok(());
+    }
+    if a.status {
+        print_status(&l, &plan, jobs)?;
+        return Ok(());
+    }
+    if !a.aggregate {
+        schedule(&l, &a, &plan, jobs)?;
+    }
+    l.exp.aggregate(l.tasks)?;
+    write_provenance(&l, &plan)?;
+    print_status(&l, &plan, jobs)?;
+    println!("results: {}", l.exp.results_dir.display());
+    let failed = statuses(&l, &plan)?.iter().filter(|p| !p.finished).count();
+    if failed > 0 && !a.aggregate {
+        bail!("{failed} run(s) did not finish: see their logs in {}", l.exp.runs_dir.display());
+    }
+    Ok(())
+}
+
+fn statuses(l: &Loaded, plan: &[PlannedRun]) -> Result<Vec<RunProgress>> {
+    plan.iter().map(|r| Ok(experiment::progress(r, &l.exp.run_dir(&r.id))?)).collect()
+}
+
+fn fmt_steps(n: u64) -> String {
+    match n {
+        0..=9_999 => n.to_string(),
+        10_000..=9_999_999 => format!("{:.0}k", n as f64 / 1e3),
+        _ => format!("{:.2}M", n as f64 / 1e6),
+    }
+}
+
+fn fmt_secs(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    format!("{}h{:02}m", s / 3600, (s % 3600) / 60)
+}
+
+fn print_status(l: &Loaded, plan: &[PlannedRun], jobs: usize) -> Result<()> {
+    let st = statuses(l, plan)?;
+    let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+    println!("{:<48} {:<8} {:>7} {:>20} {:>6} {:>8}", "run", "state", "tasks", "env steps", "done", "time");
+    for p in &st {
+        *count.entry(p.state()).or_default() += 1;
+        let steps = format!("{}/{}", fmt_steps(p.global_step), fmt_steps(p.total_steps));
+        let pct = 100.0 * p.global_step as f64 / p.total_steps.max(1) as f64;
+        println!(
+            "{:<48} {:<8} {:>7} {:>20} {:>5.1}% {:>8}",
+            p.id,
+            p.state(),
+            format!("{}/{}", p.completed, p.tasks),
+            steps,
+            pct,
+            fmt_secs(p.elapsed_secs)
+        );
+    }
+    // ETA: the steps left at the mean throughput of the runs measured so far, `jobs` at a time.
+    let measured: Vec<f64> =
+        st.iter().filter(|p| p.elapsed_secs > 60.0).map(|p| p.global_step as f64 / p.elapsed_secs).collect();
+    let left: u64 = st.iter().map(|p| p.total_steps.saturating_sub(p.global_step)).sum();
+    let spent: f64 = st.iter().map(|p| p.elapsed_secs).sum();
+    let eta = if measured.is_empty() {
+        "unknown (no run measured yet)".to_string()
+    } else {
+        let rate = measured.iter().sum::<f64>() / measured.len() as f64;
+        format!(
+            "~{} at {:.0} env steps/s per run, {jobs} at a time ({:.1} core-hours left)",
+            fmt_secs(left as f64 / rate / jobs.min(st.iter().filter(|p| !p.finished).count()).max(1) as f64),
+            rate,
+            left as f64 / rate / 3600.0
+        )
+    };
+    let parts: Vec<String> = count.iter().map(|(k, v)| format!("{v} {k}")).collect();
+    println!(
+        "{}: {} runs: {}; {:.1} core-hours spent; ETA {eta}",
+        l.exp.name,
+        st.len(),
+        parts.join(", "),
+        spent / 3600.0
+    );
+    Ok(())
+}
+
+/// Machine and build facts recorded with every run and result.
+fn machine() -> serde_json::Value {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    let host = std::fs::read_to_string("/etc/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
+    serde_json::json!({
+        "cpu": cpu,
+        "cores": std::thread::available_parallelism().map_or(1, |n| n.get()),
+        "host": host,
+        "commit": env!("CRL_GIT_COMMIT"),
+        "crl": env!("CARGO_PKG_VERSION"),
+    })
+}
+
+fn now_utc() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    format!("{secs} (unix seconds)")
+}
+
+fn write_provenance(l: &Loaded, plan: &[PlannedRun]) -> Result<()> {
+    let v = serde_json::json!({
+        "experiment": l.exp,
+        "spec": l.spec_path,
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "runs": plan.iter().map(|r| &r.id).collect::<Vec<_>>(),
+        "aggregated_on": machine(),
+        "aggregated_at": now_utc(),
+    });
+    std::fs::write(l.exp.results_dir.join("experiment.json"), serde_json::to_string_pretty(&v)?)?;
+    // The small files of every run (never checkpoints), with the machine they ran on.
+    for r in plan {
+        let src = l.exp.run_dir(&r.id);
+        if !src.join("R.json").exists() {
+            continue;
+        }
+        let dst = l.exp.results_dir.join("runs").join(&r.id);
+        std::fs::create_dir_all(&dst)?;
+        for f in ["R.json", "summary.json", "eval.jsonl", "config.json", "run.json", "provenance.json"] {
+            if src.join(f).exists() {
+                std::fs::copy(src.join(f), dst.join(f))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One run in this process (a child of the scheduler, or by hand).
+fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str) -> Result<()> {
+    let r = plan.iter().find(|r| r.id == id).ok_or_else(|| anyhow!("no run {id:?} in {}", l.spec_path.display()))?;
+    let dir = l.exp.run_dir(id);
+    let Some(_lock) = experiment::lock(&dir)? else {
+        bail!("run {id} is already running (another process holds {})", dir.join("run.lock").display());
+    };
+    if let Some(after) = &r.after {
+        if experiment::final_success(&l.exp.run_dir(after))?.is_none() {
+            bail!("run {id} needs {after} to finish first");
+        }
+    }
+    // Every invocation is recorded: a run resumed on another machine says so.
+    let prov = dir.join("provenance.json");
+    let mut history: Vec<serde_json::Value> =
+        std::fs::read(&prov).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
+    history.push(serde_json::json!({
+        "experiment": l.exp.name, "spec": l.spec_path, "run": id, "machine": machine(), "started": now_utc(),
+    }));
+    std::fs::write(&prov, serde_json::to_string_pretty(&history)?)?;
+    let mut opts = continual::RunOptions::new(&dir);
+    opts.reference = r.reference.as_ref().map(|x| l.exp.run_dir(x));
+    let rep = continual::run_sequence(&r.config, l.tasks, &opts).with_context(|| format!("run {id}"))?;
+    println!("{id}: {} of {} tasks, R = {:?}", rep.completed, rep.tasks.len(), rep.r);
+    Ok(())
+}
+
+/// The binary the runs use: a copy of this one under the runs directory, so
+/// rebuilding the checkout never changes a running experiment.
+fn pinned_binary(runs_dir: &Path) -> Result<PathBuf> {
+    let exe = std::env::current_exe()?;
+    let tag = env!("CRL_GIT_COMMIT");
+    let dst = runs_dir.join("bin").join(format!("crl-{tag}-{}", std::fs::metadata(&exe)?.len()));
+    if !dst.exists() {
+        std::fs::create_dir_all(dst.parent().unwrap_or(runs_dir))?;
+        let tmp = dst.with_extension("partial");
+        std::fs::copy(&exe, &tmp)?;
+        std::fs::rename(&tmp, &dst)?;
+    }
+    Ok(dst)
+}
+
+fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) -> Result<()> {
+    std::fs::create_dir_all(&l.exp.runs_dir)?;
+    let bin = pinned_binary(&l.exp.runs_dir)?;
+    let mut running: Vec<(String, Child)> = Vec::new();
+    let mut failed: BTreeSet<String> = BTreeSet::new();
+    let mut done: BTreeSet<String> = BTreeSet::new();
+    for r in plan {
+        if experiment::progress(r, &l.exp.run_dir(&r.id))?.finished {
+            done.insert(r.id.clone());
+        }
+    }
+    eprintln!(
+        "{}: {} runs, {} finished, {jobs} at a time, in {}",
+        l.exp.name,
+        plan.len(),
+        done.len(),
+        l.exp.runs_dir.display()
+    );
+    let mut last_report = Instant::now();
+    loop {
+        // Reap.
+        let mut i = 0;
+        while i < running.len() {
+            if let Some(st) = running[i].1.try_wait()? {
+                let (id, _) = running.remove(i);
+                if st.success() {
+                    eprintln!("{id}: finished");
+                    done.insert(id);
+                } else {
+                    eprintln!("{id}: failed ({st}); log: {}", log_path(&l.exp.runs_dir, &id).display());
+                    failed.insert(id);
+                }
+            } else {
+                i += 1;
+            }
+        }
+        // Start what is ready.
+        let busy: BTreeSet<String> = running.iter().map(|(id, _)| id.clone()).collect();
+        let ready = plan.iter().filter(|r| {
+            !done.contains(&r.id)
+                && !failed.contains(&r.id)
+                && !busy.contains(&r.id)
+                && r.after.as_ref().is_none_or(|x| done.contains(x))
+        });
+        let mut started_any = false;
+        for r in ready.take(jobs.saturating_sub(running.len())) {
+            let dir = l.exp.run_dir(&r.id);
+            if experiment::is_locked(&dir)? {
+                // Someone else runs it (another invocation): wait for it.
+                continue;
+            }
+            let log = log_path(&l.exp.runs_dir, &r.id);
+            std::fs::create_dir_all(log.parent().unwrap_or(&l.exp.runs_dir))?;
+            let out = std::fs::OpenOptions::new().create(true).append(true).open(&log)?;
+            let mut cmd = Command::new(&bin);
+            cmd.arg("experiment").arg(&l.spec_path).arg("--run").arg(&r.id);
+            cmd.arg("--runs-dir").arg(&l.exp.runs_dir);
+            if let Some(d) = &a.results_dir {
+                cmd.arg("--results-dir").arg(d);
+            }
+            cmd.stdin(Stdio::null()).stdout(out.try_clone()?).stderr(out);
+            let child = cmd.spawn().with_context(|| format!("starting {}", bin.display()))?;
+            eprintln!("{}: started (pid {}), log {}", r.id, child.id(), log.display());
+            running.push((r.id.clone(), child));
+            started_any = true;
+        }
+        if running.is_empty() && !started_any {
+            // Nothing of ours runs and nothing more can start: what is left is
+            // failed, waits on a failed run, or is run by another invocation
+            // (then wait for it and pick up what it finishes).
+            let elsewhere = plan
+                .iter()
+                .any(|r| !done.contains(&r.id) && experiment::is_locked(&l.exp.run_dir(&r.id)).unwrap_or(false));
+            if !elsewhere {
+                break;
+            }
+            std::thread::sleep(Duration::from_secs(5));
+            for r in plan {
+                if experiment::progress(r, &l.exp.run_dir(&r.id))?.finished {
+                    done.insert(r.id.clone());
+                }
+            }
+            continue;
+        }
+        if last_report.elapsed() > Duration::from_secs(600) {
+            last_report = Instant::now();
+            print_status(l, plan, jobs)?;
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    if !failed.is_empty() {
+        eprintln!("failed: {}", failed.iter().cloned().collect::<Vec<_>>().join(", "));
+    }
+    Ok(())
+}
+
+fn log_path(runs_dir: &Path, id: &str) -> PathBuf {
+    runs_dir.join(format!("{id}.log"))
+}
+
+#[derive(Debug, Args)]
+pub struct StudyArgs {
+    /// Online algorithm.
+    #[arg(long, default_value = "ppo")]
+    algo: String,
+    /// Env steps per task.
+    #[arg(long, default_value_t = 3_000_000)]
+    budget: u64,
+    /// Number of seeds (0..K).
+    #[arg(long, default_value_t = 10)]
+    seeds: u64,
+    /// First-task groups (default: all 8).
+    #[arg(long, value_delimiter = ',')]
+    rows: Option<Vec<String>>,
+    /// Second-task groups (default: all 8).
+    #[arg(long, value_delimiter = ',')]
+    cols: Option<Vec<String>>,
+    /// Evaluate every this many env steps (default: every 10 PPO iterations / 1e5 SAC steps).
+    #[arg(long)]
+    eval_every: Option<u64>,
+    /// Evaluation episodes.
+    #[arg(long, default_value_t = 50)]
+    eval_episodes: usize,
+    /// Seed of the per-pair task draw.
+    #[arg(long, default_value_t = 0)]
+    pair_seed: u64,
+    /// Runs at a time (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Only show the status.
+    #[arg(long)]
+    status: bool,
+    /// Experiment name (runs and results directory).
+    #[arg(long)]
+    name: Option<String>,
+    /// Where the spec is written (default: `<runs root>/<name>.yaml`).
+    #[arg(long)]
+    spec_out: Option<PathBuf>,
+}
+
+/// `crl study`: writes the spec of the official two-task design and runs it.
+pub fn run_study(a: StudyArgs) -> Result<()> {
+    let name = a.name.clone().unwrap_or_else(|| format!("two_task_{}_{}", a.algo, a.budget));
+    let eval_every = a.eval_every.unwrap_or(if a.algo == "ppo" { 150_000 } else { 100_000 });
+    let list = |v: &Option<Vec<String>>| v.as_ref().map(|x| format!("[{}]", x.join(", ")));
+    let mut y = format!(
+        "# Written by: {}\nname: {name}\nseeds: [{}]\noverrides:\n  steps_per_task: {}\n  eval_every_steps: {eval_every}\n  eval_episodes: {}\nstudy:\n  algo: {}\n  pair_seed: {}\n",
+        std::env::args().collect::<Vec<_>>().join(" "),
+        (0..a.seeds).map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
+        a.budget,
+        a.eval_episodes,
+        a.algo,
+        a.pair_seed,
+    );
+    if let Some(r) = list(&a.rows) {
+        y.push_str(&format!("  rows: {r}\n"));
+    }
+    if let Some(c) = list(&a.cols) {
+        y.push_str(&format!("  cols: {c}\n"));
+    }
+    let spec = a.spec_out.clone().unwrap_or_else(|| runs_root().join(format!("{name}.yaml")));
+    std::fs::create_dir_all(spec.parent().unwrap_or(Path::new(".")))?;
+    std::fs::write(&spec, y)?;
+    eprintln!("spec: {}", spec.display());
+    run(ExperimentArgs {
+        spec,
+        jobs: a.jobs,
+        status: a.status,
+        plan: false,
+        aggregate: false,
+        runs_dir: None,
+        results_dir: None,
+        run: None,
+    })
+}
