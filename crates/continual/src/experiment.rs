@@ -99,7 +99,10 @@ impl Experiment {
                             return Err(Error::Config(format!("sequences.{}.reference: no entry {r:?}", e.id)));
                         }
                     }
-                    for &seed in seeds {
+                }
+                // Seed by seed, so the first seeds complete every entry first.
+                for &seed in seeds {
+                    for e in entries {
                         let mut c = e.config.clone();
                         c.seed = seed;
                         c.validate(tasks).map_err(|err| Error::Config(format!("sequences.{}: {err}", e.id)))?;

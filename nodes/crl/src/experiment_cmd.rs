@@ -94,9 +94,10 @@ pub struct RawStudy {
     /// ... or the runner's config inline.
     #[serde(default)]
     pub sequence: Option<continual::SequenceConfig>,
-    /// Groups (default: the paper's 8 with their 24 tasks).
+    /// Groups: some of the paper's 8 by name, or your own (name -> tasks).
+    /// Default: the paper's 8 with their 24 tasks.
     #[serde(default)]
-    pub groups: Option<BTreeMap<String, Vec<String>>>,
+    pub groups: Option<RawGroups>,
     /// First-task groups to run (default: all).
     #[serde(default)]
     pub rows: Option<Vec<String>>,
@@ -109,6 +110,16 @@ pub struct RawStudy {
     /// Seed of the per-pair task draw (default 0).
     #[serde(default)]
     pub pair_seed: u64,
+}
+
+/// The study's groups in a spec.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum RawGroups {
+    /// Some of the paper's groups, by name.
+    Names(Vec<String>),
+    /// Groups of your own.
+    Custom(BTreeMap<String, Vec<String>>),
 }
 
 /// Default runs root: `$CRL_RUNS`, else `$XDG_CACHE_HOME/crl/runs`, else `~/.cache/crl/runs`.
@@ -230,11 +241,28 @@ pub fn load(path: &Path, runs_dir: Option<&Path>, results_dir: Option<&Path>) ->
             b.method = continual::Method::Finetune;
             raw.overrides.apply(&mut b);
             let mut spec = StudySpec::paper(b, raw.seeds);
-            if let Some(g) = s.groups {
-                spec.groups = g.into_iter().map(|(name, tasks)| Group { name, tasks }).collect();
-                spec.rows = spec.groups.iter().map(|g| g.name.clone()).collect();
-                spec.cols = spec.rows.clone();
+            match s.groups {
+                None => {}
+                Some(RawGroups::Custom(g)) => {
+                    spec.groups = g.into_iter().map(|(name, tasks)| Group { name, tasks }).collect();
+                }
+                Some(RawGroups::Names(names)) => {
+                    let mut keep = Vec::new();
+                    for n in &names {
+                        let g = spec.groups.iter().find(|g| &g.name == n).ok_or_else(|| {
+                            anyhow!(
+                                "{}: study.groups: unknown group {n:?}; the paper's are {}",
+                                path.display(),
+                                continual::study::GROUPS.map(|g| g.0).join(", ")
+                            )
+                        })?;
+                        keep.push(g.clone());
+                    }
+                    spec.groups = keep;
+                }
             }
+            spec.rows = spec.groups.iter().map(|g| g.name.clone()).collect();
+            spec.cols = spec.rows.clone();
             if let Some(r) = s.rows {
                 spec.rows = r;
             }
@@ -578,6 +606,9 @@ pub struct StudyArgs {
     /// Number of seeds (0..K).
     #[arg(long, default_value_t = 10)]
     seeds: u64,
+    /// Only these of the paper's groups (rows, columns and top row; default: all 8).
+    #[arg(long, value_delimiter = ',')]
+    groups: Option<Vec<String>>,
     /// First-task groups (default: all 8).
     #[arg(long, value_delimiter = ',')]
     rows: Option<Vec<String>>,
@@ -621,6 +652,9 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         a.algo,
         a.pair_seed,
     );
+    if let Some(g) = list(&a.groups) {
+        y.push_str(&format!("  groups: {g}\n"));
+    }
     if let Some(r) = list(&a.rows) {
         y.push_str(&format!("  rows: {r}\n"));
     }

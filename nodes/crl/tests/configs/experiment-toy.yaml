@@ -11,7 +11,7 @@ sequences:
       method: rnd
       algo: sac
       shared_head: true
-      steps_per_task: 1500
+      steps_per_task: 3000
       eval_every_steps: 500
       eval_episodes: 5
       sac:

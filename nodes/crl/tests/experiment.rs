@@ -1,0 +1,236 @@
+//! `crl experiment` end to end on the toy tasks (CI-sized): the spec's
+//! expansion into runs, the process pool, skipping finished runs, resuming
+//! after a SIGKILL of the whole experiment (runs included) to the same bits as
+//! an uninterrupted experiment, `--status`, and the aggregation over seeds.
+//! The two-task study's smoke run on two Meta-World groups is here too.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn crl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_crl"))
+}
+
+fn spec(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/configs").join(name)
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn experiment(spec: &Path, runs: &Path, results: &Path, extra: &[&str]) -> Output {
+    crl()
+        .arg("experiment")
+        .arg(spec)
+        .arg("--runs-dir")
+        .arg(runs)
+        .arg("--results-dir")
+        .arg(results)
+        .args(extra)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run crl")
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+}
+
+/// eval.jsonl and R.json of every run (what must not depend on interruptions).
+fn outcome(runs: &Path) -> Vec<(String, String, serde_json::Value)> {
+    let mut v = Vec::new();
+    for id in ["rnd_s1", "rnd_s2", "finetune_s1", "finetune_s2"] {
+        let d = runs.join(id);
+        let mut r = json(&d.join("R.json"));
+        // Wall-clock fields differ between invocations.
+        if let Some(reps) = r["task_reports"].as_array_mut() {
+            for t in reps {
+                let o = t.as_object_mut().unwrap();
+                o.remove("seconds");
+                o.remove("train_steps_per_sec");
+                if let Some(f) = o.get_mut("finish").and_then(|f| f.as_object_mut()) {
+                    f.retain(|k, _| !k.contains("sec"));
+                }
+            }
+        }
+        v.push((id.to_string(), std::fs::read_to_string(d.join("eval.jsonl")).unwrap(), r));
+    }
+    v
+}
+
+#[test]
+fn plan_lists_every_run_and_rejects_bad_specs() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = experiment(&spec("experiment-toy.yaml"), &dir.path().join("r"), &dir.path().join("o"), &["--plan"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    for id in ["rnd_s1", "rnd_s2", "finetune_s1", "finetune_s2"] {
+        assert!(t.contains(id), "{id} missing: {t}");
+    }
+    assert!(t.contains("4 runs"), "{t}");
+    // The paper's Figure 2 design: 24 tasks from scratch + 64 pairs, per seed.
+    let y = dir.path().join("study.yaml");
+    std::fs::write(&y, "name: s\nseeds: [0, 1]\nstudy:\n  algo: ppo\n").unwrap();
+    let o = experiment(&y, &dir.path().join("r2"), &dir.path().join("o2"), &["--plan"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains(&format!("{} runs", 2 * (24 + 64))), "{t}");
+    assert!(t.contains("pair/") && t.contains("(after scratch/"), "{t}");
+    for (bad, want) in [
+        ("name: x\nseeds: [0]\n", "nothing to run"),
+        ("name: x\nseeds: [0]\nstudy: {algo: ppo, rows: [spoon]}\n", "unknown group \"spoon\""),
+        ("name: x\nseeds: [0]\nsequences: [{config: nope.yaml}]\n", "nope.yaml"),
+        ("name: x\nseeds: [0]\nstudy: {algo: dqn}\n", "study.algo"),
+        ("name: x\nseeds: [0]\nsteps: 3\nstudy: {algo: ppo}\n", "unknown field `steps`"),
+    ] {
+        std::fs::write(&y, bad).unwrap();
+        let o = experiment(&y, &dir.path().join("r3"), &dir.path().join("o3"), &["--plan"]);
+        assert!(!o.status.success() && text(&o).contains(want), "{bad}: {}", text(&o));
+    }
+}
+
+#[test]
+fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = spec("experiment-toy.yaml");
+    // Reference: one uninterrupted experiment.
+    let (runs_a, res_a) = (dir.path().join("runs-a"), dir.path().join("res-a"));
+    let o = experiment(&s, &runs_a, &res_a, &["--jobs", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // Again: everything is finished, nothing starts, nothing changes.
+    let before = std::fs::metadata(runs_a.join("rnd_s1/R.json")).unwrap().modified().unwrap();
+    let o = experiment(&s, &runs_a, &res_a, &["--jobs", "2"]);
+    let t = text(&o);
+    assert!(o.status.success() && t.contains("4 finished") && !t.contains("started"), "{t}");
+    assert_eq!(std::fs::metadata(runs_a.join("rnd_s1/R.json")).unwrap().modified().unwrap(), before);
+
+    // Interrupted: kill -9 the whole experiment (scheduler and runs) once a run
+    // has written a mid-task checkpoint, then run the same command again.
+    let (runs_b, res_b) = (dir.path().join("runs-b"), dir.path().join("res-b"));
+    let mut child = {
+        use std::os::unix::process::CommandExt;
+        crl()
+            .arg("experiment")
+            .arg(&s)
+            .arg("--runs-dir")
+            .arg(&runs_b)
+            .arg("--results-dir")
+            .arg(&res_b)
+            .args(["--jobs", "1"])
+            .env("RUST_LOG", "warn")
+            .process_group(0)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    // rnd_s1 runs first (--jobs 1): kill at its first mid-task checkpoint of
+    // task 1, with most of that task still to run.
+    let state = runs_b.join("rnd_s1/checkpoint/runner.json");
+    let t0 = Instant::now();
+    let killed_inside = loop {
+        if let Ok(b) = std::fs::read(&state) {
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&b) {
+                if v["in_task"]["index"] == 1 {
+                    break true;
+                }
+            }
+        }
+        if t0.elapsed() > Duration::from_secs(120) || child.try_wait().unwrap().is_some() {
+            break false;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let pgid = child.id() as i32;
+    let k = Command::new("kill").args(["-KILL", "--", &format!("-{pgid}")]).status().unwrap();
+    assert!(k.success(), "kill failed");
+    let _ = child.wait();
+    assert!(killed_inside, "no mid-task checkpoint appeared before the experiment ended");
+    let rnd = experiment::progress_line(&experiment(&s, &runs_b, &res_b, &["--status"]), "rnd_s1");
+    assert!(rnd.contains("partial"), "after the kill rnd_s1 is a stopped, partly done run: {rnd}");
+    let o = experiment(&s, &runs_b, &res_b, &["--jobs", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(outcome(&runs_a), outcome(&runs_b), "a resumed experiment must equal an uninterrupted one");
+
+    // --status: every run done.
+    let o = experiment(&s, &runs_b, &res_b, &["--status"]);
+    let t = text(&o);
+    assert!(o.status.success() && t.contains("4 runs: 4 done"), "{t}");
+
+    // Aggregation: the mean over seeds of each run's own R and metrics.
+    let agg = json(&res_a.join("aggregate.json"));
+    for entry in ["rnd", "finetune"] {
+        let a = &agg[entry];
+        assert_eq!(a["finished_seeds"], serde_json::json!([1, 2]), "{entry}");
+        let rs: Vec<f64> = [1, 2]
+            .iter()
+            .map(|s| json(&runs_a.join(format!("{entry}_s{s}/R.json")))["R"][1][0].as_f64().unwrap())
+            .collect();
+        let cell = &a["r_stats"][1][0];
+        assert!((cell["mean"].as_f64().unwrap() - (rs[0] + rs[1]) / 2.0).abs() < 1e-12, "{entry}: {cell}");
+        assert_eq!(cell["min"].as_f64().unwrap(), rs[0].min(rs[1]));
+        let avg = &a["metrics"]["average_success"];
+        let per_seed: Vec<f64> =
+            a["seeds"].as_array().unwrap().iter().map(|s| s["summary"]["average_success"].as_f64().unwrap()).collect();
+        assert!((avg["mean"].as_f64().unwrap() - per_seed.iter().sum::<f64>() / 2.0).abs() < 1e-12);
+        assert!(avg["ci95"].as_f64().is_some(), "two seeds give an interval");
+    }
+    // Fine-tuning's NT uses the R&D run of the same seed as R_single.
+    let ft = &agg["finetune"]["seeds"][0]["summary"]["negative_transfer_per_task"];
+    let rnd_online = json(&runs_a.join("rnd_s1/R.json"))["online_final"].clone();
+    let ft_r = json(&runs_a.join("finetune_s1/R.json"))["R"].clone();
+    let want = rnd_online[1].as_f64().unwrap() - ft_r[1][1].as_f64().unwrap();
+    assert!((ft[1].as_f64().unwrap() - want).abs() < 1e-12, "{ft} vs {want}");
+    for f in
+        ["summary.md", "online.png", "rnd_deployable.png", "finetune_online.png", "rnd_curves.csv", "experiment.json"]
+    {
+        assert!(res_a.join(f).exists(), "{f}");
+    }
+    assert!(res_a.join("runs/finetune_s2/R.json").exists() && res_a.join("runs/finetune_s2/provenance.json").exists());
+    let prov = json(&runs_a.join("rnd_s1/provenance.json"));
+    assert!(prov[0]["machine"]["cpu"].is_string() && prov[0]["machine"]["commit"].is_string(), "{prov}");
+}
+
+mod experiment {
+    /// The `--status` line of run `id`.
+    pub fn progress_line(o: &std::process::Output, id: &str) -> String {
+        String::from_utf8_lossy(&o.stdout).lines().find(|l| l.starts_with(&format!("{id} "))).unwrap_or("").to_string()
+    }
+}
+
+/// `crl study` (the official design) on two Meta-World groups with a tiny
+/// PPO budget: every task from scratch, the 4 ordered pairs (2 same-group)
+/// from their first task's networks, the matrix and its plot.
+#[test]
+fn study_smoke_on_two_metaworld_groups() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = crl()
+        .args(["study", "--algo", "ppo", "--budget", "600", "--seeds", "1", "--eval-episodes", "2"])
+        .args(["--groups", "faucet,window", "--jobs", "2", "--name", "smoke"])
+        .arg("--spec-out")
+        .arg(dir.path().join("smoke.yaml"))
+        .env("CRL_RUNS", dir.path().join("runs"))
+        .env("RUST_LOG", "warn")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    let s = json(&dir.path().join("results/smoke/study.json"));
+    assert_eq!(s["groups"], serde_json::json!(["faucet", "window"]), "{s}");
+    assert_eq!((s["finished_runs"].as_u64(), s["planned_runs"].as_u64()), (Some(8), Some(8)), "{s}");
+    for row in s["matrix"].as_array().unwrap() {
+        for c in row.as_array().unwrap() {
+            let v = c["values"][0].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&v), "{c}");
+        }
+    }
+    assert!(dir.path().join("results/smoke/two_task_matrix.png").exists());
+    // A pair's run started from its first task's run.
+    let pair = s["pairs"][1].clone();
+    let id = format!("pair/{}--{}_s0", pair["first"].as_str().unwrap(), pair["second"].as_str().unwrap());
+    let r = json(&dir.path().join("runs/smoke").join(&id).join("R.json"));
+    let from = r["task_reports"][0]["init_from"].as_str().unwrap().to_string();
+    assert!(from.ends_with(&format!("scratch/{}_s0", pair["first"].as_str().unwrap())), "{from}");
+}
