@@ -539,8 +539,17 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
                 && !busy.contains(&r.id)
                 && r.after.as_ref().is_none_or(|x| done.contains(x))
         });
+        // Runs of this experiment held by another invocation count against `jobs` too.
+        let elsewhere = plan
+            .iter()
+            .filter(|r| {
+                !done.contains(&r.id)
+                    && !busy.contains(&r.id)
+                    && experiment::is_locked(&l.exp.run_dir(&r.id)).unwrap_or(false)
+            })
+            .count();
         let mut started_any = false;
-        for r in ready.take(jobs.saturating_sub(running.len())) {
+        for r in ready.take(jobs.saturating_sub(running.len() + elsewhere)) {
             let dir = l.exp.run_dir(&r.id);
             if experiment::is_locked(&dir)? {
                 // Someone else runs it (another invocation): wait for it.
