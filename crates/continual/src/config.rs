@@ -162,6 +162,10 @@ pub struct SequenceConfig {
     pub shared_head: bool,
     /// Env steps per task (paper: 3e6).
     pub steps_per_task: u64,
+    /// Env steps of each task when they differ (one per task; overrides
+    /// `steps_per_task`). Use [`SequenceConfig::budget`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_steps: Option<Vec<u64>>,
     /// Seed of everything (networks, exploration, goals).
     #[serde(default)]
     pub seed: u64,
@@ -222,6 +226,16 @@ impl SequenceConfig {
         }
     }
 
+    /// Env steps of task `i`.
+    pub fn budget(&self, i: usize) -> u64 {
+        self.task_steps.as_ref().and_then(|v| v.get(i).copied()).unwrap_or(self.steps_per_task)
+    }
+
+    /// Env steps of the whole sequence.
+    pub fn total_steps(&self) -> u64 {
+        (0..self.tasks.len()).map(|i| self.budget(i)).sum()
+    }
+
     /// A config with the paper's defaults for everything not given.
     pub fn new(name: &str, tasks: &[&str], method: Method, algo: Algo, steps_per_task: u64) -> Self {
         Self {
@@ -232,6 +246,7 @@ impl SequenceConfig {
             network: Vec::new(),
             shared_head: false,
             steps_per_task,
+            task_steps: None,
             seed: 0,
             eval_every_steps: default_eval_every(),
             eval_episodes: default_eval_episodes(),
@@ -258,6 +273,14 @@ impl SequenceConfig {
         }
         if self.steps_per_task == 0 {
             return Err(Error::Config("steps_per_task: must be positive".into()));
+        }
+        if let Some(v) = &self.task_steps {
+            if v.len() != self.tasks.len() || v.contains(&0) {
+                return Err(Error::Config(format!(
+                    "task_steps: need one positive budget per task ({} tasks, got {v:?})",
+                    self.tasks.len()
+                )));
+            }
         }
         if self.eval_episodes == 0 {
             return Err(Error::Config("eval_episodes: must be positive".into()));

@@ -239,7 +239,7 @@ pub fn progress(run: &PlannedRun, dir: &Path) -> Result<RunProgress> {
         tasks: n,
         completed: 0,
         global_step: 0,
-        total_steps: run.config.steps_per_task * n as u64,
+        total_steps: run.config.total_steps(),
         elapsed_secs: 0.0,
         finished: false,
         running: is_locked(dir)?,
@@ -314,6 +314,8 @@ pub struct SeedResult {
     pub completed: usize,
     /// The rows of R filled.
     pub r: Vec<Vec<f64>>,
+    /// The online learner's success at the end of each finished task.
+    pub online_final: Vec<f64>,
     /// Its metrics (negative transfer against the entry's reference).
     pub summary: Summary,
 }
@@ -383,7 +385,7 @@ fn aggregate_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<E
         cfg.seed = seed;
         let (single, ref_curves) = crate::runner::references(&cfg, reference.as_deref(), &s)?;
         let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
-        res.push(SeedResult { seed, completed: s.completed, r: s.rows, summary });
+        res.push(SeedResult { seed, completed: s.completed, r: s.rows, online_final: s.online_final, summary });
     }
     let done: Vec<&SeedResult> = res.iter().filter(|r| r.completed == n).collect();
     let r_stats = (0..n)
@@ -528,6 +530,21 @@ fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &se
             fmt_stats(&m["forward_transfer"]),
         ));
     }
+    s.push_str(
+        "\nPer task, mean over the finished seeds: the online learner's success when its training \
+         on the task ended, and the deployable policy's success on it after the last task.\n\n\
+         | entry | task | online at the end of its training | deployable after the last task |\n|---|---|---|---|\n",
+    );
+    for e in entries {
+        let Ok(a) = serde_json::from_value::<EntryAggregate>(v[&e.id].clone()) else { continue };
+        let done: Vec<&SeedResult> = a.seeds.iter().filter(|r| r.completed == a.tasks.len()).collect();
+        for (j, t) in a.tasks.iter().enumerate() {
+            let online: Vec<f64> = done.iter().filter_map(|r| r.online_final.get(j).copied()).collect();
+            let last: Vec<f64> = done.iter().filter_map(|r| r.r.last().and_then(|row| row.get(j)).copied()).collect();
+            let f = |v: &[f64]| Stats::of(v).map_or("-".to_string(), |s| format!("{:.2}", s.mean));
+            s.push_str(&format!("| {} | {t} | {} | {} |\n", e.id, f(&online), f(&last)));
+        }
+    }
     s
 }
 
@@ -535,5 +552,6 @@ fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &se
 pub fn describe(run: &PlannedRun) -> String {
     let m = if run.config.init_from.is_some() { "finetune (from first task)" } else { run.config.method.name() };
     let m = if run.config.method == Method::Finetune { m } else { run.config.method.name() };
-    format!("{} {:?} {} x {} steps", m, run.config.algo, run.config.tasks.join(">"), run.config.steps_per_task)
+    let steps: Vec<String> = (0..run.config.tasks.len()).map(|i| run.config.budget(i).to_string()).collect();
+    format!("{} {:?} {} x {} steps", m, run.config.algo, run.config.tasks.join(">"), steps.join("+"))
 }

@@ -4,7 +4,7 @@
 //!
 //! For each task i: prepare the learner (fresh for R&D; carried over with a
 //! new head otherwise; the method's loss term installed), train it for
-//! `steps_per_task` env steps (evaluating every `eval_every_steps`), finish
+//! `steps_per_task` (or its `task_steps`) env steps (evaluating every `eval_every_steps`), finish
 //! the task (distil / compress / store BC states / compute the Fisher), fill
 //! row i of R by evaluating the deployable policy on every task, then write
 //! the results and a checkpoint. A stopped run resumes at the first task that
@@ -354,7 +354,7 @@ impl Run<'_> {
     /// (`RunOptions::stop_after_checkpoints`).
     fn task(&mut self, i: usize) -> Result<bool> {
         let name = self.cfg.tasks[i].clone();
-        let budget = self.cfg.steps_per_task;
+        let budget = self.cfg.budget(i);
         let resume = self.state.in_task.take().filter(|t| t.index == i && self.m.learner.is_some());
         let (mut report, task_start, global_start, mut curve, mut next_eval, mut recent) = match resume {
             Some(t) => {

@@ -184,7 +184,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         if !r.ok {
             bail!("learner/switch_task {task}: {}", r.message);
         }
-        let tr = train(&g, task, cfg.steps_per_task, cfg.seed)?;
+        let tr = train(&g, task, cfg.budget(i), cfg.seed)?;
         tracing::info!(task = %task, sps = format!("{:.0}", tr.steps_per_sec), online = tr.final_success_rate, "trained");
         let version = if cfg.method == Method::Rnd {
             let d = block(g.distill.call(
@@ -211,10 +211,11 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
             row.push(s?);
         }
         tracing::info!(task = %task, row = ?row, "row of R");
+        let global_step: u64 = (0..=i).map(|k| cfg.budget(k)).sum();
         st.evals.push(EvalPoint {
-            global_step: (i as u64 + 1) * cfg.steps_per_task,
+            global_step,
             task_index: i,
-            task_step: cfg.steps_per_task,
+            task_step: cfg.budget(i),
             success: row.clone(),
             online: tr.final_success_rate,
         });
@@ -225,7 +226,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
             serde_json::json!({"task": task, "train_steps_per_sec": tr.steps_per_sec, "policy_version": version}),
         );
         st.completed = i + 1;
-        st.global_step = (i as u64 + 1) * cfg.steps_per_task;
+        st.global_step = global_step;
         let rep = write_results(&cfg, &out, None, &st, t0.elapsed().as_secs_f64())?;
         let _ = results.publish(Results {
             header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },

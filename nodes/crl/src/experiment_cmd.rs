@@ -331,6 +331,9 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     l.exp.aggregate(l.tasks)?;
     write_provenance(&l, &plan)?;
     print_status(&l, &plan, jobs)?;
+    if let Ok(md) = std::fs::read_to_string(l.exp.results_dir.join("summary.md")) {
+        println!("\n{md}");
+    }
     println!("results: {}", l.exp.results_dir.display());
     let failed = statuses(&l, &plan)?.iter().filter(|p| !p.finished).count();
     if failed > 0 && !a.aggregate {

@@ -31,6 +31,9 @@ pub struct RawLaunchConfig {
     #[serde(default)]
     pub network: Vec<String>,
     pub steps_per_task: u64,
+    /// Env steps of each task when they differ (one per task; overrides steps_per_task).
+    #[serde(default)]
+    pub task_steps: Option<Vec<u64>>,
     #[serde(default)]
     pub seed: u64,
     #[serde(default = "default_eval_episodes")]
@@ -132,6 +135,7 @@ impl RawLaunchConfig {
         let tnames: Vec<&str> = tasks.iter().map(String::as_str).collect();
         let mut sequence = continual::SequenceConfig::new(&self.name, &tnames, method, algo, self.steps_per_task);
         sequence.network = network;
+        sequence.task_steps = self.task_steps.clone();
         sequence.seed = self.seed;
         sequence.eval_episodes = self.eval_episodes;
         sequence.shared_head = self.shared_head;
