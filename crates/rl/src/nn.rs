@@ -345,9 +345,15 @@ impl Mlp {
         weights(&mut p[self.head_w..self.head_w + self.n_heads * d * self.out_dim], d, fan_out, rng);
         biases(&mut p[self.head_b..self.head_b + self.n_heads * self.out_dim], d, rng);
         if let Some((w, b)) = self.aux {
+            // InFeR's head is a plain `nn.Linear` in the official code (sac.py,
+            // vpg.py): PyTorch's default init whatever the trunk's scheme.
             let k = self.cfg.infer_heads;
-            weights(&mut p[w..w + d * k], d, k, rng);
-            biases(&mut p[b..b + k], d, rng);
+            let bound = 1.0 / (d as f32).sqrt();
+            for range in [w..w + d * k, b..b + k] {
+                for v in p[range].iter_mut() {
+                    *v = (rand::Rng::random::<f32>(rng) * 2.0 - 1.0) * bound;
+                }
+            }
         }
         p
     }
@@ -586,6 +592,22 @@ impl Mlp {
         tape.g1 = g1;
         tape.g2 = g2;
     }
+}
+
+/// InFeR's loss (the official `F.mse_loss(pred, scale * target)`, mean over
+/// every element) times `weight`, with its gradient w.r.t. `aux` written to
+/// `d_aux`: `aux` are the network's InFeR outputs, `aux0` the frozen initial
+/// network's on the same inputs.
+pub fn infer_mse(scale: f32, weight: f32, aux: &[f32], aux0: &[f32], d_aux: &mut Vec<f32>) -> f32 {
+    resize(d_aux, aux.len());
+    let n = aux.len() as f32;
+    let mut loss = 0.0;
+    for ((d, a), a0) in d_aux.iter_mut().zip(aux).zip(aux0) {
+        let e = a - scale * a0;
+        loss += e * e;
+        *d = 2.0 * weight * e / n;
+    }
+    weight * loss / n
 }
 
 /// `target = (1 - tau) * target + tau * source`.

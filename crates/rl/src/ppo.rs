@@ -21,13 +21,18 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{check_finite, check_len, Agent, Metrics, RngState, Transition};
 use crate::buffer::Rollout;
 use crate::linalg::resize;
-use crate::nn::{clip_grad_norm, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
+use crate::nn::{clip_grad_norm, infer_mse, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
 use crate::policy::{IndepGaussian, PolicyRegularizer};
 use crate::weights::{self, vector_spec, Group, Loaded};
 use crate::{Result, RlError};
 
 const HALF_LN_2PI: f32 = 0.918_938_5;
+
+/// Whether `net` has InFeR heads with frozen initial parameters to regress.
+fn infer_on<T>(init: &Option<T>, net: &Mlp) -> bool {
+    init.is_some() && net.infer_heads() > 0
+}
 
 /// PPO hyperparameters (defaults: the paper's code, FACTS.md section 1; the
 /// rest CleanRL's defaults, marked).
@@ -78,6 +83,11 @@ pub struct PpoConfig {
     /// Bootstrap from V(final observation) when an episode is truncated by
     /// the time limit (paper: no, garage treats the cut as the end).
     pub bootstrap_truncated: bool,
+    /// InFeR (when the policy or value trunk has InFeR heads): targets are
+    /// this multiple of the initial network's head outputs (paper: 10).
+    pub infer_scale: f32,
+    /// InFeR: weight of the auxiliary MSE in each network's loss (paper: 1).
+    pub infer_weight: f32,
 }
 
 /// Advantage normalisation.
@@ -146,6 +156,8 @@ impl Default for PpoConfig {
             value_loss: ValueLoss::GaussianNll,
             value_target: ValueTarget::MonteCarlo,
             bootstrap_truncated: false,
+            infer_scale: 10.0,
+            infer_weight: 1.0,
         }
     }
 }
@@ -174,6 +186,27 @@ impl PpoConfig {
             LogStdMode::PerHead => self.n_heads,
         }
     }
+}
+
+/// What one clipped-surrogate minibatch gave ([`Ppo::surrogate_loss_grad`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SurrogateStats {
+    /// `-mean(min(r A, clip(r) A))`.
+    pub loss: f32,
+    /// Sum over the rows of `(r - 1) - log r` (an estimate of KL(old || new)).
+    pub approx_kl_sum: f64,
+    /// Rows whose ratio left the clip range.
+    pub clipped: usize,
+}
+
+/// `log N(x; mean, exp(log_std))` of one row, summed over the action dims.
+fn gaussian_logp(x: &[f32], mean: &[f32], log_std: &[f32]) -> f32 {
+    let mut lp = 0.0f32;
+    for j in 0..x.len() {
+        let z = (x[j] - mean[j]) * crate::math::exp(-log_std[j]);
+        lp += -0.5 * z * z - log_std[j] - HALF_LN_2PI;
+    }
+    lp
 }
 
 #[derive(Debug, Default)]
@@ -217,6 +250,11 @@ pub struct Ppo {
     pending: Option<Pending>,
     tp: Tape,
     tv: Tape,
+    /// Frozen initial (policy, value) parameters for InFeR's targets.
+    infer_init: Option<(Vec<f32>, Vec<f32>)>,
+    t_init: Tape,
+    d_mean: Vec<f32>,
+    d_aux: Vec<f32>,
     /// Extra policy loss term of a continual-learning method (EWC, BC, ...),
     /// added at every policy step before gradient clipping; not checkpointed.
     pub regularizer: Option<Box<dyn PolicyRegularizer>>,
@@ -238,6 +276,9 @@ impl Ppo {
         if cfg.value_loss == ValueLoss::GaussianNll {
             v.push(0.0); // log 1.0: garage's init_std
         }
+        // vpg.py l.204-209: deep copies of the initial policy and value function.
+        let infer_init =
+            (cfg.policy.infer_heads > 0 || cfg.value.infer_heads > 0).then(|| (pi.clone(), v.clone()));
         Ok(Self {
             obs_dim,
             act_dim,
@@ -257,6 +298,10 @@ impl Ppo {
             pending: None,
             tp: Tape::default(),
             tv: Tape::default(),
+            infer_init,
+            t_init: Tape::default(),
+            d_mean: Vec::new(),
+            d_aux: Vec::new(),
             regularizer: None,
             reg_view: None,
             cfg,
@@ -304,36 +349,162 @@ impl Ppo {
         self.tv.out[0]
     }
 
+    /// Advantages of `rollout` (GAE, then the iteration-level normalisation of
+    /// `adv_norm`) and the GAE returns (advantage + value, before normalising).
+    pub fn advantages(&self, rollout: &Rollout) -> (Vec<f32>, Vec<f32>) {
+        let n = rollout.len();
+        let (mut adv, gae_ret) = rollout.gae(self.cfg.gamma, self.cfg.gae_lambda);
+        if self.cfg.adv_norm == AdvNorm::IterationVariance && n > 1 {
+            // garage vpg.py: (A - mean) / (var + 1e-8), torch's unbiased var.
+            let m = adv.iter().map(|&x| x as f64).sum::<f64>() / n as f64;
+            let var = adv.iter().map(|&x| (x as f64 - m) * (x as f64 - m)).sum::<f64>() / (n - 1) as f64;
+            for x in adv.iter_mut() {
+                *x = ((*x as f64 - m) / (var + 1e-8)) as f32;
+            }
+        }
+        (adv, gae_ret)
+    }
+
+    /// V(s) of the value network's mean for `batch` observations.
+    pub fn values(&mut self, obs: &[f32], batch: usize) -> Vec<f32> {
+        let nv = self.n_value_net();
+        self.v_net.forward(&self.v[..nv], obs, batch, 0, &mut self.tv);
+        self.tv.out.clone()
+    }
+
+    /// `log pi(a | s)` of head `head` (the Gaussian before the clip) for `batch` rows.
+    pub fn log_probs(&mut self, obs: &[f32], actions: &[f32], batch: usize, head: usize) -> Vec<f32> {
+        let (nn, a) = (self.n_net(), self.act_dim);
+        self.pi_net.forward(&self.pi[..nn], obs, batch, head, &mut self.tp);
+        let ls = self.log_std(head);
+        (0..batch).map(|r| gaussian_logp(&actions[r * a..(r + 1) * a], &self.tp.out[r * a..(r + 1) * a], ls)).collect()
+    }
+
+    /// The clipped-surrogate loss `-mean(min(r A, clip(r) A))` (minus the
+    /// entropy bonus) of head `head` on one minibatch, `r = pi(a|s) /
+    /// exp(logp_old)`, and its gradient, written (not added) into the policy
+    /// gradient buffer ([`Ppo::policy_grads`]). `adv` is normalised in place
+    /// under `AdvNorm::MinibatchStd`. This is the policy step's loss without
+    /// InFeR or the method's regulariser (the official `_compute_loss_with_adv`,
+    /// which EWC's PPO Fisher differentiates).
+    pub fn surrogate_loss_grad(
+        &mut self,
+        obs: &[f32],
+        actions: &[f32],
+        logp_old: &[f32],
+        adv: &mut [f32],
+        head: usize,
+    ) -> SurrogateStats {
+        self.policy_loss_grad(obs, actions, logp_old, adv, head, false).0
+    }
+
+    /// Gradient buffer of the policy (network, then log stds) filled by the
+    /// last [`Ppo::surrogate_loss_grad`] or policy step.
+    pub fn policy_grads(&self) -> &[f32] {
+        &self.g_pi
+    }
+
+    /// The surrogate's loss and gradient into `g_pi` (see
+    /// [`Ppo::surrogate_loss_grad`]), plus InFeR's term when `with_infer`.
+    /// Returns the surrogate's stats and the InFeR loss.
+    fn policy_loss_grad(
+        &mut self,
+        obs: &[f32],
+        act: &[f32],
+        lp_old: &[f32],
+        adv: &mut [f32],
+        head: usize,
+        with_infer: bool,
+    ) -> (SurrogateStats, f32) {
+        let b = lp_old.len();
+        let a = self.act_dim;
+        let nn = self.n_net();
+        let ls_at = self.log_std_at(head);
+        if self.cfg.adv_norm == AdvNorm::MinibatchStd && b > 1 {
+            let m = adv.iter().sum::<f32>() / b as f32;
+            let sd = (adv.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / (b - 1) as f32).sqrt();
+            for x in adv.iter_mut() {
+                *x = (*x - m) / (sd + 1e-8);
+            }
+        }
+        self.pi_net.forward(&self.pi[..nn], obs, b, head, &mut self.tp);
+        let ls: Vec<f32> = self.log_std(head).to_vec();
+        resize(&mut self.d_mean, b * a);
+        self.g_pi.fill(0.0);
+        let inv_b = 1.0 / b as f32;
+        let mut st = SurrogateStats::default();
+        let mut pg = 0.0f32;
+        for r in 0..b {
+            let lp = gaussian_logp(&act[r * a..(r + 1) * a], &self.tp.out[r * a..(r + 1) * a], &ls);
+            let log_ratio = lp - lp_old[r];
+            let ratio = crate::math::exp(log_ratio);
+            st.approx_kl_sum += ((ratio - 1.0) - log_ratio) as f64;
+            let c = self.cfg.clip_coef;
+            let unclipped = -adv[r] * ratio;
+            let clipped = -adv[r] * ratio.clamp(1.0 - c, 1.0 + c);
+            if (ratio - 1.0).abs() > c {
+                st.clipped += 1;
+            }
+            pg += unclipped.max(clipped);
+            // d loss / d logp: the max picks the unclipped branch, or the clipped one (constant).
+            let dlp = if unclipped >= clipped { -adv[r] * ratio * inv_b } else { 0.0 };
+            for j in 0..a {
+                let isd = crate::math::exp(-ls[j]);
+                let z = (act[r * a + j] - self.tp.out[r * a + j]) * isd;
+                self.d_mean[r * a + j] = dlp * z * isd;
+                self.g_pi[ls_at + j] += dlp * (z * z - 1.0);
+            }
+        }
+        for j in 0..a {
+            // Entropy bonus: -ent_coef * mean(sum(log_std + const)).
+            self.g_pi[ls_at + j] -= self.cfg.ent_coef;
+        }
+        st.loss = pg * inv_b;
+        let infer = if with_infer { self.infer_term(true, obs, b) } else { 0.0 };
+        let d_aux = (infer_on(&self.infer_init, &self.pi_net) && with_infer).then_some(self.d_aux.as_slice());
+        self.pi_net.backward(&self.pi[..nn], &mut self.tp, &self.d_mean, d_aux, Some(&mut self.g_pi[..nn]), None);
+        (st, infer)
+    }
+
+    /// InFeR on the last forward of the policy (`policy`) or the value
+    /// network on `obs`: the MSE of its InFeR outputs to `infer_scale` times
+    /// the initial network's (vpg.py l.472-475, 504-507, 530-533), weighted
+    /// by `infer_weight`; dL/d(InFeR outputs) goes to `d_aux`. 0 when that
+    /// network has no InFeR heads.
+    fn infer_term(&mut self, policy: bool, obs: &[f32], b: usize) -> f32 {
+        let Some((pi0, v0)) = &self.infer_init else { return 0.0 };
+        let (net, p0, tape) = if policy {
+            (&self.pi_net, &pi0[..self.pi_net.n_params()], &self.tp)
+        } else {
+            (&self.v_net, &v0[..self.v_net.n_params()], &self.tv)
+        };
+        if net.infer_heads() == 0 {
+            return 0.0;
+        }
+        net.forward(p0, obs, b, 0, &mut self.t_init);
+        infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &tape.aux, &self.t_init.aux, &mut self.d_aux)
+    }
+
     /// One PPO iteration over the stored rollout: `epochs` passes of shuffled
     /// minibatches for the policy, then `epochs` for the value function
     /// (garage's order). Returns averaged diagnostics.
     pub fn update(&mut self) -> Result<Metrics> {
         let n = self.rollout.len();
         let (o, a) = (self.obs_dim, self.act_dim);
-        let (mut adv_all, gae_ret) = self.rollout.gae(self.cfg.gamma, self.cfg.gae_lambda);
+        let (adv_all, gae_ret) = self.advantages(&self.rollout);
         let ret_all = match self.cfg.value_target {
             ValueTarget::MonteCarlo => self.rollout.discounted_returns(self.cfg.gamma),
             ValueTarget::Gae => gae_ret,
         };
-        if self.cfg.adv_norm == AdvNorm::IterationVariance && n > 1 {
-            // garage vpg.py: (A - mean) / (var + 1e-8), torch's unbiased var.
-            let m = adv_all.iter().map(|&x| x as f64).sum::<f64>() / n as f64;
-            let var = adv_all.iter().map(|&x| (x as f64 - m) * (x as f64 - m)).sum::<f64>() / (n - 1) as f64;
-            for x in adv_all.iter_mut() {
-                *x = ((*x as f64 - m) / (var + 1e-8)) as f32;
-            }
-        }
         let mut idx: Vec<usize> = (0..n).collect();
         let (mut obs, mut act, mut lp_old, mut adv, mut ret) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let (mut d_mean, mut d_v) = (Vec::new(), Vec::new());
-        let nn = self.n_net();
+        let mut d_v = Vec::new();
         let nv = self.n_value_net();
         let head = self.task;
-        let ls_at = self.log_std_at(head);
         let (mut sum_pg, mut sum_v, mut sum_kl, mut sum_clip) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut count_pi, mut count_v, mut samples) = (0usize, 0usize, 0usize);
-        let mut sum_reg = 0.0f64;
+        let (mut sum_reg, mut sum_infer) = (0.0f64, 0.0f64);
         for _ in 0..self.cfg.epochs {
             idx.shuffle(&mut self.rng);
             for chunk in idx.chunks(self.cfg.minibatch_size) {
@@ -348,51 +519,11 @@ impl Ppo {
                     lp_old.push(self.rollout.logp[i]);
                     adv.push(adv_all[i]);
                 }
-                if self.cfg.adv_norm == AdvNorm::MinibatchStd && b > 1 {
-                    let m = adv.iter().sum::<f32>() / b as f32;
-                    let sd = (adv.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / (b - 1) as f32).sqrt();
-                    for x in adv.iter_mut() {
-                        *x = (*x - m) / (sd + 1e-8);
-                    }
-                }
-                // Policy: clipped surrogate.
-                self.pi_net.forward(&self.pi[..nn], &obs, b, head, &mut self.tp);
-                let ls: Vec<f32> = self.log_std(head).to_vec();
-                resize(&mut d_mean, b * a);
-                self.g_pi.fill(0.0);
-                let inv_b = 1.0 / b as f32;
-                let mut pg = 0.0f32;
-                for r in 0..b {
-                    let mut lp = 0.0f32;
-                    for j in 0..a {
-                        let z = (act[r * a + j] - self.tp.out[r * a + j]) * crate::math::exp(-ls[j]);
-                        lp += -0.5 * z * z - ls[j] - HALF_LN_2PI;
-                    }
-                    let log_ratio = lp - lp_old[r];
-                    let ratio = crate::math::exp(log_ratio);
-                    sum_kl += ((ratio - 1.0) - log_ratio) as f64;
-                    let c = self.cfg.clip_coef;
-                    let unclipped = -adv[r] * ratio;
-                    let clipped = -adv[r] * ratio.clamp(1.0 - c, 1.0 + c);
-                    if (ratio - 1.0).abs() > c {
-                        sum_clip += 1.0;
-                    }
-                    pg += unclipped.max(clipped);
-                    // d loss / d logp: the max picks the unclipped branch, or the clipped one (constant).
-                    let dlp = if unclipped >= clipped { -adv[r] * ratio * inv_b } else { 0.0 };
-                    for j in 0..a {
-                        let isd = crate::math::exp(-ls[j]);
-                        let z = (act[r * a + j] - self.tp.out[r * a + j]) * isd;
-                        d_mean[r * a + j] = dlp * z * isd;
-                        self.g_pi[ls_at + j] += dlp * (z * z - 1.0);
-                    }
-                }
-                for j in 0..a {
-                    // Entropy bonus: -ent_coef * mean(sum(log_std + const)).
-                    self.g_pi[ls_at + j] -= self.cfg.ent_coef;
-                }
-                pg *= inv_b;
-                self.pi_net.backward(&self.pi[..nn], &mut self.tp, &d_mean, None, Some(&mut self.g_pi[..nn]), None);
+                let (st, infer) = self.policy_loss_grad(&obs, &act, &lp_old, &mut adv, head, true);
+                let pg = st.loss;
+                sum_kl += st.approx_kl_sum;
+                sum_clip += st.clipped as f64;
+                sum_infer += infer as f64;
                 if let Some(reg) = self.regularizer.as_mut() {
                     let view = match &mut self.reg_view {
                         Some(v) => {
@@ -427,6 +558,8 @@ impl Ppo {
                 }
                 let inv_b = 1.0 / b as f32;
                 self.v_net.forward(&self.v[..nv], &obs, b, 0, &mut self.tv);
+                let infer = self.infer_term(false, &obs, b);
+                sum_infer += infer as f64;
                 resize(&mut d_v, b);
                 self.g_v.fill(0.0);
                 let mut vl = 0.0f32;
@@ -451,7 +584,8 @@ impl Ppo {
                         self.g_v[nv] = d_ls;
                     }
                 }
-                self.v_net.backward(&self.v[..nv], &mut self.tv, &d_v, None, Some(&mut self.g_v[..nv]), None);
+                let d_aux = infer_on(&self.infer_init, &self.v_net).then_some(self.d_aux.as_slice());
+                self.v_net.backward(&self.v[..nv], &mut self.tv, &d_v, d_aux, Some(&mut self.g_v[..nv]), None);
                 if let Some(mg) = self.cfg.max_grad_norm {
                     clip_grad_norm(&mut self.g_v, mg);
                 }
@@ -468,6 +602,7 @@ impl Ppo {
         m.insert("losses/policy_loss".into(), sum_pg / count_pi.max(1) as f64);
         m.insert("losses/value_loss".into(), sum_v / count_v.max(1) as f64);
         m.insert("losses/reg_loss".into(), sum_reg / count_pi.max(1) as f64);
+        m.insert("losses/infer_loss".into(), sum_infer / (count_pi + count_v).max(1) as f64);
         m.insert("losses/approx_kl".into(), sum_kl / samples.max(1) as f64);
         m.insert("losses/clipfrac".into(), sum_clip / samples.max(1) as f64);
         let ent: f32 = self.log_std(head).iter().map(|l| l + 0.5 + HALF_LN_2PI).sum();
@@ -582,6 +717,10 @@ impl Agent for Ppo {
             Group { prefix: "opt.value.m", specs: &vfull, values: &self.v_opt.m },
             Group { prefix: "opt.value.v", specs: &vfull, values: &self.v_opt.v },
         ];
+        if let Some((pi0, v0)) = &self.infer_init {
+            groups.push(Group { prefix: "infer_init.policy", specs: &full, values: pi0 });
+            groups.push(Group { prefix: "infer_init.value", specs: &vfull, values: v0 });
+        }
         // A partly collected rollout goes with the state, so a resume at any
         // episode boundary continues exactly.
         let cols = rollout_columns(&self.rollout);
@@ -627,6 +766,10 @@ impl Agent for Ppo {
             ("opt.value.m", &vfull, &mut self.v_opt.m),
             ("opt.value.v", &vfull, &mut self.v_opt.v),
         ];
+        if let Some((pi0, v0)) = &mut self.infer_init {
+            groups.push(("infer_init.policy", &full, pi0.as_mut_slice()));
+            groups.push(("infer_init.value", &vfull, v0.as_mut_slice()));
+        }
         if n > 0 {
             let Rollout { obs, action, logp, value, reward, next_value, episode_end } = &mut ro;
             let cols: [(&str, &mut Vec<f32>); 7] = [

@@ -14,7 +14,7 @@ use crate::actor::{Actor, ActorSpec, Sampled};
 use crate::agent::{Agent, Metrics, RngState, Transition};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::linalg::{concat_cols, resize};
-use crate::nn::{polyak, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
+use crate::nn::{infer_mse, polyak, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
 use crate::policy::PolicyRegularizer;
 use crate::weights::{self, vector_spec, Group, Loaded};
@@ -301,18 +301,6 @@ impl Sac {
         Ok(())
     }
 
-    fn infer_mse(scale: f32, weight: f32, aux: &[f32], aux0: &[f32], d_aux: &mut Vec<f32>) -> f32 {
-        resize(d_aux, aux.len());
-        let n = aux.len() as f32;
-        let mut loss = 0.0;
-        for ((d, a), a0) in d_aux.iter_mut().zip(aux).zip(aux0) {
-            let e = a - scale * a0;
-            loss += e * e;
-            *d = 2.0 * weight * e / n;
-        }
-        weight * loss / n
-    }
-
     /// One gradient update on a minibatch from the buffer.
     pub fn update(&mut self) -> Result<SacStats> {
         let b = self.cfg.batch_size;
@@ -420,7 +408,7 @@ impl Sac {
             if self.qnet.infer_heads() > 0 {
                 let init = if which == 0 { q1i } else { q2i };
                 self.qnet.forward(init, &sc.x, b, 0, &mut sc.t_init);
-                infer = Self::infer_mse(
+                infer = infer_mse(
                     self.cfg.infer_scale,
                     self.cfg.infer_weight,
                     &sc.t1.aux,
@@ -501,7 +489,7 @@ impl Sac {
         if let Some((a0, _, _)) = &self.infer_init {
             if self.actor.net.infer_heads() > 0 {
                 self.actor.net.forward(a0, obs, b, task, &mut sc.t_init);
-                infer = Self::infer_mse(
+                infer = infer_mse(
                     self.cfg.infer_scale,
                     self.cfg.infer_weight,
                     &self.actor.tape.aux,

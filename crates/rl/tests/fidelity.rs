@@ -195,3 +195,57 @@ fn evaluation_plays_a_repeated_episode_once_and_only_then() {
     let mut env = PointMass::new(fixed);
     assert_eq!(evaluate(&mut env, &mut noisy, 50, 7, 1000).unwrap().played, 50);
 }
+
+/// InFeR on PPO as vpg.py l.204-209, 472-475, 504-507, 530-533: the policy
+/// AND the value function each get a linear head on their last hidden layer
+/// (PyTorch's default `nn.Linear` init, U(-1/sqrt(width), 1/sqrt(width)))
+/// regressing 10x the initial network's head output by MSE, weight 1. With
+/// the learning rates at 0 every minibatch sees the initial network, so the
+/// loss is exactly mean((a0 - 10 a0)^2) = 81 mean(a0^2) per network; with
+/// learning, both networks' InFeR heads move (nothing else trains them).
+#[test]
+fn ppo_infer_covers_policy_and_value_with_10x_the_initial_head() {
+    let k = 16;
+    let infer = |lr: f32| PpoConfig {
+        policy: MlpConfig { infer_heads: k, ..MlpConfig::tanh(&[16, 16]) },
+        value: MlpConfig { infer_heads: k, ..MlpConfig::tanh(&[16, 16]) },
+        policy_lr: lr,
+        value_lr: lr,
+        ..small_ppo(1)
+    };
+    let obs = [0.3f32, -0.2, 0.5];
+    let aux0 = |net: &Mlp, p: &[f32]| {
+        let mut t = Tape::default();
+        net.forward(&p[..net.n_params()], &obs, 1, 0, &mut t);
+        t.aux.iter().map(|a| 81.0 * a * a).sum::<f32>() / k as f32
+    };
+    let mut ppo = Ppo::new(infer(0.0), 3, 2, 0).unwrap();
+    let infer_w = |net: &Mlp| net.specs().iter().find(|s| s.name == "infer.w").unwrap().clone();
+    for net in [&ppo.pi_net, &ppo.v_net] {
+        let w = infer_w(net);
+        let p = if std::ptr::eq(net, &ppo.pi_net) { &ppo.pi } else { &ppo.v };
+        let bound = 1.0 / 16f32.sqrt();
+        let vals = &p[w.offset..w.offset + w.len()];
+        assert_eq!(w.shape, vec![16, k]);
+        assert!(vals.iter().all(|v| v.abs() <= bound) && vals.iter().any(|v| v.abs() > 0.8 * bound));
+    }
+    let want = (aux0(&ppo.pi_net, &ppo.pi) + aux0(&ppo.v_net, &ppo.v)) / 2.0;
+    let mut m = None;
+    for i in 0..64 {
+        let a = ppo.act(&obs).unwrap();
+        let tr = Transition { obs: &obs, action: &a, reward: 0.5, next_obs: &obs, terminated: false, truncated: i == 63 };
+        m = ppo.observe(&tr).unwrap().or(m);
+    }
+    let got = m.unwrap()["losses/infer_loss"];
+    assert!((got - want as f64).abs() < 1e-4 * want as f64, "infer loss {got} vs 81 mean(a0^2) = {want}");
+
+    let mut ppo = Ppo::new(infer(1e-2), 3, 2, 0).unwrap();
+    let (wp, wv) = (infer_w(&ppo.pi_net), infer_w(&ppo.v_net));
+    let (p0, v0) = (ppo.pi.clone(), ppo.v.clone());
+    for i in 0..64 {
+        step(&mut ppo, &[0.1 * (i % 7) as f32, 0.2, -0.3], i == 63);
+    }
+    assert_ne!(&ppo.pi[wp.offset..wp.offset + wp.len()], &p0[wp.offset..wp.offset + wp.len()], "policy InFeR head");
+    assert_ne!(&ppo.v[wv.offset..wv.offset + wv.len()], &v0[wv.offset..wv.offset + wv.len()], "value InFeR head");
+    assert_eq!((PpoConfig::default().infer_scale, PpoConfig::default().infer_weight), (10.0, 1.0));
+}
