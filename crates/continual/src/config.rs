@@ -64,25 +64,71 @@ pub enum Algo {
 pub enum NetworkOption {
     /// Concatenated ReLU (width halved in front so layer outputs keep their width).
     Crelu,
-    /// InFeR auxiliary heads regressing 10x the initial network's features.
+    /// InFeR: a linear head on the last hidden layer of every network (SAC's
+    /// actor and both critics, PPO's policy and value function) regressing
+    /// 10x the initial network's head output (width: [`InferOutputs`]).
     Infer,
+}
+
+/// Output width of InFeR's linear head.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum InferOutputs {
+    /// The last hidden width, 256 SAC / 128 PPO (the official `nn.Linear(
+    /// feature_size, feature_size)`, sac.py l.295-301, vpg.py l.204-209).
+    #[default]
+    HiddenWidth,
+    /// A fixed number of outputs (this repository's earlier choice: 10).
+    Fixed(usize),
+}
+
+/// How EWC's Fisher is estimated for PPO.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PpoFisher {
+    /// The official ewc.py l.131-188: squared gradients of the clipped
+    /// surrogate (old policy = the current one, GAE advantages from the value
+    /// function, normalised per rollout batch) on deterministic rollouts,
+    /// `ppo.epochs` epochs of `ppo.minibatch_size` minibatches, each
+    /// gradient scaled by the minibatch size before squaring, summed and
+    /// divided by `fisher_states`.
+    #[default]
+    ClippedSurrogate,
+    /// This repository's earlier reading: squared gradients of the policy's
+    /// log-likelihood of its own samples on sampled rollouts, batches of
+    /// `fisher_batch`, averaged over the batches.
+    LogLikelihood,
 }
 
 /// EWC hyperparameters.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct EwcConfig {
-    /// Replay states used for the Fisher (paper: 20k).
+    /// States used for the Fisher (paper: 20k; SAC from the replay buffer,
+    /// PPO from rollouts).
     pub fisher_states: usize,
-    /// Batch of each squared gradient (paper: 20).
+    /// SAC (and PPO's `log_likelihood`): batch of each squared gradient,
+    /// also its scale (paper: 20).
     pub fisher_batch: usize,
     /// Penalty coefficient (paper: 1.0).
     pub coefficient: f32,
+    /// PPO's Fisher (paper: the clipped surrogate).
+    pub ppo_fisher: PpoFisher,
+    /// PPO's clipped-surrogate Fisher: states per rollout batch whose
+    /// advantages are computed and normalised together (paper: 2000, ten
+    /// batches for 20k states).
+    pub ppo_rollout_states: usize,
 }
 
 impl Default for EwcConfig {
     fn default() -> Self {
-        Self { fisher_states: 20_000, fisher_batch: 20, coefficient: 1.0 }
+        Self {
+            fisher_states: 20_000,
+            fisher_batch: 20,
+            coefficient: 1.0,
+            ppo_fisher: PpoFisher::ClippedSurrogate,
+            ppo_rollout_states: 2_000,
+        }
     }
 }
 
@@ -156,6 +202,9 @@ pub struct SequenceConfig {
     /// Network options.
     #[serde(default)]
     pub network: Vec<NetworkOption>,
+    /// Width of InFeR's head when `network` has `infer` (default: the hidden width).
+    #[serde(default)]
+    pub infer_outputs: InferOutputs,
     /// One actor head shared by all tasks instead of one head per task (the
     /// paper: one per task). Tasks must then be told apart by their observations.
     #[serde(default)]
@@ -224,6 +273,7 @@ impl SequenceConfig {
             method,
             algo,
             network: Vec::new(),
+            infer_outputs: InferOutputs::default(),
             shared_head: false,
             steps_per_task,
             seed: 0,
@@ -271,8 +321,8 @@ impl SequenceConfig {
             }
             _ => {}
         }
-        if self.algo == Algo::Ppo && self.network.contains(&NetworkOption::Infer) {
-            return Err(Error::Config("network: infer is implemented for SAC's actor and critics".into()));
+        if self.infer_outputs == InferOutputs::Fixed(0) {
+            return Err(Error::Config("infer_outputs: fixed width must be > 0".into()));
         }
         if self.algo == Algo::Ppo && self.distill.data == DistillData::ReplayBuffer && self.method == Method::Rnd {
             return Err(Error::Config(
@@ -284,8 +334,10 @@ impl SequenceConfig {
                 return Err(Error::Config("clonex: states_per_task and bc_batch_size must be > 0".into()));
             }
         }
-        if self.method == Method::Ewc && (self.ewc.fisher_states == 0 || self.ewc.fisher_batch == 0) {
-            return Err(Error::Config("ewc: fisher_states and fisher_batch must be > 0".into()));
+        if self.method == Method::Ewc
+            && (self.ewc.fisher_states == 0 || self.ewc.fisher_batch == 0 || self.ewc.ppo_rollout_states == 0)
+        {
+            return Err(Error::Config("ewc: fisher_states, fisher_batch and ppo_rollout_states must be > 0".into()));
         }
         if self.method == Method::Pandc && (self.pandc.batch_size == 0 || self.pandc.fisher_batch == 0) {
             return Err(Error::Config("pandc: batch_size and fisher_batch must be > 0".into()));

@@ -3,16 +3,14 @@
 //! (replay states, policy rollouts, EWC's Fisher).
 
 use rand::seq::index::sample;
+use rand::seq::SliceRandom;
 use rand::Rng;
 use rl::math::StandardNormal;
 
 use rl::{Activation, Agent, GaussianPolicy, MlpConfig, PolicyRegularizer, Ppo, Sac, Squash};
 
-use crate::config::{Algo, NetworkOption, SequenceConfig};
+use crate::config::{Algo, InferOutputs, NetworkOption, SequenceConfig};
 use crate::error::{Error, Result};
-
-/// Number of InFeR heads when the `infer` option is on.
-pub const INFER_HEADS: usize = 10;
 
 /// SAC or PPO.
 #[derive(Debug)]
@@ -23,11 +21,16 @@ pub enum Learner {
     Ppo(Box<Ppo>),
 }
 
-fn apply_network(mlp: &mut MlpConfig, network: &[NetworkOption]) {
-    for n in network {
+fn apply_network(mlp: &mut MlpConfig, cfg: &SequenceConfig) {
+    for n in &cfg.network {
         match n {
             NetworkOption::Crelu => mlp.activation = Activation::CRelu,
-            NetworkOption::Infer => mlp.infer_heads = INFER_HEADS,
+            NetworkOption::Infer => {
+                mlp.infer_heads = match cfg.infer_outputs {
+                    InferOutputs::HiddenWidth => mlp.hidden.last().copied().unwrap_or(1),
+                    InferOutputs::Fixed(k) => k,
+                }
+            }
         }
     }
 }
@@ -39,15 +42,15 @@ impl Learner {
             Algo::Sac => {
                 let mut c = cfg.sac.clone();
                 c.n_heads = n_heads;
-                apply_network(&mut c.actor, &cfg.network);
-                apply_network(&mut c.critic, &cfg.network);
+                apply_network(&mut c.actor, cfg);
+                apply_network(&mut c.critic, cfg);
                 Learner::Sac(Box::new(Sac::new(c, obs_dim, act_dim, seed)?))
             }
             Algo::Ppo => {
                 let mut c = cfg.ppo.clone();
                 c.n_heads = n_heads;
-                apply_network(&mut c.policy, &cfg.network);
-                apply_network(&mut c.value, &cfg.network);
+                apply_network(&mut c.policy, cfg);
+                apply_network(&mut c.value, cfg);
                 Learner::Ppo(Box::new(Ppo::new(c, obs_dim, act_dim, seed)?))
             }
         })
@@ -129,11 +132,12 @@ impl Learner {
         Some(out)
     }
 
-    /// EWC's diagonal Fisher: SAC as the paper's ewc.py (squared, batch-size
-    /// scaled gradients of its actor loss on batches of replay states, summed
-    /// and divided by the states); PPO the squared gradients of the policy's
-    /// log-likelihood of its own samples (the official code uses the clipped
-    /// surrogate on deterministic rollouts: not matched yet, FIDELITY.md).
+    /// EWC's diagonal Fisher from states: SAC as the paper's ewc.py (squared,
+    /// batch-size scaled gradients of its actor loss on batches of replay
+    /// states, summed and divided by the states); PPO the squared gradients
+    /// of the policy's log-likelihood of its own samples
+    /// (`PpoFisher::LogLikelihood`; the official PPO Fisher is
+    /// [`Learner::ppo_surrogate_fisher`]).
     pub fn fisher(&mut self, states: &[f32], batch: usize, rng: &mut impl Rng) -> Result<Vec<f32>> {
         match self {
             Learner::Sac(s) => {
@@ -161,6 +165,77 @@ impl Learner {
                 Ok(crate::regularizers::loglik_fisher(&mut pol, states, p.task, batch, rng))
             }
         }
+    }
+}
+
+impl Learner {
+    /// EWC's PPO Fisher as the official ewc.py l.131-188, on `batches` of
+    /// whole episodes of the policy: per batch, the actions are the policy's
+    /// means (garage's deterministic rollouts store `agent_info['mean']`,
+    /// unclipped), the old policy is the current one (ratio 1, as the
+    /// official `_old_policy` is synced before `task_change`), and the
+    /// advantages are GAE on the value function with no bootstrap at an
+    /// episode's end (garage's `compute_advantages` pads with zeros),
+    /// normalised over the batch; then `ppo.epochs` epochs of shuffled
+    /// minibatches of `ppo.minibatch_size` add `(minibatch_size * g)^2`, g
+    /// the gradient of the clipped surrogate. The sum is divided by
+    /// `n_states`. Because the actions are the means, only the log-std
+    /// entries come out non-zero, as in the official code.
+    pub fn ppo_surrogate_fisher(&mut self, batches: &[Episodes], n_states: usize, rng: &mut impl Rng) -> Result<Vec<f32>> {
+        let Learner::Ppo(p) = self else {
+            return Err(Error::Config("ewc: the clipped-surrogate Fisher is PPO's".into()));
+        };
+        let (o, a, head) = (p.obs_dim(), p.act_dim(), p.task);
+        let (mb, epochs) = (p.cfg.minibatch_size, p.cfg.epochs);
+        let scale = mb as f32;
+        let mut policy = p.policy()?;
+        let mut fisher = vec![0.0f32; p.pi.len()];
+        let (mut obs, mut act, mut lp_old, mut adv) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for ep in batches {
+            let n = ep.reward.len();
+            let action = policy.gaussian(&ep.obs, n, head).0.to_vec();
+            let logp = p.log_probs(&ep.obs, &action, n, head);
+            let value = p.values(&ep.obs, n);
+            let mut episode_end = vec![0.0f32; n];
+            let mut end = 0;
+            for len in &ep.lengths {
+                end += len;
+                episode_end[end - 1] = 1.0;
+            }
+            let next_value = (0..n).map(|t| if episode_end[t] > 0.0 { 0.0 } else { value[t + 1] }).collect();
+            let rollout = rl::Rollout {
+                obs: ep.obs.clone(),
+                action,
+                logp,
+                value,
+                reward: ep.reward.clone(),
+                next_value,
+                episode_end,
+            };
+            let (adv_all, _) = p.advantages(&rollout);
+            let mut idx: Vec<usize> = (0..n).collect();
+            for _ in 0..epochs {
+                idx.shuffle(rng);
+                for chunk in idx.chunks(mb) {
+                    obs.clear();
+                    act.clear();
+                    lp_old.clear();
+                    adv.clear();
+                    for &i in chunk {
+                        obs.extend_from_slice(&rollout.obs[i * o..(i + 1) * o]);
+                        act.extend_from_slice(&rollout.action[i * a..(i + 1) * a]);
+                        lp_old.push(rollout.logp[i]);
+                        adv.push(adv_all[i]);
+                    }
+                    p.surrogate_loss_grad(&obs, &act, &lp_old, &mut adv, head);
+                    for (f, g) in fisher.iter_mut().zip(p.policy_grads()) {
+                        *f += (scale * g) * (scale * g);
+                    }
+                }
+            }
+        }
+        fisher.iter_mut().for_each(|f| *f /= n_states.max(1) as f32);
+        Ok(fisher)
     }
 }
 
@@ -198,6 +273,91 @@ impl States {
     }
 }
 
+/// Plays one episode of `policy` (head `head`) from `env.reset(rng)`, for at
+/// most `max_steps` steps and at most `limit`; deterministic actions or
+/// samples from the Gaussian. `visit(obs, reward)` sees each step's
+/// observation (the one the action was taken on) and reward. Returns whether
+/// the episode ended (terminated or truncated).
+#[allow(clippy::too_many_arguments)]
+fn play_episode(
+    env: &mut dyn rl::Env,
+    policy: &mut dyn GaussianPolicy,
+    head: usize,
+    deterministic: bool,
+    max_steps: usize,
+    limit: usize,
+    rng: &mut impl Rng,
+    visit: &mut dyn FnMut(&[f32], f32),
+) -> Result<bool> {
+    let mut action = vec![0.0f32; env.act_dim()];
+    let mut obs = env.reset(rng.random()).map_err(Error::Env)?;
+    for t in 0..max_steps {
+        if t >= limit {
+            break;
+        }
+        if deterministic {
+            policy.act_deterministic(&obs, head, &mut action);
+        } else {
+            let squash = policy.squash();
+            let (m, ls) = policy.gaussian(&obs, 1, head);
+            for j in 0..action.len() {
+                let e: f32 = rng.sample(StandardNormal);
+                let u = m[j] + rl::math::exp(ls[j]) * e;
+                action[j] = match squash {
+                    Squash::Tanh => rl::math::tanh(u),
+                    Squash::Clip => u.clamp(-1.0, 1.0),
+                };
+            }
+        }
+        let s = env.step(&action).map_err(Error::Env)?;
+        visit(&obs, s.reward);
+        obs = s.obs;
+        if s.terminated || s.truncated {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+/// Whole episodes of a policy, laid end to end.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Episodes {
+    /// Observations, `[rows × obs_dim]`.
+    pub obs: Vec<f32>,
+    /// Reward of each row's step.
+    pub reward: Vec<f32>,
+    /// Length of each episode, in order.
+    pub lengths: Vec<usize>,
+}
+
+/// Whole episodes of `policy` (head `head`) on `env` until at least
+/// `min_states` steps are collected (the official `while sample_count <
+/// batch_size: obtain_evaluation_episodes(num_eps=1)`, ewc.py l.142-155).
+pub fn rollout_episodes(
+    env: &mut dyn rl::Env,
+    policy: &mut dyn GaussianPolicy,
+    head: usize,
+    min_states: usize,
+    deterministic: bool,
+    max_steps: usize,
+    rng: &mut impl Rng,
+) -> Result<Episodes> {
+    let mut ep = Episodes::default();
+    while ep.reward.len() < min_states {
+        let before = ep.reward.len();
+        play_episode(env, policy, head, deterministic, max_steps, usize::MAX, rng, &mut |ob, r| {
+            ep.obs.extend_from_slice(ob);
+            ep.reward.push(r);
+        })?;
+        let len = ep.reward.len() - before;
+        if len == 0 {
+            return Err(Error::State("rollout: an episode of zero steps".into()));
+        }
+        ep.lengths.push(len);
+    }
+    Ok(ep)
+}
+
 /// Runs `policy` (head `head`) on `env` until `n` observations are
 /// collected; deterministic actions or samples from the Gaussian.
 ///
@@ -219,40 +379,15 @@ pub fn rollout_states(
 ) -> Result<States> {
     let o = env.obs_dim();
     let mut out = Vec::with_capacity(n.min(1 << 20) * o);
-    let mut action = vec![0.0f32; env.act_dim()];
     let mut episodes = 0usize;
     let mut first_len = None::<usize>;
     let started = std::time::Instant::now();
     while out.len() < n * o {
-        let mut obs = env.reset(rng.random()).map_err(Error::Env)?;
         let ep_start = out.len();
-        let mut complete = false;
-        for _ in 0..max_steps {
-            if out.len() >= n * o {
-                break;
-            }
-            out.extend_from_slice(&obs);
-            if deterministic {
-                policy.act_deterministic(&obs, head, &mut action);
-            } else {
-                let squash = policy.squash();
-                let (m, ls) = policy.gaussian(&obs, 1, head);
-                for j in 0..action.len() {
-                    let e: f32 = rng.sample(StandardNormal);
-                    let u = m[j] + rl::math::exp(ls[j]) * e;
-                    action[j] = match squash {
-                        Squash::Tanh => rl::math::tanh(u),
-                        Squash::Clip => u.clamp(-1.0, 1.0),
-                    };
-                }
-            }
-            let s = env.step(&action).map_err(Error::Env)?;
-            obs = s.obs;
-            if s.terminated || s.truncated {
-                complete = true;
-                break;
-            }
-        }
+        let limit = n - out.len() / o;
+        let complete = play_episode(env, policy, head, deterministic, max_steps, limit, rng, &mut |ob, _| {
+            out.extend_from_slice(ob)
+        })?;
         episodes += 1;
         let len = (out.len() - ep_start) / o;
         if fold && deterministic && complete {

@@ -32,7 +32,9 @@ pub mod store;
 pub mod study;
 pub mod tasks;
 
-pub use config::{Algo, ClonexConfig, EwcConfig, Method, NetworkOption, PandcConfig, SequenceConfig};
+pub use config::{
+    Algo, ClonexConfig, EwcConfig, InferOutputs, Method, NetworkOption, PandcConfig, PpoFisher, SequenceConfig,
+};
 pub use distill::{DistillConfig, DistillData, Distiller};
 pub use error::{Error, Result};
 pub use expert_buffer::ExpertBuffer;

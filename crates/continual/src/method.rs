@@ -11,11 +11,11 @@ use rand_chacha::ChaCha8Rng;
 
 use rl::{Agent, Env, GaussianPolicy, Transition};
 
-use crate::config::{Algo, Method, SequenceConfig};
+use crate::config::{Algo, Method, PpoFisher, SequenceConfig};
 use crate::distill::{DistillData, DistillSet, Distiller};
 use crate::error::{Error, Result};
 use crate::expert_buffer::{ExpertBuffer, TaskStore};
-use crate::learner::{rollout_states, Learner, States};
+use crate::learner::{rollout_episodes, rollout_states, Learner, States};
 use crate::pandc::KnowledgeBase;
 use crate::regularizers::{BcRegularizer, Ewc};
 
@@ -315,12 +315,27 @@ impl MethodState {
                 serde_json::to_value(stats)?
             }
             Method::Ewc => {
-                let source =
-                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
-                let states = self.task_states(env, cfg.ewc.fisher_states, source, max_steps, rng)?;
-                let states = states.expanded(self.obs_dim);
+                let (f_new, n_states) = if cfg.algo == Algo::Ppo && cfg.ewc.ppo_fisher == PpoFisher::ClippedSurrogate
+                {
+                    // ewc.py l.138-156: 20k / 2000 = 10 batches of whole deterministic episodes.
+                    let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                    let head = learner.head();
+                    let mut policy = learner.policy_snapshot()?;
+                    let per = cfg.ewc.ppo_rollout_states;
+                    let batches = (0..cfg.ewc.fisher_states / per)
+                        .map(|_| rollout_episodes(env, policy.as_mut(), head, per, true, max_steps, rng))
+                        .collect::<Result<Vec<_>>>()?;
+                    let n: usize = batches.iter().map(|b| b.reward.len()).sum();
+                    (learner.ppo_surrogate_fisher(&batches, cfg.ewc.fisher_states, rng)?, n)
+                } else {
+                    let source =
+                        if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                    let states = self.task_states(env, cfg.ewc.fisher_states, source, max_steps, rng)?;
+                    let states = states.expanded(self.obs_dim);
+                    let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                    (learner.fisher(&states, cfg.ewc.fisher_batch, rng)?, states.len() / self.obs_dim)
+                };
                 let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-                let f_new = learner.fisher(&states, cfg.ewc.fisher_batch, rng)?;
                 let anchor = learner.policy_snapshot()?.params().to_vec();
                 // Fisher averaged over the tasks so far; anchor = parameters after the last task.
                 let (fisher, tasks) = match self.ewc.take() {
@@ -332,7 +347,7 @@ impl MethodState {
                 };
                 let mean_f = fisher.iter().map(|x: &f32| f64::from(*x)).sum::<f64>() / fisher.len().max(1) as f64;
                 self.ewc = Some((Ewc { fisher, anchor, coefficient: cfg.ewc.coefficient }, tasks));
-                serde_json::json!({"fisher_states": states.len() / self.obs_dim, "mean_fisher": mean_f})
+                serde_json::json!({"fisher_states": n_states, "mean_fisher": mean_f})
             }
             Method::Clonex | Method::Bc => {
                 let source =

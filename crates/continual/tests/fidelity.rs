@@ -148,3 +148,87 @@ fn ewc_sac_fisher_is_the_official_scaling() {
     }
     assert!(nonzero > f.len() / 4);
 }
+
+/// InFeR's head is as wide as the last hidden layer (the official
+/// `nn.Linear(feature_size, feature_size)`: 256 on SAC's actor and both
+/// critics, 128 on PPO's policy and value function), regressing 10x the
+/// initial output with weight 1; `InferOutputs::Fixed` is the named
+/// alternative. PPO accepts the option.
+#[test]
+fn infer_head_is_the_hidden_width_on_every_network() {
+    use continual::{InferOutputs, NetworkOption};
+    let mut c = SequenceConfig::new("t", &["toy-a"], Method::Finetune, Algo::Sac, 1_000);
+    c.network = vec![NetworkOption::Infer];
+    assert_eq!(c.infer_outputs, InferOutputs::HiddenWidth);
+    let Learner::Sac(s) = Learner::build(&c, 4, 2, 1, 0).unwrap() else { panic!("sac") };
+    assert_eq!((s.actor.net.infer_heads(), s.qnet.infer_heads()), (256, 256));
+    assert_eq!((s.cfg.infer_scale, s.cfg.infer_weight), (10.0, 1.0));
+    c.algo = Algo::Ppo;
+    c.validate(&continual::ToyTasks).unwrap();
+    let Learner::Ppo(p) = Learner::build(&c, 4, 2, 1, 0).unwrap() else { panic!("ppo") };
+    assert_eq!((p.pi_net.infer_heads(), p.v_net.infer_heads()), (128, 128));
+    c.infer_outputs = InferOutputs::Fixed(10);
+    let Learner::Ppo(p) = Learner::build(&c, 4, 2, 1, 0).unwrap() else { panic!("ppo") };
+    assert_eq!((p.pi_net.infer_heads(), p.v_net.infer_heads()), (10, 10));
+}
+
+/// EWC's PPO Fisher as ewc.py l.131-188: on whole deterministic episodes the
+/// actions are the policy's means and the old policy is the current one, so
+/// the clipped surrogate's gradient reaches only the log std, where per
+/// minibatch it is mean(A) (A: GAE on the value function, normalised over the
+/// rollout batch); each is scaled by the minibatch size (also for the short
+/// last minibatch), squared, summed over `epochs` shuffled passes and
+/// divided by the Fisher's state count.
+#[test]
+fn ewc_ppo_fisher_is_the_official_clipped_surrogate() {
+    use continual::learner::Episodes;
+    use continual::PpoFisher;
+    use rand::seq::SliceRandom;
+    let d = continual::EwcConfig::default();
+    assert_eq!((d.ppo_fisher, d.ppo_rollout_states, d.fisher_states), (PpoFisher::ClippedSurrogate, 2_000, 20_000));
+    let mut c = cfg(Algo::Ppo);
+    c.method = Method::Ewc;
+    c.ppo.minibatch_size = 2;
+    c.ppo.epochs = 3;
+    let mut l = Learner::build(&c, 4, 2, 1, 5).unwrap();
+    let lengths = vec![3usize, 4];
+    let n = 7;
+    let obs: Vec<f32> = (0..n * 4).map(|i| ((i * 13) % 7) as f32 * 0.2 - 0.5).collect();
+    let reward: Vec<f32> = (0..n).map(|i| (i % 3) as f32 * 0.7).collect();
+    let ep = Episodes { obs: obs.clone(), reward: reward.clone(), lengths };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let mut rng2 = rng.clone();
+    let f = l.ppo_surrogate_fisher(&[ep], 100, &mut rng).unwrap();
+    // Independently: GAE (gamma 0.99, lambda 0.95, no bootstrap at the ends), (A - m) / (var + 1e-8).
+    let Learner::Ppo(p) = &mut l else { panic!("ppo") };
+    let v = p.values(&obs, n);
+    let mut adv = vec![0.0f64; n];
+    for (start, end) in [(0usize, 3usize), (3, 7)] {
+        let mut last = 0.0f64;
+        for t in (start..end).rev() {
+            let next = if t + 1 < end { v[t + 1] as f64 } else { 0.0 };
+            last = reward[t] as f64 + 0.99 * next - v[t] as f64 + 0.99 * 0.95 * last;
+            adv[t] = last;
+        }
+    }
+    let m = adv.iter().sum::<f64>() / n as f64;
+    let var = adv.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / (n - 1) as f64;
+    let adv: Vec<f64> = adv.iter().map(|a| (a - m) / (var + 1e-8)).collect();
+    let mut want = 0.0f64;
+    let mut idx: Vec<usize> = (0..n).collect();
+    for _ in 0..3 {
+        idx.shuffle(&mut rng2);
+        for chunk in idx.chunks(2) {
+            let g = chunk.iter().map(|&i| adv[i]).sum::<f64>() / chunk.len() as f64;
+            want += (2.0 * g) * (2.0 * g);
+        }
+    }
+    want /= 100.0;
+    let nn = p.pi_net.n_params();
+    assert_eq!(f.len(), nn + 2);
+    for j in 0..2 {
+        assert!((f[nn + j] as f64 - want).abs() < 1e-4 * want, "log-std Fisher {} vs {want}", f[nn + j]);
+    }
+    let net_max = f[..nn].iter().fold(0.0f32, |a, b| a.max(b.abs()));
+    assert!(net_max < 1e-6 * f[nn], "network entries are (numerically) zero, got {net_max}");
+}
