@@ -29,6 +29,36 @@ fn shipped_configs_are_valid() {
     }
 }
 
+/// Every row of the paper's Table 1 has a config, on every sequence and
+/// with every algorithm the paper runs it with: fine-tuning, EWC, P&C (SAC
+/// only), ClonEx (PPO: BC), ClonEx + CReLU, ClonEx + InFeR, R&D.
+#[test]
+fn every_table1_row_has_a_config() {
+    let rows: [(&str, &[&str]); 7] = [
+        ("finetune", &["sac", "ppo"]),
+        ("ewc", &["sac", "ppo"]),
+        ("pandc", &["sac"]),
+        ("clonex|bc", &["sac", "ppo"]),
+        ("clonex|bc_crelu", &["sac", "ppo"]),
+        ("clonex|bc_infer", &["sac", "ppo"]),
+        ("rnd", &["sac", "ppo"]),
+    ];
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../launch_configs");
+    for seq in ["easy", "hard", "random"] {
+        for (row, algos) in rows {
+            for algo in algos {
+                // ClonEx's exploration is SAC-only: its PPO row is BC.
+                let method = if *algo == "sac" { row.replace("clonex|bc", "clonex") } else { row.replace("clonex|bc", "bc") };
+                let f = dir.join(format!("{seq}_{method}_{algo}.yaml"));
+                let text = std::fs::read_to_string(&f).unwrap_or_else(|_| panic!("missing {}", f.display()));
+                let net = method.split('_').nth(1);
+                assert_eq!(net.is_some_and(|n| text.contains(&format!("network: [{n}]"))), net.is_some(), "{}", f.display());
+                assert!(text.contains(&format!("set: {seq}\n")) && text.contains(&format!("algo: {algo}\n")), "{}", f.display());
+            }
+        }
+    }
+}
+
 #[test]
 fn invalid_cases_name_the_bad_field() {
     let expect = [

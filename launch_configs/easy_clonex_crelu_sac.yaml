@@ -1,0 +1,9 @@
+# ClonEx + CReLU on the Easy sequence (the paper's Table 1 baseline, SAC column; paper's code: 3M steps per task).
+name: easy_clonex_crelu_sac
+set: easy
+method: clonex
+algo: sac
+network: [crelu]
+steps_per_task: 3000000
+seed: 0
+eval_episodes: 50

@@ -1,0 +1,9 @@
+# ClonEx + InFeR on the Hard sequence (the paper's Table 1 baseline, SAC column; paper's code: 3M steps per task).
+name: hard_clonex_infer_sac
+set: hard
+method: clonex
+algo: sac
+network: [infer]
+steps_per_task: 3000000
+seed: 0
+eval_episodes: 50
