@@ -153,6 +153,28 @@ impl Default for ClonexConfig {
     }
 }
 
+/// How P&C's knowledge base reaches the active column.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PandcLateral {
+    /// The official pandc.py / multi_headed_mlp_module.py: from task 1 on, an
+    /// adaptor `alpha * U relu(V f + c)` from the knowledge base's hidden
+    /// layer l-1 into the active ACTOR's hidden layer l (l >= 1), on the
+    /// actor-loss path only (rollouts, critics and the compression target see
+    /// the plain active column); the knowledge base starts as a copy of the
+    /// active actor, keeps one Adam, and its online-EWC Fisher is the SAC
+    /// actor objective's (20k replay states, batches of 20, `(20 g)^2 /
+    /// 20000`, running mean over tasks).
+    #[default]
+    Adaptors,
+    /// This repository's earlier reading: the active column's input is the
+    /// observation widened with the knowledge base's last hidden features
+    /// (everywhere, critics included); separately initialised knowledge
+    /// base, a fresh Adam per compression, log-likelihood Fisher summed with
+    /// `fisher_decay`.
+    InputFeatures,
+}
+
 /// Progress & Compress hyperparameters.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -163,14 +185,17 @@ pub struct PandcConfig {
     pub batch_size: usize,
     /// Adam learning rate of the knowledge base.
     pub lr: f32,
-    /// Online-EWC coefficient on the knowledge base.
+    /// Online-EWC coefficient on the knowledge base (paper: 1; the official
+    /// compress loss multiplies it in twice, the same at 1).
     pub ewc_coefficient: f32,
-    /// States for the knowledge base's Fisher.
+    /// States for the knowledge base's Fisher (paper: 20k).
     pub fisher_states: usize,
-    /// Batch of each squared gradient.
+    /// Batch of each squared gradient (paper: 20).
     pub fisher_batch: usize,
-    /// Online-EWC decay of the accumulated Fisher (1 = plain sum).
+    /// `input_features` only: online-EWC decay of the accumulated Fisher (1 = plain sum).
     pub fisher_decay: f32,
+    /// How the knowledge base feeds the active column (paper: adaptors).
+    pub lateral: PandcLateral,
 }
 
 impl Default for PandcConfig {
@@ -183,6 +208,7 @@ impl Default for PandcConfig {
             fisher_states: 20_000,
             fisher_batch: 20,
             fisher_decay: 1.0,
+            lateral: PandcLateral::Adaptors,
         }
     }
 }

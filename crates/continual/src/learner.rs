@@ -140,32 +140,37 @@ impl Learner {
     /// [`Learner::ppo_surrogate_fisher`]).
     pub fn fisher(&mut self, states: &[f32], batch: usize, rng: &mut impl Rng) -> Result<Vec<f32>> {
         match self {
-            Learner::Sac(s) => {
-                let o = s.actor.spec.obs_dim;
-                let a = s.actor.spec.act_dim;
-                let alpha = s.alpha();
-                // ewc.py l.74-89: per batch of 20, (20 * grad of the mean actor
-                // loss)^2, summed and divided by the number of states.
-                let mut fisher = vec![0.0f32; s.actor.params.len()];
-                let n = states.len() / o;
-                for chunk in states.chunks(batch * o) {
-                    let b = chunk.len() / o;
-                    let eps: Vec<f32> = (0..b * a).map(|_| rng.sample(StandardNormal)).collect();
-                    s.actor_loss_grad(chunk, b, &eps, alpha)?;
-                    let scale = batch as f32;
-                    for (f, g) in fisher.iter_mut().zip(s.actor_grads()) {
-                        *f += (scale * g) * (scale * g);
-                    }
-                }
-                fisher.iter_mut().for_each(|f| *f /= n.max(1) as f32);
-                Ok(fisher)
-            }
+            Learner::Sac(s) => sac_actor_fisher(s, states, batch, rng),
             Learner::Ppo(p) => {
                 let mut pol = p.policy()?;
                 Ok(crate::regularizers::loglik_fisher(&mut pol, states, p.task, batch, rng))
             }
         }
     }
+}
+
+/// The squared-gradient Fisher of SAC's actor objective as the paper's
+/// ewc.py l.74-89 (and pandc.py l.119-160 on the knowledge base): per batch
+/// of `batch` states, `(batch * grad of the mean actor loss)^2`, summed and
+/// divided by the number of states; the gradient of `s.actor` against its
+/// critics and current temperature.
+pub fn sac_actor_fisher(s: &mut Sac, states: &[f32], batch: usize, rng: &mut impl Rng) -> Result<Vec<f32>> {
+    let o = s.actor.spec.obs_dim;
+    let a = s.actor.spec.act_dim;
+    let alpha = s.alpha();
+    let mut fisher = vec![0.0f32; s.actor.params.len()];
+    let n = states.len() / o;
+    for chunk in states.chunks(batch * o) {
+        let b = chunk.len() / o;
+        let eps: Vec<f32> = (0..b * a).map(|_| rng.sample(StandardNormal)).collect();
+        s.actor_loss_grad(chunk, b, &eps, alpha)?;
+        let scale = batch as f32;
+        for (f, g) in fisher.iter_mut().zip(s.actor_grads()) {
+            *f += (scale * g) * (scale * g);
+        }
+    }
+    fisher.iter_mut().for_each(|f| *f /= n.max(1) as f32);
+    Ok(fisher)
 }
 
 impl Learner {
@@ -181,7 +186,12 @@ impl Learner {
     /// the gradient of the clipped surrogate. The sum is divided by
     /// `n_states`. Because the actions are the means, only the log-std
     /// entries come out non-zero, as in the official code.
-    pub fn ppo_surrogate_fisher(&mut self, batches: &[Episodes], n_states: usize, rng: &mut impl Rng) -> Result<Vec<f32>> {
+    pub fn ppo_surrogate_fisher(
+        &mut self,
+        batches: &[Episodes],
+        n_states: usize,
+        rng: &mut impl Rng,
+    ) -> Result<Vec<f32>> {
         let Learner::Ppo(p) = self else {
             return Err(Error::Config("ewc: the clipped-surrogate Fisher is PPO's".into()));
         };

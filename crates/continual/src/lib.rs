@@ -33,7 +33,8 @@ pub mod study;
 pub mod tasks;
 
 pub use config::{
-    Algo, ClonexConfig, EwcConfig, InferOutputs, Method, NetworkOption, PandcConfig, PpoFisher, SequenceConfig,
+    Algo, ClonexConfig, EwcConfig, InferOutputs, Method, NetworkOption, PandcConfig, PandcLateral, PpoFisher,
+    SequenceConfig,
 };
 pub use distill::{DistillConfig, DistillData, Distiller};
 pub use error::{Error, Result};

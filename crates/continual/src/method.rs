@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 
 use rl::{Agent, Env, GaussianPolicy, Transition};
 
-use crate::config::{Algo, Method, PpoFisher, SequenceConfig};
+use crate::config::{Algo, Method, PandcLateral, PpoFisher, SequenceConfig};
 use crate::distill::{DistillData, DistillSet, Distiller};
 use crate::error::{Error, Result};
 use crate::expert_buffer::{ExpertBuffer, TaskStore};
@@ -77,10 +77,23 @@ impl MethodState {
                 self.distiller = Some(Distiller::for_sequence(&self.cfg, self.obs_dim, self.act_dim)?);
             }
             Method::Pandc => {
-                let Learner::Sac(s) = Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)? else {
-                    return Err(Error::Config("pandc needs SAC".into()));
-                };
-                self.kb = Some(KnowledgeBase { kb: s.actor.clone(), ewc: None });
+                self.kb = Some(match self.cfg.pandc.lateral {
+                    PandcLateral::Adaptors => {
+                        // The KB starts as a copy of the active actor (the learner
+                        // `fresh_learner` builds: same config and seed).
+                        let Learner::Sac(s) = self.fresh_learner(0)? else {
+                            return Err(Error::Config("pandc needs SAC".into()));
+                        };
+                        KnowledgeBase::with_adaptors(&s.actor, &self.cfg.pandc, self.cfg.sac.actor_lr, seed ^ 0xada)?
+                    }
+                    PandcLateral::InputFeatures => {
+                        let Learner::Sac(s) = Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)?
+                        else {
+                            return Err(Error::Config("pandc needs SAC".into()));
+                        };
+                        KnowledgeBase::input_features(s.actor.clone())
+                    }
+                });
             }
             Method::Clonex | Method::Bc => {
                 self.bc = Some(ExpertBuffer::new(self.obs_dim, self.act_dim, self.cfg.clonex.states_per_task));
@@ -129,7 +142,7 @@ impl MethodState {
 
     /// Installs the method's loss term for task `i` on the current learner
     /// (part of [`MethodState::prepare`]; alone when a task resumes mid-way).
-    pub fn install_term(&mut self, _i: usize) -> Result<()> {
+    pub fn install_term(&mut self, i: usize) -> Result<()> {
         let cfg = &self.cfg.clone();
         let reg: Option<Box<dyn rl::PolicyRegularizer>> = match cfg.method {
             Method::Ewc => self.ewc.as_ref().map(|(e, _)| Box::new(e.clone()) as Box<dyn rl::PolicyRegularizer>),
@@ -145,6 +158,10 @@ impl MethodState {
         };
         if let Some(l) = self.learner.as_mut() {
             l.set_regularizer(reg);
+        }
+        // P&C's adaptors feed the active actor's loss from task 1 on (none on the first task).
+        if let (Some(kb), Some(Learner::Sac(s))) = (self.kb.as_ref(), self.learner.as_mut()) {
+            s.lateral = if i > 0 { kb.lateral_hook() } else { None };
         }
         Ok(())
     }
@@ -315,8 +332,7 @@ impl MethodState {
                 serde_json::to_value(stats)?
             }
             Method::Ewc => {
-                let (f_new, n_states) = if cfg.algo == Algo::Ppo && cfg.ewc.ppo_fisher == PpoFisher::ClippedSurrogate
-                {
+                let (f_new, n_states) = if cfg.algo == Algo::Ppo && cfg.ewc.ppo_fisher == PpoFisher::ClippedSurrogate {
                     // ewc.py l.138-156: 20k / 2000 = 10 batches of whole deterministic episodes.
                     let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
                     let head = learner.head();
@@ -367,7 +383,7 @@ impl MethodState {
                     return Err(Error::State("pandc: no active column".into()));
                 };
                 let kb = self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?;
-                let st = kb.compress(active, cfg.head(i), &cfg.pandc, cfg.distill.kl_space, rng)?;
+                let st = kb.compress(active, i, cfg.head(i), &cfg.pandc, cfg.distill.kl_space, rng)?;
                 tracing::info!(task = i, ?st, "compressed");
                 serde_json::to_value(st)?
             }

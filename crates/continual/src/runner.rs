@@ -533,6 +533,11 @@ impl Run<'_> {
                 extra.add("kb_ewc.fisher", vec![e.fisher.len()], &e.fisher);
                 extra.add("kb_ewc.anchor", vec![e.anchor.len()], &e.anchor);
             }
+            let (vectors, counters) = kb.checkpoint_state()?;
+            for (name, v) in vectors {
+                extra.add(name, vec![v.len()], &v);
+            }
+            extra.meta.extend(counters.into_iter().map(|(name, c)| (name, c.to_string())));
         }
         if let Some(b) = &self.m.bc {
             store::add_buffer(&mut extra, "bc", b);
@@ -596,6 +601,7 @@ impl Run<'_> {
                     coefficient: cfg.pandc.ewc_coefficient,
                 });
             }
+            kb.restore_state(|n| store::vector(&extra, n).ok(), |n| extra.meta(n).ok().and_then(|s| s.parse().ok()))?;
         }
         if self.m.bc.is_some() {
             self.m.bc = Some(store::load_buffer(&extra, "bc")?);

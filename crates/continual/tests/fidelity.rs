@@ -232,3 +232,78 @@ fn ewc_ppo_fisher_is_the_official_clipped_surrogate() {
     let net_max = f[..nn].iter().fold(0.0f32, |a, b| a.max(b.abs()));
     assert!(net_max < 1e-6 * f[nn], "network entries are (numerically) zero, got {net_max}");
 }
+
+/// P&C as pandc.py: the active column sees raw observations (its critics
+/// too), the knowledge base starts as a copy of the active actor, the
+/// adaptors feed the active actor's loss from task 1 on only, the KB keeps
+/// one Adam, and its online-EWC Fisher is the SAC actor objective's
+/// (`(20 g)^2 / states`) averaged over tasks, not summed.
+#[test]
+fn pandc_is_the_official_adaptors_and_running_mean_fisher() {
+    use continual::{MethodState, PandcLateral};
+    use rand::Rng;
+    let mut c = SequenceConfig::new("t", &["toy-a", "toy-b"], Method::Pandc, Algo::Sac, 1_000);
+    c.sac.actor = rl::MlpConfig::relu(&[16, 16]);
+    c.sac.critic = rl::MlpConfig::relu(&[16, 16]);
+    c.pandc.compression_steps = 0;
+    c.pandc.fisher_states = 40;
+    assert_eq!(c.pandc.lateral, PandcLateral::Adaptors);
+    let mut m = MethodState::new(&c, 4, 2).unwrap();
+    assert_eq!(m.learner_obs_dim(), 4, "the active column sees raw observations");
+    m.prepare(0).unwrap();
+    let Some(Learner::Sac(s)) = m.learner.as_mut() else { panic!("sac") };
+    let kb = m.kb.as_ref().unwrap();
+    assert_eq!(kb.kb.params, s.actor.params, "the KB starts as a copy of the active actor");
+    assert!(s.lateral.is_none(), "no adaptor on the first task");
+    assert_eq!(s.qnet.in_dim(), 4 + 2);
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    for _ in 0..50 {
+        let o: Vec<f32> = (0..4).map(|_| r.random::<f32>() - 0.5).collect();
+        s.buffer.push(&o, &[0.1, -0.2], 0.3, &o, false);
+    }
+    // compress(task) with no steps leaves the KB equal to the active actor, so
+    // its Fisher is the active actor's SAC-objective Fisher on the same draws.
+    let expect = |s: &mut rl::Sac, rng: &mut rand_chacha::ChaCha8Rng| {
+        let _ = rand_chacha::ChaCha8Rng::from_rng(&mut *rng);
+        let len = s.buffer.len();
+        let mut st = Vec::new();
+        for _ in 0..40 {
+            let k = rng.random_range(0..len);
+            st.extend_from_slice(&s.buffer.obs[k * 4..(k + 1) * 4]);
+        }
+        continual::learner::sac_actor_fisher(s, &st, 20, rng).unwrap()
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut rng2 = rng.clone();
+    let kb = m.kb.as_mut().unwrap();
+    kb.compress(s, 0, 0, &c.pandc, KlSpace::SquashedMean, &mut rng).unwrap();
+    let f0 = expect(s, &mut rng2);
+    assert_eq!(kb.ewc.as_ref().unwrap().fisher, f0);
+    kb.compress(s, 1, 1, &c.pandc, KlSpace::SquashedMean, &mut rng).unwrap();
+    let f1 = expect(s, &mut rng2);
+    let mean: Vec<f32> = f0.iter().zip(&f1).map(|(a, b)| (b + a * 1.0) / 2.0).collect();
+    assert_eq!(kb.ewc.as_ref().unwrap().fisher, mean, "running mean over tasks");
+    assert!(f1.iter().any(|x| *x > 0.0));
+    // The KB's Adam is one optimiser kept across compressions.
+    let mut c2 = c.clone();
+    c2.pandc.compression_steps = 3;
+    kb.compress(s, 1, 1, &c2.pandc, KlSpace::SquashedMean, &mut rng).unwrap();
+    kb.compress(s, 1, 1, &c2.pandc, KlSpace::SquashedMean, &mut rng).unwrap();
+    assert_eq!(kb.opt.as_ref().unwrap().t, 6);
+    // From task 1 on the adaptors enter the actor's loss (and only it).
+    let obs: Vec<f32> = s.buffer.obs[..8 * 4].to_vec();
+    m.prepare(1).unwrap();
+    let Some(Learner::Sac(s)) = m.learner.as_mut() else { panic!("sac") };
+    assert!(s.lateral.is_some(), "adaptors from task 1");
+    let (eps, alpha) = (vec![0.3f32; 16], s.alpha());
+    let hook = s.lateral.take();
+    let (plain, ..) = s.actor_loss_grad(&obs, 8, &eps, alpha).unwrap();
+    let mut a = [0.0f32; 2];
+    rl::Agent::act_deterministic(s.as_mut(), &obs[..4], &mut a);
+    let before = a;
+    s.lateral = hook;
+    let (with, ..) = s.actor_loss_grad(&obs, 8, &eps, alpha).unwrap();
+    assert_ne!(plain, with, "the adaptors change the actor loss");
+    rl::Agent::act_deterministic(s.as_mut(), &obs[..4], &mut a);
+    assert_eq!(a, before, "rollouts use the plain active actor");
+}

@@ -81,6 +81,18 @@ impl Actor {
     pub fn gaussian_with(&mut self, params: Option<&[f32]>, obs: &[f32], batch: usize, head: usize) {
         let p = params.unwrap_or(&self.params);
         self.net.forward(p, obs, batch, head, &mut self.tape);
+        self.split_gaussian(batch);
+    }
+
+    /// [`Actor::gaussian`] with lateral inputs added to the hidden layers'
+    /// pre-activations ([`Mlp::forward_lateral`]; P&C's adaptors).
+    pub fn gaussian_lateral(&mut self, obs: &[f32], batch: usize, head: usize, lateral: &[Option<Vec<f32>>]) {
+        self.net.forward_lateral(&self.params, obs, batch, head, Some(lateral), &mut self.tape);
+        self.split_gaussian(batch);
+    }
+
+    /// Mean and clipped log std out of the head output on the tape.
+    fn split_gaussian(&mut self, batch: usize) {
         let a = self.spec.act_dim;
         resize(&mut self.mean, batch * a);
         resize(&mut self.log_std, batch * a);
@@ -97,6 +109,19 @@ impl Actor {
     /// the clip passes no gradient outside its range. `d_infer` is dL/d(InFeR
     /// head outputs). Gradients are added into `grads`.
     pub fn backward_gaussian(&mut self, d_mean: &[f32], d_log_std: &[f32], d_infer: Option<&[f32]>, grads: &mut [f32]) {
+        self.backward_gaussian_lateral(d_mean, d_log_std, d_infer, grads, None);
+    }
+
+    /// [`Actor::backward_gaussian`] that also writes dL/d(pre-activation) of
+    /// each hidden layer (the gradient a lateral input receives) to `d_pre`.
+    pub fn backward_gaussian_lateral(
+        &mut self,
+        d_mean: &[f32],
+        d_log_std: &[f32],
+        d_infer: Option<&[f32]>,
+        grads: &mut [f32],
+        d_pre: Option<&mut Vec<Vec<f32>>>,
+    ) {
         let a = self.spec.act_dim;
         let batch = self.tape.batch();
         let mut d_out = vec![0.0f32; batch * 2 * a];
@@ -109,7 +134,7 @@ impl Actor {
                 }
             }
         }
-        self.net.backward(&self.params, &mut self.tape, &d_out, d_infer, Some(grads), None);
+        self.net.backward_lateral(&self.params, &mut self.tape, &d_out, d_infer, Some(grads), None, d_pre);
     }
 
     /// Reparameterised samples for the last `gaussian` call with noise `eps`.

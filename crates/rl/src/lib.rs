@@ -29,7 +29,7 @@ pub use error::{Result, RlError};
 pub use eval::{evaluate, evaluate_all, EvalResult};
 pub use nn::{Activation, InitScheme, LayerNormMode, Mlp, MlpConfig, ParamSpec, Tape};
 pub use optim::{Adam, AdamConfig};
-pub use policy::{policy_from_safetensors, GaussianPolicy, IndepGaussian, PolicyRegularizer, Squash};
+pub use policy::{policy_from_safetensors, ActorLateral, GaussianPolicy, IndepGaussian, PolicyRegularizer, Squash};
 pub use ppo::{AdvNorm, LogStdMode, Ppo, PpoConfig, SurrogateStats, ValueLoss, ValueTarget};
 pub use sac::{Sac, SacConfig, SacStats};
 pub use train::{build_agent, train, train_agent, AlgoConfig, TrainOptions, TrainSummary};

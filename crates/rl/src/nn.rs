@@ -159,6 +159,10 @@ impl Tape {
     pub fn features(&self) -> &[f32] {
         self.xs.last().map(|v| v.as_slice()).unwrap_or(&[])
     }
+    /// Output of hidden layer `l` (after its activation), `[batch × width_l]`.
+    pub fn hidden(&self, l: usize) -> &[f32] {
+        &self.xs[l + 1]
+    }
     /// Batch size of the last forward.
     pub fn batch(&self) -> usize {
         self.batch
@@ -361,6 +365,21 @@ impl Mlp {
     /// Forward pass of `x[batch × in_dim]` through head `head`; results in `tape.out`
     /// (and `tape.aux` when InFeR heads exist).
     pub fn forward(&self, p: &[f32], x: &[f32], batch: usize, head: usize, tape: &mut Tape) {
+        self.forward_lateral(p, x, batch, head, None, tape);
+    }
+
+    /// [`Mlp::forward`] with `lateral[l]` (`[batch × width_l]`, when given)
+    /// added to hidden layer l's pre-activation, after the linear map (and
+    /// layer norm), before the activation: P&C's adaptor inputs.
+    pub fn forward_lateral(
+        &self,
+        p: &[f32],
+        x: &[f32],
+        batch: usize,
+        head: usize,
+        lateral: Option<&[Option<Vec<f32>>]>,
+        tape: &mut Tape,
+    ) {
         assert_eq!(p.len(), self.n_params, "mlp: parameter vector length");
         assert_eq!(x.len(), batch * self.in_dim, "mlp: input length");
         assert!(head < self.n_heads, "mlp: head {head} out of range");
@@ -399,6 +418,12 @@ impl Mlp {
                         xh[j] = n;
                         row[j] = n * gain[j] + bias[j];
                     }
+                }
+            }
+            if let Some(Some(add)) = lateral.and_then(|l| l.get(i)) {
+                assert_eq!(add.len(), u.len(), "mlp: lateral input length");
+                for (v, a) in u.iter_mut().zip(add) {
+                    *v += a;
                 }
             }
             let h = &mut after[0];
@@ -459,8 +484,25 @@ impl Mlp {
         tape: &mut Tape,
         d_out: &[f32],
         d_aux: Option<&[f32]>,
+        grads: Option<&mut [f32]>,
+        d_input: Option<&mut [f32]>,
+    ) {
+        self.backward_lateral(p, tape, d_out, d_aux, grads, d_input, None);
+    }
+
+    /// [`Mlp::backward`] that also writes dL/d(pre-activation) of every hidden
+    /// layer (what a lateral input of [`Mlp::forward_lateral`] receives) into
+    /// `d_pre[l]` when given.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_lateral(
+        &self,
+        p: &[f32],
+        tape: &mut Tape,
+        d_out: &[f32],
+        d_aux: Option<&[f32]>,
         mut grads: Option<&mut [f32]>,
         d_input: Option<&mut [f32]>,
+        mut d_pre: Option<&mut Vec<Vec<f32>>>,
     ) {
         let batch = tape.batch;
         let nl = self.layers.len();
@@ -529,6 +571,11 @@ impl Mlp {
                         }
                     }
                 }
+            }
+            if let Some(dp) = d_pre.as_deref_mut() {
+                dp.resize_with(nl, Vec::new);
+                dp[i].clear();
+                dp[i].extend_from_slice(&g2);
             }
             if let Some((gi, bi)) = l.ln {
                 let xhat = &tape.xhat[i];

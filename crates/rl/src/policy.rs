@@ -70,6 +70,22 @@ pub trait GaussianPolicy: std::fmt::Debug + Send {
     fn clone_box(&self) -> Box<dyn GaussianPolicy>;
 }
 
+/// Inputs added to the SAC actor's hidden pre-activations on its loss path
+/// only (the actor and temperature steps), with parameters of their own:
+/// P&C's lateral adaptors from a frozen knowledge base (the official
+/// `_get_policy_output` passes the knowledge base's features only there).
+/// Not part of the learner's checkpoint: its owner keeps and restores it.
+pub trait ActorLateral: std::fmt::Debug + Send {
+    /// The additions for `batch` observations, one entry per hidden layer of
+    /// the actor (`[batch × width]`, or `None` for none).
+    fn forward(&mut self, obs: &[f32], batch: usize) -> Result<Vec<Option<Vec<f32>>>>;
+    /// Takes dL/d(pre-activation) of each hidden layer for the last
+    /// [`ActorLateral::forward`] and keeps the parameters' gradient.
+    fn backward(&mut self, d_pre: &[Vec<f32>]) -> Result<()>;
+    /// One optimiser step on the kept gradient (when the actor steps).
+    fn step(&mut self) -> Result<()>;
+}
+
 /// A term added to an actor's loss by a continual-learning method (EWC's
 /// penalty, a behavioural-cloning KL, ...). Called in every actor update
 /// after the algorithm's own gradient is in `grads` and before the step.

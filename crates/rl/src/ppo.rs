@@ -277,8 +277,7 @@ impl Ppo {
             v.push(0.0); // log 1.0: garage's init_std
         }
         // vpg.py l.204-209: deep copies of the initial policy and value function.
-        let infer_init =
-            (cfg.policy.infer_heads > 0 || cfg.value.infer_heads > 0).then(|| (pi.clone(), v.clone()));
+        let infer_init = (cfg.policy.infer_heads > 0 || cfg.value.infer_heads > 0).then(|| (pi.clone(), v.clone()));
         Ok(Self {
             obs_dim,
             act_dim,

@@ -16,7 +16,7 @@ use crate::buffer::{Batch, ReplayBuffer};
 use crate::linalg::{concat_cols, resize};
 use crate::nn::{infer_mse, polyak, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
-use crate::policy::PolicyRegularizer;
+use crate::policy::{ActorLateral, PolicyRegularizer};
 use crate::weights::{self, vector_spec, Group, Loaded};
 use crate::{Result, RlError};
 
@@ -154,6 +154,7 @@ struct Scratch {
     d_mean: Vec<f32>,
     d_ls: Vec<f32>,
     d_aux: Vec<f32>,
+    d_pre: Vec<Vec<f32>>,
     eps: Vec<f32>,
     s: Sampled,
     t1: Tape,
@@ -205,6 +206,9 @@ pub struct Sac {
     /// Extra actor loss term of a continual-learning method (EWC, BC, ...),
     /// added at every actor step; not part of checkpoints (its owner rebuilds it).
     pub regularizer: Option<Box<dyn PolicyRegularizer>>,
+    /// Lateral inputs on the actor-loss path (P&C's adaptors); not
+    /// checkpointed (its owner keeps it).
+    pub lateral: Option<Box<dyn ActorLateral>>,
     sc: Scratch,
 }
 
@@ -261,6 +265,7 @@ impl Sac {
             updates: 0,
             task_start_steps: 0,
             regularizer: None,
+            lateral: None,
             sc: Scratch::default(),
             cfg,
         })
@@ -357,6 +362,9 @@ impl Sac {
                 st.reg_loss = reg.add_loss_grad(&mut self.actor, &mut self.g_actor, &mut self.rng)?;
             }
             self.actor_opt.step(&mut self.actor.params, &self.g_actor);
+            if let Some(l) = self.lateral.as_mut() {
+                l.step()?;
+            }
 
             // Temperature step: minimise -log_alpha * (log pi + target_entropy).
             if self.cfg.autotune_alpha {
@@ -408,13 +416,8 @@ impl Sac {
             if self.qnet.infer_heads() > 0 {
                 let init = if which == 0 { q1i } else { q2i };
                 self.qnet.forward(init, &sc.x, b, 0, &mut sc.t_init);
-                infer = infer_mse(
-                    self.cfg.infer_scale,
-                    self.cfg.infer_weight,
-                    &sc.t1.aux,
-                    &sc.t_init.aux,
-                    &mut sc.d_aux,
-                );
+                infer =
+                    infer_mse(self.cfg.infer_scale, self.cfg.infer_weight, &sc.t1.aux, &sc.t_init.aux, &mut sc.d_aux);
                 d_aux = Some(sc.d_aux.as_slice());
             }
         }
@@ -447,7 +450,14 @@ impl Sac {
         let (o, a) = (self.obs_dim, self.act_dim);
         let task = self.task;
         let sc = &mut self.sc;
-        self.actor.gaussian(obs, b, task);
+        let lateral = match self.lateral.as_mut() {
+            Some(l) => Some(l.forward(obs, b)?),
+            None => None,
+        };
+        match &lateral {
+            Some(add) => self.actor.gaussian_lateral(obs, b, task, add),
+            None => self.actor.gaussian(obs, b, task),
+        }
         self.actor.squash(eps, &mut sc.s);
         concat_cols(obs, o, &sc.s.action, a, b, &mut sc.x);
         self.qnet.forward(&self.q1, &sc.x, b, 0, &mut sc.t1);
@@ -500,7 +510,11 @@ impl Sac {
             }
         }
         self.g_actor.fill(0.0);
-        self.actor.backward_gaussian(&sc.d_mean, &sc.d_ls, d_aux, &mut self.g_actor);
+        let d_pre = lateral.is_some().then_some(&mut sc.d_pre);
+        self.actor.backward_gaussian_lateral(&sc.d_mean, &sc.d_ls, d_aux, &mut self.g_actor, d_pre);
+        if let Some(l) = self.lateral.as_mut() {
+            l.backward(&sc.d_pre)?;
+        }
         Ok((loss + infer, sum_logp * inv_b, infer))
     }
 

@@ -233,7 +233,8 @@ fn ppo_infer_covers_policy_and_value_with_10x_the_initial_head() {
     let mut m = None;
     for i in 0..64 {
         let a = ppo.act(&obs).unwrap();
-        let tr = Transition { obs: &obs, action: &a, reward: 0.5, next_obs: &obs, terminated: false, truncated: i == 63 };
+        let tr =
+            Transition { obs: &obs, action: &a, reward: 0.5, next_obs: &obs, terminated: false, truncated: i == 63 };
         m = ppo.observe(&tr).unwrap().or(m);
     }
     let got = m.unwrap()["losses/infer_loss"];

@@ -48,12 +48,22 @@ fn every_table1_row_has_a_config() {
         for (row, algos) in rows {
             for algo in algos {
                 // ClonEx's exploration is SAC-only: its PPO row is BC.
-                let method = if *algo == "sac" { row.replace("clonex|bc", "clonex") } else { row.replace("clonex|bc", "bc") };
+                let method =
+                    if *algo == "sac" { row.replace("clonex|bc", "clonex") } else { row.replace("clonex|bc", "bc") };
                 let f = dir.join(format!("{seq}_{method}_{algo}.yaml"));
                 let text = std::fs::read_to_string(&f).unwrap_or_else(|_| panic!("missing {}", f.display()));
                 let net = method.split('_').nth(1);
-                assert_eq!(net.is_some_and(|n| text.contains(&format!("network: [{n}]"))), net.is_some(), "{}", f.display());
-                assert!(text.contains(&format!("set: {seq}\n")) && text.contains(&format!("algo: {algo}\n")), "{}", f.display());
+                assert_eq!(
+                    net.is_some_and(|n| text.contains(&format!("network: [{n}]"))),
+                    net.is_some(),
+                    "{}",
+                    f.display()
+                );
+                assert!(
+                    text.contains(&format!("set: {seq}\n")) && text.contains(&format!("algo: {algo}\n")),
+                    "{}",
+                    f.display()
+                );
             }
         }
     }
