@@ -33,7 +33,10 @@ pub mod store;
 pub mod study;
 pub mod tasks;
 
-pub use config::{Algo, ClonexConfig, EwcConfig, Method, NetworkOption, PandcConfig, SequenceConfig};
+pub use config::{
+    Algo, ClonexConfig, EwcConfig, InferOutputs, Method, NetworkOption, PandcConfig, PandcLateral, PpoFisher,
+    SequenceConfig,
+};
 pub use distill::{DistillConfig, DistillData, Distiller};
 pub use error::{Error, Result};
 pub use expert_buffer::ExpertBuffer;

@@ -11,11 +11,11 @@ use rand_chacha::ChaCha8Rng;
 
 use rl::{Agent, Env, GaussianPolicy, Transition};
 
-use crate::config::{Algo, Method, SequenceConfig};
+use crate::config::{Algo, Method, PandcLateral, PpoFisher, SequenceConfig};
 use crate::distill::{DistillData, DistillSet, Distiller};
 use crate::error::{Error, Result};
 use crate::expert_buffer::{ExpertBuffer, TaskStore};
-use crate::learner::{rollout_states, Learner, States};
+use crate::learner::{rollout_episodes, rollout_states, Learner, States};
 use crate::pandc::KnowledgeBase;
 use crate::regularizers::{BcRegularizer, Ewc};
 
@@ -77,10 +77,23 @@ impl MethodState {
                 self.distiller = Some(Distiller::for_sequence(&self.cfg, self.obs_dim, self.act_dim)?);
             }
             Method::Pandc => {
-                let Learner::Sac(s) = Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)? else {
-                    return Err(Error::Config("pandc needs SAC".into()));
-                };
-                self.kb = Some(KnowledgeBase { kb: s.actor.clone(), ewc: None });
+                self.kb = Some(match self.cfg.pandc.lateral {
+                    PandcLateral::Adaptors => {
+                        // The KB starts as a copy of the active actor (the learner
+                        // `fresh_learner` builds: same config and seed).
+                        let Learner::Sac(s) = self.fresh_learner(0)? else {
+                            return Err(Error::Config("pandc needs SAC".into()));
+                        };
+                        KnowledgeBase::with_adaptors(&s.actor, &self.cfg.pandc, self.cfg.sac.actor_lr, seed ^ 0xada)?
+                    }
+                    PandcLateral::InputFeatures => {
+                        let Learner::Sac(s) = Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)?
+                        else {
+                            return Err(Error::Config("pandc needs SAC".into()));
+                        };
+                        KnowledgeBase::input_features(s.actor.clone())
+                    }
+                });
             }
             Method::Clonex | Method::Bc => {
                 self.bc = Some(ExpertBuffer::new(self.obs_dim, self.act_dim, self.cfg.clonex.states_per_task));
@@ -129,7 +142,7 @@ impl MethodState {
 
     /// Installs the method's loss term for task `i` on the current learner
     /// (part of [`MethodState::prepare`]; alone when a task resumes mid-way).
-    pub fn install_term(&mut self, _i: usize) -> Result<()> {
+    pub fn install_term(&mut self, i: usize) -> Result<()> {
         let cfg = &self.cfg.clone();
         let reg: Option<Box<dyn rl::PolicyRegularizer>> = match cfg.method {
             Method::Ewc => self.ewc.as_ref().map(|(e, _)| Box::new(e.clone()) as Box<dyn rl::PolicyRegularizer>),
@@ -145,6 +158,10 @@ impl MethodState {
         };
         if let Some(l) = self.learner.as_mut() {
             l.set_regularizer(reg);
+        }
+        // P&C's adaptors feed the active actor's loss from task 1 on (none on the first task).
+        if let (Some(kb), Some(Learner::Sac(s))) = (self.kb.as_ref(), self.learner.as_mut()) {
+            s.lateral = if i > 0 { kb.lateral_hook() } else { None };
         }
         Ok(())
     }
@@ -315,12 +332,26 @@ impl MethodState {
                 serde_json::to_value(stats)?
             }
             Method::Ewc => {
-                let source =
-                    if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
-                let states = self.task_states(env, cfg.ewc.fisher_states, source, max_steps, rng)?;
-                let states = states.expanded(self.obs_dim);
+                let (f_new, n_states) = if cfg.algo == Algo::Ppo && cfg.ewc.ppo_fisher == PpoFisher::ClippedSurrogate {
+                    // ewc.py l.138-156: 20k / 2000 = 10 batches of whole deterministic episodes.
+                    let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                    let head = learner.head();
+                    let mut policy = learner.policy_snapshot()?;
+                    let per = cfg.ewc.ppo_rollout_states;
+                    let batches = (0..cfg.ewc.fisher_states / per)
+                        .map(|_| rollout_episodes(env, policy.as_mut(), head, per, true, max_steps, rng))
+                        .collect::<Result<Vec<_>>>()?;
+                    let n: usize = batches.iter().map(|b| b.reward.len()).sum();
+                    (learner.ppo_surrogate_fisher(&batches, cfg.ewc.fisher_states, rng)?, n)
+                } else {
+                    let source =
+                        if cfg.algo == Algo::Sac { DistillData::ReplayBuffer } else { DistillData::SampledRollouts };
+                    let states = self.task_states(env, cfg.ewc.fisher_states, source, max_steps, rng)?;
+                    let states = states.expanded(self.obs_dim);
+                    let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+                    (learner.fisher(&states, cfg.ewc.fisher_batch, rng)?, states.len() / self.obs_dim)
+                };
                 let learner = self.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-                let f_new = learner.fisher(&states, cfg.ewc.fisher_batch, rng)?;
                 let anchor = learner.policy_snapshot()?.params().to_vec();
                 // Fisher averaged over the tasks so far; anchor = parameters after the last task.
                 let (fisher, tasks) = match self.ewc.take() {
@@ -332,7 +363,7 @@ impl MethodState {
                 };
                 let mean_f = fisher.iter().map(|x: &f32| f64::from(*x)).sum::<f64>() / fisher.len().max(1) as f64;
                 self.ewc = Some((Ewc { fisher, anchor, coefficient: cfg.ewc.coefficient }, tasks));
-                serde_json::json!({"fisher_states": states.len() / self.obs_dim, "mean_fisher": mean_f})
+                serde_json::json!({"fisher_states": n_states, "mean_fisher": mean_f})
             }
             Method::Clonex | Method::Bc => {
                 let source =
@@ -352,7 +383,7 @@ impl MethodState {
                     return Err(Error::State("pandc: no active column".into()));
                 };
                 let kb = self.kb.as_mut().ok_or_else(|| Error::State("no knowledge base".into()))?;
-                let st = kb.compress(active, cfg.head(i), &cfg.pandc, cfg.distill.kl_space, rng)?;
+                let st = kb.compress(active, i, cfg.head(i), &cfg.pandc, cfg.distill.kl_space, rng)?;
                 tracing::info!(task = i, ?st, "compressed");
                 serde_json::to_value(st)?
             }

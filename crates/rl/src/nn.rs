@@ -159,6 +159,10 @@ impl Tape {
     pub fn features(&self) -> &[f32] {
         self.xs.last().map(|v| v.as_slice()).unwrap_or(&[])
     }
+    /// Output of hidden layer `l` (after its activation), `[batch × width_l]`.
+    pub fn hidden(&self, l: usize) -> &[f32] {
+        &self.xs[l + 1]
+    }
     /// Batch size of the last forward.
     pub fn batch(&self) -> usize {
         self.batch
@@ -345,9 +349,15 @@ impl Mlp {
         weights(&mut p[self.head_w..self.head_w + self.n_heads * d * self.out_dim], d, fan_out, rng);
         biases(&mut p[self.head_b..self.head_b + self.n_heads * self.out_dim], d, rng);
         if let Some((w, b)) = self.aux {
+            // InFeR's head is a plain `nn.Linear` in the official code (sac.py,
+            // vpg.py): PyTorch's default init whatever the trunk's scheme.
             let k = self.cfg.infer_heads;
-            weights(&mut p[w..w + d * k], d, k, rng);
-            biases(&mut p[b..b + k], d, rng);
+            let bound = 1.0 / (d as f32).sqrt();
+            for range in [w..w + d * k, b..b + k] {
+                for v in p[range].iter_mut() {
+                    *v = (rand::Rng::random::<f32>(rng) * 2.0 - 1.0) * bound;
+                }
+            }
         }
         p
     }
@@ -355,6 +365,21 @@ impl Mlp {
     /// Forward pass of `x[batch × in_dim]` through head `head`; results in `tape.out`
     /// (and `tape.aux` when InFeR heads exist).
     pub fn forward(&self, p: &[f32], x: &[f32], batch: usize, head: usize, tape: &mut Tape) {
+        self.forward_lateral(p, x, batch, head, None, tape);
+    }
+
+    /// [`Mlp::forward`] with `lateral[l]` (`[batch × width_l]`, when given)
+    /// added to hidden layer l's pre-activation, after the linear map (and
+    /// layer norm), before the activation: P&C's adaptor inputs.
+    pub fn forward_lateral(
+        &self,
+        p: &[f32],
+        x: &[f32],
+        batch: usize,
+        head: usize,
+        lateral: Option<&[Option<Vec<f32>>]>,
+        tape: &mut Tape,
+    ) {
         assert_eq!(p.len(), self.n_params, "mlp: parameter vector length");
         assert_eq!(x.len(), batch * self.in_dim, "mlp: input length");
         assert!(head < self.n_heads, "mlp: head {head} out of range");
@@ -393,6 +418,12 @@ impl Mlp {
                         xh[j] = n;
                         row[j] = n * gain[j] + bias[j];
                     }
+                }
+            }
+            if let Some(Some(add)) = lateral.and_then(|l| l.get(i)) {
+                assert_eq!(add.len(), u.len(), "mlp: lateral input length");
+                for (v, a) in u.iter_mut().zip(add) {
+                    *v += a;
                 }
             }
             let h = &mut after[0];
@@ -453,8 +484,25 @@ impl Mlp {
         tape: &mut Tape,
         d_out: &[f32],
         d_aux: Option<&[f32]>,
+        grads: Option<&mut [f32]>,
+        d_input: Option<&mut [f32]>,
+    ) {
+        self.backward_lateral(p, tape, d_out, d_aux, grads, d_input, None);
+    }
+
+    /// [`Mlp::backward`] that also writes dL/d(pre-activation) of every hidden
+    /// layer (what a lateral input of [`Mlp::forward_lateral`] receives) into
+    /// `d_pre[l]` when given.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_lateral(
+        &self,
+        p: &[f32],
+        tape: &mut Tape,
+        d_out: &[f32],
+        d_aux: Option<&[f32]>,
         mut grads: Option<&mut [f32]>,
         d_input: Option<&mut [f32]>,
+        mut d_pre: Option<&mut Vec<Vec<f32>>>,
     ) {
         let batch = tape.batch;
         let nl = self.layers.len();
@@ -524,6 +572,11 @@ impl Mlp {
                     }
                 }
             }
+            if let Some(dp) = d_pre.as_deref_mut() {
+                dp.resize_with(nl, Vec::new);
+                dp[i].clear();
+                dp[i].extend_from_slice(&g2);
+            }
             if let Some((gi, bi)) = l.ln {
                 let xhat = &tape.xhat[i];
                 let rstd = &tape.rstd[i];
@@ -586,6 +639,22 @@ impl Mlp {
         tape.g1 = g1;
         tape.g2 = g2;
     }
+}
+
+/// InFeR's loss (the official `F.mse_loss(pred, scale * target)`, mean over
+/// every element) times `weight`, with its gradient w.r.t. `aux` written to
+/// `d_aux`: `aux` are the network's InFeR outputs, `aux0` the frozen initial
+/// network's on the same inputs.
+pub fn infer_mse(scale: f32, weight: f32, aux: &[f32], aux0: &[f32], d_aux: &mut Vec<f32>) -> f32 {
+    resize(d_aux, aux.len());
+    let n = aux.len() as f32;
+    let mut loss = 0.0;
+    for ((d, a), a0) in d_aux.iter_mut().zip(aux).zip(aux0) {
+        let e = a - scale * a0;
+        loss += e * e;
+        *d = 2.0 * weight * e / n;
+    }
+    weight * loss / n
 }
 
 /// `target = (1 - tau) * target + tau * source`.
