@@ -5,5 +5,6 @@ method: bc
 algo: ppo
 network: [crelu]
 steps_per_task: 3000000
+eval_every_steps: 150000  # every 10 PPO iterations, as the official vpg.py:450
 seed: 0
 eval_episodes: 50

@@ -1,13 +1,20 @@
 #!/usr/bin/env bash
 # The main job on its default configuration, from a fresh Debian 12 machine:
-# `crl run` = launch_configs/quickstart.yaml, a short R&D sequence through the
-# whole ROS 2 node graph over DDS, writing results/quickstart/ (R.json, R.csv,
-# summary.md, plots). Pass another launch config to run it instead, e.g.
-#   scripts/run.sh launch_configs/easy_rnd_sac.yaml
+# the demonstration experiment launch_configs/experiments/demo.yaml (~12 min on
+# 2 cores): PPO learns sweep-into, then push-wall, by fine-tuning and by R&D,
+# both in parallel; prints the contrast (success per task) and writes
+# results/demo/ (summary.md, aggregate.json, curves and plots). Running it again
+# reuses the finished runs (in ~/.cache/crl/runs/demo) and only re-aggregates.
+# Another argument runs that instead:
+#   scripts/run.sh launch_configs/experiments/fig1_ppo.yaml   # an experiment spec
+#   scripts/run.sh launch_configs/quickstart.yaml             # the ROS 2 node graph over DDS (crl run)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 scripts/setup.sh
 cargo build --release --locked -p crl
-target/release/crl run "$@"
-cat results/quickstart/summary.md 2>/dev/null || true
+target=${1:-launch_configs/experiments/demo.yaml}
+case "$target" in
+  */experiments/*) target/release/crl experiment "$target" "${@:2}" ;;
+  *) target/release/crl run "$@" ;;
+esac

@@ -301,6 +301,13 @@ impl SequenceConfig {
         }
     }
 
+    /// Reads a config written as JSON (what `crl run` hands every node of the
+    /// graph through its `config` parameter); the error names the file.
+    pub fn load_json(path: &std::path::Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        serde_json::from_slice(&bytes).map_err(|e| Error::Config(format!("{}: {e}", path.display())))
+    }
+
     /// Env steps of task `i`.
     pub fn budget(&self, i: usize) -> u64 {
         self.task_steps.as_ref().and_then(|v| v.get(i).copied()).unwrap_or(self.steps_per_task)

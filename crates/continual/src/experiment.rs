@@ -522,7 +522,7 @@ fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &se
             e.id,
             e.config.method.name(),
             e.config.algo,
-            e.config.steps_per_task,
+            (0..e.config.tasks.len()).map(|i| e.config.budget(i).to_string()).collect::<Vec<_>>().join("+"),
             a["finished_seeds"].as_array().map_or(0, |x| x.len()),
             fmt_stats(&m["average_success"]),
             fmt_stats(&m["negative_transfer"]),
@@ -531,15 +531,17 @@ fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &se
         ));
     }
     s.push_str(
-        "\nPer task, mean over the finished seeds: the online learner's success when its training \
-         on the task ended, and the deployable policy's success on it after the last task.\n\n\
+        "\nPer task: the online learner's success when its training on the task ended (mean over \
+         the seeds that got past it), and the deployable policy's success on it after the last task \
+         (mean over the finished seeds).\n\n\
          | entry | task | online at the end of its training | deployable after the last task |\n|---|---|---|---|\n",
     );
     for e in entries {
         let Ok(a) = serde_json::from_value::<EntryAggregate>(v[&e.id].clone()) else { continue };
         let done: Vec<&SeedResult> = a.seeds.iter().filter(|r| r.completed == a.tasks.len()).collect();
         for (j, t) in a.tasks.iter().enumerate() {
-            let online: Vec<f64> = done.iter().filter_map(|r| r.online_final.get(j).copied()).collect();
+            // A task's own training is over once the seed's run got past it.
+            let online: Vec<f64> = a.seeds.iter().filter_map(|r| r.online_final.get(j).copied()).collect();
             let last: Vec<f64> = done.iter().filter_map(|r| r.r.last().and_then(|row| row.get(j)).copied()).collect();
             let f = |v: &[f64]| Stats::of(v).map_or("-".to_string(), |s| format!("{:.2}", s.mean));
             s.push_str(&format!("| {} | {t} | {} | {} |\n", e.id, f(&online), f(&last)));

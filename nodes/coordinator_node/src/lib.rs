@@ -143,7 +143,11 @@ fn train(g: &Graph, task: &str, budget_steps: u64, seed: u64) -> Result<TrainTas
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     let mut node = Node::new("coordinator", args, None)?;
     node.params().check_known(&["config", "out", transport::node::SERVICE_MAPPING_PARAM])?;
-    let cfg = learner_node::load_config(&node)?;
+    let cfg = {
+        let path = node.params().require_string("config")?;
+        continual::SequenceConfig::load_json(std::path::Path::new(&path))
+            .with_context(|| format!("parameter config: {path}"))?
+    };
     let out = PathBuf::from(node.params().require_string("out")?);
     std::fs::create_dir_all(&out).with_context(|| format!("parameter out: {}", out.display()))?;
     let g = Graph {

@@ -18,7 +18,7 @@ pub enum EnvCommand {
     Rollout(RolloutArgs),
     /// Run a task's scripted expert policy and print its success rate over N goals.
     Scripted(ScriptedArgs),
-    /// Env steps/s here vs Python Meta-World on the same random actions, and the raw mj_step ceiling.
+    /// Env steps/s here vs Python Meta-World on uniform random actions (each side its own RNG), and the raw mj_step ceiling.
     Bench(BenchArgs),
     /// List the named task sets (easy, hard, random, the 8 groups, cw10, cw20, mt50).
     Sets {
@@ -323,7 +323,7 @@ fn bench(a: BenchArgs) -> Result<()> {
         );
     }
     println!(
-        "steps/s on one core, same random actions. rust/python include resets (every 500 steps, \
+        "steps/s on one core, uniform random actions (Rust: ChaCha8, Python: numpy). rust/python include resets (every 500 steps, \
          50 hand-settling steps each); step-only vs ceiling excludes them: the ceiling is the same \
          5 x mj_step + mj_forward with no Meta-World logic."
     );

@@ -477,7 +477,10 @@ fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str) -> Result<()> {
     }));
     std::fs::write(&prov, serde_json::to_string_pretty(&history)?)?;
     let mut opts = continual::RunOptions::new(&dir);
-    opts.reference = r.reference.as_ref().map(|x| l.exp.run_dir(x));
+    // The reference run may run beside this one and have no results yet: the
+    // run's own summary then has no R_single; the aggregation (which reads
+    // both when they are done) is the authority either way.
+    opts.reference = r.reference.as_ref().map(|x| l.exp.run_dir(x)).filter(|d| d.join("R.json").exists());
     let rep = continual::run_sequence(&r.config, l.tasks, &opts).with_context(|| format!("run {id}"))?;
     println!("{id}: {} of {} tasks, R = {:?}", rep.completed, rep.tasks.len(), rep.r);
     Ok(())

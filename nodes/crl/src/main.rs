@@ -56,7 +56,7 @@ enum Command {
     Experiment(experiment_cmd::ExperimentArgs),
     /// Plot a metric of one or more runs (metrics.jsonl) against env steps, as PNG.
     Plot(plot_cmd::PlotArgs),
-    /// MCAP recordings: info, repair, play (--dry-run until DDS is wired), bench, record-demo.
+    /// MCAP recordings: info, repair, play (over DDS, or --dry-run), bench, record-demo.
     Bag(bag_cmd::BagArgs),
     /// Benchmarks with ratios measured in the same run (graph vs in-process training, recorder overhead).
     Bench {

@@ -43,6 +43,10 @@ fn outcome(runs: &Path) -> Vec<(String, String, serde_json::Value)> {
     for id in ["rnd_s1", "rnd_s2", "finetune_s1", "finetune_s2"] {
         let d = runs.join(id);
         let mut r = json(&d.join("R.json"));
+        // R_single in a run's own R.json depends on whether its reference run
+        // had results when it started (they may run side by side); the
+        // aggregation reads both when done and is checked below.
+        r.as_object_mut().unwrap().remove("R_single");
         // Wall-clock fields differ between invocations.
         if let Some(reps) = r["task_reports"].as_array_mut() {
             for t in reps {

@@ -43,7 +43,11 @@ fn parse_data(p: &Payload) -> Result<DistillSet> {
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
     let mut node = Node::new("distiller", args, None)?;
     node.params().check_known(&["config", "wait_secs", transport::node::SERVICE_MAPPING_PARAM])?;
-    let cfg: SequenceConfig = learner_node::load_config(&node)?;
+    let cfg: SequenceConfig = {
+        let path = node.params().require_string("config")?;
+        continual::SequenceConfig::load_json(std::path::Path::new(&path))
+            .with_context(|| format!("parameter config: {path}"))?
+    };
     if cfg.method != Method::Rnd {
         bail!("distiller_node is R&D's; the config's method is {}", cfg.method.name());
     }

@@ -46,8 +46,7 @@ use transport::{names, qos, BulkSender, BulkSenderConfig, Client, Node, Publishe
 /// Reads the run config a launcher wrote.
 pub fn load_config(node: &Node) -> Result<SequenceConfig> {
     let path = node.params().require_string("config")?;
-    let text = std::fs::read_to_string(&path).with_context(|| format!("parameter config: {path}"))?;
-    serde_json::from_str(&text).with_context(|| format!("parameter config: {path}"))
+    SequenceConfig::load_json(std::path::Path::new(&path)).with_context(|| format!("parameter config: {path}"))
 }
 
 /// Counters.
