@@ -19,7 +19,8 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
 use crate::metrics::{summarize, Summary};
-use crate::runner::{EvalPoint, RunnerState};
+use crate::results::EvalPoint;
+use crate::runner::RunnerState;
 use crate::store;
 use crate::study::StudySpec;
 use crate::tasks::TaskSet;
@@ -383,7 +384,7 @@ fn aggregate_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<E
         let reference = reference.filter(|d| d.join("R.json").exists());
         let mut cfg = e.config.clone();
         cfg.seed = seed;
-        let (single, ref_curves) = crate::runner::references(&cfg, reference.as_deref(), &s)?;
+        let (single, ref_curves) = crate::results::references(&cfg, reference.as_deref(), &s)?;
         let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
         res.push(SeedResult { seed, completed: s.completed, r: s.rows, online_final: s.online_final, summary });
     }

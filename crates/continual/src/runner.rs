@@ -3,20 +3,20 @@
 //! coordinator node reuses the same pieces over the node graph.
 //!
 //! For each task i: prepare the learner (fresh for R&D; carried over with a
-//! new head otherwise; the method's loss term installed), train it for
-//! `steps_per_task` (or its `task_steps`) env steps (evaluating every `eval_every_steps`), finish
-//! the task (distil / compress / store BC states / compute the Fisher), fill
-//! row i of R by evaluating the deployable policy on every task, then write
-//! the results and a checkpoint. A stopped run resumes at the first task that
-//! has no checkpoint.
+//! new head otherwise; the method's loss term installed), train it for its
+//! budget ([`SequenceConfig::budget`]) evaluating every `eval_every_steps`,
+//! finish the task (distil / compress / store BC states / compute the
+//! Fisher), fill row i of R by evaluating the deployable policy on every
+//! task, then write the results ([`crate::results`]) and a checkpoint. A
+//! checkpoint is also written at every evaluation (an episode boundary), so a
+//! stopped run resumes there, bit for bit.
 //!
 //! Results directory:
 //! - `config.json` (the run's config), `run.json` (command, task set, versions)
 //! - `metrics.jsonl` (per-update losses and per-episode returns, CleanRL names,
 //!   with `task` and `global_step`), `eval.jsonl` (every evaluation)
-//! - `R.json`, `R.csv` (the success matrix, references, online successes)
-//! - `summary.json`, `summary.md` (the Table-1 row), `success_curves.png`, `R.png`
-//! - `checkpoint/` (state after the last finished task)
+//! - what [`crate::results::write_results`] writes (R, summary, plots)
+//! - `checkpoint/` (the state at the last evaluation or task end)
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -32,9 +32,9 @@ use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
 use crate::learner::Learner;
 use crate::method::MethodState;
-use crate::metrics::{summarize, Summary};
 use crate::pandc::LateralEnv;
 use crate::regularizers::Ewc;
+use crate::results::{write_results, EvalPoint, RunReport};
 use crate::store::{self, TensorFile};
 use crate::tasks::TaskSet;
 
@@ -74,21 +74,6 @@ impl RunOptions {
             play_every_episode: false,
         }
     }
-}
-
-/// One evaluation during the run.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct EvalPoint {
-    /// Env steps since the start of the sequence.
-    pub global_step: u64,
-    /// Task being trained.
-    pub task_index: usize,
-    /// Env steps into that task.
-    pub task_step: u64,
-    /// Success of the deployable policy on every task of the sequence.
-    pub success: Vec<f64>,
-    /// Success of the online learner on the task being trained.
-    pub online: f64,
 }
 
 /// Everything the runner keeps between tasks.
@@ -137,25 +122,6 @@ pub struct InTask {
     pub recent: Vec<bool>,
     /// The task report so far (ClonEx exploration).
     pub report: serde_json::Map<String, serde_json::Value>,
-}
-
-/// What a finished (or stopped) run reports.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct RunReport {
-    /// Task names.
-    pub tasks: Vec<String>,
-    /// The success matrix rows filled.
-    pub r: Vec<Vec<f64>>,
-    /// Single-task references used.
-    pub single: Vec<Option<f64>>,
-    /// The online learner's own success at the end of each task.
-    pub online_final: Vec<f64>,
-    /// Metrics.
-    pub summary: Summary,
-    /// Tasks finished.
-    pub completed: usize,
-    /// True when every task is done.
-    pub finished: bool,
 }
 
 struct Logs {
@@ -662,142 +628,4 @@ impl Run<'_> {
         }
         Ok(())
     }
-}
-
-/// Reference successes and curves: another run's online learners, or this
-/// run's own when they trained from scratch (R&D).
-pub fn references(
-    cfg: &SequenceConfig,
-    reference: Option<&Path>,
-    s: &RunnerState,
-) -> Result<(Vec<Option<f64>>, Vec<Option<Vec<f64>>>)> {
-    let n = cfg.tasks.len();
-    if let Some(dir) = reference {
-        let p = dir.join("R.json");
-        let v: serde_json::Value = serde_json::from_slice(&store::read(&p)?)?;
-        let names: Vec<String> = serde_json::from_value(v["tasks"].clone())?;
-        let finals: Vec<f64> = serde_json::from_value(v["online_final"].clone())?;
-        let curves: Vec<Vec<f64>> = serde_json::from_value(v["online_curves"].clone())?;
-        let find = |t: &str| names.iter().position(|x| x == t);
-        return Ok((
-            cfg.tasks.iter().map(|t| find(t).and_then(|k| finals.get(k).copied())).collect(),
-            cfg.tasks.iter().map(|t| find(t).and_then(|k| curves.get(k).cloned())).collect(),
-        ));
-    }
-    if cfg.method == Method::Rnd {
-        return Ok((
-            (0..n).map(|k| s.online_final.get(k).copied()).collect(),
-            (0..n).map(|k| s.online_curves.get(k).cloned()).collect(),
-        ));
-    }
-    Ok((vec![None; n], vec![None; n]))
-}
-
-pub fn write_results(
-    cfg: &SequenceConfig,
-    out: &Path,
-    reference: Option<&Path>,
-    s: &RunnerState,
-    extra_secs: f64,
-) -> Result<RunReport> {
-    let out = out.to_path_buf();
-    let (single, ref_curves) = references(cfg, reference, s)?;
-    let summary = summarize(&s.rows, &single, &s.online_curves, &ref_curves);
-    let report = RunReport {
-        tasks: cfg.tasks.clone(),
-        r: s.rows.clone(),
-        single: single.clone(),
-        online_final: s.online_final.clone(),
-        summary: summary.clone(),
-        completed: s.completed,
-        finished: s.completed == cfg.tasks.len(),
-    };
-    let rjson = serde_json::json!({
-        "tasks": cfg.tasks,
-        "R": s.rows,
-        "R_single": single,
-        "online_final": s.online_final,
-        "online_curves": s.online_curves,
-        "task_reports": s.task_reports,
-        "completed": s.completed,
-    });
-    store::write_atomic(&out.join("R.json"), serde_json::to_string_pretty(&rjson)?.as_bytes())?;
-    let mut csv = format!("after\\task,{}\n", cfg.tasks.join(","));
-    for (i, row) in s.rows.iter().enumerate() {
-        let cells: Vec<String> = row.iter().map(|v| format!("{v:.3}")).collect();
-        csv.push_str(&format!("{},{}\n", cfg.tasks[i], cells.join(",")));
-    }
-    store::write_atomic(&out.join("R.csv"), csv.as_bytes())?;
-    let sj = serde_json::json!({
-        "name": cfg.name,
-        "method": cfg.method.name(),
-        "algo": cfg.algo,
-        "network": cfg.network,
-        "tasks": cfg.tasks,
-        "steps_per_task": cfg.steps_per_task,
-        "seed": cfg.seed,
-        "completed": s.completed,
-        "elapsed_secs": s.elapsed_secs + extra_secs,
-        "summary": summary,
-    });
-    store::write_atomic(&out.join("summary.json"), serde_json::to_string_pretty(&sj)?.as_bytes())?;
-    store::write_atomic(&out.join("summary.md"), table_row(cfg, &summary, s.completed).as_bytes())?;
-    if !s.evals.is_empty() {
-        let series: Vec<report::Series> = cfg
-            .tasks
-            .iter()
-            .enumerate()
-            .map(|(j, t)| report::Series {
-                name: t.clone(),
-                points: s.evals.iter().map(|p| (p.global_step as f64, p.success[j])).collect(),
-            })
-            .collect();
-        report::line_chart(
-            &out.join("success_curves.png"),
-            &format!("{}: {} / {:?} (deployable policy)", cfg.name, cfg.method.name(), cfg.algo),
-            "env steps (sequence)",
-            "success rate",
-            &series,
-            Some((-0.02, 1.02)),
-        )?;
-    }
-    if !s.rows.is_empty() {
-        let n = cfg.tasks.len();
-        let mut vals = s.rows.clone();
-        vals.resize(n, vec![f64::NAN; n]);
-        let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("after {t}")).collect();
-        report::heatmap(
-            &out.join("R.png"),
-            &format!("R: {} / {:?}", cfg.method.name(), cfg.algo),
-            &rows,
-            &cfg.tasks,
-            &vals,
-        )?;
-    }
-    Ok(report)
-}
-
-fn fmt(v: Option<f64>) -> String {
-    v.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into())
-}
-
-/// A Markdown Table-1 row (average success, NT, forgetting, FT).
-pub fn table_row(cfg: &SequenceConfig, s: &Summary, completed: usize) -> String {
-    let net = if cfg.network.is_empty() {
-        String::new()
-    } else {
-        format!(" + {}", cfg.network.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join("+"))
-    };
-    format!(
-        "| method | algo | tasks done | avg success | NT | forgetting | FT |\n|---|---|---|---|---|---|---|\n| {}{} | {:?} | {}/{} | {} | {} | {} | {} |\n",
-        cfg.method.name(),
-        net,
-        cfg.algo,
-        completed,
-        cfg.tasks.len(),
-        fmt(s.average_success),
-        fmt(s.negative_transfer),
-        fmt(s.forgetting),
-        fmt(s.forward_transfer),
-    )
 }

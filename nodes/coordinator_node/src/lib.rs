@@ -1,5 +1,5 @@
 //! The coordinator node: runs a sequence through the node graph and writes
-//! the continual runner's results directory (`continual::runner::write_results`).
+//! the continual runner's results directory (`continual::results::write_results`).
 //!
 //! For each task i: `sim/switch_task`, `learner/switch_task` (reset for R&D),
 //! `learner/train_task`; for R&D `distiller/distill`; then it waits until the
@@ -15,7 +15,8 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use continual::runner::{write_results, EvalPoint, RunReport, RunnerState};
+use continual::results::{write_results, EvalPoint, RunReport};
+use continual::runner::RunnerState;
 use continual::Method;
 use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
 use crl_msgs::crl_msgs::msg::{Observation, Results};

@@ -63,7 +63,7 @@ pub fn run(a: SequenceArgs) -> Result<()> {
     }
     let report = continual::run_sequence(&cfg, &continual::MetaWorldTasks, &opts)
         .with_context(|| format!("sequence {} -> {}", cfg.name, out.display()))?;
-    print!("{}", continual::runner::table_row(&cfg, &report.summary, report.completed));
+    print!("{}", continual::results::table_row(&cfg, &report.summary, report.completed));
     println!("results: {}", out.display());
     Ok(())
 }

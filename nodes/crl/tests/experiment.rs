@@ -12,7 +12,7 @@ fn crl() -> Command {
 }
 
 fn spec(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/configs").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/experiments").join(name)
 }
 
 fn text(o: &Output) -> String {
@@ -66,7 +66,7 @@ fn outcome(runs: &Path) -> Vec<(String, String, serde_json::Value)> {
 #[test]
 fn plan_lists_every_run_and_rejects_bad_specs() {
     let dir = tempfile::tempdir().unwrap();
-    let o = experiment(&spec("experiment-toy.yaml"), &dir.path().join("r"), &dir.path().join("o"), &["--plan"]);
+    let o = experiment(&spec("toy.yaml"), &dir.path().join("r"), &dir.path().join("o"), &["--plan"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     for id in ["rnd_s1", "rnd_s2", "finetune_s1", "finetune_s2"] {
@@ -97,7 +97,7 @@ fn plan_lists_every_run_and_rejects_bad_specs() {
 #[test]
 fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
     let dir = tempfile::tempdir().unwrap();
-    let s = spec("experiment-toy.yaml");
+    let s = spec("toy.yaml");
     // Reference: one uninterrupted experiment.
     let (runs_a, res_a) = (dir.path().join("runs-a"), dir.path().join("res-a"));
     let o = experiment(&s, &runs_a, &res_a, &["--jobs", "2"]);
