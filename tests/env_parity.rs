@@ -146,10 +146,16 @@ fn python_first_success(lines: &[serde_json::Value]) -> Option<u64> {
 }
 
 fn parity(task: &str) {
-    for goal in goals(task, 2) {
+    let goals = goals(task, 2);
+    // An oracle that returned nothing would make every check below vacuous.
+    assert_eq!(goals.len(), 2, "{task}: the oracle gave {} goals, asked for 2", goals.len());
+    for goal in goals {
         let scripted = python_rollout(task, &goal, "scripted", 500);
+        // A rollout is its reset line plus one line per step (fewer only if it ended early).
+        assert!(scripted.len() >= 2, "{task}: the oracle's scripted rollout has {} lines", scripted.len());
         check_injected(task, &scripted);
         let random = python_rollout(task, &goal, "random", 100);
+        assert!(random.len() >= 2, "{task}: the oracle's random rollout has {} lines", random.len());
         check_injected(task, &random);
 
         // Open loop under random actions the hand moves freely (few contacts): the

@@ -125,7 +125,7 @@ fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
             )
         }
         "coordinator_node" => serde_json::to_string_pretty(&coordinator_node::run(args, shutdown)?.summary)?,
-        other => bail!("unknown node {other}"),
+        other => bail!("{}", node_name(other).err().map_or_else(|| format!("node {other} has no runner"), |e| e.to_string())),
     })
 }
 
@@ -173,7 +173,23 @@ pub fn run_nodes(nodes: &[NodeSpec], shutdown: &Shutdown) -> Result<String> {
 /// `crl node NAME --ros-args ...`: one node of the graph in this process
 /// (what `crl launch` starts as each child, so the children are always the
 /// same build as the launcher; the standalone `*_node` binaries are equivalent).
+/// The graph's nodes (their executable names).
+pub const NODES: [&str; 6] =
+    ["sim_node", "learner_node", "distiller_node", "policy_node", "recorder_node", "coordinator_node"];
+
+/// A node's executable name from its full or short name (`sim` = `sim_node`).
+pub fn node_name(name: &str) -> Result<&'static str> {
+    NODES.iter().copied().find(|n| *n == name || n.strip_suffix("_node") == Some(name)).ok_or_else(|| {
+        anyhow::anyhow!(
+            "unknown node {name:?}; the nodes are {} (or their short names: {})",
+            NODES.join(", "),
+            NODES.map(|n| n.trim_end_matches("_node")).join(", ")
+        )
+    })
+}
+
 pub fn run_one(name: &str, ros_args: Vec<String>) -> Result<()> {
+    let name = node_name(name)?;
     let args = RosArgs::parse(ros_args)?;
     let shutdown = Shutdown::on_signals()?;
     let stats = run_node(name, &args, &shutdown)?;
@@ -259,4 +275,20 @@ pub fn launch(a: GraphArgs) -> Result<()> {
     outcome?;
     println!("results: {}", out.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nodes_by_full_or_short_name_and_unknown_ones_named() {
+        assert_eq!(node_name("sim").unwrap(), "sim_node");
+        assert_eq!(node_name("coordinator_node").unwrap(), "coordinator_node");
+        let e = node_name("planner").unwrap_err().to_string();
+        assert!(e.contains("\"planner\"") && e.contains("learner_node") && e.contains("recorder"), "{e}");
+        for n in NODES {
+            assert_eq!(node_name(n).unwrap(), n);
+        }
+    }
 }

@@ -35,7 +35,8 @@ enum Command {
     /// Launch the node graph as supervised processes (Ctrl-C stops it cleanly).
     Launch(graph_cmd::GraphArgs),
     /// Run one node of the graph (sim_node, learner_node, distiller_node, policy_node,
-    /// coordinator_node, recorder_node) with its ROS arguments.
+    /// coordinator_node, recorder_node, or their short names: sim, learner, ...) with
+    /// its ROS arguments.
     Node {
         /// Node name.
         name: String,

@@ -79,6 +79,7 @@ fn invalid_cases_name_the_bad_field() {
         ("invalid-unknown-field.yaml", "unknown field `step_per_task`"),
         ("invalid-unknown-set.yaml", "set: unknown task set \"medium\""),
     ];
+    let mut seen = Vec::new();
     for f in yamls("tests/configs") {
         let name = f.file_name().expect("name").to_string_lossy().to_string();
         let (ok, text) = check(&f);
@@ -89,6 +90,11 @@ fn invalid_cases_name_the_bad_field() {
             let (_, want) =
                 expect.iter().find(|(n, _)| *n == name).unwrap_or_else(|| panic!("no expectation for {name}"));
             assert!(text.contains(want), "{name}: expected {want:?} in {text}");
+            seen.push(name);
         }
+    }
+    // Every expected case has its file (none silently skipped).
+    for (n, _) in expect {
+        assert!(seen.iter().any(|s| s == n), "invalid case {n} has no file in tests/configs");
     }
 }
