@@ -33,22 +33,13 @@ use crate::experiment::{final_success, PlannedRun, Stats};
 use crate::store;
 use crate::tasks::TaskSet;
 
-/// The paper's 8 groups {Button, Door, Faucet, Handle, Plate, Push, Sweep,
-/// Window} and their 24 tasks. The paper lists the 24 in its supplementary
-/// material, which we do not have: Meta-World has 25 tasks whose names start
-/// with those words, and we leave out `push-back`, the one of them that is
-/// known not to be learned reliably from scratch in 3M steps (our assumption;
-/// a spec can give its own groups).
-pub const GROUPS: [(&str, &[&str]); 8] = [
-    ("button", &["button-press", "button-press-topdown", "button-press-topdown-wall", "button-press-wall"]),
-    ("door", &["door-close", "door-lock", "door-open", "door-unlock"]),
-    ("faucet", &["faucet-close", "faucet-open"]),
-    ("handle", &["handle-press", "handle-press-side", "handle-pull", "handle-pull-side"]),
-    ("plate", &["plate-slide", "plate-slide-back", "plate-slide-back-side", "plate-slide-side"]),
-    ("push", &["push", "push-wall"]),
-    ("sweep", &["sweep", "sweep-into"]),
-    ("window", &["window-close", "window-open"]),
-];
+/// Left out of the paper's groups. The paper's 8 groups {Button, Door,
+/// Faucet, Handle, Plate, Push, Sweep, Window} hold 24 tasks listed in its
+/// supplementary material, which we do not have: Meta-World has 25 tasks
+/// whose names start with those words (`metaworld::sets::GROUPS`), and we
+/// leave out `push-back`, the one of them known not to be learned reliably
+/// from scratch in 3M steps (our assumption; a spec can give its own groups).
+pub const LEFT_OUT: [&str; 1] = ["push-back"];
 
 /// A named group of tasks.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -60,11 +51,14 @@ pub struct Group {
     pub tasks: Vec<String>,
 }
 
-/// The paper's groups as [`Group`]s.
+/// The paper's groups as [`Group`]s: Meta-World's task groups without [`LEFT_OUT`] (24 tasks).
 pub fn paper_groups() -> Vec<Group> {
-    GROUPS
+    metaworld::sets::GROUPS
         .iter()
-        .map(|(n, t)| Group { name: n.to_string(), tasks: t.iter().map(|s| s.to_string()).collect() })
+        .map(|(n, t)| Group {
+            name: n.to_string(),
+            tasks: t.iter().filter(|t| !LEFT_OUT.contains(t)).map(|s| s.to_string()).collect(),
+        })
         .collect()
 }
 

@@ -253,7 +253,7 @@ pub fn load(path: &Path, runs_dir: Option<&Path>, results_dir: Option<&Path>) ->
                             anyhow!(
                                 "{}: study.groups: unknown group {n:?}; the paper's are {}",
                                 path.display(),
-                                continual::study::GROUPS.map(|g| g.0).join(", ")
+                                metaworld::sets::GROUPS.map(|g| g.0).join(", ")
                             )
                         })?;
                         keep.push(g.clone());

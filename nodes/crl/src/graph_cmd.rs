@@ -125,7 +125,9 @@ fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
             )
         }
         "coordinator_node" => serde_json::to_string_pretty(&coordinator_node::run(args, shutdown)?.summary)?,
-        other => bail!("{}", node_name(other).err().map_or_else(|| format!("node {other} has no runner"), |e| e.to_string())),
+        other => {
+            bail!("{}", node_name(other).err().map_or_else(|| format!("node {other} has no runner"), |e| e.to_string()))
+        }
     })
 }
 
