@@ -26,6 +26,9 @@ cargo build --release --locked -p crl >&2
 bin="$runs/bin/crl-driver-$(git rev-parse --short=12 HEAD)"
 cp target/release/crl "$bin.partial" && mv "$bin.partial" "$bin"
 jobs=${JOBS:-$(nproc)}
-nohup nice -n 19 bash -c 'bin=$1; jobs=$2; shift 2; for s in "$@"; do "$bin" experiment "$s" --jobs "$jobs" || echo "$s: some runs failed" >&2; done' \
+# --upgrade-configs: a run started by an older binary resumes when its stored config
+# lacks only fields added since (they take their defaults; recorded per run in
+# provenance.json, the old file kept); any other difference still stops it.
+nohup nice -n 19 bash -c 'bin=$1; jobs=$2; shift 2; for s in "$@"; do "$bin" experiment "$s" --jobs "$jobs" --upgrade-configs || echo "$s: some runs failed" >&2; done' \
   _ "$bin" "$jobs" "${specs[@]}" >> "$runs/driver.log" 2>&1 &
 echo "started (driver pid $!): ${specs[*]}, $jobs at a time; log $runs/driver.log" >&2

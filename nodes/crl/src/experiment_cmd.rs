@@ -301,6 +301,12 @@ pub struct ExperimentArgs {
     /// Override the spec's results directory.
     #[arg(long)]
     results_dir: Option<PathBuf>,
+    /// Resume runs whose stored config lacks only fields added to the code
+    /// since they started: those take their defaults. Applied only where that
+    /// gives exactly the run's current config; the old file is kept as
+    /// `config.before-upgrade.json` and the upgrade is recorded in `provenance.json`.
+    #[arg(long)]
+    upgrade_configs: bool,
     /// Internal: run this one run in this process.
     #[arg(long, hide = true)]
     run: Option<String>,
@@ -310,7 +316,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     let l = load(&a.spec, a.runs_dir.as_deref(), a.results_dir.as_deref())?;
     let plan = l.exp.plan(l.tasks)?;
     if let Some(id) = &a.run {
-        return run_one(&l, &plan, id);
+        return run_one(&l, &plan, id, a.upgrade_configs);
     }
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     if a.plan {
@@ -457,7 +463,33 @@ fn write_provenance(l: &Loaded, plan: &[PlannedRun]) -> Result<()> {
 }
 
 /// One run in this process (a child of the scheduler, or by hand).
-fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str) -> Result<()> {
+/// With `--upgrade-configs`: rewrites a run's stored config when it lacks only
+/// fields that now have defaults, i.e. when reading it with today's code gives
+/// exactly the run's current config. Returns the fields added.
+fn upgrade_config(dir: &Path, current: &continual::SequenceConfig) -> Result<Vec<String>> {
+    let p = dir.join("config.json");
+    if !p.exists() {
+        return Ok(Vec::new());
+    }
+    let stored: serde_json::Value = serde_json::from_slice(&std::fs::read(&p)?)?;
+    let now = serde_json::to_value(current)?;
+    if stored == now {
+        return Ok(Vec::new());
+    }
+    let Ok(read) = serde_json::from_value::<continual::SequenceConfig>(stored.clone()) else {
+        return Ok(Vec::new());
+    };
+    if serde_json::to_value(&read)? != now {
+        // Something the run was started with differs: not an upgrade.
+        return Ok(Vec::new());
+    }
+    let added = rl::checkpoint::config_diff(&stored, &now);
+    std::fs::write(dir.join("config.before-upgrade.json"), serde_json::to_string_pretty(&stored)?)?;
+    std::fs::write(&p, serde_json::to_string_pretty(&now)?)?;
+    Ok(added)
+}
+
+fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str, upgrade: bool) -> Result<()> {
     let r = plan.iter().find(|r| r.id == id).ok_or_else(|| anyhow!("no run {id:?} in {}", l.spec_path.display()))?;
     let dir = l.exp.run_dir(id);
     let Some(_lock) = experiment::lock(&dir)? else {
@@ -472,8 +504,13 @@ fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str) -> Result<()> {
     let prov = dir.join("provenance.json");
     let mut history: Vec<serde_json::Value> =
         std::fs::read(&prov).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
+    let upgraded = if upgrade { upgrade_config(&dir, &r.config)? } else { Vec::new() };
+    if !upgraded.is_empty() {
+        eprintln!("{id}: config upgraded (fields added since the run started): {}", upgraded.join("; "));
+    }
     history.push(serde_json::json!({
         "experiment": l.exp.name, "spec": l.spec_path, "run": id, "machine": machine(), "started": now_utc(),
+        "config_upgraded": upgraded,
     }));
     std::fs::write(&prov, serde_json::to_string_pretty(&history)?)?;
     let mut opts = continual::RunOptions::new(&dir);
@@ -567,6 +604,9 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
             let mut cmd = Command::new(&bin);
             cmd.arg("experiment").arg(&l.spec_path).arg("--run").arg(&r.id);
             cmd.arg("--runs-dir").arg(&l.exp.runs_dir);
+            if a.upgrade_configs {
+                cmd.arg("--upgrade-configs");
+            }
             if let Some(d) = &a.results_dir {
                 cmd.arg("--results-dir").arg(d);
             }
@@ -688,6 +728,7 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         aggregate: false,
         runs_dir: None,
         results_dir: None,
+        upgrade_configs: false,
         run: None,
     })
 }

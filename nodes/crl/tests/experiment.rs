@@ -157,6 +157,36 @@ fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(outcome(&runs_a), outcome(&runs_b), "a resumed experiment must equal an uninterrupted one");
 
+    // A stored config that lacks a field added to the code since (here: one
+    // removed by hand) is refused by name, and accepted with --upgrade-configs,
+    // which keeps the old file.
+    let cfg_path = runs_b.join("rnd_s1/config.json");
+    let mut stored = json(&cfg_path);
+    stored["ewc"].as_object_mut().unwrap().remove("fisher_batch").expect("field");
+    std::fs::write(&cfg_path, serde_json::to_string(&stored).unwrap()).unwrap();
+    let run_again = |extra: &[&str]| {
+        let mut args = vec!["--run", "rnd_s1"];
+        args.extend_from_slice(extra);
+        experiment(&s, &runs_b, &res_b, &args)
+    };
+    let o = run_again(&[]);
+    assert!(!o.status.success() && text(&o).contains("ewc.fisher_batch"), "{}", text(&o));
+    let o = run_again(&["--upgrade-configs"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(runs_b.join("rnd_s1/config.before-upgrade.json").exists());
+    assert!(json(&cfg_path)["ewc"]["fisher_batch"].is_number());
+    let prov = json(&runs_b.join("rnd_s1/provenance.json"));
+    let last = prov.as_array().unwrap().last().unwrap();
+    assert!(last["config_upgraded"][0].as_str().unwrap().contains("ewc.fisher_batch"), "{prov}");
+    // A real difference is never upgraded away.
+    let mut stored = json(&cfg_path);
+    stored["seed"] = serde_json::json!(99);
+    std::fs::write(&cfg_path, serde_json::to_string(&stored).unwrap()).unwrap();
+    let o = run_again(&["--upgrade-configs"]);
+    assert!(!o.status.success() && text(&o).contains("seed"), "{}", text(&o));
+    stored["seed"] = serde_json::json!(1);
+    std::fs::write(&cfg_path, serde_json::to_string(&stored).unwrap()).unwrap();
+
     // --status: every run done.
     let o = experiment(&s, &runs_b, &res_b, &["--status"]);
     let t = text(&o);

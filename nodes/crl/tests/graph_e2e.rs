@@ -5,6 +5,15 @@
 
 use std::path::Path;
 use std::process::Command;
+use std::sync::{Mutex, MutexGuard};
+
+/// One graph at a time: each is six DDS nodes with their own timeouts, and on
+/// a 2-core machine several at once (with the rest of the suite) can starve a
+/// node past them. Serialising costs little and keeps the tests about the graph.
+fn one_graph() -> MutexGuard<'static, ()> {
+    static GRAPH: Mutex<()> = Mutex::new(());
+    GRAPH.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 fn check_results(out: &Path) {
     check_results_of(out, 1200);
@@ -52,6 +61,7 @@ fn crl_with(sub: &str, config: &str, out: &Path, domain: u16) -> std::process::O
 
 #[test]
 fn graph_in_one_process() {
+    let _graph = one_graph();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let o = crl("run", &out, 181);
@@ -66,6 +76,7 @@ fn graph_in_one_process() {
 /// distillation data sampled through the driver, PPO's policy distilled.
 #[test]
 fn graph_runs_ppo() {
+    let _graph = one_graph();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ppo");
     let o = crl_with("run", "tests/configs/valid-e2e-tiny-ppo.yaml", &out, 185);
@@ -80,11 +91,20 @@ fn graph_runs_ppo() {
 
 #[test]
 fn graph_as_processes() {
+    let _graph = one_graph();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("launch");
     let o = crl("launch", &out, 182);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "crl launch failed: {}\n{}", o.status, &err[err.len().saturating_sub(4000)..]);
+    // On a failure, every error line (a node's reason is often far from the tail) and the tail.
+    let errors: Vec<&str> = err.lines().filter(|l| l.contains("rror") && !l.contains("rustdds")).take(20).collect();
+    assert!(
+        o.status.success(),
+        "crl launch failed: {}\nerrors:\n{}\ntail:\n{}",
+        o.status,
+        errors.join("\n"),
+        &err[err.len().saturating_sub(4000)..]
+    );
     check_results(&out);
 }
 
@@ -110,6 +130,7 @@ fn graph_refuses_bad_configs() {
 /// are not asserted: this is a 2-core CI machine running other tests).
 #[test]
 fn benchmarks_print_their_ratios() {
+    let _graph = one_graph();
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("graph.json");
     let o = Command::new(env!("CARGO_BIN_EXE_crl"))
@@ -143,6 +164,7 @@ fn benchmarks_print_their_ratios() {
 /// policy node serves the learner (or P&C's knowledge base) with a head per task.
 #[test]
 fn graph_runs_the_baselines() {
+    let _graph = one_graph();
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/configs/valid-e2e-tiny.yaml"))
         .unwrap();
