@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Method, SequenceConfig};
+use crate::config::SequenceConfig;
 use crate::error::{Error, Result};
 use crate::metrics::{summarize, Summary};
 use crate::results::EvalPoint;
@@ -553,8 +553,8 @@ fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &se
 
 /// Method of a planned run (for listings).
 pub fn describe(run: &PlannedRun) -> String {
+    // `init_from` is fine-tuning only (validated).
     let m = if run.config.init_from.is_some() { "finetune (from first task)" } else { run.config.method.name() };
-    let m = if run.config.method == Method::Finetune { m } else { run.config.method.name() };
     let steps: Vec<String> = (0..run.config.tasks.len()).map(|i| run.config.budget(i).to_string()).collect();
     format!("{} {:?} {} x {} steps", m, run.config.algo, run.config.tasks.join(">"), steps.join("+"))
 }

@@ -22,7 +22,7 @@ use continual::experiment::{self, Design, Experiment, PlannedRun, RunProgress, S
 use continual::study::{Group, StudySpec};
 use continual::{MetaWorldTasks, TaskSet, ToyTasks};
 
-use crate::launch_config;
+use crate::launch_config::{self, Overrides};
 
 /// An experiment spec as written (YAML). Paths are relative to the spec file,
 /// except `results_dir` (relative to the current directory, the checkout).
@@ -52,15 +52,6 @@ pub struct RawSpec {
     /// ... or the two-task study.
     #[serde(default)]
     pub study: Option<RawStudy>,
-}
-
-/// Budget overrides applied to every run (a reduced budget, a tiny test).
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Overrides {
-    pub steps_per_task: Option<u64>,
-    pub eval_every_steps: Option<u64>,
-    pub eval_episodes: Option<usize>,
 }
 
 /// One sequence entry.
@@ -162,20 +153,6 @@ fn resolve_config(
             Ok(Some(launch_config::load(&p).with_context(|| format!("{what}.config"))?.sequence))
         }
         (None, s) => Ok(s),
-    }
-}
-
-impl Overrides {
-    fn apply(&self, c: &mut continual::SequenceConfig) {
-        if let Some(s) = self.steps_per_task {
-            c.steps_per_task = s;
-        }
-        if let Some(s) = self.eval_every_steps {
-            c.eval_every_steps = s;
-        }
-        if let Some(s) = self.eval_episodes {
-            c.eval_episodes = s;
-        }
     }
 }
 

@@ -181,6 +181,30 @@ impl RawLaunchConfig {
     }
 }
 
+/// Budget overrides of a resolved config (a reduced budget, a tiny test):
+/// `crl sequence`'s flags and an experiment spec's `overrides`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Overrides {
+    pub steps_per_task: Option<u64>,
+    pub eval_every_steps: Option<u64>,
+    pub eval_episodes: Option<usize>,
+}
+
+impl Overrides {
+    pub fn apply(&self, c: &mut continual::SequenceConfig) {
+        if let Some(s) = self.steps_per_task {
+            c.steps_per_task = s;
+        }
+        if let Some(s) = self.eval_every_steps {
+            c.eval_every_steps = s;
+        }
+        if let Some(s) = self.eval_episodes {
+            c.eval_episodes = s;
+        }
+    }
+}
+
 /// Reads and validates a launch config file.
 pub fn load(path: &Path) -> Result<LaunchConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;

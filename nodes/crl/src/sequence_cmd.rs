@@ -42,15 +42,12 @@ pub struct SequenceArgs {
 pub fn run(a: SequenceArgs) -> Result<()> {
     let lc = launch_config::load(&a.config)?;
     let mut cfg = lc.sequence.clone();
-    if let Some(s) = a.steps_per_task {
-        cfg.steps_per_task = s;
-    }
-    if let Some(s) = a.eval_every {
-        cfg.eval_every_steps = s;
-    }
-    if let Some(s) = a.eval_episodes {
-        cfg.eval_episodes = s;
-    }
+    let budget = launch_config::Overrides {
+        steps_per_task: a.steps_per_task,
+        eval_every_steps: a.eval_every,
+        eval_episodes: a.eval_episodes,
+    };
+    budget.apply(&mut cfg);
     if let Some(s) = a.seed {
         cfg.seed = s;
     }
