@@ -4,6 +4,9 @@
 //!
 //! - `R.json`, `R.csv` (the success matrix, references, online successes)
 //! - `summary.json`, `summary.md` (the Table-1 row), `success_curves.png`, `R.png`
+//! - [`POLICY_FILE`]: the deployable policy after the last finished task
+//!   (offline actor, multi-head learner or P&C's knowledge base; safetensors,
+//!   loadable with `rl::policy_from_safetensors` and served by the policy node)
 
 use std::path::Path;
 
@@ -14,6 +17,9 @@ use crate::error::Result;
 use crate::metrics::{summarize, Summary};
 use crate::runner::RunnerState;
 use crate::store;
+
+/// The deployable policy's file in a results directory.
+pub const POLICY_FILE: &str = "policy.safetensors";
 
 /// One evaluation during the run.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -22,11 +22,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use rl::{Env, Metrics, RngState, Transition};
+use rl::rollout::{Flow, ResetSeeds, Stopped, SuccessWindow, TrainLoop, SUCCESS_WINDOW};
+use rl::{Env, Metrics, RngState};
 
 use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
@@ -173,6 +174,34 @@ struct Run<'a> {
     checkpoints_now: usize,
 }
 
+/// The run-level RNG stream at the start of a run: reset seeds, ClonEx's
+/// exploration and every method step draw from it, in task order. The
+/// learner node starts the same stream, so the graph draws what this runner
+/// draws.
+pub fn run_rng(cfg: &SequenceConfig) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed_c0de)
+}
+
+/// A `metrics.jsonl` line; `steps_now`: env steps of this invocation since `t0` (for SPS).
+fn metrics_line(
+    cfg: &SequenceConfig,
+    global_step: u64,
+    i: usize,
+    m: Metrics,
+    t0: Instant,
+    steps_now: u64,
+) -> serde_json::Value {
+    let mut obj = serde_json::Map::new();
+    obj.insert("global_step".into(), global_step.into());
+    obj.insert("task".into(), cfg.tasks[i].clone().into());
+    obj.insert("task_index".into(), i.into());
+    obj.insert("charts/SPS".into(), serde_json::json!(steps_now as f64 / t0.elapsed().as_secs_f64().max(1e-9)));
+    for (k, v) in m {
+        obj.insert(k, serde_json::json!(v));
+    }
+    serde_json::Value::Object(obj)
+}
+
 /// Runs (or resumes) a sequence. See the module docs for what it writes.
 pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions) -> Result<RunReport> {
     cfg.validate(tasks)?;
@@ -213,7 +242,7 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
     let logs = Logs::open(out, resumed.then_some(state.log_bytes))?;
     let rng = match &state.rng {
         Some(r) => r.restore()?,
-        None => ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed_c0de),
+        None => run_rng(cfg),
     };
     let mut run = Run {
         cfg,
@@ -322,7 +351,7 @@ impl Run<'_> {
         let name = self.cfg.tasks[i].clone();
         let budget = self.cfg.budget(i);
         let resume = self.state.in_task.take().filter(|t| t.index == i && self.m.learner.is_some());
-        let (mut report, task_start, global_start, mut curve, mut next_eval, mut recent) = match resume {
+        let (mut report, task_start, global_start, mut curve, mut next_eval, recent) = match resume {
             Some(t) => {
                 // The learner came back from the checkpoint as it was; only the
                 // method's term goes back on (no reset, no head switch).
@@ -353,89 +382,70 @@ impl Run<'_> {
         let first_step = self.state.global_step - global_start;
         let mut next_log = (first_step / log_every + 1) * log_every;
         let t0 = Instant::now();
-        let (mut ep_ret, mut ep_len, mut ep_success) = (0.0f64, 0u64, false);
-        let mut obs: Option<Vec<f32>> = None;
+        let mut lp = TrainLoop::new(SuccessWindow::from_recent(SUCCESS_WINDOW, &recent));
         loop {
-            let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-            let task_step = learner.agent_ref().env_steps() - task_start;
-            if task_step >= budget {
-                break;
-            }
-            let env = self.envs[i].as_mut();
+            let Run { cfg, envs, m, rng, state, logs, .. } = &mut *self;
+            let learner = m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
+            let env = envs[i].as_mut();
             let mut lat;
-            let env: &mut dyn Env = match self.m.kb.as_mut() {
+            let env: &mut dyn Env = match m.kb.as_mut() {
                 Some(kb) => {
                     lat = LateralEnv::new(env, kb);
                     &mut lat
                 }
                 None => env,
             };
-            let o = match obs.take() {
-                Some(o) => o,
-                None => env.reset(self.rng.random()).map_err(Error::Env)?,
-            };
-            let agent = learner.agent();
-            let action = agent.act(&o)?;
-            let s = env.step(&action).map_err(Error::Env)?;
-            let m = agent.observe(&Transition {
-                obs: &o,
-                action: &action,
-                reward: s.reward,
-                next_obs: &s.obs,
-                terminated: s.terminated,
-                truncated: s.truncated,
-            })?;
-            self.state.global_step = global_start + task_step + 1;
-            let step = task_step + 1;
-            if let Some(m) = m {
-                self.log_metrics(i, m, t0, step - first_step)?;
-            }
-            ep_ret += s.reward as f64;
-            ep_len += 1;
-            ep_success |= s.success;
-            if s.terminated || s.truncated {
-                let mut m = Metrics::new();
-                m.insert("charts/episodic_return".into(), ep_ret);
-                m.insert("charts/episodic_length".into(), ep_len as f64);
-                m.insert("charts/success".into(), ep_success as u8 as f64);
-                self.log_metrics(i, m, t0, step - first_step)?;
-                recent.push(ep_success);
-                if recent.len() > 20 {
-                    recent.remove(0);
-                }
-                (ep_ret, ep_len, ep_success) = (0.0, 0, false);
-                if step >= next_eval && step < budget {
-                    curve.push(self.evaluate_point(i, step)?);
-                    while next_eval <= step {
-                        next_eval += self.cfg.eval_every_steps;
+            let stopped = lp.run(
+                env,
+                learner.agent(),
+                task_start + budget,
+                &mut ResetSeeds::Rng(rng),
+                &mut |_, _, r| -> Result<Flow> {
+                    let step = r.env_steps - task_start;
+                    state.global_step = global_start + step;
+                    let line = |m: Metrics| metrics_line(cfg, state.global_step, i, m, t0, step - first_step);
+                    if let Some(m) = &r.metrics {
+                        logs.line(false, &line(m.clone()))?;
                     }
-                    // Mid-task checkpoint at this episode boundary.
-                    self.state.in_task = Some(InTask {
-                        index: i,
-                        task_start,
-                        global_start,
-                        curve: curve.clone(),
-                        next_eval,
-                        recent: recent.clone(),
-                        report: report.clone(),
-                    });
-                    let ckpt = self.opts.out_dir.join("checkpoint");
-                    self.save_checkpoint(&ckpt)?;
-                    self.state.in_task = None;
-                    self.checkpoints_now += 1;
-                    if self.opts.stop_after_checkpoints.is_some_and(|k| self.checkpoints_now >= k) {
-                        return Ok(false);
+                    let mut eval_due = false;
+                    if let Some(ep) = r.episode {
+                        logs.line(false, &line(ep.metrics()))?;
+                        eval_due = step >= next_eval && step < budget;
                     }
-                }
-            } else {
-                obs = Some(s.obs);
+                    if step >= next_log {
+                        next_log += log_every;
+                        // Steps of this invocation: a resumed task started at `first_step`.
+                        let sps = (step - first_step) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+                        tracing::info!(task = %name, step, of = budget, sps = format!("{sps:.0}"), train_success = format!("{:.2}", r.window.rate()), "progress");
+                    }
+                    // An evaluation is due at this episode boundary: done below, with the whole run at hand.
+                    Ok(if eval_due { Flow::Stop } else { Flow::Continue })
+                },
+            )?;
+            if stopped == Stopped::Budget {
+                break;
             }
-            if step >= next_log {
-                next_log += self.opts.log_every_steps.max(1);
-                let sr = recent.iter().filter(|x| **x).count() as f64 / recent.len().max(1) as f64;
-                // Steps of this invocation: a resumed task started at `first_step`.
-                let sps = (step - first_step) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
-                tracing::info!(task = %name, step, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+            let step = self.state.global_step - global_start;
+            curve.push(self.evaluate_point(i, step)?);
+            while next_eval <= step {
+                next_eval += self.cfg.eval_every_steps;
+            }
+            // Mid-task checkpoint at this episode boundary.
+            self.state.in_task = Some(InTask {
+                index: i,
+                task_start,
+                global_start,
+                curve: curve.clone(),
+                next_eval,
+                recent: lp.window().recent(),
+                report: report.clone(),
+            });
+            let ckpt = self.opts.out_dir.join("checkpoint");
+            self.save_checkpoint(&ckpt)?;
+            self.state.in_task = None;
+            self.checkpoints_now += 1;
+            if self.opts.stop_after_checkpoints.is_some_and(|k| self.checkpoints_now >= k) {
+                return Ok(false);
             }
         }
         // Training throughput (intermediate evaluations included), as the
@@ -451,6 +461,8 @@ impl Run<'_> {
         report.insert("finish".into(), finish);
         let row = self.eval_all()?;
         tracing::info!(task = %name, online, row = ?row, "row of R");
+        let policy = self.m.with_deployable(|p| p.to_safetensors())??;
+        store::write_atomic(&self.opts.out_dir.join(crate::results::POLICY_FILE), &policy)?;
         let mut p = self.state.evals.last().cloned().ok_or_else(|| Error::State("no eval".into()))?;
         p.success = row.clone();
         self.logs.line(true, &serde_json::json!({"row": i, "global_step": p.global_step, "success": row}))?;
@@ -491,19 +503,6 @@ impl Run<'_> {
         learner.load_networks(&bytes).map_err(|e| bad(e.to_string()))?;
         tracing::info!(from = %src.display(), "task 0 starts from that run's final networks");
         Ok(())
-    }
-
-    /// `steps_now`: env steps of this invocation since `t0` (for SPS).
-    fn log_metrics(&mut self, i: usize, m: Metrics, t0: Instant, steps_now: u64) -> Result<()> {
-        let mut obj = serde_json::Map::new();
-        obj.insert("global_step".into(), self.state.global_step.into());
-        obj.insert("task".into(), self.cfg.tasks[i].clone().into());
-        obj.insert("task_index".into(), i.into());
-        obj.insert("charts/SPS".into(), serde_json::json!(steps_now as f64 / t0.elapsed().as_secs_f64().max(1e-9)));
-        for (k, v) in m {
-            obj.insert(k, serde_json::json!(v));
-        }
-        self.logs.line(false, &serde_json::Value::Object(obj))
     }
 
     fn save_checkpoint(&mut self, dir: &Path) -> Result<()> {

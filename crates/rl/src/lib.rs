@@ -17,6 +17,7 @@ pub mod nn;
 pub mod optim;
 pub mod policy;
 pub mod ppo;
+pub mod rollout;
 pub mod sac;
 pub mod train;
 pub mod weights;

@@ -7,14 +7,14 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, Metrics, Transition};
+use crate::agent::{Agent, Metrics};
 use crate::checkpoint;
 use crate::env::Env;
 use crate::eval::{evaluate, EvalResult};
 use crate::ppo::{Ppo, PpoConfig};
+use crate::rollout::{Flow, ResetSeeds, TrainLoop};
 use crate::sac::{Sac, SacConfig};
 use crate::{Result, RlError};
 
@@ -140,15 +140,7 @@ fn eval_metrics(r: &EvalResult) -> Metrics {
 /// Trains an existing learner (used by `train` and by callers that prepare
 /// the learner themselves, e.g. continual-learning methods).
 pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions) -> Result<TrainSummary> {
-    if env.obs_dim() != agent.obs_dim() || env.act_dim() != agent.act_dim() {
-        return Err(RlError::Config(format!(
-            "env is obs {} act {}, learner is obs {} act {}",
-            env.obs_dim(),
-            env.act_dim(),
-            agent.obs_dim(),
-            agent.act_dim()
-        )));
-    }
+    crate::rollout::check_dims(env, agent)?;
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| RlError::io(&opts.out_dir, e))?;
     let ckpt_dir = opts.out_dir.join("checkpoint");
     let mut ts = TrainerState::default();
@@ -164,50 +156,20 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
     let every = opts.eval_every_steps;
     let mut next_eval = agent.env_steps().checked_div(every).map_or(u64::MAX, |q| (q + 1) * every);
     let mut next_log = (agent.env_steps() / opts.log_every_steps.max(1) + 1) * opts.log_every_steps.max(1);
-    let mut obs: Option<Vec<f32>> = None;
-    let (mut ep_ret, mut ep_len, mut ep_success) = (0.0f64, 0u64, false);
     let mut last_losses = Metrics::new();
-    let mut recent_success: Vec<bool> = Vec::new();
-    while agent.env_steps() < opts.total_steps {
-        let o = match obs.take() {
-            Some(o) => o,
-            None => {
-                let seed = agent.rng().next_u64();
-                env.reset(seed).map_err(RlError::Env)?
-            }
-        };
-        let action = agent.act(&o)?;
-        let s = env.step(&action).map_err(RlError::Env)?;
-        let m = agent.observe(&Transition {
-            obs: &o,
-            action: &action,
-            reward: s.reward,
-            next_obs: &s.obs,
-            terminated: s.terminated,
-            truncated: s.truncated,
-        })?;
-        let step = agent.env_steps();
+    let mut lp = TrainLoop::default();
+    lp.run(env, agent, opts.total_steps, &mut ResetSeeds::Agent, &mut |env, agent, r| -> Result<Flow> {
+        let step = r.env_steps;
         let sps = (step - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-        if let Some(mut m) = m {
+        if let Some(m) = &r.metrics {
+            let mut m = m.clone();
             m.insert("charts/SPS".into(), sps);
             log.write(step, &m)?;
             last_losses = m;
         }
-        ep_ret += s.reward as f64;
-        ep_len += 1;
-        ep_success |= s.success;
-        if s.terminated || s.truncated {
+        if let Some(ep) = r.episode {
             ts.episodes += 1;
-            let mut m = Metrics::new();
-            m.insert("charts/episodic_return".into(), ep_ret);
-            m.insert("charts/episodic_length".into(), ep_len as f64);
-            m.insert("charts/success".into(), ep_success as u8 as f64);
-            log.write(step, &m)?;
-            recent_success.push(ep_success);
-            if recent_success.len() > 20 {
-                recent_success.remove(0);
-            }
-            (ep_ret, ep_len, ep_success) = (0.0, 0, false);
+            log.write(step, &ep.metrics())?;
             if step >= next_eval {
                 let r = evaluate(
                     env,
@@ -225,17 +187,14 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
                     next_eval += every;
                 }
             }
-        } else {
-            obs = Some(s.obs);
         }
         if step >= next_log {
             next_log += opts.log_every_steps.max(1);
-            let sr = recent_success.iter().filter(|x| **x).count() as f64 / recent_success.len().max(1) as f64;
             let get = |k: &str| last_losses.get(k).copied().unwrap_or(f64::NAN);
             tracing::info!(
                 step,
                 sps = format!("{sps:.0}"),
-                train_success = format!("{sr:.2}"),
+                train_success = format!("{:.2}", r.window.rate()),
                 qf1_loss = format!("{:.4}", get("losses/qf1_loss")),
                 actor_loss = format!("{:.4}", get("losses/actor_loss")),
                 policy_loss = format!("{:.4}", get("losses/policy_loss")),
@@ -243,7 +202,8 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
                 "progress"
             );
         }
-    }
+        Ok(Flow::Continue)
+    })?;
     let final_eval = evaluate(
         env,
         &mut |o, a| agent.act_deterministic(o, a),

@@ -25,7 +25,7 @@ use crl_msgs::crl_msgs::srv::{
     Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
 use transport::runtime::{stamp, Shutdown};
-use transport::{names, qos, Client, Node, RosArgs};
+use transport::{names, qos, BulkReceiver, BulkReceiverConfig, Client, Node, RosArgs};
 
 /// Training a task can take hours at the paper's budgets.
 const TRAIN_CALL: Duration = Duration::from_secs(7 * 24 * 3600);
@@ -173,6 +173,53 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     }
     wait_ready(&node, &g.engage, "policy/engage", wait)?;
     wait_ready(&node, &g.act, "policy/act", wait)?;
+    // The deployable policy as the policy node gets it (same topic), written to
+    // `<out>/policy.safetensors` after every row, as `crl sequence` writes it.
+    let weights_topic =
+        if cfg.method == Method::Rnd { names::DISTILLER_OFFLINE_ACTOR } else { names::LEARNER_ONLINE_ACTOR };
+    let deployable = BulkReceiver::new(&mut node, weights_topic, BulkReceiverConfig::default())?;
+    let done = Shutdown::new();
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            while !done.is_set() && !shutdown.is_set() {
+                let _ = block(transport::node::with_timeout(Duration::from_millis(300), deployable.next_event()));
+            }
+        });
+        let r = run_tasks(&cfg, &g, &out, &results, &deployable, shutdown);
+        done.trigger();
+        r
+    })
+}
+
+/// Writes the deployable policy of `version` (waiting up to 120 s for its transfer).
+fn save_deployable(out: &std::path::Path, rx: &BulkReceiver, version: u32) -> Result<()> {
+    let t0 = Instant::now();
+    loop {
+        if let Some(p) = rx.latest() {
+            let v = serde_json::from_str::<serde_json::Value>(&p.metadata)
+                .ok()
+                .and_then(|m| m["version"].as_u64())
+                .context("deployable policy: no version in the transfer's metadata")?;
+            if v >= u64::from(version) {
+                continual::store::write_atomic(&out.join(continual::results::POLICY_FILE), &p.data)?;
+                return Ok(());
+            }
+        }
+        if t0.elapsed() > Duration::from_secs(120) {
+            bail!("deployable policy version {version}: no transfer in 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn run_tasks(
+    cfg: &continual::SequenceConfig,
+    g: &Graph,
+    out: &std::path::Path,
+    results: &transport::Publisher<Results>,
+    deployable: &BulkReceiver,
+    shutdown: &Shutdown,
+) -> Result<RunReport> {
     let t0 = Instant::now();
     let mut st = RunnerState::default();
     let n = cfg.tasks.len();
@@ -189,7 +236,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         if !r.ok {
             bail!("learner/switch_task {task}: {}", r.message);
         }
-        let tr = train(&g, task, cfg.budget(i), cfg.seed)?;
+        let tr = train(g, task, cfg.budget(i), cfg.seed)?;
         tracing::info!(task = %task, sps = format!("{:.0}", tr.steps_per_sec), online = tr.final_success_rate, "trained");
         let version = if cfg.method == Method::Rnd {
             let d = block(g.distill.call(
@@ -204,6 +251,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
             i as u32 + 1
         };
         g.wait_policy_version(task, version)?;
+        save_deployable(out, deployable, version)?;
         let mut row = Vec::with_capacity(n);
         for t in &cfg.tasks {
             g.switch_sim(t)?;
@@ -232,7 +280,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         );
         st.completed = i + 1;
         st.global_step = global_step;
-        let rep = write_results(&cfg, &out, None, &st, t0.elapsed().as_secs_f64())?;
+        let rep = write_results(cfg, out, None, &st, t0.elapsed().as_secs_f64())?;
         let _ = results.publish(Results {
             header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
             method: cfg.method.name().into(),

@@ -44,6 +44,13 @@ fn check_results_of(out: &Path, steps: u64) {
     assert_eq!(cfg["steps_per_task"], steps);
 }
 
+/// For a failure message: every error line (a node's reason is often far
+/// from the tail), then the tail.
+fn error_lines(err: &str) -> String {
+    let errors: Vec<&str> = err.lines().filter(|l| l.contains("rror") && !l.contains("rustdds")).take(20).collect();
+    format!("errors:\n{}\ntail:\n{}", errors.join("\n"), &err[err.len().saturating_sub(4000)..])
+}
+
 fn crl(sub: &str, out: &Path, domain: u16) -> std::process::Output {
     crl_with(sub, "tests/configs/valid-e2e-tiny.yaml", out, domain)
 }
@@ -96,15 +103,7 @@ fn graph_as_processes() {
     let out = dir.path().join("launch");
     let o = crl("launch", &out, 182);
     let err = String::from_utf8_lossy(&o.stderr);
-    // On a failure, every error line (a node's reason is often far from the tail) and the tail.
-    let errors: Vec<&str> = err.lines().filter(|l| l.contains("rror") && !l.contains("rustdds")).take(20).collect();
-    assert!(
-        o.status.success(),
-        "crl launch failed: {}\nerrors:\n{}\ntail:\n{}",
-        o.status,
-        errors.join("\n"),
-        &err[err.len().saturating_sub(4000)..]
-    );
+    assert!(o.status.success(), "crl launch failed: {}\n{}", o.status, error_lines(&err));
     check_results(&out);
 }
 
@@ -158,37 +157,60 @@ fn benchmarks_print_their_ratios() {
     assert!(out.contains("policy node  p50") && out.contains("ratio policy/echo"), "{out}");
 }
 
-/// The baselines run through the graph too (the learner node runs the
-/// in-process runner's method code on the driver): EWC's Fisher, ClonEx's
-/// exploration and cloning data, P&C's lateral column and compression; the
-/// policy node serves the learner (or P&C's knowledge base) with a head per task.
+/// The graph trains what `crl sequence` trains: the same config through the
+/// node graph (lockstep over DDS) and in-process gives the same success
+/// matrix and the same deployable policy, byte for byte (`policy.safetensors`,
+/// written by the coordinator from the policy node's weights topic). One
+/// rollout loop (`rl::rollout`) and one run-level RNG stream
+/// (`continual::runner::run_rng`, drawn at the same points) make it so.
+/// Covers the baselines, whose method step runs in the learner node: EWC's
+/// Fisher, ClonEx's exploration and cloning data, P&C's lateral column and
+/// compression (SAC), BC's cloning data and fine-tuning (PPO). R&D is not
+/// in it: the distiller node draws its minibatches from its own stream, the
+/// in-process runner from the run-level one (FIDELITY.md, "Graph and
+/// in-process").
 #[test]
-fn graph_runs_the_baselines() {
+fn graph_equals_in_process() {
     let _graph = one_graph();
     let dir = tempfile::tempdir().unwrap();
-    let base = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/configs/valid-e2e-tiny.yaml"))
-        .unwrap();
-    let extra = [
-        ("ewc", "ewc:\n  fisher_states: 300\n  fisher_batch: 20\n"),
-        ("clonex", "clonex:\n  states_per_task: 300\n  exploration_steps: 500\n"),
-        ("pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\n"),
+    let read = |f: &str| std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(f)).unwrap();
+    let (sac, ppo) = (read("tests/configs/valid-e2e-tiny.yaml"), read("tests/configs/valid-e2e-tiny-ppo.yaml"));
+    let ppo = ppo.replace("  data: sampled_rollouts\n", "");
+    let cases = [
+        (&sac, "ewc", "ewc:\n  fisher_states: 300\n  fisher_batch: 20\n"),
+        (&sac, "clonex", "clonex:\n  states_per_task: 300\n  exploration_steps: 500\n"),
+        (&sac, "pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\n"),
+        (&ppo, "bc", ""),
+        (&ppo, "finetune", ""),
     ];
-    for (k, (method, yaml)) in extra.iter().enumerate() {
+    for (k, (base, method, yaml)) in cases.iter().enumerate() {
         let cfg = dir.path().join(format!("{method}.yaml"));
-        let text = base
-            .replace("method: rnd", &format!("method: {method}"))
-            .replace("name: e2e-tiny", &format!("name: e2e-{method}"));
+        let text = base.replace("method: rnd", &format!("method: {method}")).replace("name: e2e-tiny", "name: e2e");
         std::fs::write(&cfg, format!("{text}{yaml}")).unwrap();
-        let out = dir.path().join(method);
+        let out = dir.path().join(format!("{method}-graph"));
         let o = crl_with("run", cfg.to_str().unwrap(), &out, 186 + k as u16);
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(o.status.success(), "crl run ({method}): {}\n{}", o.status, &err[err.len().saturating_sub(4000)..]);
-        let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("R.json")).unwrap()).unwrap();
+        assert!(o.status.success(), "crl run ({method}): {}\n{}", o.status, error_lines(&err));
+        let seq = dir.path().join(format!("{method}-seq"));
+        let s = Command::new(env!("CARGO_BIN_EXE_crl"))
+            .args(["sequence", cfg.to_str().unwrap(), "--out"])
+            .arg(&seq)
+            .output()
+            .unwrap();
+        assert!(s.status.success(), "crl sequence ({method}): {}", String::from_utf8_lossy(&s.stderr));
+        let json = |d: &Path, f: &str| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(d.join(f)).unwrap()).unwrap()
+        };
+        let (r, rs) = (json(&out, "R.json"), json(&seq, "R.json"));
         assert_eq!(r["completed"], 2, "{method}: {r}");
-        assert_eq!(r["R"].as_array().unwrap().len(), 2, "{method}: {r}");
-        let cfg: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
-        assert_eq!(cfg["method"], *method);
+        assert_eq!(json(&out, "config.json")["method"], *method);
+        assert_eq!((&r["R"], &r["online_final"]), (&rs["R"], &rs["online_final"]), "{method}: graph vs in-process");
+        let digest = |d: &Path| {
+            let b = std::fs::read(d.join("policy.safetensors")).unwrap();
+            assert!(rl::policy_from_safetensors(&b).is_ok(), "{method}: {} is a policy", d.display());
+            transport::bulk::hex(&transport::bulk::sha256(&b))
+        };
+        assert_eq!(digest(&out), digest(&seq), "{method}: the graph's deployable policy is the in-process one");
         assert!(err.contains("method step"), "{method}: {}", &err[err.len().saturating_sub(3000)..]);
         if *method == "clonex" {
             assert!(err.contains("clonex best-return exploration"), "{}", &err[err.len().saturating_sub(3000)..]);

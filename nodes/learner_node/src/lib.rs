@@ -27,6 +27,7 @@
 //! Parameters: `config` (path of the run's `config.json`, a
 //! `continual::SequenceConfig`).
 
+use std::cell::Cell;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -38,8 +39,7 @@ use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
 use crl_msgs::crl_msgs::srv::{
     Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
-use rand::SeedableRng;
-use rl::Transition;
+use rl::rollout::Flow;
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkSender, BulkSenderConfig, Client, Node, Publisher, RosArgs, Subscription};
 
@@ -133,13 +133,14 @@ struct DriverEnv<'a, 'b> {
     io: &'a Io<'b>,
     current: Option<Observation>,
     stats: &'a mut LearnerStats,
-    /// Time spent waiting for the driver (round trip + its env step).
-    wait: Duration,
+    /// Time spent waiting for the driver (round trip + its env step); a cell,
+    /// so the training loop's hook reads it while the loop holds the env.
+    wait: &'a Cell<Duration>,
 }
 
 impl<'a, 'b> DriverEnv<'a, 'b> {
-    fn new(io: &'a Io<'b>, stats: &'a mut LearnerStats) -> Self {
-        Self { io, current: None, stats, wait: Duration::ZERO }
+    fn new(io: &'a Io<'b>, stats: &'a mut LearnerStats, wait: &'a Cell<Duration>) -> Self {
+        Self { io, current: None, stats, wait }
     }
 }
 
@@ -161,7 +162,7 @@ impl rl::Env for DriverEnv<'_, '_> {
         let o = self.current.take().ok_or("step before reset")?;
         let t = Instant::now();
         let n = self.io.step(&o, action, self.stats)?;
-        self.wait += t.elapsed();
+        self.wait.set(self.wait.get() + t.elapsed());
         self.stats.steps += 1;
         let step = rl::Step {
             obs: obs_f32(&n),
@@ -184,6 +185,8 @@ struct LearnerState {
     m: MethodState,
     task: Option<usize>,
     stats: LearnerStats,
+    /// The run-level RNG stream ([`continual::runner::run_rng`]).
+    rng: rand_chacha::ChaCha8Rng,
 }
 
 /// Runs the node until `shutdown`.
@@ -218,6 +221,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
         cfg: cfg.clone(),
         task: None,
         stats: LearnerStats::default(),
+        rng: continual::runner::run_rng(&cfg),
     });
     tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, "learner ready");
     std::thread::scope(|s| {
@@ -345,15 +349,18 @@ fn train_task(
     let budget = if req.budget_steps > 0 { req.budget_steps } else { g.cfg.steps_per_task };
     let cfg = g.cfg.clone();
     let max_steps = metaworld::MAX_PATH_LENGTH;
-    let err = |e: rl::EnvError| anyhow::anyhow!("{e}");
     io.engage(true)?;
-    let mut env = DriverEnv::new(io, &mut g.stats);
+    let env_wait = Cell::new(Duration::ZERO);
+    let mut env = DriverEnv::new(io, &mut g.stats, &env_wait);
     let m = &mut g.m;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ (i as u64 + 77));
+    // The in-process runner's run-level stream, drawn at the same points
+    // (ClonEx's exploration, reset seeds, the method's step), so a graph run
+    // and `crl sequence` of one config train the same learner.
+    let rng = &mut g.rng;
     // ClonEx's exploration steps count in the task's budget (the official code).
     let task_start = m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
     if cfg.method == Method::Clonex {
-        let x = m.explore_best_head(i, &mut env, &mut rng)?;
+        let x = m.explore_best_head(i, &mut env, rng)?;
         tracing::info!(task = %req.task, exploration = %x, "clonex exploration");
     }
     let t0 = Instant::now();
@@ -368,53 +375,23 @@ fn train_task(
             }
             None => &mut env,
         };
-        let start = task_start;
-        let mut obs = e.reset(0).map_err(err)?;
-        let (mut ret, mut recent) = (0.0f64, Vec::<bool>::new());
-        let mut success = false;
         let mut next_progress = 1000u64;
-        let mut wait = Duration::ZERO;
-        loop {
-            let steps = learner.agent_ref().env_steps() - start;
-            if steps >= budget {
-                break;
-            }
+        let mut canceled = None;
+        let mut lp = rl::rollout::TrainLoop::default();
+        let mut seeds = rl::rollout::ResetSeeds::Rng(&mut *rng);
+        lp.run(e, learner.agent(), task_start + budget, &mut seeds, &mut |_, _, r| -> Result<Flow> {
+            let steps = r.env_steps - task_start;
             if steps % 100 == 0 && active.cancel_requested() {
-                tracing::info!(task = %req.task, steps, "train_task canceled");
-                let message = format!("canceled after {steps} of {budget} steps");
-                return Ok((TrainTask_Result { ok: false, message, steps, ..Default::default() }, true));
-            }
-            let agent = learner.agent();
-            let a = agent.act(&obs)?;
-            let t = Instant::now();
-            let st = e.step(&a).map_err(err)?;
-            wait += t.elapsed();
-            agent.observe(&Transition {
-                obs: &obs,
-                action: &a,
-                reward: st.reward,
-                next_obs: &st.obs,
-                terminated: st.terminated,
-                truncated: st.truncated,
-            })?;
-            ret += f64::from(st.reward);
-            success |= st.success;
-            let steps = steps + 1;
-            if st.truncated || st.terminated {
-                recent.push(success);
-                if recent.len() > 20 {
-                    recent.remove(0);
-                }
-                (ret, success) = (0.0, false);
-                obs = e.reset(0).map_err(err)?;
-            } else {
-                obs = st.obs;
+                canceled = Some(steps);
+                return Ok(Flow::Stop);
             }
             if steps >= next_progress {
                 next_progress += 1000;
                 let elapsed = t0.elapsed();
                 let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
-                let sr = recent.iter().filter(|s| **s).count() as f64 / recent.len().max(1) as f64;
+                let sr = r.window.rate();
+                let ret = r.running_return;
+                let wait = env_wait.get();
                 let _ = active.publish_feedback(TrainTask_Feedback {
                     steps,
                     steps_per_sec: sps,
@@ -437,7 +414,14 @@ fn train_task(
                     tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
                 }
             }
+            Ok(Flow::Continue)
+        })?;
+        if let Some(steps) = canceled {
+            tracing::info!(task = %req.task, steps, "train_task canceled");
+            let message = format!("canceled after {steps} of {budget} steps");
+            return Ok((TrainTask_Result { ok: false, message, steps, ..Default::default() }, true));
         }
+        let wait = env_wait.get();
         let train_secs = t0.elapsed().as_secs_f64();
         let sps = budget as f64 / train_secs.max(1e-9);
         let w = wait.as_secs_f64();
@@ -465,7 +449,7 @@ fn train_task(
         // of the online policy through the driver, as `distill.data` says).
         let n =
             if i == 0 { cfg.distill.expert_states_per_task.min(cfg.distill.data_size) } else { cfg.distill.data_size };
-        let states = m.task_states(&mut env, n, cfg.distill.data, max_steps, &mut rng)?;
+        let states = m.task_states(&mut env, n, cfg.distill.data, max_steps, rng)?;
         io.engage(false)?;
         let learner = m.learner.as_mut().context("no learner")?;
         let head = learner.head();
@@ -481,7 +465,7 @@ fn train_task(
     } else {
         // The method's end-of-task step (EWC's Fisher, BC data, P&C's
         // compression), then the deployable policy, one head per task.
-        let finish = m.finish_task(i, &mut env, max_steps, &mut rng)?;
+        let finish = m.finish_task(i, &mut env, max_steps, rng)?;
         io.engage(false)?;
         tracing::info!(task = %req.task, method = cfg.method.name(), %finish, "method step");
         let bytes = m.with_deployable(|p| p.to_safetensors())??;
