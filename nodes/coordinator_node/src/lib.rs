@@ -140,10 +140,14 @@ fn train(g: &Graph, task: &str, budget_steps: u64, seed: u64) -> Result<TrainTas
     Ok(r.result)
 }
 
+/// The node's parameters (anything else is refused at start; `crl` checks a
+/// launch file's `nodes` section against them before starting anything).
+pub const PARAMS: &[&str] = &["config", "out", transport::node::SERVICE_MAPPING_PARAM];
+
 /// Runs the sequence once; returns the report (the node then exits).
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     let mut node = Node::new("coordinator", args, None)?;
-    node.params().check_known(&["config", "out", transport::node::SERVICE_MAPPING_PARAM])?;
+    node.params().check_known(PARAMS)?;
     let cfg = {
         let path = node.params().require_string("config")?;
         continual::SequenceConfig::load_json(std::path::Path::new(&path))

@@ -138,7 +138,7 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
                 _ => {
                     let mcap = out.with_extension("mcap");
                     let record = (*v == "graph+recorder").then_some(mcap.as_path());
-                    let nodes = graph_cmd::plan_config(&cfg, &out, record)?;
+                    let nodes = graph_cmd::plan_config(&cfg, &out, record, None)?;
                     let sd = Shutdown::new();
                     // Ctrl-C stops the graph too.
                     let stop = &shutdown;

@@ -40,20 +40,27 @@ pub struct GraphArgs {
     record: Option<PathBuf>,
 }
 
-/// One node of the graph: its name and ROS arguments.
+/// One node of the graph: its executable, parameters and the rest of its
+/// ROS arguments (name, namespace, remappings a launch file declared).
 #[derive(Debug, Clone)]
 pub struct NodeSpec {
     pub name: &'static str,
     pub params: Vec<(String, String)>,
+    pub extra: Vec<String>,
 }
 
 impl NodeSpec {
+    fn new(name: &'static str, params: Vec<(String, String)>) -> Self {
+        Self { name, params, extra: Vec::new() }
+    }
+
     fn ros_args(&self) -> Vec<String> {
         let mut v = vec!["--ros-args".to_string()];
         for (k, val) in &self.params {
             v.push("-p".into());
             v.push(format!("{k}:={val}"));
         }
+        v.extend(self.extra.iter().cloned());
         v
     }
 }
@@ -68,15 +75,23 @@ pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<No
         cfg.steps_per_task = s;
     }
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&lc.out));
-    let nodes = plan_config(&cfg, &out, a.record.as_deref()).with_context(|| path.display().to_string())?;
+    let nodes = plan_config(&cfg, &out, a.record.as_deref(), lc.nodes.as_deref())
+        .with_context(|| path.display().to_string())?;
     Ok((cfg, out, nodes))
 }
 
 /// The node list for a resolved config; writes `<out>/config.json`.
+///
+/// `declared`: the launch file's `nodes` section. Absent, the default graph:
+/// sim, learner, distiller (R&D only), policy, recorder (with `record`),
+/// coordinator. Each node gets the launcher's parameters (the config, the
+/// results directory, the policy node's weights topic, the sim's first task
+/// and seed), then what the declaration sets over them.
 pub fn plan_config(
     cfg: &continual::SequenceConfig,
     out: &std::path::Path,
     record: Option<&std::path::Path>,
+    declared: Option<&[launch_config::DeclaredNode]>,
 ) -> Result<Vec<NodeSpec>> {
     if cfg.shared_head {
         bail!("shared_head: the policy node serves one head per task; run shared-head configs with `crl sequence`");
@@ -86,24 +101,49 @@ pub fn plan_config(
     std::fs::write(&cfg_path, serde_json::to_string_pretty(cfg)?)?;
     let c = cfg_path.display().to_string();
     let p = |k: &str, v: &str| (k.to_string(), v.to_string());
-    let mut nodes = vec![
-        NodeSpec { name: "sim_node", params: vec![p("task", &cfg.tasks[0]), p("seed", &cfg.seed.to_string())] },
-        NodeSpec { name: "learner_node", params: vec![p("config", &c)] },
-    ];
     let weights_topic = if cfg.method == continual::Method::Rnd {
-        nodes.push(NodeSpec { name: "distiller_node", params: vec![p("config", &c)] });
         transport::names::DISTILLER_OFFLINE_ACTOR
     } else {
         transport::names::LEARNER_ONLINE_ACTOR
     };
-    nodes.push(NodeSpec { name: "policy_node", params: vec![p("weights_topic", weights_topic)] });
-    if let Some(r) = record {
-        nodes.push(NodeSpec { name: "recorder_node", params: vec![p("output", &r.display().to_string())] });
+    let launcher_params = |exec: &str| -> Vec<(String, String)> {
+        match exec {
+            "sim_node" => vec![p("task", &cfg.tasks[0]), p("seed", &cfg.seed.to_string())],
+            "learner_node" | "distiller_node" => vec![p("config", &c)],
+            "policy_node" => vec![p("weights_topic", weights_topic)],
+            "recorder_node" => record.map(|r| vec![p("output", &r.display().to_string())]).unwrap_or_default(),
+            "coordinator_node" => vec![p("config", &c), p("out", &out.display().to_string())],
+            _ => Vec::new(),
+        }
+    };
+    let mut default_graph = vec!["sim_node", "learner_node"];
+    if cfg.method == continual::Method::Rnd {
+        default_graph.push("distiller_node");
     }
-    nodes.push(NodeSpec {
-        name: "coordinator_node",
-        params: vec![p("config", &c), p("out", &out.display().to_string())],
-    });
+    default_graph.push("policy_node");
+    let Some(declared) = declared else {
+        if record.is_some() {
+            default_graph.push("recorder_node");
+        }
+        default_graph.push("coordinator_node");
+        return Ok(default_graph.into_iter().map(|n| NodeSpec::new(n, launcher_params(n))).collect());
+    };
+    let mut nodes: Vec<NodeSpec> = declared
+        .iter()
+        .map(|d| {
+            let mut params = launcher_params(d.exec);
+            params.retain(|(k, _)| !d.params.iter().any(|(dk, _)| dk == k));
+            params.extend(d.params.iter().cloned());
+            NodeSpec { name: d.exec, params, extra: d.remap_args() }
+        })
+        .collect();
+    if record.is_some() && !nodes.iter().any(|n| n.name == "recorder_node") {
+        let at = nodes.iter().position(|n| n.name == "coordinator_node").unwrap_or(nodes.len());
+        nodes.insert(at, NodeSpec::new("recorder_node", launcher_params("recorder_node")));
+    }
+    for n in default_graph.iter().filter(|n| !nodes.iter().any(|d| d.name == **n)) {
+        tracing::info!(node = n, "not declared in the launch file: expected to run elsewhere on the DDS domain");
+    }
     Ok(nodes)
 }
 

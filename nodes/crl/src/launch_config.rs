@@ -59,6 +59,161 @@ pub struct RawLaunchConfig {
     pub clonex: Option<continual::ClonexConfig>,
     #[serde(default)]
     pub pandc: Option<continual::PandcConfig>,
+    /// The graph's nodes, in ROS 2 launch-YAML shape (`- node: {pkg, exec,
+    /// name, namespace, param, remap}`); absent: the default graph
+    /// ([`crate::graph_cmd::plan_config`]).
+    #[serde(default)]
+    pub nodes: Option<Vec<LaunchEntry>>,
+}
+
+/// One entry of the `nodes` section.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchEntry {
+    pub node: NodeDecl,
+}
+
+/// A node as a ROS 2 launch file declares it.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NodeDecl {
+    /// The package: `crl` (its `crl node EXEC` runs every node).
+    pub pkg: String,
+    /// The executable: a node of the graph (`sim_node` or its short name `sim`).
+    pub exec: String,
+    /// Node name (`-r __node:=`); default: the node's own.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Namespace (`-r __ns:=`); default `/crl`.
+    #[serde(default)]
+    pub namespace: Option<String>,
+    /// Parameters (`-p name:=value`); `config` and `out` are the launcher's.
+    #[serde(default)]
+    pub param: Vec<ParamDecl>,
+    /// Remappings (`-r from:=to`).
+    #[serde(default)]
+    pub remap: Vec<RemapDecl>,
+}
+
+/// `- name: N\n  value: V` of a node's `param` list.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ParamDecl {
+    pub name: String,
+    pub value: serde_yaml::Value,
+}
+
+/// `- from: A\n  to: B` of a node's `remap` list.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RemapDecl {
+    pub from: String,
+    pub to: String,
+}
+
+/// Parameters the launcher sets itself (the resolved config, the results directory).
+pub const LAUNCHER_PARAMS: [&str; 2] = ["config", "out"];
+
+/// A declared node, checked: its executable, and its ROS arguments less the
+/// launcher's parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeclaredNode {
+    pub exec: &'static str,
+    pub name: Option<String>,
+    pub namespace: Option<String>,
+    /// `(name, value as YAML text)`.
+    pub params: Vec<(String, String)>,
+    pub remaps: Vec<(String, String)>,
+}
+
+impl DeclaredNode {
+    /// The `-r` arguments: node name, namespace, remappings.
+    pub fn remap_args(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        for (flag, val) in [("__node", &self.name), ("__ns", &self.namespace)] {
+            if let Some(x) = val {
+                v.extend(["-r".to_string(), format!("{flag}:={x}")]);
+            }
+        }
+        for (from, to) in &self.remaps {
+            v.extend(["-r".to_string(), format!("{from}:={to}")]);
+        }
+        v
+    }
+}
+
+/// The parameters node `exec` accepts.
+fn node_params(exec: &str) -> &'static [&'static str] {
+    match exec {
+        "sim_node" => sim_node::PARAMS,
+        "learner_node" => learner_node::PARAMS,
+        "distiller_node" => distiller_node::PARAMS,
+        "policy_node" => policy_node::PARAMS,
+        "recorder_node" => recorder_node::PARAMS,
+        "coordinator_node" => coordinator_node::PARAMS,
+        _ => &[],
+    }
+}
+
+/// Checks a `nodes` section: known executables and parameters, ROS names
+/// that resolve, one node per fully qualified name, exactly one
+/// coordinator, a distiller only for R&D. Nodes left out (a real arm for
+/// `sim_node`, a learner on another host) are expected elsewhere on the domain.
+fn validate_nodes(entries: &[LaunchEntry], method: &str) -> Result<Vec<DeclaredNode>> {
+    let mut out: Vec<DeclaredNode> = Vec::new();
+    let mut names = std::collections::BTreeSet::new();
+    for (i, LaunchEntry { node: d }) in entries.iter().enumerate() {
+        let at = format!("nodes[{i}]");
+        if d.pkg != "crl" {
+            bail!("{at}.pkg: unknown package {:?}; the graph's nodes are in package crl", d.pkg);
+        }
+        let exec = crate::graph_cmd::node_name(&d.exec).map_err(|e| anyhow::anyhow!("{at}.exec: {e}"))?;
+        let known = node_params(exec);
+        let mut params = Vec::new();
+        for (k, p) in d.param.iter().enumerate() {
+            if LAUNCHER_PARAMS.contains(&p.name.as_str()) {
+                bail!("{at}.param[{k}]: {} is set by the launcher (the resolved config and results directory)", p.name);
+            }
+            if !known.contains(&p.name.as_str()) {
+                bail!("{at}.param[{k}]: {exec} has no parameter {:?}; it has {}", p.name, known.join(", "));
+            }
+            let text = serde_yaml::to_string(&p.value)?.trim_end().to_string();
+            params.push((p.name.clone(), text));
+        }
+        let decl = DeclaredNode {
+            exec,
+            name: d.name.clone(),
+            namespace: d.namespace.clone(),
+            params,
+            remaps: d.remap.iter().map(|r| (r.from.clone(), r.to.clone())).collect(),
+        };
+        let mut args = vec!["--ros-args".to_string()];
+        args.extend(decl.remap_args());
+        for (k, v) in &decl.params {
+            args.extend(["-p".to_string(), format!("{k}:={v}")]);
+        }
+        let parsed = transport::RosArgs::parse(args).map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
+        let default_name = exec.trim_end_matches("_node");
+        let resolver = transport::names::Resolver::new(
+            parsed.namespace.as_deref().unwrap_or(transport::names::NAMESPACE),
+            parsed.node_name.as_deref().unwrap_or(default_name),
+            &parsed.remaps,
+        )
+        .map_err(|e| anyhow::anyhow!("{at}: {e}"))?;
+        let fqn = resolver.fully_qualified_node_name();
+        if !names.insert(fqn.clone()) {
+            bail!("{at}: a second node named {fqn}");
+        }
+        if exec == "distiller_node" && method != "rnd" {
+            bail!("{at}.exec: distiller_node serves R&D only (method is {method})");
+        }
+        out.push(decl);
+    }
+    let coordinators = out.iter().filter(|d| d.exec == "coordinator_node").count();
+    if coordinators != 1 {
+        bail!("nodes: exactly one coordinator_node is needed (the run ends when it finishes), found {coordinators}");
+    }
+    Ok(out)
 }
 
 fn default_eval_episodes() -> usize {
@@ -79,6 +234,8 @@ pub struct LaunchConfig {
     pub out: String,
     /// The continual runner's config resolved from this file.
     pub sequence: continual::SequenceConfig,
+    /// The declared graph (`None`: the default graph).
+    pub nodes: Option<Vec<DeclaredNode>>,
 }
 
 fn one_of(field: &str, value: &str, allowed: &[&str]) -> Result<()> {
@@ -166,7 +323,9 @@ impl RawLaunchConfig {
             sequence.pandc = c;
         }
         sequence.validate(&continual::MetaWorldTasks).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let nodes = self.nodes.as_deref().map(|n| validate_nodes(n, &self.method)).transpose()?;
         Ok(LaunchConfig {
+            nodes,
             sequence,
             name: self.name,
             tasks,
@@ -231,5 +390,85 @@ mod tests {
             assert_eq!(c.sequence.ppo, d.ppo, "{f}: ppo");
             assert_eq!(c.sequence.sac, d.sac, "{f}: sac");
         }
+    }
+
+    const BASE: &str = "name: n\ntasks: [reach, push]\nmethod: rnd\nalgo: sac\nsteps_per_task: 10\n";
+
+    fn with_nodes(method: &str, nodes: &str) -> Result<LaunchConfig> {
+        let text = format!("{}nodes:\n{nodes}", BASE.replace("method: rnd", &format!("method: {method}")));
+        let raw: RawLaunchConfig = serde_yaml::from_str(&text)?;
+        raw.validate()
+    }
+
+    const GRAPH: &str = "  - node: {pkg: crl, exec: sim_node, param: [{name: seed, value: 7}]}\n  - node: {pkg: crl, exec: learner}\n  - node:\n      pkg: crl\n      exec: policy_node\n      name: policy_a\n      remap: [{from: policy/act, to: act}]\n  - node: {pkg: crl, exec: coordinator_node}\n";
+
+    /// A `nodes` section in ROS 2 launch-YAML shape resolves to the nodes'
+    /// ROS arguments; the launcher's parameters are added by the graph planner.
+    #[test]
+    fn a_nodes_section_declares_the_graph() {
+        let c = with_nodes("finetune", GRAPH).unwrap();
+        let n = c.nodes.unwrap();
+        assert_eq!(
+            n.iter().map(|d| d.exec).collect::<Vec<_>>(),
+            ["sim_node", "learner_node", "policy_node", "coordinator_node"]
+        );
+        assert_eq!(n[0].params, vec![("seed".to_string(), "7".to_string())]);
+        assert_eq!(n[2].remap_args(), ["-r", "__node:=policy_a", "-r", "policy/act:=act"]);
+        let dir = tempfile::tempdir().unwrap();
+        let specs = crate::graph_cmd::plan_config(&c.sequence, dir.path(), None, Some(&n)).unwrap();
+        let sim = &specs[0];
+        assert!(
+            sim.params.contains(&("seed".into(), "7".into()))
+                && sim.params.iter().filter(|(k, _)| k == "seed").count() == 1
+        );
+        assert!(sim.params.contains(&("task".into(), "reach".into())), "{:?}", sim.params);
+        let coord = specs.iter().find(|s| s.name == "coordinator_node").unwrap();
+        assert!(coord.params.iter().any(|(k, _)| k == "config") && coord.params.iter().any(|(k, _)| k == "out"));
+        // With --record, a recorder joins before the coordinator.
+        let specs =
+            crate::graph_cmd::plan_config(&c.sequence, dir.path(), Some(Path::new("x.mcap")), Some(&n)).unwrap();
+        assert_eq!(specs[specs.len() - 2].name, "recorder_node");
+        // Without a section: today's graph.
+        let d = crate::graph_cmd::plan_config(&c.sequence, dir.path(), None, None).unwrap();
+        assert_eq!(
+            d.iter().map(|s| s.name).collect::<Vec<_>>(),
+            ["sim_node", "learner_node", "policy_node", "coordinator_node"]
+        );
+    }
+
+    #[test]
+    fn a_bad_nodes_section_is_refused_naming_the_entry() {
+        let bad = [
+            ("  - node: {pkg: crl, exec: planner}\n", "nodes[0].exec: unknown node \"planner\""),
+            ("  - node: {pkg: nav2, exec: sim_node}\n", "nodes[0].pkg: unknown package \"nav2\""),
+            (
+                "  - node: {pkg: crl, exec: sim, param: [{name: speed, value: 2}]}\n",
+                "nodes[0].param[0]: sim_node has no parameter \"speed\"",
+            ),
+            (
+                "  - node: {pkg: crl, exec: learner, param: [{name: config, value: x}]}\n",
+                "nodes[0].param[0]: config is set by the launcher",
+            ),
+            ("  - node: {pkg: crl, exec: sim}\n", "exactly one coordinator_node"),
+            (
+                "  - node: {pkg: crl, exec: coordinator}\n  - node: {pkg: crl, exec: coordinator}\n",
+                "nodes[1]: a second node named /crl/coordinator",
+            ),
+            (
+                "  - node: {pkg: crl, exec: sim, namespace: 'bad ns'}\n  - node: {pkg: crl, exec: coordinator}\n",
+                "nodes[0]",
+            ),
+            ("  - node: {pkg: crl, exec: sim, colour: red}\n", "unknown field `colour`"),
+        ];
+        for (nodes, want) in bad {
+            let e = format!("{:#}", with_nodes("rnd", nodes).unwrap_err());
+            assert!(e.contains(want), "{nodes}: {e}");
+        }
+        let e = format!(
+            "{:#}",
+            with_nodes("finetune", "  - node: {pkg: crl, exec: distiller}\n  - node: {pkg: crl, exec: coordinator}\n")
+                .unwrap_err()
+        );
+        assert!(e.contains("nodes[0].exec: distiller_node serves R&D only"), "{e}");
     }
 }

@@ -96,12 +96,15 @@ fn graph_runs_ppo() {
     assert!(err.contains("distilled"), "{}", &err[err.len().saturating_sub(3000)..]);
 }
 
+/// `crl launch`: the graph as supervised processes, as the launch file's
+/// `nodes` section declares it.
 #[test]
 fn graph_as_processes() {
     let _graph = one_graph();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("launch");
-    let o = crl("launch", &out, 182);
+    // The graph as the launch file declares it (`nodes`), the policy node renamed.
+    let o = crl_with("launch", "tests/configs/valid-e2e-tiny-nodes.yaml", &out, 182);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "crl launch failed: {}\n{}", o.status, error_lines(&err));
     check_results(&out);

@@ -39,10 +39,14 @@ fn parse_data(p: &Payload) -> Result<DistillSet> {
     DistillSet::from_bytes(&p.data, metaworld::OBS_DIM, metaworld::ACT_DIM).context("distill data")
 }
 
+/// The node's parameters (anything else is refused at start; `crl` checks a
+/// launch file's `nodes` section against them before starting anything).
+pub const PARAMS: &[&str] = &["config", "wait_secs", transport::node::SERVICE_MAPPING_PARAM];
+
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
     let mut node = Node::new("distiller", args, None)?;
-    node.params().check_known(&["config", "wait_secs", transport::node::SERVICE_MAPPING_PARAM])?;
+    node.params().check_known(PARAMS)?;
     let cfg: SequenceConfig = {
         let path = node.params().require_string("config")?;
         continual::SequenceConfig::load_json(std::path::Path::new(&path))

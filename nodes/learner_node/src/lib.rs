@@ -189,10 +189,14 @@ struct LearnerState {
     rng: rand_chacha::ChaCha8Rng,
 }
 
+/// The node's parameters (anything else is refused at start; `crl` checks a
+/// launch file's `nodes` section against them before starting anything).
+pub const PARAMS: &[&str] = &["config", transport::node::SERVICE_MAPPING_PARAM];
+
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     let mut node = Node::new("learner", args, None)?;
-    node.params().check_known(&["config", transport::node::SERVICE_MAPPING_PARAM])?;
+    node.params().check_known(PARAMS)?;
     let cfg = load_config(&node)?;
     if cfg.shared_head {
         bail!(

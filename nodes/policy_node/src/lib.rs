@@ -128,11 +128,16 @@ pub fn load_offline(bytes: &[u8], metadata: &str, obs_dim: usize) -> Result<(Box
     Ok((actor, meta))
 }
 
+/// The node's parameters (anything else is refused at start; `crl` checks a
+/// launch file's `nodes` section against them before starting anything).
+pub const PARAMS: &[&str] =
+    &["policy", "weights", "tasks", "obs_dim", "weights_topic", transport::node::SERVICE_MAPPING_PARAM];
+
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
     let mut node = Node::new("policy", args, None)?;
     let p = node.params().clone();
-    p.check_known(&["policy", "weights", "tasks", "obs_dim", "weights_topic", transport::node::SERVICE_MAPPING_PARAM])?;
+    p.check_known(PARAMS)?;
     let weights_topic = p.string("weights_topic", names::DISTILLER_OFFLINE_ACTOR)?;
     let kind = p.string("policy", "offline")?;
     let obs_dim = p.u64("obs_dim", metaworld::OBS_DIM as u64)? as usize;

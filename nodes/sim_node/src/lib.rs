@@ -138,11 +138,15 @@ impl Pubs {
     }
 }
 
+/// The node's parameters (anything else is refused at start; `crl` checks a
+/// launch file's `nodes` section against them before starting anything).
+pub const PARAMS: &[&str] = &["task", "seed", transport::node::SERVICE_MAPPING_PARAM];
+
 /// Runs the node until `shutdown`; returns its counters.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
     let mut node = Node::new("sim", args, None)?;
     let p = node.params().clone();
-    p.check_known(&["task", "seed", transport::node::SERVICE_MAPPING_PARAM])?;
+    p.check_known(PARAMS)?;
     let task = p.string("task", "reach")?;
     let seed = p.u64("seed", 0)?;
     let (env, goal) = Sim::make(&task, &[], seed).with_context(|| format!("parameter task: {task}"))?;
