@@ -255,6 +255,7 @@ pub struct Ppo {
     t_init: Tape,
     d_mean: Vec<f32>,
     d_aux: Vec<f32>,
+    d_v: Vec<f32>,
     /// Extra policy loss term of a continual-learning method (EWC, BC, ...),
     /// added at every policy step before gradient clipping; not checkpointed.
     pub regularizer: Option<Box<dyn PolicyRegularizer>>,
@@ -301,6 +302,7 @@ impl Ppo {
             t_init: Tape::default(),
             d_mean: Vec::new(),
             d_aux: Vec::new(),
+            d_v: Vec::new(),
             regularizer: None,
             reg_view: None,
             cfg,
@@ -479,6 +481,73 @@ impl Ppo {
         (st, infer)
     }
 
+    /// The value step's loss on one minibatch (`value_loss` of the value
+    /// network on `obs` against `ret`, plus InFeR's term on the value
+    /// network) and its gradient, written (not added) into the value
+    /// gradient buffer. Returns (the value loss as logged, the InFeR loss);
+    /// under `ValueLoss::Mse` the gradient is that of `vf_coef` times the
+    /// logged loss.
+    fn value_loss_grad(&mut self, obs: &[f32], ret: &[f32]) -> (f32, f32) {
+        let b = ret.len();
+        let nv = self.n_value_net();
+        let inv_b = 1.0 / b as f32;
+        self.v_net.forward(&self.v[..nv], obs, b, 0, &mut self.tv);
+        let infer = self.infer_term(false, obs, b);
+        let mut d_v = std::mem::take(&mut self.d_v);
+        resize(&mut d_v, b);
+        self.g_v.fill(0.0);
+        let mut vl = 0.0f32;
+        match self.cfg.value_loss {
+            ValueLoss::Mse => {
+                for r in 0..b {
+                    let e = self.tv.out[r] - ret[r];
+                    vl += 0.5 * e * e * inv_b;
+                    d_v[r] = self.cfg.vf_coef * e * inv_b;
+                }
+            }
+            ValueLoss::GaussianNll => {
+                let log_sigma = self.v[nv];
+                let inv_sigma = crate::math::exp(-log_sigma);
+                let mut d_ls = 0.0f32;
+                for r in 0..b {
+                    let z = (ret[r] - self.tv.out[r]) * inv_sigma;
+                    vl += (0.5 * z * z + log_sigma + HALF_LN_2PI) * inv_b;
+                    d_v[r] = -z * inv_sigma * inv_b;
+                    d_ls += (1.0 - z * z) * inv_b;
+                }
+                self.g_v[nv] = d_ls;
+            }
+        }
+        let d_aux = infer_on(&self.infer_init, &self.v_net).then_some(self.d_aux.as_slice());
+        self.v_net.backward(&self.v[..nv], &mut self.tv, &d_v, d_aux, Some(&mut self.g_v[..nv]), None);
+        self.d_v = d_v;
+        (vl, infer)
+    }
+
+    /// The objective the value step descends on `obs` and targets `ret`
+    /// (`vf_coef` times the 0.5 MSE, or the Gaussian NLL; plus InFeR) and its
+    /// gradient over the value parameters (used by tests and tools).
+    pub fn value_loss_and_grad(&mut self, obs: &[f32], ret: &[f32]) -> (f32, &[f32]) {
+        let (vl, infer) = self.value_loss_grad(obs, ret);
+        let w = if self.cfg.value_loss == ValueLoss::Mse { self.cfg.vf_coef } else { 1.0 };
+        (w * vl + infer, &self.g_v)
+    }
+
+    /// The policy step's loss on one minibatch before the method's
+    /// regulariser: [`Ppo::surrogate_loss_grad`] plus InFeR's term on the
+    /// policy network; the gradient goes to [`Ppo::policy_grads`]. Returns
+    /// the surrogate's stats and the InFeR loss (used by tests and tools).
+    pub fn policy_step_loss_grad(
+        &mut self,
+        obs: &[f32],
+        actions: &[f32],
+        logp_old: &[f32],
+        adv: &mut [f32],
+        head: usize,
+    ) -> (SurrogateStats, f32) {
+        self.policy_loss_grad(obs, actions, logp_old, adv, head, true)
+    }
+
     /// InFeR on the last forward of the policy (`policy`) or the value
     /// network on `obs`: the MSE of its InFeR outputs to `infer_scale` times
     /// the initial network's (vpg.py l.472-475, 504-507, 530-533), weighted
@@ -512,8 +581,6 @@ impl Ppo {
         let mut idx: Vec<usize> = (0..n).collect();
         let (mut obs, mut act, mut lp_old, mut adv, mut ret) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut d_v = Vec::new();
-        let nv = self.n_value_net();
         let head = self.task;
         let (mut sum_pg, mut sum_v, mut sum_kl, mut sum_clip) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut count_pi, mut count_v, mut samples) = (0usize, 0usize, 0usize);
@@ -562,43 +629,14 @@ impl Ppo {
         for _ in 0..self.cfg.epochs {
             idx.shuffle(&mut self.rng);
             for chunk in idx.chunks(self.cfg.minibatch_size) {
-                let b = chunk.len();
                 obs.clear();
                 ret.clear();
                 for &i in chunk {
                     obs.extend_from_slice(&self.rollout.obs[i * o..(i + 1) * o]);
                     ret.push(ret_all[i]);
                 }
-                let inv_b = 1.0 / b as f32;
-                self.v_net.forward(&self.v[..nv], &obs, b, 0, &mut self.tv);
-                let infer = self.infer_term(false, &obs, b);
+                let (vl, infer) = self.value_loss_grad(&obs, &ret);
                 sum_infer += infer as f64;
-                resize(&mut d_v, b);
-                self.g_v.fill(0.0);
-                let mut vl = 0.0f32;
-                match self.cfg.value_loss {
-                    ValueLoss::Mse => {
-                        for r in 0..b {
-                            let e = self.tv.out[r] - ret[r];
-                            vl += 0.5 * e * e * inv_b;
-                            d_v[r] = self.cfg.vf_coef * e * inv_b;
-                        }
-                    }
-                    ValueLoss::GaussianNll => {
-                        let log_sigma = self.v[nv];
-                        let inv_sigma = crate::math::exp(-log_sigma);
-                        let mut d_ls = 0.0f32;
-                        for r in 0..b {
-                            let z = (ret[r] - self.tv.out[r]) * inv_sigma;
-                            vl += (0.5 * z * z + log_sigma + HALF_LN_2PI) * inv_b;
-                            d_v[r] = -z * inv_sigma * inv_b;
-                            d_ls += (1.0 - z * z) * inv_b;
-                        }
-                        self.g_v[nv] = d_ls;
-                    }
-                }
-                let d_aux = infer_on(&self.infer_init, &self.v_net).then_some(self.d_aux.as_slice());
-                self.v_net.backward(&self.v[..nv], &mut self.tv, &d_v, d_aux, Some(&mut self.g_v[..nv]), None);
                 if let Some(mg) = self.cfg.max_grad_norm {
                     clip_grad_norm(&mut self.g_v, mg);
                 }

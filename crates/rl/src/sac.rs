@@ -316,14 +316,44 @@ impl Sac {
         let l = Loaded::parse(tensors)?;
         let a = self.actor.net.specs().to_vec();
         let q = self.qnet.specs().to_vec();
+        l.fill(&mut self.load_groups(&a, &q, false), false)
+    }
+
+    /// The tensor groups a state file is loaded into, as (prefix, specs,
+    /// destination): the five networks (actor, both critics, both target
+    /// critics), then with `everything` the optimiser moments and InFeR's
+    /// frozen initial networks. One list for [`Sac::load_networks`] and
+    /// [`Agent::load_state`]; `Loaded::fill` checks every group before it
+    /// writes any. `a` and `q` are the actor's and the critics' specs.
+    fn load_groups<'a>(
+        &'a mut self,
+        a: &'a [ParamSpec],
+        q: &'a [ParamSpec],
+        everything: bool,
+    ) -> Vec<(&'static str, &'a [ParamSpec], &'a mut [f32])> {
         let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
-            ("actor", &a, &mut self.actor.params),
-            ("qf1", &q, &mut self.q1),
-            ("qf2", &q, &mut self.q2),
-            ("qf1_target", &q, &mut self.q1_targ),
-            ("qf2_target", &q, &mut self.q2_targ),
+            ("actor", a, &mut self.actor.params),
+            ("qf1", q, &mut self.q1),
+            ("qf2", q, &mut self.q2),
+            ("qf1_target", q, &mut self.q1_targ),
+            ("qf2_target", q, &mut self.q2_targ),
         ];
-        l.fill(&mut groups, false)
+        if everything {
+            groups.extend([
+                ("opt.actor.m", a, self.actor_opt.m.as_mut_slice()),
+                ("opt.actor.v", a, &mut self.actor_opt.v),
+                ("opt.qf1.m", q, &mut self.q1_opt.m),
+                ("opt.qf1.v", q, &mut self.q1_opt.v),
+                ("opt.qf2.m", q, &mut self.q2_opt.m),
+                ("opt.qf2.v", q, &mut self.q2_opt.v),
+            ]);
+            if let Some((a0, q10, q20)) = &mut self.infer_init {
+                groups.push(("infer_init.actor", a, a0));
+                groups.push(("infer_init.qf1", q, q10));
+                groups.push(("infer_init.qf2", q, q20));
+            }
+        }
+        groups
     }
 
     /// One gradient update on a minibatch from the buffer.
@@ -709,27 +739,7 @@ impl Agent for Sac {
         let l = Loaded::parse(tensors)?;
         let a = self.actor.net.specs().to_vec();
         let q = self.qnet.specs().to_vec();
-        {
-            let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
-                ("actor", &a, &mut self.actor.params),
-                ("qf1", &q, &mut self.q1),
-                ("qf2", &q, &mut self.q2),
-                ("qf1_target", &q, &mut self.q1_targ),
-                ("qf2_target", &q, &mut self.q2_targ),
-                ("opt.actor.m", &a, &mut self.actor_opt.m),
-                ("opt.actor.v", &a, &mut self.actor_opt.v),
-                ("opt.qf1.m", &q, &mut self.q1_opt.m),
-                ("opt.qf1.v", &q, &mut self.q1_opt.v),
-                ("opt.qf2.m", &q, &mut self.q2_opt.m),
-                ("opt.qf2.v", &q, &mut self.q2_opt.v),
-            ];
-            if let Some((a0, q10, q20)) = &mut self.infer_init {
-                groups.push(("infer_init.actor", &a, a0));
-                groups.push(("infer_init.qf1", &q, q10));
-                groups.push(("infer_init.qf2", &q, q20));
-            }
-            l.fill(&mut groups, false)?;
-        }
+        l.fill(&mut self.load_groups(&a, &q, true), false)?;
         self.log_alpha = l.tensor("sac.log_alpha", &[1])?;
         self.buffer.clear();
         if let Some(n) = st.buffer_len {
