@@ -16,7 +16,8 @@ log() { echo "[setup] $*" >&2; }
 need_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
 deps() {
-  local pkgs=(libmujoco-dev pkg-config python3-venv python3-pip ca-certificates fonts-dejavu-core)
+  # cyclonedds-tools: ddsperf, the reference `crl bench act` measures alongside.
+  local pkgs=(libmujoco-dev pkg-config python3-venv python3-pip ca-certificates fonts-dejavu-core cyclonedds-tools)
   local missing=()
   for p in "${pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p"); done
   if [ ${#missing[@]} -gt 0 ]; then
