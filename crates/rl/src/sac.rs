@@ -737,17 +737,28 @@ impl Agent for Sac {
     fn load_state(&mut self, tensors: &[u8], state: &serde_json::Value) -> Result<()> {
         let st: SacState = serde_json::from_value(state.clone())?;
         let l = Loaded::parse(tensors)?;
+        // Everything is read and checked before anything is written: a bad
+        // file leaves the agent as it was.
+        let log_alpha = l.tensor("sac.log_alpha", &[1])?;
+        let buffer = match st.buffer_len {
+            Some(n) => Some([
+                l.tensor("buffer.obs", &[n, self.obs_dim])?,
+                l.tensor("buffer.action", &[n, self.act_dim])?,
+                l.tensor("buffer.reward.x", &[n])?,
+                l.tensor("buffer.next_obs", &[n, self.obs_dim])?,
+                l.tensor("buffer.terminated.x", &[n])?,
+            ]),
+            None => None,
+        };
+        let rng = st.rng.restore()?;
         let a = self.actor.net.specs().to_vec();
         let q = self.qnet.specs().to_vec();
         l.fill(&mut self.load_groups(&a, &q, true), false)?;
-        self.log_alpha = l.tensor("sac.log_alpha", &[1])?;
+        self.log_alpha = log_alpha;
         self.buffer.clear();
-        if let Some(n) = st.buffer_len {
-            self.buffer.obs = l.tensor("buffer.obs", &[n, self.obs_dim])?;
-            self.buffer.action = l.tensor("buffer.action", &[n, self.act_dim])?;
-            self.buffer.reward = l.tensor("buffer.reward.x", &[n])?;
-            self.buffer.next_obs = l.tensor("buffer.next_obs", &[n, self.obs_dim])?;
-            self.buffer.terminated = l.tensor("buffer.terminated.x", &[n])?;
+        if let Some([obs, action, reward, next_obs, terminated]) = buffer {
+            (self.buffer.obs, self.buffer.action, self.buffer.reward) = (obs, action, reward);
+            (self.buffer.next_obs, self.buffer.terminated) = (next_obs, terminated);
             self.buffer.cursor = st.buffer_cursor;
         }
         self.env_steps = st.env_steps;
@@ -757,7 +768,7 @@ impl Agent for Sac {
         [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t] = st.adam_t;
         self.alpha_opt.m[0] = st.alpha_m;
         self.alpha_opt.v[0] = st.alpha_v;
-        self.rng = st.rng.restore()?;
+        self.rng = rng;
         Ok(())
     }
     fn policy_safetensors(&self) -> Result<Vec<u8>> {

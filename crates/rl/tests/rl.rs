@@ -419,6 +419,42 @@ mod checkpoints {
         assert!(a == std::fs::read(again.path().join("checkpoint/state.safetensors")).unwrap());
     }
 
+    /// A state file that fails validation anywhere (here: the buffer's
+    /// length in the JSON does not match its tensors) changes nothing in the
+    /// agent it is loaded into: not the networks, the temperature or the
+    /// buffer that come before the bad part.
+    #[test]
+    fn a_bad_state_file_changes_nothing() {
+        let mut a = Sac::new(cfg(), 4, 2, 1).unwrap();
+        let mut env = PointMass::new(PointMassConfig::default());
+        let mut obs = env.reset(0).unwrap();
+        for _ in 0..50 {
+            let action = a.act(&obs).unwrap();
+            let s = env.step(&action).unwrap();
+            let tr = Transition {
+                obs: &obs,
+                action: &action,
+                reward: s.reward,
+                next_obs: &s.obs,
+                terminated: s.terminated,
+                truncated: s.truncated,
+            };
+            a.observe(&tr).unwrap();
+            obs = s.obs;
+        }
+        a.log_alpha[0] = 0.7;
+        let (bytes, mut json) = a.save_state().unwrap();
+        json["buffer_len"] = serde_json::json!(51);
+        let mut b = Sac::new(cfg(), 4, 2, 2).unwrap();
+        let before = (b.actor.params.clone(), b.q1.clone(), b.log_alpha.clone(), b.buffer.len());
+        assert!(b.load_state(&bytes, &json).is_err());
+        assert!(before == (b.actor.params.clone(), b.q1.clone(), b.log_alpha.clone(), b.buffer.len()));
+        // The good file loads.
+        json["buffer_len"] = serde_json::json!(50);
+        b.load_state(&bytes, &json).unwrap();
+        assert!(b.actor.params == a.actor.params && b.log_alpha == a.log_alpha && b.buffer.len() == 50);
+    }
+
     #[test]
     fn other_config_is_rejected_naming_the_field() {
         let dir = tempfile::tempdir().unwrap();
