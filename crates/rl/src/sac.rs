@@ -316,14 +316,44 @@ impl Sac {
         let l = Loaded::parse(tensors)?;
         let a = self.actor.net.specs().to_vec();
         let q = self.qnet.specs().to_vec();
+        l.fill(&mut self.load_groups(&a, &q, false), false)
+    }
+
+    /// The tensor groups a state file is loaded into, as (prefix, specs,
+    /// destination): the five networks (actor, both critics, both target
+    /// critics), then with `everything` the optimiser moments and InFeR's
+    /// frozen initial networks. One list for [`Sac::load_networks`] and
+    /// [`Agent::load_state`]; `Loaded::fill` checks every group before it
+    /// writes any. `a` and `q` are the actor's and the critics' specs.
+    fn load_groups<'a>(
+        &'a mut self,
+        a: &'a [ParamSpec],
+        q: &'a [ParamSpec],
+        everything: bool,
+    ) -> Vec<(&'static str, &'a [ParamSpec], &'a mut [f32])> {
         let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
-            ("actor", &a, &mut self.actor.params),
-            ("qf1", &q, &mut self.q1),
-            ("qf2", &q, &mut self.q2),
-            ("qf1_target", &q, &mut self.q1_targ),
-            ("qf2_target", &q, &mut self.q2_targ),
+            ("actor", a, &mut self.actor.params),
+            ("qf1", q, &mut self.q1),
+            ("qf2", q, &mut self.q2),
+            ("qf1_target", q, &mut self.q1_targ),
+            ("qf2_target", q, &mut self.q2_targ),
         ];
-        l.fill(&mut groups, false)
+        if everything {
+            groups.extend([
+                ("opt.actor.m", a, self.actor_opt.m.as_mut_slice()),
+                ("opt.actor.v", a, &mut self.actor_opt.v),
+                ("opt.qf1.m", q, &mut self.q1_opt.m),
+                ("opt.qf1.v", q, &mut self.q1_opt.v),
+                ("opt.qf2.m", q, &mut self.q2_opt.m),
+                ("opt.qf2.v", q, &mut self.q2_opt.v),
+            ]);
+            if let Some((a0, q10, q20)) = &mut self.infer_init {
+                groups.push(("infer_init.actor", a, a0));
+                groups.push(("infer_init.qf1", q, q10));
+                groups.push(("infer_init.qf2", q, q20));
+            }
+        }
+        groups
     }
 
     /// One gradient update on a minibatch from the buffer.
@@ -707,37 +737,28 @@ impl Agent for Sac {
     fn load_state(&mut self, tensors: &[u8], state: &serde_json::Value) -> Result<()> {
         let st: SacState = serde_json::from_value(state.clone())?;
         let l = Loaded::parse(tensors)?;
+        // Everything is read and checked before anything is written: a bad
+        // file leaves the agent as it was.
+        let log_alpha = l.tensor("sac.log_alpha", &[1])?;
+        let buffer = match st.buffer_len {
+            Some(n) => Some([
+                l.tensor("buffer.obs", &[n, self.obs_dim])?,
+                l.tensor("buffer.action", &[n, self.act_dim])?,
+                l.tensor("buffer.reward.x", &[n])?,
+                l.tensor("buffer.next_obs", &[n, self.obs_dim])?,
+                l.tensor("buffer.terminated.x", &[n])?,
+            ]),
+            None => None,
+        };
+        let rng = st.rng.restore()?;
         let a = self.actor.net.specs().to_vec();
         let q = self.qnet.specs().to_vec();
-        {
-            let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
-                ("actor", &a, &mut self.actor.params),
-                ("qf1", &q, &mut self.q1),
-                ("qf2", &q, &mut self.q2),
-                ("qf1_target", &q, &mut self.q1_targ),
-                ("qf2_target", &q, &mut self.q2_targ),
-                ("opt.actor.m", &a, &mut self.actor_opt.m),
-                ("opt.actor.v", &a, &mut self.actor_opt.v),
-                ("opt.qf1.m", &q, &mut self.q1_opt.m),
-                ("opt.qf1.v", &q, &mut self.q1_opt.v),
-                ("opt.qf2.m", &q, &mut self.q2_opt.m),
-                ("opt.qf2.v", &q, &mut self.q2_opt.v),
-            ];
-            if let Some((a0, q10, q20)) = &mut self.infer_init {
-                groups.push(("infer_init.actor", &a, a0));
-                groups.push(("infer_init.qf1", &q, q10));
-                groups.push(("infer_init.qf2", &q, q20));
-            }
-            l.fill(&mut groups, false)?;
-        }
-        self.log_alpha = l.tensor("sac.log_alpha", &[1])?;
+        l.fill(&mut self.load_groups(&a, &q, true), false)?;
+        self.log_alpha = log_alpha;
         self.buffer.clear();
-        if let Some(n) = st.buffer_len {
-            self.buffer.obs = l.tensor("buffer.obs", &[n, self.obs_dim])?;
-            self.buffer.action = l.tensor("buffer.action", &[n, self.act_dim])?;
-            self.buffer.reward = l.tensor("buffer.reward.x", &[n])?;
-            self.buffer.next_obs = l.tensor("buffer.next_obs", &[n, self.obs_dim])?;
-            self.buffer.terminated = l.tensor("buffer.terminated.x", &[n])?;
+        if let Some([obs, action, reward, next_obs, terminated]) = buffer {
+            (self.buffer.obs, self.buffer.action, self.buffer.reward) = (obs, action, reward);
+            (self.buffer.next_obs, self.buffer.terminated) = (next_obs, terminated);
             self.buffer.cursor = st.buffer_cursor;
         }
         self.env_steps = st.env_steps;
@@ -747,7 +768,7 @@ impl Agent for Sac {
         [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t] = st.adam_t;
         self.alpha_opt.m[0] = st.alpha_m;
         self.alpha_opt.v[0] = st.alpha_v;
-        self.rng = st.rng.restore()?;
+        self.rng = rng;
         Ok(())
     }
     fn policy_safetensors(&self) -> Result<Vec<u8>> {
