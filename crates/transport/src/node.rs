@@ -18,7 +18,6 @@ use crate::error::{Error, Result};
 use crate::names::{self, Resolver};
 use crate::ros_args::{Params, RosArgs};
 use crl_msgs::RosMessage;
-use futures::future::{self, Either};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceTypeName,
 };
@@ -26,6 +25,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+/// Re-exported: the waits every receive loop uses (defined in [`crate::timer`]).
+pub use crate::timer::{with_timeout, Ticker};
 pub use ros2_client::{MessageInfo, RmwRequestId, ServiceMapping};
 
 /// The parameter that selects the service mapping: `cyclone` (default, what
@@ -181,7 +182,8 @@ impl Node {
         &mut self.inner
     }
 
-    fn ros_name(&self, name: &str) -> Result<(String, Name)> {
+    /// `name` resolved for this node (namespace, remaps), as text and as a ros2-client name.
+    pub(crate) fn ros_name(&self, name: &str) -> Result<(String, Name)> {
         let resolved = self.resolver.resolve(name)?;
         let ros =
             Name::parse(&resolved).map_err(|e| Error::Name { name: resolved.clone(), reason: format!("{e:?}") })?;
@@ -258,30 +260,6 @@ impl Node {
             .map_err(create_err(format!("service client {resolved}")))?;
         Ok(Client { inner, service: resolved })
     }
-
-    /// An action server for `G`/`R`/`F` (`pkg/action/T_Goal`, `T_Result`,
-    /// `T_Feedback`) on `name`, with the node's service mapping; see [`crate::action`].
-    pub fn action_server<G, R, F>(&mut self, name: &str) -> Result<crate::action::ActionServer<G, R, F>>
-    where
-        G: crate::action::ActionMessage,
-        R: crate::action::ActionMessage + Default,
-        F: crate::action::ActionMessage,
-    {
-        let (resolved, ros) = self.ros_name(name)?;
-        crate::action::ActionServer::new(&mut self.inner, self.mapping, resolved, &ros)
-    }
-
-    /// An action client for `G`/`R`/`F` on `name`, with the node's service
-    /// mapping; see [`crate::action`].
-    pub fn action_client<G, R, F>(&mut self, name: &str) -> Result<crate::action::ActionClient<G, R, F>>
-    where
-        G: crate::action::ActionMessage,
-        R: crate::action::ActionMessage,
-        F: crate::action::ActionMessage,
-    {
-        let (resolved, ros) = self.ros_name(name)?;
-        crate::action::ActionClient::new(&mut self.inner, self.mapping, resolved, &ros)
-    }
 }
 
 fn env_domain_id() -> Result<u16> {
@@ -292,52 +270,6 @@ fn env_domain_id() -> Result<u16> {
             .trim()
             .parse()
             .map_err(|_| Error::Param { name: "ROS_DOMAIN_ID".into(), reason: format!("`{s}` is not a domain id") }),
-    }
-}
-
-/// A periodic wake-up for receive loops that run once per message.
-///
-/// Every [`with_timeout`] registers a fresh timer, and async-io wakes its
-/// reactor thread for each registration: on a lockstep loop (one action, one
-/// observation) that is an extra context switch per message on each side.
-/// A `Ticker` registers one timer per period instead; a loop waits with
-/// [`Ticker::race`] and treats `None` as "a period passed without a message"
-/// (check shutdown, resend, ...). Use it from one thread (the waker of
-/// `futures::executor::block_on` is per thread, so the timer is not
-/// re-registered between waits).
-#[derive(Debug)]
-pub struct Ticker {
-    timer: async_io::Timer,
-}
-
-impl Ticker {
-    /// Ticks every `period`.
-    pub fn new(period: Duration) -> Self {
-        Self { timer: async_io::Timer::interval(period) }
-    }
-
-    /// `fut`'s output, or `None` if the ticker ticked first.
-    pub async fn race<F: std::future::Future>(&mut self, fut: F) -> Option<F::Output> {
-        use futures::StreamExt;
-        let fut = std::pin::pin!(fut);
-        match future::select(fut, self.timer.next()).await {
-            Either::Left((v, _)) => Some(v),
-            Either::Right(_) => None,
-        }
-    }
-
-    /// Blocking [`Ticker::race`].
-    pub fn block_race<F: std::future::Future>(&mut self, fut: F) -> Option<F::Output> {
-        futures::executor::block_on(self.race(fut))
-    }
-}
-
-/// Runs `fut` with a deadline.
-pub async fn with_timeout<F: std::future::Future>(timeout: Duration, fut: F) -> Option<F::Output> {
-    let fut = std::pin::pin!(fut);
-    match future::select(fut, async_io::Timer::after(timeout)).await {
-        Either::Left((v, _)) => Some(v),
-        Either::Right(_) => None,
     }
 }
 

@@ -11,7 +11,8 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use crl_msgs::builtin_interfaces::msg::Time;
 use crl_msgs::RosMessage;
 
-use crate::node::{with_timeout, Server};
+use crate::node::Server;
+use crate::timer::with_timeout;
 use crate::{Error, Result};
 
 /// A shared stop flag.

@@ -1,79 +1,24 @@
-//! Typed ROS 2 actions over ros2-client: an [`ActionServer`] and an
-//! [`ActionClient`] for the generated `crl_msgs` action types
-//! (`pkg/action/T_Goal`, `T_Result`, `T_Feedback`), created by
-//! [`Node::action_server`] and [`Node::action_client`].
-//!
-//! On the wire this is the ROS 2 action protocol that rclpy, rclcpp and
-//! `ros2 action` speak: for action `/crl/learner/train_task` of type
-//! `crl_msgs/action/TrainTask` the services `…/_action/send_goal`
-//! (`crl_msgs::action::dds_::TrainTask_SendGoal_Request_`/`_Response_`),
-//! `…/_action/get_result` (`TrainTask_GetResult_…`) and `…/_action/cancel_goal`
-//! (`action_msgs::srv::dds_::CancelGoal_…`), and the topics `…/_action/feedback`
-//! (`crl_msgs::action::dds_::TrainTask_FeedbackMessage_`) and `…/_action/status`
-//! (`action_msgs::msg::dds_::GoalStatusArray_`). ros2-client builds these names
-//! and types; names go through the node's resolver (namespace, remaps) like
-//! services, and the services use the node's [`ServiceMapping`].
-//!
-//! # Server
-//!
-//! The server keeps its own goal state machine on top of ros2-client's
-//! low-level `ActionServer` (its `AsyncActionServer` leaves late `get_result`
-//! requests unanswered and cannot answer them while no goal is finishing). A
-//! service thread polls the three services every few milliseconds and
-//!
-//! - hands new goals to [`ActionServer::next_goal`]; duplicates of a goal id
-//!   (a client retrying) get the decision already made;
-//! - answers `get_result`: at once for an ended goal, when it ends for an
-//!   active one (requests that arrive early are kept), with status UNKNOWN and
-//!   a default result for a goal it does not know (as rclcpp does);
-//! - answers `cancel_goal` (all four ROS 2 policies: one goal, all goals, all
-//!   goals accepted at or before a time, both): every active goal that matches
-//!   goes to CANCELING and [`ActiveGoal::cancel_requested`] turns true. The
-//!   executing code decides what to do; normally it stops and ends with
-//!   [`ActiveGoal::canceled`]. The reply codes are those of
-//!   `action_msgs/CancelGoal` (`ERROR_REJECTED`, `ERROR_UNKNOWN_GOAL_ID`,
-//!   `ERROR_GOAL_TERMINATED`).
-//!
-//! An accepted goal goes straight to EXECUTING (there is no separate
-//! execute callback). Statuses of active goals and of the last
-//! [`KEPT_ENDED_GOALS`] ended ones are published on `…/_action/status` at every
-//! change. A [`NewGoal`] dropped undecided is rejected; an [`ActiveGoal`]
-//! dropped unfinished is aborted with a default result.
-//!
-//! # Client
-//!
-//! [`ActionClient::send_goal`] returns a [`ClientGoal`] or, when the server
-//! rejects the goal, a [`GoalRejected`]; [`ActionClient::feedback`] receives
-//! that goal's feedback (feedback of other goals this client sent is kept
-//! for them), [`ActionClient::result`] waits for the end, and
-//! [`ActionClient::cancel`] asks the server to cancel.
-//!
-//! Calls of one kind on one client are serialised (ros2-client's service
-//! client drops replies meant for a concurrent call), so calls from several
-//! tasks wait for each other rather than lose replies.
+//! The action server: a goal state machine over ros2-client's low-level
+//! `ActionServer`, served by a thread that polls the goal, result and cancel
+//! services (see the [module docs](super) for the protocol).
 
+use super::common::{action_type, lock, ActionMessage, GoalEndStatus, GoalId, Malformed, RosServer, Wire};
 use crate::error::{Error, Result};
-use crate::node::{with_timeout, Node};
-use crate::{names, qos};
-use crl_msgs::RosMessage;
+use crate::node::Node;
+use crate::qos;
 use futures::channel::mpsc;
 use futures::StreamExt;
-use ros2_client::action::{
-    ActionClientQosPolicies, ActionServerQosPolicies, FeedbackMessage, GetResultRequest, GetResultResponse,
-    SendGoalRequest, SendGoalResponse,
-};
+use ros2_client::action::{GetResultRequest, GetResultResponse, SendGoalRequest, SendGoalResponse};
 use ros2_client::action_msgs::{
     CancelGoalRequest, CancelGoalResponse, CancelGoalResponseEnum, GoalInfo, GoalStatus, GoalStatusArray,
     GoalStatusEnum,
 };
 use ros2_client::builtin_interfaces::Time;
-use ros2_client::{ActionTypeName, Name, ReadError, RmwRequestId, ServiceMapping};
+use ros2_client::{ReadError, RmwRequestId};
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
-
-pub use ros2_client::action::{GoalEndStatus, GoalId};
 
 /// How often the server's service thread looks for goal, result and cancel requests.
 pub const SERVER_POLL: Duration = Duration::from_millis(5);
@@ -82,94 +27,11 @@ pub const SERVER_POLL: Duration = Duration::from_millis(5);
 /// late `get_result` requests; older ones are forgotten (then answered UNKNOWN).
 pub const KEPT_ENDED_GOALS: usize = 64;
 
-/// Goals whose feedback a client keeps apart (the most recent ones it sent).
-pub const KEPT_CLIENT_GOALS: usize = 64;
-
-/// Feedback messages a client keeps per goal until [`ActionClient::feedback`]
-/// takes them; the oldest go first.
-pub const KEPT_FEEDBACK: usize = 256;
-
 /// `get_result` requests the server keeps per goal until it ends.
 const KEPT_RESULT_REQUESTS: usize = 64;
 
 /// Requests of one service handled per poll, so one busy service cannot starve the others.
 const BATCH: usize = 32;
-
-/// The bounds of the goal, result and feedback types: the generated `crl_msgs`
-/// types satisfy them.
-pub trait ActionMessage: RosMessage + Clone + Send + 'static {}
-impl<T: RosMessage + Clone + Send + 'static> ActionMessage for T {}
-
-/// Serde-transparent wrapper so generated `crl_msgs` types satisfy
-/// ros2-client's `Message` bound.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-#[serde(transparent)]
-struct Wire<T>(T);
-impl<T: RosMessage> ros2_client::Message for Wire<T> {}
-
-type RosServer<G, R, F> = ros2_client::action::ActionServer<Wire<G>, Wire<R>, Wire<F>>;
-type RosClient<G, R, F> = ros2_client::action::ActionClient<Wire<G>, Wire<R>, Wire<F>>;
-
-/// The ROS 2 action type of `G`/`R`/`F`: `pkg/action/T_Goal`, `pkg/action/T_Result`
-/// and `pkg/action/T_Feedback` give `pkg/action/T`.
-pub fn action_type<G: RosMessage, R: RosMessage, F: RosMessage>() -> Result<ActionTypeName> {
-    let bad = || Error::TypeName(format!("{} / {} / {}", G::TYPE_NAME, R::TYPE_NAME, F::TYPE_NAME));
-    let (pkg, kind, goal) = names::split_type_name(G::TYPE_NAME)?;
-    let base = goal.strip_suffix("_Goal").filter(|b| kind == "action" && !b.is_empty()).ok_or_else(bad)?;
-    if R::TYPE_NAME != format!("{pkg}/action/{base}_Result") || F::TYPE_NAME != format!("{pkg}/action/{base}_Feedback")
-    {
-        return Err(bad());
-    }
-    Ok(ActionTypeName::new(pkg, base))
-}
-
-fn server_qos() -> ActionServerQosPolicies {
-    ActionServerQosPolicies {
-        goal_service: qos::services(),
-        result_service: qos::services(),
-        cancel_service: qos::services(),
-        feedback_publisher: qos::control(),
-        status_publisher: qos::latched(),
-    }
-}
-
-fn client_qos() -> ActionClientQosPolicies {
-    ActionClientQosPolicies {
-        goal_service: qos::services(),
-        result_service: qos::services(),
-        cancel_service: qos::services(),
-        feedback_subscription: qos::control(),
-        status_subscription: qos::latched(),
-    }
-}
-
-/// A poisoned lock only means another thread panicked while holding it; the
-/// state stays usable (every update is a single assignment or push).
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
-}
-
-/// Counts malformed samples of one action and logs each.
-#[derive(Debug, Default)]
-struct Malformed(AtomicU64);
-
-impl Malformed {
-    /// Returns the error if it is not a decoding failure; counts and logs it if it is.
-    fn filter(&self, what: &str, e: ReadError) -> Option<Error> {
-        match e {
-            ReadError::Deserialization { reason } => {
-                let count = self.0.fetch_add(1, Ordering::Relaxed) + 1;
-                tracing::warn!(what, count, %reason, "malformed action sample dropped");
-                None
-            }
-            other => Some(Error::Read { topic: what.to_string(), reason: other.to_string() }),
-        }
-    }
-
-    fn get(&self) -> u64 {
-        self.0.load(Ordering::Relaxed)
-    }
-}
 
 /// `action_msgs/CancelGoal_Request` as ros2-client deserialises it, but with
 /// a readable field (ros2-client keeps `goal_info` crate-private).
@@ -184,10 +46,6 @@ fn cancel_request_info(req: &CancelGoalRequest) -> Option<GoalInfo> {
     let value = serde_yaml::to_value(req).ok()?;
     serde_yaml::from_value::<CancelRequestFields>(value).ok().map(|f| f.goal_info)
 }
-
-// ---------------------------------------------------------------------------------------------
-// Server
-// ---------------------------------------------------------------------------------------------
 
 /// Where a goal is in its life on the server.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -548,15 +406,15 @@ impl<G: ActionMessage, R: ActionMessage + Default, F: ActionMessage> std::fmt::D
 
 impl<G: ActionMessage, R: ActionMessage + Default, F: ActionMessage> ActionServer<G, R, F> {
     /// Creates the server's DDS entities on `node` and starts its service thread.
-    pub(crate) fn new(
-        node: &mut ros2_client::Node,
-        mapping: ServiceMapping,
-        resolved: String,
-        name: &Name,
-    ) -> Result<Self> {
+    /// Resolves `name` for `node` (namespace, remaps) and creates the DDS
+    /// entities with the node's service mapping.
+    pub(crate) fn new(node: &mut Node, name: &str) -> Result<Self> {
+        let (resolved, name) = node.ros_name(name)?;
+        let mapping = node.service_mapping();
         let ty = action_type::<G, R, F>()?;
         let ros: RosServer<G, R, F> = node
-            .create_action_server(mapping, name, &ty, server_qos())
+            .ros2()
+            .create_action_server(mapping, &name, &ty, qos::action_server())
             .map_err(|e| Error::Create { what: format!("action server {resolved}"), reason: e.to_string() })?;
         let shared = Arc::new(Shared {
             ros: Mutex::new(ros),
@@ -584,7 +442,7 @@ impl<G: ActionMessage, R: ActionMessage + Default, F: ActionMessage> ActionServe
     }
 
     /// The next goal request, to accept or reject. Waits as long as it takes
-    /// (wrap it in [`with_timeout`] for a deadline).
+    /// (wrap it in [`with_timeout`](crate::timer::with_timeout) for a deadline).
     pub async fn next_goal(&self) -> Result<NewGoal<G, R, F>> {
         let mut rx = self.new_goals.lock().await;
         match rx.next().await {
@@ -756,299 +614,13 @@ impl<G: ActionMessage, R: ActionMessage + Default, F: ActionMessage> ActiveGoal<
     }
 }
 
-// ---------------------------------------------------------------------------------------------
-// Client
-// ---------------------------------------------------------------------------------------------
-
-/// The server rejected a goal (nothing was executed and there is no result).
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("action {action}: goal {goal_id:?} rejected by the server")]
-pub struct GoalRejected {
-    /// The resolved action name.
-    pub action: String,
-    /// The id the goal was sent with.
-    pub goal_id: GoalId,
-}
-
-/// A goal the server accepted, for [`ActionClient::feedback`],
-/// [`ActionClient::result`] and [`ActionClient::cancel`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ClientGoal {
-    id: GoalId,
-    stamp: Time,
-}
-
-impl ClientGoal {
-    /// The goal id.
-    pub fn id(&self) -> GoalId {
-        self.id
-    }
-
-    /// When the server accepted it (server clock).
-    pub fn accepted_at(&self) -> Time {
-        self.stamp
-    }
-}
-
-/// How a goal ended, and its result.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GoalResult<R> {
-    /// SUCCEEDED, ABORTED or CANCELED.
-    pub status: GoalEndStatus,
-    /// The result the server sent (for ABORTED and CANCELED, whatever it had).
-    pub result: R,
-}
-
-/// A typed action client. Created by [`Node::action_client`].
-pub struct ActionClient<G: ActionMessage, R: ActionMessage, F: ActionMessage> {
-    inner: RosClient<G, R, F>,
-    action: String,
-    goal_call: futures::lock::Mutex<()>,
-    result_call: futures::lock::Mutex<()>,
-    cancel_call: futures::lock::Mutex<()>,
-    feedback_take: futures::lock::Mutex<()>,
-    /// Feedback per goal this client sent, most recent goal last.
-    feedback: Mutex<VecDeque<(GoalId, VecDeque<F>)>>,
-    malformed: Malformed,
-}
-
-impl<G: ActionMessage, R: ActionMessage, F: ActionMessage> std::fmt::Debug for ActionClient<G, R, F> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ActionClient").field("action", &self.action).field("malformed", &self.malformed.get()).finish()
-    }
-}
-
-impl<G: ActionMessage, R: ActionMessage, F: ActionMessage> ActionClient<G, R, F> {
-    /// Creates the client's DDS entities on `node`.
-    pub(crate) fn new(
-        node: &mut ros2_client::Node,
-        mapping: ServiceMapping,
-        resolved: String,
-        name: &Name,
-    ) -> Result<Self> {
-        let ty = action_type::<G, R, F>()?;
-        let inner: RosClient<G, R, F> = node
-            .create_action_client(mapping, name, &ty, client_qos())
-            .map_err(|e| Error::Create { what: format!("action client {resolved}"), reason: e.to_string() })?;
-        Ok(Self {
-            inner,
-            action: resolved,
-            goal_call: futures::lock::Mutex::new(()),
-            result_call: futures::lock::Mutex::new(()),
-            cancel_call: futures::lock::Mutex::new(()),
-            feedback_take: futures::lock::Mutex::new(()),
-            feedback: Mutex::new(VecDeque::new()),
-            malformed: Malformed::default(),
-        })
-    }
-
-    fn part(&self, part: &str) -> String {
-        format!("{}/_action/{part}", self.action)
-    }
-
-    fn timeout(&self, part: &str, timeout: Duration) -> Error {
-        Error::Timeout { service: self.part(part), timeout_ms: timeout.as_millis() }
-    }
-
-    /// The resolved action name (`/crl/learner/train_task`).
-    pub fn action(&self) -> &str {
-        &self.action
-    }
-
-    /// Feedback samples dropped because they did not decode.
-    pub fn malformed(&self) -> u64 {
-        self.malformed.get()
-    }
-
-    /// Waits up to `timeout` until a server has matched all three services
-    /// (request and reply topics) and the feedback and status topics.
-    pub async fn wait_for_server(&self, node: &mut Node, timeout: Duration) -> Result<()> {
-        let node: &ros2_client::Node = node.ros2();
-        let all = async {
-            futures::join!(
-                self.inner.goal_client().wait_for_service(node),
-                self.inner.result_client().wait_for_service(node),
-                self.inner.cancel_client().wait_for_service(node),
-                self.inner.feedback_subscription().wait_for_publisher(node),
-                self.inner.status_subscription().wait_for_publisher(node),
-            )
-        };
-        with_timeout(timeout, all).await.map(|_| ()).ok_or_else(|| self.timeout("send_goal", timeout))
-    }
-
-    /// Blocking [`wait_for_server`](Self::wait_for_server) for up to `total`,
-    /// in 2 s rounds (as [`crate::Client::wait_ready`]).
-    pub fn wait_ready(&self, node: &mut Node, total: Duration) -> Result<()> {
-        let t0 = std::time::Instant::now();
-        loop {
-            let round = total.saturating_sub(t0.elapsed()).min(Duration::from_secs(2));
-            if futures::executor::block_on(self.wait_for_server(node, round)).is_ok() {
-                return Ok(());
-            }
-            if t0.elapsed() >= total {
-                return Err(self.timeout("send_goal", total));
-            }
-        }
-    }
-
-    fn track(&self, id: GoalId) {
-        let mut fb = lock(&self.feedback);
-        if fb.len() >= KEPT_CLIENT_GOALS {
-            fb.pop_front();
-        }
-        fb.push_back((id, VecDeque::new()));
-    }
-
-    fn untrack(&self, id: GoalId) {
-        lock(&self.feedback).retain(|(g, _)| *g != id);
-    }
-
-    /// Takes kept feedback of `id`.
-    fn pop_feedback(&self, id: GoalId) -> Option<F> {
-        lock(&self.feedback).iter_mut().find(|(g, _)| *g == id).and_then(|(_, q)| q.pop_front())
-    }
-
-    /// Keeps feedback of a goal this client sent; drops that of others.
-    fn keep_feedback(&self, id: GoalId, f: F) {
-        if let Some((_, q)) = lock(&self.feedback).iter_mut().find(|(g, _)| *g == id) {
-            if q.len() >= KEPT_FEEDBACK {
-                q.pop_front();
-            }
-            q.push_back(f);
-        }
-    }
-
-    /// Sends `goal` and waits up to `timeout` for the server's decision.
-    /// `Ok(Err(GoalRejected))` when the server rejects it. On a timeout the
-    /// client also asks the server to cancel the goal, in case it is accepted
-    /// late.
-    pub async fn send_goal(&self, goal: G, timeout: Duration) -> Result<std::result::Result<ClientGoal, GoalRejected>> {
-        let id = GoalId::new_random();
-        // Tracked before sending, so feedback that overtakes the reply is kept.
-        self.track(id);
-        let call = async {
-            let _one = self.goal_call.lock().await;
-            let client = self.inner.goal_client();
-            let req = client
-                .async_send_request(SendGoalRequest { goal_id: id, goal: Wire(goal) })
-                .await
-                .map_err(|e| Error::Write { topic: self.part("send_goal"), reason: e.to_string() })?;
-            client
-                .async_receive_response(req)
-                .await
-                .map_err(|e| Error::Read { topic: self.part("send_goal"), reason: e.to_string() })
-        };
-        match with_timeout(timeout, call).await {
-            Some(Ok(SendGoalResponse { accepted: true, stamp })) => Ok(Ok(ClientGoal { id, stamp })),
-            Some(Ok(SendGoalResponse { accepted: false, .. })) => {
-                self.untrack(id);
-                Ok(Err(GoalRejected { action: self.action.clone(), goal_id: id }))
-            }
-            Some(Err(e)) => {
-                self.untrack(id);
-                Err(e)
-            }
-            None => {
-                self.untrack(id);
-                let _ = self.inner.cancel_goal(id);
-                Err(self.timeout("send_goal", timeout))
-            }
-        }
-    }
-
-    /// The next feedback of `goal`, or `None` if none came within `timeout`.
-    /// Feedback of the client's other goals that arrives meanwhile is kept for them.
-    pub async fn feedback(&self, goal: &ClientGoal, timeout: Duration) -> Result<Option<F>> {
-        let next = async {
-            loop {
-                if let Some(f) = self.pop_feedback(goal.id) {
-                    return Ok(f);
-                }
-                let _one = self.feedback_take.lock().await;
-                if let Some(f) = self.pop_feedback(goal.id) {
-                    return Ok(f);
-                }
-                match self.inner.feedback_subscription().async_take().await {
-                    Ok((FeedbackMessage { goal_id, feedback: Wire(f) }, _)) => {
-                        if goal_id == goal.id {
-                            return Ok(f);
-                        }
-                        self.keep_feedback(goal_id, f);
-                    }
-                    Err(e) => {
-                        if let Some(e) = self.malformed.filter(&self.part("feedback"), e) {
-                            return Err(e);
-                        }
-                    }
-                }
-            }
-        };
-        with_timeout(timeout, next).await.transpose()
-    }
-
-    /// Waits up to `timeout` for `goal` to end and returns its status and result.
-    /// Can be called again after a timeout, or after the goal ended (the server
-    /// keeps the last [`KEPT_ENDED_GOALS`] results).
-    pub async fn result(&self, goal: &ClientGoal, timeout: Duration) -> Result<GoalResult<R>> {
-        let call = async {
-            let _one = self.result_call.lock().await;
-            self.inner.async_request_result(goal.id).await
-        };
-        let read_err = |reason: String| Error::Read { topic: self.part("get_result"), reason };
-        let (status, Wire(result)) = match with_timeout(timeout, call).await {
-            None => return Err(self.timeout("get_result", timeout)),
-            Some(Err(e)) => return Err(read_err(e.to_string())),
-            Some(Ok(r)) => r,
-        };
-        let status = match status {
-            GoalStatusEnum::Succeeded => GoalEndStatus::Succeeded,
-            GoalStatusEnum::Aborted => GoalEndStatus::Aborted,
-            GoalStatusEnum::Canceled => GoalEndStatus::Canceled,
-            GoalStatusEnum::Unknown => {
-                return Err(read_err(format!(
-                    "the server does not know goal {:?} (not accepted, or its result expired)",
-                    goal.id
-                )))
-            }
-            other => return Err(read_err(format!("result of goal {:?} with non-final status {other:?}", goal.id))),
-        };
-        Ok(GoalResult { status, result })
-    }
-
-    /// Asks the server to cancel `goal`; `true` if it is now canceling it
-    /// (the goal then ends, normally as CANCELED: see [`result`](Self::result)),
-    /// `false` if the server refused (unknown goal, already ended, rejected).
-    pub async fn cancel(&self, goal: &ClientGoal, timeout: Duration) -> Result<bool> {
-        let call = async {
-            let _one = self.cancel_call.lock().await;
-            self.inner.async_cancel_goal(goal.id, Time::ZERO).await
-        };
-        match with_timeout(timeout, call).await {
-            None => Err(self.timeout("cancel_goal", timeout)),
-            Some(Err(e)) => Err(Error::Read { topic: self.part("cancel_goal"), reason: e.to_string() }),
-            Some(Ok(resp)) => Ok(resp.goals_canceling.iter().any(|g| g.goal_id == goal.id)),
-        }
-    }
-}
-
 #[cfg(test)]
 #[allow(clippy::unwrap_used)] // tests may unwrap
 mod tests {
     use super::*;
-    use crl_msgs::crl_msgs::{action, msg, srv};
+    use crl_msgs::crl_msgs::action;
 
-    type Goal = action::TrainTask_Goal;
     type Res = action::TrainTask_Result;
-    type Fb = action::TrainTask_Feedback;
-
-    #[test]
-    fn action_type_from_the_generated_parts() {
-        let t = action_type::<Goal, Res, Fb>().unwrap();
-        assert_eq!((t.package_name(), t.type_name()), ("crl_msgs", "TrainTask"));
-        assert!(action_type::<Goal, Fb, Res>().is_err());
-        assert!(action_type::<msg::Observation, Res, Fb>().is_err());
-        assert!(action_type::<srv::SwitchTask_Request, Res, Fb>().is_err());
-    }
 
     #[test]
     fn cancel_requests_are_read_back() {
