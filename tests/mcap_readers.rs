@@ -32,12 +32,9 @@ fn hex_sha256(b: &[u8]) -> String {
     Sha256::digest(b).iter().map(|x| format!("{x:02x}")).collect()
 }
 
+/// The profile the graph's publishers of `type_name` offer (transport's choice).
 fn qos_for(type_name: &str) -> Vec<QosProfile> {
-    match type_name {
-        "sensor_msgs/msg/JointState" => vec![QosProfile::sensor_data()],
-        "crl_msgs/msg/PolicyInfo" => vec![QosProfile::transient_local()],
-        _ => vec![QosProfile::reliable(10)],
-    }
+    vec![transport::qos::to_record(&transport::qos::QosClass::for_type(type_name).offered())]
 }
 
 /// `rounds` messages of every type, 1 ms apart, declared with their QoS first.

@@ -181,7 +181,7 @@ fn replay(mcap: &Path, weights: &str, want: &BTreeMap<Key, Vec<f64>>) -> Result<
             let policy_engage = node.client::<Engage_Request, Engage_Response>(names::POLICY_ENGAGE)?;
             let actions = node.subscription::<Action>(
                 names::SIM_ACTION,
-                recorder_node::typed::QosClass::Control.deep(recorder_node::replay::DEFAULT_DEPTH),
+                transport::qos::QosClass::Control.deep(transport::replay::DEFAULT_DEPTH),
             )?;
             let driver_stop = Shutdown::new();
             let got = std::thread::scope(|s2| -> Result<BTreeMap<Key, Vec<f64>>> {
@@ -197,7 +197,7 @@ fn replay(mcap: &Path, weights: &str, want: &BTreeMap<Key, Vec<f64>>) -> Result<
                 let _stop = crl_tests::Stop(driver_stop.clone());
                 engage(&node, &policy_engage)?;
                 let mut player = Node::new("replay_player", &RosArgs::default(), None)?;
-                let mut sink = recorder_node::replay::DdsSink::new(&mut player, recorder_node::replay::DEFAULT_DEPTH);
+                let mut sink = transport::replay::DdsSink::new(&mut player, transport::replay::DEFAULT_DEPTH);
                 sink.prepare([(OBS_TOPIC, <Observation as crl_msgs::RosMessage>::TYPE_NAME)])?;
                 let missing = sink.wait_for_subscribers(Duration::from_secs(30));
                 ensure!(missing.is_empty(), "no subscriber on {missing:?}");

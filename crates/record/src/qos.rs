@@ -1,6 +1,10 @@
 //! QoS profiles as rosbag2 stores them: the `offered_qos_profiles` channel
 //! metadata of an MCAP file and the topic metadata of `metadata.yaml`.
 //!
+//! This module only writes profiles down; which profile a topic of the graph
+//! gets is chosen in one place, `transport::qos` (whose `to_record` turns a
+//! DDS profile into this crate's [`QosProfile`]).
+//!
 //! rosbag2 (Humble; read by Jazzy and by `rosbags`) writes a YAML *string*
 //! holding a list of profiles with the rmw enum values as integers and
 //! "infinite" durations as `sec: 9223372036, nsec: 854775807`:
@@ -85,14 +89,6 @@ impl QosProfile {
             liveliness_lease_duration: None,
             avoid_ros_namespace_conventions: false,
         }
-    }
-    /// Best-effort keep-last 5 (`rmw_qos_profile_sensor_data`, `/joint_states`).
-    pub fn sensor_data() -> Self {
-        Self { reliability: Reliability::BestEffort, ..Self::reliable(5) }
-    }
-    /// Reliable, transient-local keep-last 1 (latched: policy info, offline actor).
-    pub fn transient_local() -> Self {
-        Self { durability: Durability::TransientLocal, ..Self::reliable(1) }
     }
 }
 

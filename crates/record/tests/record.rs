@@ -2,7 +2,7 @@
 //! summaries, determinism and bad input. The Python-oracle tests live in the
 //! workspace `tests/mcap_readers.rs`.
 
-use record::qos::{to_rosbag2_yaml, QosProfile};
+use record::qos::{to_rosbag2_yaml, Durability, QosProfile, Reliability};
 use record::synth::{self, Stream};
 use record::Clock;
 use record::{
@@ -352,7 +352,9 @@ fn qos_yaml_matches_rosbag2() {
         y,
         "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false"
     );
-    let two = to_rosbag2_yaml(&[QosProfile::sensor_data(), QosProfile::transient_local()]);
+    let best_effort = QosProfile { reliability: Reliability::BestEffort, ..QosProfile::reliable(5) };
+    let transient_local = QosProfile { durability: Durability::TransientLocal, ..QosProfile::reliable(1) };
+    let two = to_rosbag2_yaml(&[best_effort, transient_local]);
     assert_eq!(two.matches("- history").count(), 2);
     assert!(two.contains("reliability: 2") && two.contains("durability: 1"));
     assert_eq!(to_rosbag2_yaml(&[]), "");

@@ -1,6 +1,6 @@
 //! From ROS 2 type names to typed DDS endpoints and back to CDR bytes.
 //!
-//! transport's subscriptions and publishers are typed (`Subscription<T>`), a
+//! This crate's subscriptions and publishers are typed (`Subscription<T>`), a
 //! recording is not (topic, type name, CDR). This module bridges the two with
 //! one `match` over the `crl_msgs` message types ([`dispatch!`]), a type-erased
 //! subscription that yields CDR ([`subscribe`]) and a type-erased publisher
@@ -9,17 +9,16 @@
 //! little-endian ROS 2 peer put on the wire (a big-endian peer's samples are
 //! stored in little-endian CDR: same values, other byte order).
 //!
-//! QoS follows the graph's conventions ([`QosClass`], from the type alone:
-//! DESIGN.md "QoS"), so the recorder matches every publisher of the graph and
-//! the player offers what the original publishers offered.
+//! The recorder node subscribes through it, [`crate::replay`] publishes
+//! through it. Which profile a topic gets is [`crate::qos::QosClass`]'s choice
+//! (from the type alone), so the recorder matches every publisher of the graph
+//! and the player offers what the original publishers offered.
 
 use crate::error::{Error, Result};
+use crate::{names, Node, QosProfile};
 use crl_msgs::RosMessage;
 use futures::stream::{LocalBoxStream, StreamExt};
 use std::rc::Rc;
-use std::time::Duration;
-use transport::ros2_client::qos::{Durability, History, Reliability};
-use transport::{names, qos, Node, QosProfile};
 
 /// Calls `$f::<T>($args...)` for the message type `T` named `$type_name`
 /// (`pkg/msg/Type`); evaluates to `None` for any other name (services,
@@ -50,86 +49,6 @@ macro_rules! dispatch {
         else if t == bi::Duration::TYPE_NAME { Some($f::<bi::Duration>($($arg),*)) }
         else { None }
     }};
-}
-
-/// The QoS a topic's publishers offer in this graph (DESIGN.md "QoS").
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum QosClass {
-    /// Observations, actions, progress, results: reliable, volatile, keep-last 10.
-    Control,
-    /// `/joint_states`, `sim/ee_pose`: best-effort, keep-last 5.
-    Sensor,
-    /// `distiller/policy_info`: reliable, transient-local, keep-last 1.
-    Latched,
-    /// `BulkChunk` topics: reliable, keep-all.
-    Bulk,
-    /// `BulkRequest` topics (`<bulk>/request`): reliable, keep-last 10.
-    BulkRequest,
-}
-
-impl QosClass {
-    /// The class of a topic carrying `type_name`: in this graph the type alone decides.
-    pub fn for_type(type_name: &str) -> Self {
-        use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest, PolicyInfo};
-        use crl_msgs::geometry_msgs::msg::PoseStamped;
-        use crl_msgs::sensor_msgs::msg::JointState;
-        match type_name {
-            t if t == JointState::TYPE_NAME || t == PoseStamped::TYPE_NAME => Self::Sensor,
-            t if t == PolicyInfo::TYPE_NAME => Self::Latched,
-            t if t == BulkChunk::TYPE_NAME => Self::Bulk,
-            t if t == BulkRequest::TYPE_NAME => Self::BulkRequest,
-            _ => Self::Control,
-        }
-    }
-
-    /// What the graph's publishers offer (and what a player offers again).
-    pub fn offered(self) -> QosProfile {
-        match self {
-            Self::Control => qos::control(),
-            Self::Sensor => qos::sensor_data(),
-            Self::Latched => qos::latched(),
-            Self::Bulk => qos::bulk_chunks(),
-            Self::BulkRequest => qos::bulk_requests(),
-        }
-    }
-
-    /// The same request/offer-relevant policies (reliability, durability) with
-    /// a history of `depth` samples, so a burst is queued instead of evicted
-    /// while the recorder writes a chunk or a fast replay waits for acks.
-    /// Keep-all stays keep-all; the latched topic keeps its depth 1 (a late
-    /// joiner wants the latest sample, not more).
-    pub fn deep(self, depth: usize) -> QosProfile {
-        let p = self.offered();
-        match (self, p.history) {
-            (Self::Latched, _) | (_, History::KeepAll) => p,
-            _ => p.history(History::KeepLast { depth: depth.max(1) }),
-        }
-    }
-}
-
-/// The `record` crate's view of a ros2-client profile, for `offered_qos_profiles`.
-pub fn record_qos(p: &QosProfile) -> record::QosProfile {
-    let d = |d: Option<Duration>| d.map(|d| (d.as_secs() as i64, d.subsec_nanos()));
-    let (history, depth) = match p.history {
-        History::KeepLast { depth } => (record::qos::History::KeepLast, depth as u32),
-        History::KeepAll => (record::qos::History::KeepAll, 0),
-    };
-    record::QosProfile {
-        history,
-        depth,
-        reliability: match p.reliability {
-            Reliability::BestEffort => record::qos::Reliability::BestEffort,
-            Reliability::Reliable { .. } => record::qos::Reliability::Reliable,
-        },
-        durability: match p.durability {
-            Durability::Volatile => record::qos::Durability::Volatile,
-            Durability::TransientLocal => record::qos::Durability::TransientLocal,
-        },
-        deadline: d(p.deadline),
-        lifespan: d(p.lifespan),
-        liveliness_lease_duration: d(p.liveliness_lease),
-        ..record::QosProfile::reliable(0)
-    }
 }
 
 /// Every topic of the graph (`names::ALL` topics and bulk topics, plus each
@@ -199,7 +118,7 @@ fn subscribe_typed<T: RosMessage + 'static>(
                     }
                     Err(source) => Err(Error::Cdr { topic, type_name: T::TYPE_NAME.to_string(), source }),
                 },
-                Err(e) => Err(Error::Transport(e)),
+                Err(e) => Err(e),
             };
             Some((item, sub))
         }
@@ -229,7 +148,7 @@ pub trait CdrPublisher {
 }
 
 struct Typed<T: RosMessage> {
-    publisher: transport::Publisher<T>,
+    publisher: crate::Publisher<T>,
     topic: String,
 }
 
@@ -282,22 +201,5 @@ mod tests {
                 assert_eq!(got, None, "{type_name} is not a topic type");
             }
         }
-    }
-
-    #[test]
-    fn qos_classes_follow_the_design() {
-        assert_eq!(QosClass::for_type("sensor_msgs/msg/JointState"), QosClass::Sensor);
-        assert_eq!(QosClass::for_type("crl_msgs/msg/PolicyInfo"), QosClass::Latched);
-        assert_eq!(QosClass::for_type("crl_msgs/msg/BulkChunk"), QosClass::Bulk);
-        assert_eq!(QosClass::for_type("crl_msgs/msg/Observation"), QosClass::Control);
-        let deep = QosClass::Control.deep(1000);
-        assert_eq!(deep.history, History::KeepLast { depth: 1000 });
-        assert_eq!(deep.reliability, qos::control().reliability);
-        assert_eq!(QosClass::Bulk.deep(1000).history, History::KeepAll);
-        assert_eq!(QosClass::Latched.deep(1000).history, History::KeepLast { depth: 1 });
-        let yaml = record::qos::to_rosbag2_yaml(&[record_qos(&qos::sensor_data())]);
-        assert_eq!(yaml, record::qos::to_rosbag2_yaml(&[record::QosProfile::sensor_data()]));
-        let yaml = record::qos::to_rosbag2_yaml(&[record_qos(&qos::latched())]);
-        assert_eq!(yaml, record::qos::to_rosbag2_yaml(&[record::QosProfile::transient_local()]));
     }
 }

@@ -1,5 +1,6 @@
 //! The errors of this crate: one enum for the DDS/ROS side, one for bulk
-//! reassembly (so a receiver can tell a rejected transfer from a broken link).
+//! reassembly (so a receiver can tell a rejected transfer from a broken link),
+//! one for bulk metadata that does not follow the graph contract.
 
 use std::path::PathBuf;
 
@@ -36,6 +37,20 @@ pub enum Error {
     /// Invalid bulk-transfer configuration.
     #[error("bulk: {0}")]
     BulkConfig(String),
+    /// A type with no generated Rust type, so it cannot be subscribed or published by name ([`crate::erased`]).
+    #[error("topic {topic}: type {type_name} cannot be published or subscribed (only crl_msgs `msg` types are)")]
+    UnsupportedType { topic: String, type_name: String },
+    /// A topic seen with two types ([`crate::replay`]).
+    #[error("topic {topic} has type {existing}, but a message of type {requested} was played on it")]
+    TypeMismatch { topic: String, existing: String, requested: String },
+    /// CDR that does not decode as the type it is recorded or received as.
+    #[error("topic {topic}: CDR does not decode as {type_name}: {source}")]
+    Cdr {
+        topic: String,
+        type_name: String,
+        #[source]
+        source: crl_msgs::Error,
+    },
 }
 
 /// Why the bulk [`Assembler`](crate::bulk::Assembler) rejected a transfer.
@@ -57,6 +72,24 @@ pub enum BulkError {
     /// Chunks stayed missing after every re-request.
     #[error("transfer {transfer_id}: {missing} of {count} chunks still missing after {rerequests} re-requests")]
     Incomplete { transfer_id: String, missing: u32, count: u32, rerequests: u32 },
+}
+
+/// Why bulk metadata ([`crate::contract`]) cannot be read. The transfer is
+/// then unusable; the receiver keeps what it had.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ContractError {
+    /// The metadata is not a JSON object.
+    #[error("{what} metadata is not a JSON object: {reason}")]
+    NotJson { what: &'static str, reason: String },
+    /// No `schema` field: written before the metadata was versioned.
+    #[error("{what} metadata has no `schema` field (written by a version before schema {supported}); resend it with this version")]
+    NoSchema { what: &'static str, supported: u32 },
+    /// A schema this version does not read.
+    #[error("{what} metadata has schema {found}; this version reads schema {supported}")]
+    UnknownSchema { what: &'static str, found: u64, supported: u32 },
+    /// The right schema, but a field is missing, of the wrong type or inconsistent.
+    #[error("{what} metadata (schema {schema}): {reason}")]
+    Invalid { what: &'static str, schema: u32, reason: String },
 }
 
 /// Results of this crate.

@@ -1,7 +1,8 @@
 //! ROS 2 glue every node uses, over ros2-client / RustDDS:
 //!
 //! - [`names`]: every topic/service/action name, resolution with namespaces and remaps;
-//! - [`qos`]: every QoS profile;
+//! - [`contract`]: what the bulk topics carry: `kind` and versioned metadata structs;
+//! - [`qos`]: every QoS profile, and which one a topic of a given type gets;
 //! - [`ros_args`]: `--ros-args` parsing (parameters, parameter files, remaps, `__ns`, `__node`);
 //! - [`node`]: a typed [`Node`] wrapper (publishers, subscriptions that count
 //!   malformed samples, service servers/clients with the mapping the
@@ -9,24 +10,33 @@
 //! - [`action`]: typed ROS 2 action servers and clients (goals, feedback,
 //!   results, cancel) on the same names and service mapping;
 //! - [`bulk`] and [`bulk_dds`]: chunked bulk transfer with SHA-256
-//!   verification, re-requests and pacing.
+//!   verification, re-requests and pacing;
+//! - [`erased`]: endpoints chosen by type name that take and give CDR bytes
+//!   (the recorder node's subscriptions, the replay publishers);
+//! - [`replay`]: a `record::Sink` that publishes a recording over DDS (`crl bag play`);
+//! - [`timer`] and [`runtime`]: deadlines and wake-ups; what node binaries share at run time.
 
 pub mod action;
 pub mod bulk;
 pub mod bulk_dds;
+pub mod contract;
+pub mod erased;
 pub mod error;
 pub mod names;
 pub mod node;
 pub mod qos;
+pub mod replay;
 pub mod ros_args;
 pub mod runtime;
+pub mod timer;
 
 pub use action::{
     ActionClient, ActionServer, ActiveGoal, ClientGoal, GoalEndStatus, GoalId, GoalRejected, GoalResult, NewGoal,
 };
 pub use bulk_dds::{BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig};
-pub use error::{BulkError, Error, Result};
-pub use node::{Client, Node, Publisher, Server, Subscription, Ticker};
+pub use error::{BulkError, ContractError, Error, Result};
+pub use node::{Client, Node, Publisher, Server, Subscription};
 /// Re-exported so callers can build their own profiles and name mappings.
 pub use ros2_client::{self, QosProfile, ServiceMapping};
 pub use ros_args::{Params, RosArgs};
+pub use timer::{with_timeout, Ticker};

@@ -11,14 +11,15 @@
 //! acknowledged. Messages whose type is not a topic type (service or action
 //! parts in a synthetic recording) are skipped and counted, not fatal.
 
+use crate::erased::{self, CdrPublisher};
 use crate::error::{Error, Result};
-use crate::typed::{self, CdrPublisher, QosClass};
+use crate::qos::QosClass;
+use crate::Node;
 use record::{Played, SinkError};
 use serde::Serialize;
 use std::collections::btree_map::Entry;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-use transport::Node;
 
 /// History depth of the replay publishers.
 pub const DEFAULT_DEPTH: usize = 1000;
@@ -94,7 +95,7 @@ impl<'n> DdsSink<'n> {
             Entry::Occupied(o) => o.into_mut(),
             Entry::Vacant(v) => {
                 let class = QosClass::for_type(type_name);
-                let publisher = match typed::publisher(self.node, topic, type_name, class.deep(self.depth)) {
+                let publisher = match erased::publisher(self.node, topic, type_name, class.deep(self.depth)) {
                     Ok(p) => Some(p),
                     Err(Error::UnsupportedType { .. }) => {
                         tracing::warn!(topic, type_name, "not a topic type; its messages are skipped");

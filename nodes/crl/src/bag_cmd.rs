@@ -1,7 +1,7 @@
 //! `crl bag ...`: inspect, repair, replay and benchmark MCAP recordings
 //! (the `record` crate), and write a synthetic demo recording.
 //!
-//! `play` publishes over DDS through `recorder_node::replay::DdsSink` (one
+//! `play` publishes over DDS through `transport::replay::DdsSink` (one
 //! typed publisher per topic, the graph's QoS for the type), or prints with
 //! `--dry-run`; `bench --dds` measures the recorder node through DDS.
 
@@ -87,7 +87,7 @@ struct PlayArgs {
     #[arg(long, default_value_t = 500)]
     linger_ms: u64,
     /// History depth of the publishers (a fast replay queues this many unacknowledged samples).
-    #[arg(long, default_value_t = recorder_node::replay::DEFAULT_DEPTH)]
+    #[arg(long, default_value_t = transport::replay::DEFAULT_DEPTH)]
     depth: usize,
     /// ROS arguments for the player node, after `--` (e.g. `-- --ros-args -r /crl/sim/observation:=/obs`).
     #[arg(last = true)]
@@ -272,7 +272,7 @@ fn play_dds(a: &PlayArgs, file: &Path, options: &PlayOptions) -> Result<record::
         bail!("unexpected arguments after `--`: {:?} (only --ros-args ... belongs there)", ros.user_args);
     }
     let mut node = transport::Node::new("player", &ros, a.domain).context("starting the player node")?;
-    let mut sink = recorder_node::replay::DdsSink::new(&mut node, a.depth);
+    let mut sink = transport::replay::DdsSink::new(&mut node, a.depth);
     if a.wait_subscribers_secs > 0.0 {
         let info = record::info(file).with_context(|| format!("reading {}", file.display()))?;
         let topics = info.topics.iter().filter(|t| options.topics.accepts(&t.topic));

@@ -147,7 +147,7 @@ fn bench_typed<T: RosMessage + 'static>(
     domain: u16,
     make: impl Fn(u64) -> T + Copy,
 ) -> Result<DdsBenchResult> {
-    let class = crate::typed::QosClass::for_type(T::TYPE_NAME);
+    let class = transport::qos::QosClass::for_type(T::TYPE_NAME);
     let depth = usize::try_from(window.max(1)).unwrap_or(usize::MAX);
     let message_bytes = crl_msgs::to_cdr(&make(0))
         .map_err(|source| Error::Cdr { topic: topic.into(), type_name: T::TYPE_NAME.into(), source })?

@@ -1,8 +1,8 @@
-//! Errors of the recorder node and of the DDS replay sink.
+//! Errors of the recorder node and its benchmark.
 
 use std::path::PathBuf;
 
-/// What can go wrong recording or replaying over DDS.
+/// What can go wrong recording over DDS.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// DDS, names or parameters (crates/transport).
@@ -14,12 +14,6 @@ pub enum Error {
     /// A parameter with a value the node cannot use.
     #[error("parameter `{name}`: {reason}")]
     Param { name: String, reason: String },
-    /// A type this node has no generated Rust type for, so it cannot subscribe or publish it.
-    #[error("topic {topic}: type {type_name} cannot be published or subscribed (only crl_msgs `msg` types are)")]
-    UnsupportedType { topic: String, type_name: String },
-    /// A topic seen with two types.
-    #[error("topic {topic} has type {existing}, but a message of type {requested} was played on it")]
-    TypeMismatch { topic: String, existing: String, requested: String },
     /// CDR that does not decode as the type it is recorded as.
     #[error("topic {topic}: CDR does not decode as {type_name}: {source}")]
     Cdr {

@@ -1,15 +1,15 @@
 //! `recorder_node`: subscribes to the graph's topics over DDS and writes them
 //! into an MCAP file with the `ros2` profile (crates/record), or a rosbag2
 //! directory, so `ros2 bag`, `rosbags`, `mcap-ros2-support` and `crl bag`
-//! read the run afterwards. [`replay::DdsSink`] is the other direction:
-//! `crl bag play` publishes a recording again through it.
+//! read the run afterwards. `transport::replay::DdsSink` is the other
+//! direction: `crl bag play` publishes a recording again through it.
 //!
 //! Parameters (`-p name:=value`):
 //! - `output` (string): the `.mcap` file, or the directory with
 //!   `rosbag2:=true` (default `crl_<unix seconds>.mcap` / `crl_<unix seconds>`);
 //! - `rosbag2` (bool, false): write `output/` as a rosbag2 directory;
 //! - `topics` (string array, default every topic): patterns (`*` wildcards)
-//!   over the graph's topics ([`typed::graph_topics`]: every topic and bulk
+//!   over the graph's topics ([`transport::erased::graph_topics`]: every topic and bulk
 //!   topic of `transport::names::ALL`, including `/joint_states` and
 //!   `coordinator/results`, and each bulk topic's `/request`); a relative
 //!   pattern is taken under the node's namespace (`sim/*` = `/crl/sim/*`);
@@ -32,8 +32,6 @@
 
 pub mod bench;
 mod error;
-pub mod replay;
-pub mod typed;
 
 pub use error::{Error, Result};
 
@@ -46,9 +44,10 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
+use transport::erased;
+use transport::qos::{self, QosClass};
 use transport::runtime::Shutdown;
 use transport::{Node, Params, RosArgs};
-use typed::QosClass;
 
 /// The node's default name.
 pub const NODE_NAME: &str = "recorder";
@@ -202,7 +201,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     let clock = Arc::new(SystemClock);
     let config =
         RecorderNodeConfig::from_params(node.params(), node.resolver().namespace(), clock.now_nanos() / 1_000_000_000)?;
-    let topics = config.select(&typed::graph_topics(&node)?)?;
+    let topics = config.select(&erased::graph_topics(&node)?)?;
 
     let mut rec = if config.rosbag2 {
         Recorder::create_rosbag2(&config.output, config.recorder_config(), clock.clone())?
@@ -219,8 +218,8 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     let mut malformed = Vec::with_capacity(topics.len());
     for (index, (topic, type_name)) in topics.iter().enumerate() {
         let class = QosClass::for_type(type_name);
-        rec.add_topic(topic, type_name, &[typed::record_qos(&class.offered())])?;
-        let sub = typed::subscribe(&mut node, topic, type_name, class.deep(config.queue_depth), index)?;
+        rec.add_topic(topic, type_name, &[qos::to_record(&class.offered())])?;
+        let sub = erased::subscribe(&mut node, topic, type_name, class.deep(config.queue_depth), index)?;
         streams.push(sub.stream);
         malformed.push(sub.malformed);
     }
@@ -235,7 +234,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     // Receive time of the first message of the open chunk, for the idle flush.
     let mut open_since: Option<u64> = None;
     let chunk_max_nanos = config.chunk_max_ms.saturating_mul(1_000_000);
-    let mut write = |item: Option<Result<typed::Sample>>, rec: &mut Recorder<_>| -> Result<()> {
+    let mut write = |item: Option<transport::Result<erased::Sample>>, rec: &mut Recorder<_>| -> Result<()> {
         match item {
             Some(Ok(s)) => {
                 received += 1;

@@ -7,19 +7,20 @@
 //!   bulk transfers summarised.
 //! - `crash`: the real binary, SIGKILLed mid-run; the file is read up to the
 //!   last complete chunk, then `record::repair` restores the summary.
-//! - `replay`: a recording played through [`recorder_node::replay::DdsSink`]
-//!   arrives at a subscriber byte for byte and in order.
+//! - `replay`: a recording played through `transport::replay::DdsSink` (the
+//!   other direction of the recorder, which `crl bag play` uses) arrives at a
+//!   subscriber byte for byte and in order.
 
 use anyhow::{bail, ensure, Context, Result};
 use crl_msgs::crl_msgs::msg::{BulkChunk, Observation};
 use crl_msgs::sensor_msgs::msg::JointState;
 use crl_msgs::RosMessage;
-use recorder_node::typed::QosClass;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use transport::qos::QosClass;
 use transport::runtime::Shutdown;
 use transport::{names, Node, Publisher, RosArgs, Subscription};
 
@@ -440,7 +441,7 @@ mod replay {
     use super::*;
     use crl_msgs::crl_msgs::srv::SwitchTask_Request;
     use record::{ManualClock, PlayOptions, Recorder, RecorderConfig, SystemClock, Timing, TopicFilter};
-    use recorder_node::replay::DdsSink;
+    use transport::replay::{DdsSink, DEFAULT_DEPTH};
 
     /// 200 observations and 20 joint states (1 ms apart), one 3-chunk bulk
     /// transfer, and a service request a player cannot publish.
@@ -496,7 +497,7 @@ mod replay {
         let bulk = rx.subscription::<BulkChunk>(names::LEARNER_ONLINE_ACTOR, QosClass::Bulk.deep(1000))?;
 
         let mut tx = Node::new("player", &RosArgs::default(), Some(domain))?;
-        let mut sink = DdsSink::new(&mut tx, recorder_node::replay::DEFAULT_DEPTH);
+        let mut sink = DdsSink::new(&mut tx, DEFAULT_DEPTH);
         let info = record::info(&path)?;
         sink.prepare(info.topics.iter().map(|t| (t.topic.as_str(), t.type_name.as_str())))?;
         let missing = sink.wait_for_subscribers(Duration::from_secs(20));
@@ -521,7 +522,7 @@ mod replay {
             topics: TopicFilter { include: vec!["/crl/sim/*".into()], exclude: vec![] },
         };
         drop(sink);
-        let mut sink = DdsSink::new(&mut tx, recorder_node::replay::DEFAULT_DEPTH);
+        let mut sink = DdsSink::new(&mut tx, DEFAULT_DEPTH);
         sink.prepare([(OBS, Observation::TYPE_NAME)])?;
         assert!(sink.wait_for_subscribers(Duration::from_secs(20)).is_empty());
         std::thread::sleep(Duration::from_millis(300));
