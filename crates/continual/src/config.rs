@@ -283,7 +283,20 @@ fn default_eval_episodes() -> usize {
     50
 }
 
+/// The index of `task` in `tasks`: the one place a task name becomes an
+/// index, whether `tasks` is a run's sequence ([`SequenceConfig::task_index`])
+/// or the head list of a set of weights (one task per head, in head order).
+pub fn task_index(tasks: &[String], task: &str) -> Option<usize> {
+    tasks.iter().position(|t| t == task)
+}
+
 impl SequenceConfig {
+    /// The index of `task` in the sequence; the error lists the sequence's tasks.
+    pub fn task_index(&self, task: &str) -> Result<usize> {
+        task_index(&self.tasks, task)
+            .ok_or_else(|| Error::UnknownTask { name: task.to_string(), known: self.tasks.join(", ") })
+    }
+
     /// Actor heads: one per task, or one shared.
     pub fn n_heads(&self) -> usize {
         if self.shared_head {
@@ -412,5 +425,20 @@ impl SequenceConfig {
             return Err(Error::Config("pandc: batch_size and fisher_batch must be > 0".into()));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_task_name_becomes_its_index_in_the_sequence() {
+        let cfg = SequenceConfig::new("t", &["reach", "push"], Method::Rnd, Algo::Sac, 10);
+        assert_eq!(cfg.task_index("push").unwrap(), 1);
+        let e = cfg.task_index("pick-place").unwrap_err();
+        assert_eq!(e.to_string(), r#"unknown task "pick-place"; known tasks: reach, push"#);
+        assert_eq!(task_index(&cfg.tasks, "reach"), Some(0));
     }
 }

@@ -35,8 +35,8 @@ pub mod study;
 pub mod tasks;
 
 pub use config::{
-    Algo, ClonexConfig, EwcConfig, InferOutputs, Method, NetworkOption, PandcConfig, PandcLateral, PpoFisher,
-    SequenceConfig,
+    task_index, Algo, ClonexConfig, EwcConfig, InferOutputs, Method, NetworkOption, PandcConfig, PandcLateral,
+    PpoFisher, SequenceConfig,
 };
 pub use distill::{DistillConfig, DistillData, Distiller};
 pub use error::{Error, Result};

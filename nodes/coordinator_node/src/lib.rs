@@ -3,7 +3,9 @@
 //!
 //! For each task i: `sim/switch_task`, `learner/switch_task` (reset for R&D),
 //! `learner/train_task`; for R&D `distiller/distill`; then it waits until the
-//! policy node serves the new weights (`policy/act` reports the version) and
+//! policy node serves the new weights (`policy/act` answers with
+//! `policy_version`: what the policy node installed, for every method, where
+//! `distiller/policy_info` only says what R&D's distiller sent) and
 //! fills row i of R by evaluating every task through policy + driver:
 //! `sim/switch_task`, `policy/engage`, `sim/reset` per episode while watching
 //! `sim/observation` for success, `policy/engage(false)`. Publishes
@@ -116,12 +118,12 @@ impl Graph {
         loop {
             let r =
                 call_retry(&self.act, Act_Request { task: task.into(), observation: vec![0.0; metaworld::OBS_DIM] })?;
-            let v = r.message.strip_prefix("version=").and_then(|v| v.parse::<u32>().ok());
-            if r.ok && v.is_some_and(|v| v >= version) {
+            if r.ok && r.policy_version >= version {
                 return Ok(());
             }
             if t0.elapsed() > Duration::from_secs(120) {
-                bail!("policy node still serves {:?} ({}) after 120 s; expected version {version}", v, r.message);
+                let serves = if r.ok { format!("version {}", r.policy_version) } else { r.message };
+                bail!("policy node still serves {serves} after 120 s; expected version {version}");
             }
             std::thread::sleep(Duration::from_millis(100));
         }

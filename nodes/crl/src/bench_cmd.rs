@@ -277,6 +277,7 @@ fn act(a: ActBenchArgs) -> Result<()> {
                 ok: true,
                 message: "echo".into(),
                 action: vec![0.0; metaworld::ACT_DIM],
+                policy_version: 0,
             })
         });
         let run = || -> Result<serde_json::Value> {

@@ -8,7 +8,7 @@
 //!   waits for that transfer, distils (forward KL + BC reverse KL on the
 //!   expert buffer; a copy of the expert for the first task), publishes the
 //!   offline actor on the bulk topic `distiller/offline_actor` (metadata:
-//!   head tasks and version) and `distiller/policy_info` (latched).
+//!   `transport::contract::WeightsMeta`, head tasks and version) and `distiller/policy_info` (latched).
 //!
 //! Parameters: `config` (the run's `config.json`), `wait_secs` (how long a
 //! distill call waits for its data, default 120).
@@ -23,6 +23,7 @@ use crl_msgs::crl_msgs::msg::PolicyInfo;
 use crl_msgs::crl_msgs::srv::{Distill_Request, Distill_Response};
 use rand::SeedableRng;
 use transport::bulk::Payload;
+use transport::contract::{DistillDataMeta, WeightsMeta, KIND_WEIGHTS};
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, Node, RosArgs};
 
@@ -85,11 +86,8 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
         });
         serve_until(&srv, shutdown, |req| {
             let r = (|| -> Result<u32> {
-                let i = cfg
-                    .tasks
-                    .iter()
-                    .position(|t| *t == req.task)
-                    .with_context(|| format!("task {:?} is not in the sequence", req.task))?;
+                let i =
+                    cfg.task_index(&req.task).with_context(|| format!("task {:?} is not in the sequence", req.task))?;
                 let t0 = Instant::now();
                 let data = loop {
                     match data_rx.latest() {
@@ -100,17 +98,15 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                         _ => std::thread::sleep(Duration::from_millis(50)),
                     }
                 };
-                let meta: serde_json::Value = serde_json::from_str(&data.metadata)?;
+                let meta = DistillDataMeta::from_metadata(&data.metadata)?;
+                // The online actor trained on the same task as the data.
+                let same_task = |p: &Payload| {
+                    WeightsMeta::from_metadata(&p.metadata)
+                        .is_ok_and(|m| m.trained.is_some_and(|t| t.index == meta.task.index))
+                };
                 let online_p = loop {
                     match online_rx.latest() {
-                        Some(p)
-                            if serde_json::from_str::<serde_json::Value>(&p.metadata)
-                                .ok()
-                                .map(|m| m["index"] == meta["index"])
-                                == Some(true) =>
-                        {
-                            break p
-                        }
+                        Some(p) if same_task(&p) => break p,
                         _ if t0.elapsed() > wait => bail!("online actor for task {i} did not arrive in {wait:?}"),
                         _ => std::thread::sleep(Duration::from_millis(50)),
                     }
@@ -123,8 +119,8 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                 let version = d.heads_done.len() as u32;
                 tracing::info!(task = %req.task, ?st, version, "distilled");
                 let bytes = d.offline.to_safetensors()?;
-                let m = serde_json::json!({"tasks": cfg.tasks, "version": version}).to_string();
-                let sent = futures::executor::block_on(offline_tx.send("weights/safetensors", &m, bytes))?;
+                let m = WeightsMeta { tasks: cfg.tasks.clone(), version, trained: None }.to_metadata();
+                let sent = futures::executor::block_on(offline_tx.send(KIND_WEIGHTS, &m, bytes))?;
                 info.publish(PolicyInfo {
                     header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
                     transfer_id: sent.transfer_id,

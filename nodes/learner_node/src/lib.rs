@@ -40,6 +40,7 @@ use crl_msgs::crl_msgs::srv::{
 };
 use rand::SeedableRng;
 use rl::Transition;
+use transport::contract::{DistillDataMeta, TaskRef, WeightsMeta, KIND_DISTILL_BUFFER, KIND_WEIGHTS};
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkSender, BulkSenderConfig, Client, Node, Publisher, RosArgs, Subscription};
 
@@ -292,12 +293,8 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
 }
 
 fn switch_task(g: &mut LearnerState, req: &SwitchTask_Request) -> Result<String> {
-    let i = g
-        .cfg
-        .tasks
-        .iter()
-        .position(|t| *t == req.task)
-        .with_context(|| format!("task {:?} is not in this run's sequence", req.task))?;
+    let i =
+        g.cfg.task_index(&req.task).with_context(|| format!("task {:?} is not in this run's sequence", req.task))?;
     if req.reset_networks {
         // A fresh online actor and critic (R&D always gets one).
         g.m.learner = None;
@@ -455,10 +452,10 @@ fn train_task(
         let r = rl::evaluate(e, &mut |o, a| agent.act_deterministic(o, a), cfg.eval_episodes, 0, max_steps)?;
         (sps, r.success_rate)
     };
-    let version = env.stats.tasks + 1;
-    let meta_for = |tasks: &[String]| {
-        serde_json::json!({"task": req.task, "index": i, "tasks": tasks, "version": version}).to_string()
-    };
+    let version = u32::try_from(env.stats.tasks + 1).context("version")?;
+    let trained = TaskRef { task: req.task.clone(), index: u32::try_from(i).context("task index")? };
+    let meta_for =
+        |tasks: &[String]| WeightsMeta { tasks: tasks.to_vec(), version, trained: Some(trained.clone()) }.to_metadata();
     let (online, dist) = if cfg.method == Method::Rnd {
         // R&D: the distiller node distils; it gets the online actor and its
         // states labelled with the online Gaussian (replay states, or rollouts
@@ -474,9 +471,10 @@ fn train_task(
             Ok((p.to_safetensors()?, d))
         })??;
         let meta = meta_for(&[req.task.clone()]);
-        let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
+        let online = futures::executor::block_on(online_pub.send(KIND_WEIGHTS, &meta, bytes))?;
         let f = data.to_tensor_file(metaworld::OBS_DIM, metaworld::ACT_DIM);
-        let dist = futures::executor::block_on(data_pub.send("distill/buffer", &meta, f.to_bytes()?))?;
+        let data_meta = DistillDataMeta { task: trained.clone(), version }.to_metadata();
+        let dist = futures::executor::block_on(data_pub.send(KIND_DISTILL_BUFFER, &data_meta, f.to_bytes()?))?;
         (online.transfer_id, dist.transfer_id)
     } else {
         // The method's end-of-task step (EWC's Fisher, BC data, P&C's
@@ -486,7 +484,7 @@ fn train_task(
         tracing::info!(task = %req.task, method = cfg.method.name(), %finish, "method step");
         let bytes = m.with_deployable(|p| p.to_safetensors())??;
         let meta = meta_for(&cfg.tasks);
-        let online = futures::executor::block_on(online_pub.send("weights/safetensors", &meta, bytes))?;
+        let online = futures::executor::block_on(online_pub.send(KIND_WEIGHTS, &meta, bytes))?;
         (online.transfer_id, String::new())
     };
     if let Some(Learner::Sac(s)) = m.learner.as_mut() {

@@ -6,8 +6,9 @@
 //!   learner), or from the `weights` file with `tasks`; `scripted` — Meta-World's
 //!   scripted experts (a reference policy for driver tests).
 //! - `policy/act` service: one observation of a task in, the deterministic
-//!   action out (ok=false with a reason for an unknown task, a wrong length,
-//!   NaN, or no policy yet).
+//!   action out with the version of the weights that computed it
+//!   (`policy_version`, from the weights' metadata); ok=false with a reason
+//!   for an unknown task, a wrong length, NaN, or no policy yet.
 //! - Topic mode: after `policy/engage` (engage=true) it asks the driver
 //!   (`sim/engage`) to accept its actions, then answers every live
 //!   `sim/observation` with a `sim/action` for the same (episode, step).
@@ -22,19 +23,9 @@ use anyhow::{Context, Result};
 use crl_msgs::crl_msgs::msg::{Action, Observation};
 use crl_msgs::crl_msgs::srv::{Act_Request, Act_Response, Engage_Request, Engage_Response};
 use rl::GaussianPolicy;
-use serde::{Deserialize, Serialize};
+use transport::contract::WeightsMeta;
 use transport::runtime::{serve_until, stamp, Shutdown};
 use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, Node, RosArgs};
-
-/// Metadata travelling with offline-actor weights (bulk `metadata` JSON;
-/// other fields are ignored).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct WeightsMeta {
-    /// Task name of each head, in head order.
-    pub tasks: Vec<String>,
-    /// Version counter of the distiller.
-    pub version: u32,
-}
 
 /// Counters of the node.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -67,11 +58,11 @@ struct State {
 }
 
 impl State {
-    fn version(&self) -> String {
+    /// The version of the served weights (0: scripted, none, or a weights file).
+    fn version(&self) -> u32 {
         match &self.served {
-            Served::Offline { meta, .. } => format!("version={}", meta.version),
-            Served::Scripted => "scripted".into(),
-            Served::None => "none".into(),
+            Served::Offline { meta, .. } => meta.version,
+            Served::Scripted | Served::None => 0,
         }
     }
     fn act(&mut self, task: &str, obs: &[f64]) -> std::result::Result<Vec<f64>, String> {
@@ -89,10 +80,8 @@ impl State {
                 Ok(p.act(&o).to_vec())
             }
             Served::Offline { actor, meta } => {
-                let head =
-                    meta.tasks.iter().position(|t| t == task).ok_or_else(|| {
-                        format!("task {task:?} has no head; the policy knows {}", meta.tasks.join(", "))
-                    })?;
+                let head = continual::task_index(&meta.tasks, task)
+                    .ok_or_else(|| format!("task {task:?} has no head; the policy knows {}", meta.tasks.join(", ")))?;
                 let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
                 let mut a = vec![0.0f32; actor.act_dim()];
                 actor.act_deterministic(&o, head, &mut a);
@@ -106,7 +95,7 @@ impl State {
 /// actor (R&D's offline actor, a fine-tuned SAC learner) or PPO's policy,
 /// with the node's observation width and one head per named task.
 pub fn load_offline(bytes: &[u8], metadata: &str, obs_dim: usize) -> Result<(Box<dyn GaussianPolicy>, WeightsMeta)> {
-    let meta: WeightsMeta = serde_json::from_str(metadata).context("weights metadata")?;
+    let meta = WeightsMeta::from_metadata(metadata).context("weights metadata")?;
     let actor = rl::policy_from_safetensors(bytes).context("offline actor weights")?;
     anyhow::ensure!(
         actor.obs_dim() == obs_dim,
@@ -143,7 +132,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
                 let path = p.require_string("weights")?;
                 let tasks = p.string_array("tasks", Vec::new())?;
                 let bytes = std::fs::read(&path).with_context(|| format!("parameter weights: {path}"))?;
-                let meta = serde_json::to_string(&WeightsMeta { tasks, version: 0 })?;
+                let meta = WeightsMeta { tasks, version: 0, trained: None }.to_metadata();
                 let (actor, meta) = load_offline(&bytes, &meta, obs_dim).context("parameter weights")?;
                 Served::Offline { actor, meta }
             }
@@ -169,11 +158,11 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
                 match g.act(&req.task, &req.observation) {
                     Ok(action) => {
                         g.stats.act_ok += 1;
-                        Act_Response { ok: true, message: g.version(), action }
+                        Act_Response { ok: true, message: String::new(), action, policy_version: g.version() }
                     }
                     Err(m) => {
                         g.stats.act_refused += 1;
-                        Act_Response { ok: false, message: m, action: Vec::new() }
+                        Act_Response { ok: false, message: m, action: Vec::new(), policy_version: g.version() }
                     }
                 }
             })

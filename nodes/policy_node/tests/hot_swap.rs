@@ -2,9 +2,12 @@
 //! arrives on its bulk topic and keeps serving the old policy meanwhile:
 //! wrong observation width, tensors whose shapes contradict the declared
 //! architecture, a head count that does not match the task list, metadata
-//! that is not JSON, and a corrupted transfer (SHA-256 mismatch). A good set
-//! sent after them is installed, so the bad ones were all processed; then a
-//! PPO policy (the other weights format) replaces it.
+//! that is not JSON, metadata of an unknown schema and of no schema (what
+//! senders wrote before the schema existed), and a corrupted transfer
+//! (SHA-256 mismatch). A good set sent after them is installed, so the bad
+//! ones were all processed; then a PPO policy (the other weights format)
+//! replaces it. Every answer says which version computed it
+//! (`policy_version`), and the test checks it for each action.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -13,6 +16,7 @@ use crl_msgs::crl_msgs::msg::BulkChunk;
 use crl_msgs::crl_msgs::srv::{Act_Request, Act_Response};
 use rand::SeedableRng;
 use rl::{Actor, ActorSpec, MlpConfig};
+use transport::contract::{WeightsMeta, KIND_WEIGHTS};
 use transport::runtime::Shutdown;
 use transport::{names, qos, BulkSender, BulkSenderConfig, Node, RosArgs};
 
@@ -31,7 +35,7 @@ fn actor(obs_dim: usize, hidden: &[usize], heads: usize, seed: u64) -> Actor {
 }
 
 fn meta(tasks: &[&str], version: u32) -> String {
-    serde_json::json!({"tasks": tasks, "version": version}).to_string()
+    WeightsMeta { tasks: tasks.iter().map(|t| t.to_string()).collect(), version, trained: None }.to_metadata()
 }
 
 /// Safetensors bytes whose declared `actor_spec` says `hidden` while the
@@ -89,16 +93,16 @@ fn bad_weights_are_refused_while_the_old_policy_keeps_serving() {
             .expect("policy/act answers")
         };
         let send = |bytes: Vec<u8>, metadata: &str| {
-            futures::executor::block_on(sender.send("weights/safetensors", metadata, bytes)).expect("sent");
+            futures::executor::block_on(sender.send(KIND_WEIGHTS, metadata, bytes)).expect("sent");
         };
-        let wait_version = |v: &str| -> Act_Response {
+        let wait_version = |v: u32| -> Act_Response {
             let t0 = Instant::now();
             loop {
                 let r = call();
-                if r.ok && r.message == v {
+                if r.ok && r.policy_version == v {
                     return r;
                 }
-                assert!(t0.elapsed() < Duration::from_secs(30), "never served {v}: {r:?}");
+                assert!(t0.elapsed() < Duration::from_secs(30), "never served version {v}: {r:?}");
                 std::thread::sleep(Duration::from_millis(20));
             }
         };
@@ -106,7 +110,7 @@ fn bad_weights_are_refused_while_the_old_policy_keeps_serving() {
         let first = call();
         assert!(!first.ok && first.message.contains("no policy"), "{first:?}");
         send(good1.to_safetensors().expect("bytes"), &meta(&["reach"], 1));
-        let v1 = wait_version("version=1");
+        let v1 = wait_version(1);
         assert_eq!(v1.action.len(), metaworld::ACT_DIM);
 
         // The bad sets, then a good one: transfers are handled in order.
@@ -114,10 +118,14 @@ fn bad_weights_are_refused_while_the_old_policy_keeps_serving() {
         send(with_declared_hidden(&good2.to_safetensors().expect("bytes"), &[16, 16]), &meta(&["reach"], 8));
         send(good2.to_safetensors().expect("bytes"), &meta(&["reach", "push"], 9));
         send(good2.to_safetensors().expect("bytes"), "{not json");
+        let unknown_schema = meta(&["reach"], 11).replace(r#""schema":1"#, r#""schema":99"#);
+        assert!(unknown_schema.contains(r#""schema":99"#), "{unknown_schema}");
+        send(good2.to_safetensors().expect("bytes"), &unknown_schema);
+        send(good2.to_safetensors().expect("bytes"), r#"{"tasks":["reach"],"version":12}"#);
         let payload = good2.to_safetensors().expect("bytes");
         raw.publish(BulkChunk {
             transfer_id: "corrupted-1".into(),
-            kind: "weights/safetensors".into(),
+            kind: KIND_WEIGHTS.into(),
             metadata: meta(&["reach"], 10),
             index: 0,
             count: 1,
@@ -129,10 +137,10 @@ fn bad_weights_are_refused_while_the_old_policy_keeps_serving() {
         // Meanwhile every answer is still version 1's, action unchanged.
         for _ in 0..20 {
             let r = call();
-            assert_eq!((r.ok, r.message.as_str(), &r.action), (true, "version=1", &v1.action), "{r:?}");
+            assert_eq!((r.ok, r.policy_version, &r.action), (true, 1, &v1.action), "{r:?}");
         }
         send(good2.to_safetensors().expect("bytes"), &meta(&["reach"], 2));
-        let v2 = wait_version("version=2");
+        let v2 = wait_version(2);
         assert_ne!(v2.action, v1.action, "the new weights serve");
         // PPO's policy (state-independent std, clipped actions) is served too.
         let ppo = rl::IndepGaussian::init(
@@ -145,14 +153,14 @@ fn bad_weights_are_refused_while_the_old_policy_keeps_serving() {
         )
         .expect("ppo policy");
         send(rl::GaussianPolicy::to_safetensors(&ppo).expect("bytes"), &meta(&["reach"], 3));
-        let v3 = wait_version("version=3");
+        let v3 = wait_version(3);
         assert!(v3.action.iter().all(|a| (-1.0..=1.0).contains(a)) && v3.action != v2.action, "{v3:?}");
 
         stop_serving.trigger();
         shutdown.trigger();
         let stats = policy.join().expect("no panic").expect("policy node ran");
         assert_eq!(stats.swaps, 3, "{stats:?}");
-        assert_eq!(stats.rejected_weights, 5, "{stats:?}");
+        assert_eq!(stats.rejected_weights, 7, "{stats:?}");
         assert!(stats.act_refused >= 1 && stats.act_ok >= 22, "{stats:?}");
     });
 }
