@@ -3,7 +3,9 @@
 //!
 //! For each task i: `sim/switch_task`, `learner/switch_task` (reset for R&D),
 //! `learner/train_task`; for R&D `distiller/distill`; then it waits until the
-//! policy node serves the new weights (`policy/act` reports the version) and
+//! policy node serves the new weights (`policy/act` answers with
+//! `policy_version`: what the policy node installed, for every method, where
+//! `distiller/policy_info` only says what R&D's distiller sent) and
 //! fills row i of R by evaluating every task through policy + driver:
 //! `sim/switch_task`, `policy/engage`, `sim/reset` per episode while watching
 //! `sim/observation` for success, `policy/engage(false)`. Publishes
@@ -24,6 +26,7 @@ use crl_msgs::crl_msgs::srv::{
     Act_Request, Act_Response, Distill_Request, Distill_Response, Engage_Request, Engage_Response, Reset_Request,
     Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
+use transport::contract::WeightsMeta;
 use transport::runtime::{stamp, Shutdown};
 use transport::{names, qos, BulkReceiver, BulkReceiverConfig, Client, Node, RosArgs};
 
@@ -116,12 +119,12 @@ impl Graph {
         loop {
             let r =
                 call_retry(&self.act, Act_Request { task: task.into(), observation: vec![0.0; metaworld::OBS_DIM] })?;
-            let v = r.message.strip_prefix("version=").and_then(|v| v.parse::<u32>().ok());
-            if r.ok && v.is_some_and(|v| v >= version) {
+            if r.ok && r.policy_version >= version {
                 return Ok(());
             }
             if t0.elapsed() > Duration::from_secs(120) {
-                bail!("policy node still serves {:?} ({}) after 120 s; expected version {version}", v, r.message);
+                let serves = if r.ok { format!("version {}", r.policy_version) } else { r.message };
+                bail!("policy node still serves {serves} after 120 s; expected version {version}");
             }
             std::thread::sleep(Duration::from_millis(100));
         }
@@ -200,11 +203,8 @@ fn save_deployable(out: &std::path::Path, rx: &BulkReceiver, version: u32) -> Re
     let t0 = Instant::now();
     loop {
         if let Some(p) = rx.latest() {
-            let v = serde_json::from_str::<serde_json::Value>(&p.metadata)
-                .ok()
-                .and_then(|m| m["version"].as_u64())
-                .context("deployable policy: no version in the transfer's metadata")?;
-            if v >= u64::from(version) {
+            let meta = WeightsMeta::from_metadata(&p.metadata).context("deployable policy's metadata")?;
+            if meta.version >= version {
                 continual::store::write_atomic(&out.join(continual::results::POLICY_FILE), &p.data)?;
                 return Ok(());
             }
