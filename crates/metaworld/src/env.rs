@@ -309,6 +309,16 @@ impl EnvCore {
         self.body_com(self.ids.right_pad)
     }
 
+    /// `model.body(..).pos = pos`: a model edit, seen from the next mj_forward or step.
+    pub fn set_body_pos(&mut self, body: usize, pos: [f64; 3]) {
+        self.sim.model_mut().body_pos_mut()[3 * body..3 * body + 3].copy_from_slice(&pos);
+    }
+
+    /// `model.site(..).pos = pos`: a model edit, seen from the next mj_forward or step.
+    pub fn set_site_pos(&mut self, site: usize, pos: [f64; 3]) {
+        self.sim.model_mut().site_pos_mut()[3 * site..3 * site + 3].copy_from_slice(&pos);
+    }
+
     /// `_set_obj_xyz`: the free joint of the main object starts at qpos[9]
     /// (after the arm's 7 and the fingers' 2 coordinates).
     pub fn set_obj_xyz(&mut self, pos: [f64; 3]) {

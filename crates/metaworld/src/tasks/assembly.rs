@@ -1,6 +1,7 @@
 //! assembly: pick up the nut by its wrench handle and drop it over the peg
 //! (Meta-World's `SawyerNutAssemblyEnvV3`). The nut model machinery shared with
 //! disassemble lives here too.
+use super::check_apart_xy;
 use crate::env::{vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};
@@ -46,21 +47,15 @@ impl Nut {
 
     /// Meta-World re-samples goals while the nut and the goal are under 0.1 apart in xy.
     pub(super) fn check_rand_vec(task: &str, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.1 {
-            return Err(format!("nut and goal are {d:.3} apart in xy; {task} needs at least 0.1"));
-        }
-        Ok(())
+        check_apart_xy(task, "nut and goal", v, &v[3..], 0.1)
     }
 
     pub(super) fn set_peg_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.peg;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
+        core.set_body_pos(self.peg, pos);
     }
 
     pub(super) fn set_peg_top(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let s = self.peg_top;
-        core.sim.model_mut().site_pos_mut()[3 * s..3 * s + 3].copy_from_slice(&pos);
+        core.set_site_pos(self.peg_top, pos);
     }
 
     /// The wrench handle's grip site and the nut's orientation.

@@ -1,4 +1,5 @@
 //! basketball: pick up the ball and drop it through the hoop.
+use super::check_apart_xy;
 use crate::env::{dist, vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -47,25 +48,19 @@ impl Task for Basketball {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("ball and basket are {d:.3} apart in xy; basketball needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "ball and basket", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
         core.obj_init_pos = [v[0], v[1], OBJ_INIT_Z];
-        let b = self.basket_goal;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&vec3(&v[3..]));
+        core.set_body_pos(self.basket_goal, vec3(&v[3..]));
         core.set_obj_xyz(core.obj_init_pos);
         // Meta-World's `_target_pos` is a view of the goal site's position, read
         // here after the mj_forward above. The site shares its body's frame
         // (site_sameframe), so the model edit below never moves it.
         core.target_pos = core.site_pos(self.goal_site);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         Ok(())
     }
 

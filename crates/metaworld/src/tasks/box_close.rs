@@ -1,4 +1,5 @@
 //! box-close: pick up the lid by its handle and put it on the box.
+use super::check_apart_xy;
 use crate::env::{vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -67,11 +68,7 @@ impl Task for BoxClose {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.25 {
-            return Err(format!("lid and box are {d:.3} apart in xy; box-close needs at least 0.25"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "lid and box", v, &v[3..], 0.25)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
@@ -79,16 +76,14 @@ impl Task for BoxClose {
         let box_height = core.body_com(self.boxbody)[2];
         core.obj_init_pos = [v[0], v[1], OBJ_INIT_Z];
         core.target_pos = vec3(&v[3..]);
-        let b = self.boxbody;
         let box_pos = [core.target_pos[0], core.target_pos[1], box_height];
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&box_pos);
+        core.set_body_pos(self.boxbody, box_pos);
         // Five bare mj_steps, the controls as the hand reset left them.
         for _ in 0..crate::env::FRAME_SKIP {
             core.sim.step();
         }
         core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         Ok(())
     }
 

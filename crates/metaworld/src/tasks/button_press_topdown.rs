@@ -1,5 +1,6 @@
 //! button-press-topdown: press the button on top of the box straight down.
-use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::families::button_box::{ButtonBox, ButtonVariant};
+use crate::env::{dist, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -18,30 +19,17 @@ pub static SPEC: TaskSpec = TaskSpec {
     goal_high: [0.5, 1.0, 0.5],
 };
 
+/// The button on top: pressed along z, observed 0.193 above its body; no joint reset.
+static VARIANT: ButtonVariant = ButtonVariant { axis: 2, button_offset: 0.193, rest_button_joint: false };
+
 #[derive(Debug)]
 pub struct ButtonPressTopdown {
-    box_body: usize,
-    button: usize,
-    hole_site: usize,
-    button_start_site: usize,
-    /// `_obj_to_target_init`: the button's travel to the hole at reset.
-    obj_to_target_init: f64,
+    button: ButtonBox,
 }
 
 impl ButtonPressTopdown {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(ButtonPressTopdown {
-            box_body: model.body_id("box")?,
-            button: model.body_id("button")?,
-            hole_site: model.site_id("hole")?,
-            button_start_site: model.site_id("buttonStart")?,
-            obj_to_target_init: 0.0,
-        })
-    }
-
-    fn set_box_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.box_body;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
+        Ok(ButtonPressTopdown { button: ButtonBox::new(model, &VARIANT)? })
     }
 }
 
@@ -51,21 +39,12 @@ impl Task for ButtonPressTopdown {
     }
 
     fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
-        // Python's reset runs reset_model once before mj_resetData too; its move
-        // of the box (a model edit) survives, so the hand reset sees it.
-        self.set_box_pos(core, vec3(rand_vec));
-        core.reset_hand(50);
-        core.obj_init_pos = vec3(rand_vec);
-        self.set_box_pos(core, core.obj_init_pos);
-        core.sim.forward();
-        core.target_pos = core.site_pos(self.hole_site);
-        self.obj_to_target_init = (core.target_pos[2] - core.site_pos(self.button_start_site)[2]).abs();
+        self.button.reset(core, rand_vec);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        let b = core.body_com(self.button);
-        Objects::one([b[0], b[1], b[2] + 0.193], core.sim.xquat(self.button))
+        self.button.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -76,7 +55,7 @@ impl Task for ButtonPressTopdown {
 
         let tcp_closed = 1.0 - obs[3];
         let near_button = tolerance(tcp_to_obj, (0.0, 0.01), tcp_to_obj_init, Sigmoid::LongTail);
-        let button_pressed = tolerance(obj_to_target, (0.0, 0.005), self.obj_to_target_init, Sigmoid::LongTail);
+        let button_pressed = tolerance(obj_to_target, (0.0, 0.005), self.button.obj_to_target_init, Sigmoid::LongTail);
 
         let mut reward = 5.0 * hamacher_product(tcp_closed, near_button);
         if tcp_to_obj <= 0.03 {
@@ -95,16 +74,10 @@ impl Task for ButtonPressTopdown {
     }
 
     fn state(&self) -> Vec<(&'static str, Vec<f64>)> {
-        vec![("_obj_to_target_init", vec![self.obj_to_target_init])]
+        self.button.state()
     }
 
     fn set_state_field(&mut self, name: &str, value: &[f64]) -> bool {
-        match (name, value) {
-            ("_obj_to_target_init", [v]) => {
-                self.obj_to_target_init = *v;
-                true
-            }
-            _ => false,
-        }
+        self.button.set_state_field(name, value)
     }
 }

@@ -1,5 +1,6 @@
 //! button-press-wall: press the button on the box's front, reaching around a wall.
-use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::families::button_box::{ButtonBox, ButtonVariant};
+use crate::env::{dist, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -18,33 +19,17 @@ pub static SPEC: TaskSpec = TaskSpec {
     goal_high: [0.5, 1.0, 0.5],
 };
 
-/// qpos index of the button's slide joint (Meta-World's `_set_obj_xyz` writes qpos[9]).
-const BUTTON_QPOS: usize = 9;
+/// The button on the box's front: pressed along y, observed 0.193 in front of its body.
+static VARIANT: ButtonVariant = ButtonVariant { axis: 1, button_offset: -0.193, rest_button_joint: true };
 
 #[derive(Debug)]
 pub struct ButtonPressWall {
-    box_body: usize,
-    button: usize,
-    hole_site: usize,
-    button_start_site: usize,
-    /// `_obj_to_target_init`: the button's travel to the hole at reset (along y).
-    obj_to_target_init: f64,
+    button: ButtonBox,
 }
 
 impl ButtonPressWall {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(ButtonPressWall {
-            box_body: model.body_id("box")?,
-            button: model.body_id("button")?,
-            hole_site: model.site_id("hole")?,
-            button_start_site: model.site_id("buttonStart")?,
-            obj_to_target_init: 0.0,
-        })
-    }
-
-    fn set_box_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.box_body;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
+        Ok(ButtonPressWall { button: ButtonBox::new(model, &VARIANT)? })
     }
 }
 
@@ -54,24 +39,12 @@ impl Task for ButtonPressWall {
     }
 
     fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
-        // Python's reset runs reset_model once before mj_resetData too; its move
-        // of the box (a model edit) survives, so the hand reset sees it.
-        self.set_box_pos(core, vec3(rand_vec));
-        core.reset_hand(50);
-        core.obj_init_pos = vec3(rand_vec);
-        self.set_box_pos(core, core.obj_init_pos);
-        // `_set_obj_xyz(0)`: the button joint back to 0 at rest, then mj_forward.
-        core.sim.qpos_mut()[BUTTON_QPOS] = 0.0;
-        core.sim.qvel_mut()[BUTTON_QPOS] = 0.0;
-        core.sim.forward();
-        core.target_pos = core.site_pos(self.hole_site);
-        self.obj_to_target_init = (core.target_pos[1] - core.site_pos(self.button_start_site)[1]).abs();
+        self.button.reset(core, rand_vec);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        let b = core.body_com(self.button);
-        Objects::one([b[0], b[1] - 0.193, b[2]], core.sim.xquat(self.button))
+        self.button.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -81,7 +54,7 @@ impl Task for ButtonPressWall {
         let obj_to_target = (core.target_pos[1] - obj[1]).abs();
 
         let near_button = tolerance(tcp_to_obj, (0.0, 0.01), tcp_to_obj_init, Sigmoid::LongTail);
-        let button_pressed = tolerance(obj_to_target, (0.0, 0.005), self.obj_to_target_init, Sigmoid::LongTail);
+        let button_pressed = tolerance(obj_to_target, (0.0, 0.005), self.button.obj_to_target_init, Sigmoid::LongTail);
 
         let reward = if tcp_to_obj > 0.07 {
             let tcp_status = (1.0 - obs[3]) / 2.0;
@@ -102,16 +75,10 @@ impl Task for ButtonPressWall {
     }
 
     fn state(&self) -> Vec<(&'static str, Vec<f64>)> {
-        vec![("_obj_to_target_init", vec![self.obj_to_target_init])]
+        self.button.state()
     }
 
     fn set_state_field(&mut self, name: &str, value: &[f64]) -> bool {
-        match (name, value) {
-            ("_obj_to_target_init", [v]) => {
-                self.obj_to_target_init = *v;
-                true
-            }
-            _ => false,
-        }
+        self.button.set_state_field(name, value)
     }
 }

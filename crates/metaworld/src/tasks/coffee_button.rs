@@ -1,5 +1,5 @@
-//! coffee-button: press the coffee machine's button. The coffee model's
-//! shared machinery (coffee-pull and coffee-push too) lives here.
+//! coffee-button: press the coffee machine's button.
+use super::families::coffee::Coffee;
 use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -21,46 +21,6 @@ pub static SPEC: TaskSpec = TaskSpec {
     goal_low: [-0.1 + -0.001, 0.8 + (-0.22 + MAX_DIST), -0.001 + 0.299],
     goal_high: [0.1 + 0.001, 0.9 + (-0.22 + MAX_DIST), 0.001 + 0.301],
 };
-
-/// Model ids the coffee tasks share.
-#[derive(Debug)]
-pub(super) struct Coffee {
-    machine: usize,
-    pub(super) mug: usize,
-    /// The body holding the mug's geoms (fixed in `obj`).
-    pub(super) mug_body: usize,
-    pub(super) mug_geom: usize,
-    pub(super) mug_goal_site: usize,
-    pub(super) button_site: usize,
-}
-
-impl Coffee {
-    pub(super) fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(Coffee {
-            machine: model.body_id("coffee_machine")?,
-            mug: model.body_id("obj")?,
-            mug_body: model.body_id("mug")?,
-            mug_geom: model.geom_id("mug")?,
-            mug_goal_site: model.site_id("mug_goal")?,
-            button_site: model.site_id("buttonStart")?,
-        })
-    }
-
-    /// `model.body("coffee_machine").pos = pos` (a model edit, no mj_forward).
-    pub(super) fn set_machine_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.machine;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
-    }
-
-    /// The coffee tasks' `_set_obj_xyz`: the mug's free joint comes first in
-    /// this model, so qpos[0:3] is its position; it zeroes qvel[9:15] all the
-    /// same (arm and finger velocities here), then mj_forward.
-    pub(super) fn set_mug_xyz(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        core.sim.qpos_mut()[0..3].copy_from_slice(&pos);
-        core.sim.qvel_mut()[9..15].fill(0.0);
-        core.sim.forward();
-    }
-}
 
 #[derive(Debug)]
 pub struct CoffeeButton {

@@ -1,6 +1,7 @@
 //! coffee-push: push the mug under the coffee machine.
-use super::coffee_button::Coffee;
-use super::coffee_pull::{check_mug_rand_vec, mug_objects, mug_reward, reset_mug};
+use super::check_apart_xy;
+use super::coffee_pull::mug_reward;
+use super::families::coffee::{mug_objects, reset_mug, Coffee};
 use crate::env::{EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 
@@ -35,7 +36,7 @@ impl Task for CoffeePush {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        check_mug_rand_vec(SPEC.name, v)
+        check_apart_xy(SPEC.name, "mug and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {

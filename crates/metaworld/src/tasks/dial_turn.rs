@@ -70,11 +70,9 @@ impl Task for DialTurn {
         let p = vec3(v);
         core.obj_init_pos = p;
         core.target_pos = [p[0] + 0.0, p[1] + 0.03, p[2] + 0.03];
-        let d = self.dial;
-        core.sim.model_mut().body_pos_mut()[3 * d..3 * d + 3].copy_from_slice(&p);
+        core.set_body_pos(self.dial, p);
         self.dial_push_position = self.push_position(core);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         Ok(())
     }
 

@@ -1,5 +1,6 @@
 //! door-lock: press the lock lever down.
-use crate::env::{vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM, FRAME_SKIP};
+use super::families::door_lock::LockedDoor;
+use crate::env::{EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM, FRAME_SKIP};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -22,25 +23,12 @@ const LOCK_LENGTH: f64 = 0.1;
 
 #[derive(Debug)]
 pub struct DoorLock {
-    door: usize,
-    door_link: usize,
-    lock_link: usize,
-    lock_site: usize,
+    door: LockedDoor,
 }
 
 impl DoorLock {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(DoorLock {
-            door: model.body_id("door")?,
-            door_link: model.body_id("door_link")?,
-            lock_link: model.body_id("lock_link")?,
-            lock_site: model.site_id("lockStartLock")?,
-        })
-    }
-
-    fn set_door_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let d = self.door;
-        core.sim.model_mut().body_pos_mut()[3 * d..3 * d + 3].copy_from_slice(&pos);
+        Ok(DoorLock { door: LockedDoor::new(model, "lockStartLock")? })
     }
 }
 
@@ -50,24 +38,20 @@ impl Task for DoorLock {
     }
 
     fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
-        // Python's reset runs reset_model once before mj_resetData too; its move
-        // of the door (a model edit) is in force during the hand reset.
-        self.set_door_pos(core, vec3(rand_vec));
-        core.reset_hand(50);
-        self.set_door_pos(core, vec3(rand_vec));
+        self.door.place(core, rand_vec);
         // Bare mj_steps (the controls stay as the hand reset left them).
         for _ in 0..FRAME_SKIP {
             core.sim.step();
         }
         // Python keeps a view of the body position here; the v2 reward does not read it.
-        core.obj_init_pos = core.body_com(self.lock_link);
+        core.obj_init_pos = core.body_com(self.door.lock_link);
         let p = core.obj_init_pos;
         core.target_pos = [p[0], p[1] - 0.04, p[2] - 0.1];
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.site_pos(self.lock_site), core.sim.xquat(self.door_link))
+        self.door.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {

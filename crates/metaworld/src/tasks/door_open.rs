@@ -41,13 +41,11 @@ impl Door {
     }
 
     pub fn set_door_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let d = self.door;
-        core.sim.model_mut().body_pos_mut()[3 * d..3 * d + 3].copy_from_slice(&pos);
+        core.set_body_pos(self.door, pos);
     }
 
     pub fn set_goal_site(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&pos);
+        core.set_site_pos(self.goal_site, pos);
     }
 
     /// The reset shared by door-open and door-close: door at the goal vector,

@@ -1,5 +1,6 @@
 //! door-unlock: push the lock lever sideways to unlock the door.
-use crate::env::{vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::families::door_lock::LockedDoor;
+use crate::env::{EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};
 
@@ -25,25 +26,12 @@ const LOCK_DOWN_ANGLE: f64 = 1.5708;
 
 #[derive(Debug)]
 pub struct DoorUnlock {
-    door: usize,
-    door_link: usize,
-    lock_link: usize,
-    lock_site: usize,
+    door: LockedDoor,
 }
 
 impl DoorUnlock {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(DoorUnlock {
-            door: model.body_id("door")?,
-            door_link: model.body_id("door_link")?,
-            lock_link: model.body_id("lock_link")?,
-            lock_site: model.site_id("lockStartUnlock")?,
-        })
-    }
-
-    fn set_door_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let d = self.door;
-        core.sim.model_mut().body_pos_mut()[3 * d..3 * d + 3].copy_from_slice(&pos);
+        Ok(DoorUnlock { door: LockedDoor::new(model, "lockStartUnlock")? })
     }
 }
 
@@ -53,23 +41,19 @@ impl Task for DoorUnlock {
     }
 
     fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
-        // Python's reset runs reset_model once before mj_resetData too; its move
-        // of the door (a model edit) is in force during the hand reset.
-        self.set_door_pos(core, vec3(rand_vec));
-        core.reset_hand(50);
-        self.set_door_pos(core, vec3(rand_vec));
+        self.door.place(core, rand_vec);
         // `_set_obj_xyz`: the lock joint (qpos[9]) starts turned down.
         core.sim.qpos_mut()[9] = LOCK_DOWN_ANGLE;
         core.sim.qvel_mut()[9] = 0.0;
         core.sim.forward();
-        core.obj_init_pos = core.body_com(self.lock_link);
+        core.obj_init_pos = core.body_com(self.door.lock_link);
         let p = core.obj_init_pos;
         core.target_pos = [p[0] + 0.1, p[1] - 0.04, p[2]];
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.site_pos(self.lock_site), core.sim.xquat(self.door_link))
+        self.door.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -85,7 +69,7 @@ impl Task for DoorUnlock {
         let shoulder_to_lock = shoulder(gripper, lock);
         // Python's obj_init_pos is a view of the lock body's position, so the
         // margin follows the lock as it moves.
-        let shoulder_to_lock_init = shoulder(core.init_tcp, core.body_com(self.lock_link));
+        let shoulder_to_lock_init = shoulder(core.init_tcp, core.body_com(self.door.lock_link));
         let ready_to_push = tolerance(shoulder_to_lock, (0.0, 0.02), shoulder_to_lock_init, Sigmoid::LongTail);
         let obj_to_target = (core.target_pos[0] - lock[0]).abs();
         let pushed = tolerance(obj_to_target, (0.0, 0.005), LOCK_LENGTH, Sigmoid::LongTail);

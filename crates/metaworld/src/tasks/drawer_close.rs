@@ -1,4 +1,5 @@
 //! drawer-close: push the pulled-out drawer shut.
+use super::families::drawer::Drawer;
 use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -26,44 +27,6 @@ const TARGET_RADIUS: f64 = 0.05;
 const MAX_DIST: f64 = 0.15;
 /// qpos index of the drawer slide (Meta-World's `_set_obj_xyz` writes qpos[9]).
 const DRAWER_QPOS: usize = 9;
-
-/// The drawer model's ids (shared with drawer-open).
-#[derive(Debug)]
-pub(super) struct Drawer {
-    drawer: usize,
-    drawer_link: usize,
-    goal_site: usize,
-}
-
-impl Drawer {
-    pub(super) fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(Drawer {
-            drawer: model.body_id("drawer")?,
-            drawer_link: model.body_id("drawer_link")?,
-            goal_site: model.site_id("goal")?,
-        })
-    }
-
-    /// `model.body("drawer").pos = pos` (a model edit, no mj_forward).
-    pub(super) fn set_drawer_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.drawer;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
-    }
-
-    /// `model.site("goal").pos = pos`.
-    pub(super) fn set_goal_site(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&pos);
-    }
-
-    pub(super) fn link_pos(&self, core: &EnvCore) -> [f64; 3] {
-        core.body_com(self.drawer_link)
-    }
-
-    pub(super) fn link_quat(&self, core: &EnvCore) -> [f64; 4] {
-        core.sim.xquat(self.drawer_link)
-    }
-}
 
 #[derive(Debug)]
 pub struct DrawerClose {

@@ -1,5 +1,5 @@
 //! drawer-open: pull the drawer open by its handle.
-use super::drawer_close::Drawer;
+use super::families::drawer::Drawer;
 use crate::env::{dist, norm, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};

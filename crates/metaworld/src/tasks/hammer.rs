@@ -63,8 +63,7 @@ impl Task for Hammer {
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
-        let b = self.box_body;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&BOX_POS);
+        core.set_body_pos(self.box_body, BOX_POS);
         // The goal site as the last hand-reset step left it (no mj_forward yet).
         core.target_pos = core.site_pos(self.goal_site);
         core.obj_init_pos = vec3(v);

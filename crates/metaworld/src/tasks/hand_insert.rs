@@ -1,4 +1,6 @@
 //! hand-insert: push the block into the hole in the table.
+use super::check_apart_xy;
+use super::families::puck::Puck;
 use crate::env::{dist, vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -24,18 +26,12 @@ const OBJ_INIT_Z: f64 = 0.05;
 
 #[derive(Debug)]
 pub struct HandInsert {
-    obj: usize,
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl HandInsert {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(HandInsert {
-            obj: model.body_id("obj")?,
-            obj_geom: model.geom_id("objGeom")?,
-            goal_site: model.site_id("goal")?,
-        })
+        Ok(HandInsert { puck: Puck::new(model)? })
     }
 }
 
@@ -45,11 +41,7 @@ impl Task for HandInsert {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("block and hole are {d:.3} apart in xy; hand-insert needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "block and hole", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
@@ -57,13 +49,12 @@ impl Task for HandInsert {
         core.obj_init_pos = [v[0], v[1], OBJ_INIT_Z];
         core.target_pos = vec3(&v[3..]);
         core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.set_goal_site(core);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.body_com(self.obj), core.sim.xquat(self.obj))
+        self.puck.body_objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -96,7 +87,7 @@ impl Task for HandInsert {
             success: target_to_obj <= 0.05,
             near_object: f64::from(tcp_to_obj <= 0.03),
             grasp_success: f64::from(
-                core.touching_object(self.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
+                core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
             ),
             grasp_reward: object_grasped,
             in_place_reward: in_place,

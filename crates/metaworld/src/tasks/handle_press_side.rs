@@ -1,5 +1,6 @@
 //! handle-press-side: press down the handle of the box turned sideways.
-use super::handle_press::HandleBox;
+use super::families::handle_box::HandleBox;
+use super::handle_press::handle_press_reward;
 use crate::env::{EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 
@@ -24,7 +25,7 @@ pub struct HandlePressSide {
 
 impl HandlePressSide {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(HandlePressSide { handle: HandleBox::new(model)? })
+        Ok(HandlePressSide { handle: HandleBox::new(model, "handleStart", "goalPress")? })
     }
 }
 
@@ -34,7 +35,8 @@ impl Task for HandlePressSide {
     }
 
     fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
-        self.handle.reset(core, rand_vec);
+        // `_set_obj_xyz(-0.001)`: the handle just below its top stop.
+        self.handle.reset(core, rand_vec, -0.001);
         Ok(())
     }
 
@@ -43,7 +45,7 @@ impl Task for HandlePressSide {
     }
 
     fn evaluate(&mut self, core: &EnvCore, _obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
-        self.handle.evaluate(core)
+        handle_press_reward(core, &self.handle)
     }
 
     fn state(&self) -> Vec<(&'static str, Vec<f64>)> {

@@ -1,5 +1,6 @@
 //! handle-pull: pull the handle up.
-use crate::env::{dist, vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::families::handle_box::HandleBox;
+use crate::env::{dist, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -21,23 +22,12 @@ const TARGET_RADIUS: f64 = 0.05;
 
 #[derive(Debug)]
 pub struct HandlePull {
-    box_body: usize,
-    handle_site: usize,
-    goal_site: usize,
+    handle: HandleBox,
 }
 
 impl HandlePull {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(HandlePull {
-            box_body: model.body_id("box")?,
-            handle_site: model.site_id("handleRight")?,
-            goal_site: model.site_id("goalPull")?,
-        })
-    }
-
-    fn set_box_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.box_body;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
+        Ok(HandlePull { handle: HandleBox::new(model, "handleRight", "goalPull")? })
     }
 }
 
@@ -47,22 +37,13 @@ impl Task for HandlePull {
     }
 
     fn reset(&mut self, core: &mut EnvCore, rand_vec: &[f64]) -> Result<()> {
-        // Python's reset runs reset_model once before mj_resetData too; its move
-        // of the box (a model edit) is in force during the hand reset.
-        self.set_box_pos(core, vec3(rand_vec));
-        core.reset_hand(50);
-        core.obj_init_pos = vec3(rand_vec);
-        self.set_box_pos(core, core.obj_init_pos);
-        // `_set_obj_xyz`: the handle's slide joint (qpos[9]) starts pressed down.
-        core.sim.qpos_mut()[9] = -0.1;
-        core.sim.qvel_mut()[9] = 0.0;
-        core.sim.forward();
-        core.target_pos = core.site_pos(self.goal_site);
+        // `_set_obj_xyz(-0.1)`: the handle starts pressed down.
+        self.handle.reset(core, rand_vec, -0.1);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.site_pos(self.handle_site), [0.0; 4])
+        self.handle.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, action: &[f64; ACT_DIM]) -> (f64, Info) {

@@ -55,12 +55,10 @@ impl Task for LeverPull {
         core.reset_hand(50);
         core.obj_init_pos = vec3(v);
         let p = core.obj_init_pos;
-        let b = self.lever;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&p);
+        core.set_body_pos(self.lever, p);
         self.lever_pos_init = [p[0] + 0.12, p[1] + -LEVER_RADIUS, p[2] + 0.25];
         core.target_pos = [p[0] + 0.12, p[1] + 0.0, p[2] + (0.25 + LEVER_RADIUS)];
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         // No mj_forward: the reset observation reads the site as the hand reset left it.
         Ok(())
     }

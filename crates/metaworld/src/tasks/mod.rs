@@ -1,5 +1,23 @@
 //! The task registry. Adding a task: one file in this folder (its spec, reset,
 //! objects and reward) and one line in [`REGISTRY`].
+//!
+//! Each task file mirrors one Meta-World class, so it reads side by side with
+//! upstream Python: its `SPEC` (the class's `__init__`), `reset_model`, the
+//! observed objects (`_get_pos_objects`, `_get_quat_objects`) and its v2
+//! `compute_reward`.
+//!
+//! Sibling tasks share what is literally the same through `families/`, one
+//! file per family named after the model the siblings load: `button_box`
+//! (the four button-press tasks), `coffee`, `door_lock`, `drawer`, `faucet`,
+//! `handle_box` (handle press and pull, front and side), `plate` (the four
+//! plate-slide tasks), `puck` (reach, push, pick-place, sweep, hand-insert and
+//! their wall/back variants) and `window`. A family file holds model ids,
+//! reset steps and the observed objects, with what differs between siblings
+//! passed in from the task file as per-variant constants (a site name, an
+//! axis, a joint's start value). Rewards never move there: where a task's
+//! reward is literally its sibling's, it calls the sibling's function
+//! (reach-wall calls `reach::reach_reward`, window-close
+//! `window_open::window_reward`).
 
 use crate::env::{Task, TaskSpec};
 use crate::error::Result;
@@ -23,6 +41,7 @@ mod door_open;
 mod door_unlock;
 mod drawer_close;
 mod drawer_open;
+mod families;
 mod faucet_close;
 mod faucet_open;
 mod hammer;
@@ -54,6 +73,18 @@ mod sweep;
 mod sweep_into;
 mod window_close;
 mod window_open;
+
+/// Meta-World's reset loops re-sample the goal vector while the object's
+/// start (its first two values) and the goal are under `min_xy` apart in xy; a
+/// frozen goal vector like that would loop forever, so it is rejected here,
+/// `what` naming the pair in the reason ("puck and goal").
+fn check_apart_xy(task: &str, what: &str, start: &[f64], goal: &[f64], min_xy: f64) -> std::result::Result<(), String> {
+    let d = ((start[0] - goal[0]).powi(2) + (start[1] - goal[1]).powi(2)).sqrt();
+    if d < min_xy {
+        return Err(format!("{what} are {d:.3} apart in xy; {task} needs at least {min_xy}"));
+    }
+    Ok(())
+}
 
 /// Builds a task's state (model ids) from its loaded model.
 pub type MakeTask = fn(&mujoco::Model) -> Result<Box<dyn Task>>;

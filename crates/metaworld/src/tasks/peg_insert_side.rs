@@ -1,4 +1,5 @@
 //! peg-insert-side: pick up the peg and insert it sideways into the hole in the box.
+use super::check_apart_xy;
 use crate::env::{dist, quat_from_matrix_scipy, vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, rect_prism_tolerance, tolerance, Sigmoid};
@@ -62,11 +63,7 @@ impl Task for PegInsertSide {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.1 {
-            return Err(format!("peg and box are {d:.3} apart in xy; peg-insert-side needs at least 0.1"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "peg and box", v, &v[3..], 0.1)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
@@ -76,11 +73,9 @@ impl Task for PegInsertSide {
         self.peg_head_pos_init = core.site_pos(self.peg_head);
         core.set_obj_xyz(core.obj_init_pos);
         let pos_box = vec3(&v[3..]);
-        let b = self.box_body;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos_box);
+        core.set_body_pos(self.box_body, pos_box);
         core.target_pos = std::array::from_fn(|i| pos_box[i] + GOAL_OFFSET[i]);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         Ok(())
     }
 

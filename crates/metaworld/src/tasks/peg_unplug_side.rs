@@ -58,14 +58,12 @@ impl Task for PegUnplugSide {
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
         let pos_box = vec3(v);
-        let b = self.box_body;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos_box);
+        core.set_body_pos(self.box_body, pos_box);
         let pos_plug = [pos_box[0] + 0.044, pos_box[1] + 0.0, pos_box[2] + 0.131];
         Self::set_obj_xyz(core, pos_plug);
         core.obj_init_pos = core.site_pos(self.peg_end);
         core.target_pos = [pos_plug[0] + 0.15, pos_plug[1] + 0.0, pos_plug[2] + 0.0];
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         Ok(())
     }
 

@@ -1,4 +1,5 @@
 //! pick-out-of-hole: lift the peg out of the hole in the table to the goal above it.
+use super::check_apart_xy;
 use crate::env::{dist, vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -38,11 +39,7 @@ impl Task for PickOutOfHole {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("peg and goal are {d:.3} apart in xy; pick-out-of-hole needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "peg and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
@@ -50,8 +47,7 @@ impl Task for PickOutOfHole {
         core.obj_init_pos = vec3(v);
         core.set_obj_xyz(core.obj_init_pos);
         core.target_pos = vec3(&v[3..]);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         Ok(())
     }
 

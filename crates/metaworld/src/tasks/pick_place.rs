@@ -1,5 +1,7 @@
 //! pick-place: pick up the puck and place it at the goal in the air.
-use crate::env::{dist, quat_from_matrix_scipy, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::check_apart_xy;
+use super::families::puck::Puck;
+use crate::env::{dist, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -22,29 +24,13 @@ const TARGET_RADIUS: f64 = 0.05;
 
 #[derive(Debug)]
 pub struct PickPlace {
-    obj: usize,
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl PickPlace {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(PickPlace {
-            obj: model.body_id("obj")?,
-            obj_geom: model.geom_id("objGeom")?,
-            goal_site: model.site_id("goal")?,
-        })
+        Ok(PickPlace { puck: Puck::new(model)? })
     }
-}
-
-/// Puck and goal must be at least 0.15 apart in xy (Meta-World re-samples
-/// otherwise); shared with pick-place-wall.
-pub(super) fn check_puck_goal_apart(v: &[f64], task: &str) -> std::result::Result<(), String> {
-    let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-    if d < 0.15 {
-        return Err(format!("puck and goal are {d:.3} apart in xy; {task} needs at least 0.15"));
-    }
-    Ok(())
 }
 
 /// pick-place's own `_gripper_caging_reward` (it ignores the caller's
@@ -83,21 +69,16 @@ impl Task for PickPlace {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        check_puck_goal_apart(v, "pick-place")
+        check_apart_xy(SPEC.name, "puck and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
-        core.reset_hand(50);
-        core.target_pos = vec3(&v[3..]);
-        core.obj_init_pos = vec3(v);
-        core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.reset(core, v);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.body_com(self.obj), quat_from_matrix_scipy(&core.sim.geom_xmat(self.obj_geom)))
+        self.puck.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -123,7 +104,7 @@ impl Task for PickPlace {
             success: obj_to_target <= 0.07,
             near_object: f64::from(tcp_to_obj <= 0.03),
             grasp_success: f64::from(
-                core.touching_object(self.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
+                core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
             ),
             grasp_reward: object_grasped,
             in_place_reward: in_place,

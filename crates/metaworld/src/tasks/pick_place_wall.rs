@@ -1,5 +1,7 @@
 //! pick-place-wall: pick up the puck and carry it over the wall to the goal.
-use crate::env::{dist, quat_from_matrix_scipy, vec3, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::check_apart_xy;
+use super::families::puck::Puck;
+use crate::env::{dist, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -22,13 +24,12 @@ const TARGET_RADIUS: f64 = 0.05;
 
 #[derive(Debug)]
 pub struct PickPlaceWall {
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl PickPlaceWall {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(PickPlaceWall { obj_geom: model.geom_id("objGeom")?, goal_site: model.site_id("goal")? })
+        Ok(PickPlaceWall { puck: Puck::new(model)? })
     }
 }
 
@@ -38,22 +39,17 @@ impl Task for PickPlaceWall {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        super::pick_place::check_puck_goal_apart(v, "pick-place-wall")
+        check_apart_xy(SPEC.name, "puck and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
-        core.reset_hand(50);
-        core.target_pos = vec3(&v[3..]);
-        core.obj_init_pos = vec3(v);
-        core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.reset(core, v);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
         // The geom's position here (pick-place reads the body's).
-        Objects::one(core.sim.geom_xpos(self.obj_geom), quat_from_matrix_scipy(&core.sim.geom_xmat(self.obj_geom)))
+        self.puck.geom_objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -103,7 +99,7 @@ impl Task for PickPlaceWall {
             success: obj_to_target <= 0.07,
             near_object: f64::from(tcp_to_obj <= 0.03),
             grasp_success: f64::from(
-                core.touching_object(self.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
+                core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
             ),
             grasp_reward: object_grasped,
             in_place_reward: in_place_part2,

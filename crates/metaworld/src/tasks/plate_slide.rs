@@ -1,6 +1,7 @@
-//! plate-slide: slide the plate forward into the goal net. The shared plate
-//! machinery of the four plate-slide tasks lives here too.
-use crate::env::{dist, quat_from_matrix_scipy, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+//! plate-slide: slide the plate forward into the goal net. The v2 reward of
+//! the four plate-slide tasks lives here.
+use super::families::plate::Plate;
+use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -21,49 +22,6 @@ pub static SPEC: TaskSpec = TaskSpec {
 
 /// `_TARGET_RADIUS` of the plate tasks' v2 rewards.
 const TARGET_RADIUS: f64 = 0.05;
-/// qpos index of the plate's x slide; y follows (Meta-World's `_set_obj_xyz` writes qpos[9:11]).
-const PLATE_QPOS: usize = 9;
-
-/// Model ids the plate tasks share.
-#[derive(Debug)]
-pub(super) struct Plate {
-    puck_geom: usize,
-    puck_goal: usize,
-    goal_site: usize,
-}
-
-impl Plate {
-    pub(super) fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(Plate {
-            puck_geom: model.geom_id("puck")?,
-            puck_goal: model.body_id("puck_goal")?,
-            goal_site: model.site_id("goal")?,
-        })
-    }
-
-    /// `model.body("puck_goal").pos = pos` (a model edit, no mj_forward).
-    pub(super) fn set_puck_goal_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.puck_goal;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
-    }
-
-    /// `model.site("goal").pos = pos`.
-    pub(super) fn set_goal_site(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&pos);
-    }
-
-    /// The plate tasks' `_set_obj_xyz`: the two slide joints, velocities kept, then mj_forward.
-    pub(super) fn set_plate_xy(&self, core: &mut EnvCore, xy: [f64; 2]) {
-        core.sim.qpos_mut()[PLATE_QPOS..PLATE_QPOS + 2].copy_from_slice(&xy);
-        core.sim.forward();
-    }
-
-    pub(super) fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.sim.geom_xpos(self.puck_geom), quat_from_matrix_scipy(&core.sim.geom_xmat(self.puck_geom)))
-    }
-}
-
 /// The v2 reward of the plate tasks. plate-slide multiplies reach and
 /// placement; the other three (`sliding`) subtract the radius from both
 /// margins and reward placement only once the gripper is low at the plate.

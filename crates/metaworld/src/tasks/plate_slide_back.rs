@@ -1,5 +1,6 @@
 //! plate-slide-back: pull the plate back out of the goal net towards the robot.
-use super::plate_slide::{plate_reward, Plate};
+use super::families::plate::Plate;
+use super::plate_slide::plate_reward;
 use crate::env::{vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 

@@ -1,5 +1,7 @@
 //! push: push the puck to the goal on the table.
-use crate::env::{dist, quat_from_matrix_scipy, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::check_apart_xy;
+use super::families::puck::Puck;
+use crate::env::{dist, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};
 
@@ -21,14 +23,12 @@ const TARGET_RADIUS: f64 = 0.05;
 
 #[derive(Debug)]
 pub struct Push {
-    obj: usize,
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl Push {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(Push { obj: model.body_id("obj")?, obj_geom: model.geom_id("objGeom")?, goal_site: model.site_id("goal")? })
+        Ok(Push { puck: Puck::new(model)? })
     }
 }
 
@@ -38,26 +38,21 @@ impl Task for Push {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("puck and goal are {d:.3} apart in xy; push needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "puck and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
-        let obj_z = core.body_com(self.obj)[2];
+        let obj_z = core.body_com(self.puck.obj)[2];
         core.target_pos = [v[3], v[4], obj_z];
         core.obj_init_pos = [v[0], v[1], obj_z];
         core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.set_goal_site(core);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.body_com(self.obj), quat_from_matrix_scipy(&core.sim.geom_xmat(self.obj_geom)))
+        self.puck.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -90,7 +85,7 @@ impl Task for Push {
             success: target_to_obj <= TARGET_RADIUS,
             near_object: f64::from(tcp_to_obj <= 0.03),
             grasp_success: f64::from(
-                core.touching_object(self.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
+                core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
             ),
             grasp_reward: object_grasped,
             in_place_reward: in_place,

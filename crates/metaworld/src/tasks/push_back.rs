@@ -1,6 +1,8 @@
 //! push-back: push the block back towards the robot to the goal.
+use super::check_apart_xy;
+use super::families::puck::Puck;
 use super::sweep::sweep_caging_reward;
-use crate::env::{dist, quat_from_matrix_scipy, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use crate::env::{dist, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -24,13 +26,12 @@ const TARGET_RADIUS: f64 = 0.05;
 
 #[derive(Debug)]
 pub struct PushBack {
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl PushBack {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(PushBack { obj_geom: model.geom_id("objGeom")?, goal_site: model.site_id("goal")? })
+        Ok(PushBack { puck: Puck::new(model)? })
     }
 }
 
@@ -40,27 +41,22 @@ impl Task for PushBack {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("block and goal are {d:.3} apart in xy; push-back needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "block and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
         // `adjust_initObjPos`: only its z (the block geom's height) survives below.
-        let obj_z = core.sim.geom_xpos(self.obj_geom)[2];
+        let obj_z = core.sim.geom_xpos(self.puck.obj_geom)[2];
         core.target_pos = [v[3], v[4], obj_z];
         core.obj_init_pos = [v[0], v[1], obj_z];
         core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.set_goal_site(core);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.sim.geom_xpos(self.obj_geom), quat_from_matrix_scipy(&core.sim.geom_xmat(self.obj_geom)))
+        self.puck.geom_objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -84,7 +80,7 @@ impl Task for PushBack {
             success: target_to_obj <= 0.07,
             near_object: f64::from(tcp_to_obj <= 0.03),
             grasp_success: f64::from(
-                core.touching_object(self.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
+                core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
             ),
             grasp_reward: object_grasped,
             in_place_reward: in_place,

@@ -1,5 +1,7 @@
 //! push-wall: push the puck around the wall to the goal.
-use crate::env::{dist, quat_from_matrix_scipy, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::check_apart_xy;
+use super::families::puck::Puck;
+use crate::env::{dist, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};
 
@@ -23,18 +25,12 @@ const OBJ_INIT_POS: [f64; 3] = [0.0, 0.6, 0.02];
 
 #[derive(Debug)]
 pub struct PushWall {
-    obj: usize,
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl PushWall {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(PushWall {
-            obj: model.body_id("obj")?,
-            obj_geom: model.geom_id("objGeom")?,
-            goal_site: model.site_id("goal")?,
-        })
+        Ok(PushWall { puck: Puck::new(model)? })
     }
 }
 
@@ -44,29 +40,24 @@ impl Task for PushWall {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("puck and goal are {d:.3} apart in xy; push-wall needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "puck and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
         // `adjust_initObjPos`: only its z (the puck geom's height) survives below.
-        let geom = core.sim.geom_xpos(self.obj_geom);
-        let body = core.body_com(self.obj);
+        let geom = core.sim.geom_xpos(self.puck.obj_geom);
+        let body = core.body_com(self.puck.obj);
         let adjusted = [OBJ_INIT_POS[0] + (body[0] - geom[0]), OBJ_INIT_POS[1] + (body[1] - geom[1]), geom[2]];
         core.target_pos = [v[3], v[4], adjusted[2]];
         core.obj_init_pos = [v[0], v[1], adjusted[2]];
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.set_goal_site(core);
         core.set_obj_xyz(core.obj_init_pos);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.sim.geom_xpos(self.obj_geom), quat_from_matrix_scipy(&core.sim.geom_xmat(self.obj_geom)))
+        self.puck.geom_objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -112,7 +103,7 @@ impl Task for PushWall {
             success: obj_to_target <= 0.07,
             near_object: f64::from(tcp_to_obj <= 0.03),
             grasp_success: f64::from(
-                core.touching_object(self.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
+                core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0 && obj[2] - 0.02 > core.obj_init_pos[2],
             ),
             grasp_reward: object_grasped,
             in_place_reward: in_place_part2,

@@ -1,5 +1,7 @@
 //! reach: move the gripper to the goal in the air (the puck is only scenery).
-use crate::env::{dist, quat_from_matrix_scipy, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use super::check_apart_xy;
+use super::families::puck::Puck;
+use crate::env::{dist, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{tolerance, Sigmoid};
 
@@ -20,49 +22,6 @@ pub static SPEC: TaskSpec = TaskSpec {
 /// `_TARGET_RADIUS` of the v2 reward.
 const TARGET_RADIUS: f64 = 0.05;
 
-/// The puck body and geom and the goal site (shared with reach-wall).
-#[derive(Debug)]
-pub(super) struct ReachModel {
-    obj: usize,
-    obj_geom: usize,
-    goal_site: usize,
-}
-
-impl ReachModel {
-    pub(super) fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(ReachModel {
-            obj: model.body_id("obj")?,
-            obj_geom: model.geom_id("objGeom")?,
-            goal_site: model.site_id("goal")?,
-        })
-    }
-
-    /// Meta-World's reset loop re-samples while the puck and the goal are
-    /// under 0.15 apart in xy; a frozen goal vector like that loops forever.
-    pub(super) fn check_rand_vec(task: &str, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("puck and goal are {d:.3} apart in xy; {task} needs at least 0.15"));
-        }
-        Ok(())
-    }
-
-    /// The shared `reset_model`: hand reset, puck at the goal vector's first
-    /// three values (`_set_obj_xyz`, with mj_forward), goal site at the last three.
-    pub(super) fn reset(&self, core: &mut EnvCore, v: &[f64]) {
-        core.reset_hand(50);
-        core.target_pos = vec3(&v[3..]);
-        core.obj_init_pos = vec3(v);
-        core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
-    }
-
-    pub(super) fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.body_com(self.obj), quat_from_matrix_scipy(&core.sim.geom_xmat(self.obj_geom)))
-    }
-}
-
 /// The v2 reward both reach tasks share: (reward, tcp-to-target, in place).
 pub(super) fn reach_reward(core: &EnvCore) -> (f64, f64, f64) {
     let target = core.target_pos;
@@ -74,12 +33,12 @@ pub(super) fn reach_reward(core: &EnvCore) -> (f64, f64, f64) {
 
 #[derive(Debug)]
 pub struct Reach {
-    model: ReachModel,
+    puck: Puck,
 }
 
 impl Reach {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(Reach { model: ReachModel::new(model)? })
+        Ok(Reach { puck: Puck::new(model)? })
     }
 }
 
@@ -89,16 +48,16 @@ impl Task for Reach {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        ReachModel::check_rand_vec(SPEC.name, v)
+        check_apart_xy(SPEC.name, "puck and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
-        self.model.reset(core, v);
+        self.puck.reset(core, v);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        self.model.objects(core)
+        self.puck.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, _obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {

@@ -1,5 +1,7 @@
 //! reach-wall: move the gripper to the goal behind a low wall.
-use super::reach::{reach_reward, ReachModel};
+use super::check_apart_xy;
+use super::families::puck::Puck;
+use super::reach::reach_reward;
 use crate::env::{EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 
@@ -19,12 +21,12 @@ pub static SPEC: TaskSpec = TaskSpec {
 
 #[derive(Debug)]
 pub struct ReachWall {
-    model: ReachModel,
+    puck: Puck,
 }
 
 impl ReachWall {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(ReachWall { model: ReachModel::new(model)? })
+        Ok(ReachWall { puck: Puck::new(model)? })
     }
 }
 
@@ -34,16 +36,16 @@ impl Task for ReachWall {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        ReachModel::check_rand_vec(SPEC.name, v)
+        check_apart_xy(SPEC.name, "puck and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
-        self.model.reset(core, v);
+        self.puck.reset(core, v);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        self.model.objects(core)
+        self.puck.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, _obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {

@@ -1,4 +1,5 @@
 //! shelf-place: pick up the block and place it on the shelf.
+use super::check_apart_xy;
 use crate::env::{dist, quat_from_matrix_scipy, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -45,8 +46,7 @@ impl ShelfPlace {
     }
 
     fn set_shelf_pos(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let b = self.shelf;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&pos);
+        core.set_body_pos(self.shelf, pos);
     }
 }
 
@@ -56,11 +56,7 @@ impl Task for ShelfPlace {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.1 {
-            return Err(format!("block and shelf goal are {d:.3} apart in xy; shelf-place needs at least 0.1"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "block and shelf goal", v, &v[3..], 0.1)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {

@@ -1,4 +1,5 @@
 //! soccer: push the ball into the goal.
+use super::check_apart_xy;
 use super::sweep::sweep_caging_reward;
 use crate::env::{dist, quat_from_matrix_scipy, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
@@ -49,22 +50,16 @@ impl Task for Soccer {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("ball and goal are {d:.3} apart in xy; soccer needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "ball and goal", v, &v[3..], 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
         core.target_pos = vec3(&v[3..]);
         core.obj_init_pos = [v[0], v[1], OBJ_INIT_Z];
-        let b = self.goal_whole;
-        core.sim.model_mut().body_pos_mut()[3 * b..3 * b + 3].copy_from_slice(&core.target_pos);
+        core.set_body_pos(self.goal_whole, core.target_pos);
         core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        core.set_site_pos(self.goal_site, core.target_pos);
         Ok(())
     }
 

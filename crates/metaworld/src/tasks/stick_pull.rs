@@ -1,6 +1,7 @@
 //! stick-pull: grab the stick, hook it into the thermos handle and pull the
 //! thermos to the goal. The stick model machinery shared with stick-push lives
 //! here too.
+use super::check_apart_xy;
 use crate::env::{dist, quat_from_matrix_scipy, Caging, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -54,11 +55,7 @@ impl Stick {
     /// Meta-World's stick goals are re-sampled while the stick and the goal are
     /// under 0.1 apart in xy.
     pub(super) fn check_rand_vec(task: &str, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - v[3]).powi(2) + (v[1] - v[4]).powi(2)).sqrt();
-        if d < 0.1 {
-            return Err(format!("stick and goal are {d:.3} apart in xy; {task} needs at least 0.1"));
-        }
-        Ok(())
+        check_apart_xy(task, "stick and goal", v, &v[3..], 0.1)
     }
 
     /// `_set_stick_xyz`: the stick's free joint position, its 6 velocities zeroed, mj_forward.
@@ -80,8 +77,7 @@ impl Stick {
     }
 
     pub(super) fn set_goal_site(&self, core: &mut EnvCore, pos: [f64; 3]) {
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&pos);
+        core.set_site_pos(self.goal_site, pos);
     }
 
     /// The stick (body position, scipy quaternion of the body frame) and a

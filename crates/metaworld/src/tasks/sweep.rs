@@ -1,4 +1,5 @@
 //! sweep: sweep the puck off the table's edge.
+use super::families::puck::Puck;
 use crate::env::{dist, vec3, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
@@ -26,14 +27,12 @@ const OBJ_INIT_Z: f64 = 0.02;
 
 #[derive(Debug)]
 pub struct Sweep {
-    obj: usize,
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl Sweep {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(Sweep { obj: model.body_id("obj")?, obj_geom: model.geom_id("objGeom")?, goal_site: model.site_id("goal")? })
+        Ok(Sweep { puck: Puck::new(model)? })
     }
 }
 
@@ -86,13 +85,12 @@ impl Task for Sweep {
         core.obj_init_pos = [obj_pos[0], obj_pos[1], OBJ_INIT_Z];
         core.target_pos[1] = obj_pos[1];
         core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.set_goal_site(core);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.body_com(self.obj), core.sim.xquat(self.obj))
+        self.puck.body_objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -112,7 +110,7 @@ impl Task for Sweep {
         let info = Info {
             success: obj_to_target <= 0.05,
             near_object: f64::from(tcp_to_obj <= 0.03),
-            grasp_success: f64::from(core.touching_object(self.obj_geom) && tcp_opened > 0.0),
+            grasp_success: f64::from(core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0),
             grasp_reward: object_grasped,
             in_place_reward: in_place,
             obj_to_target,

@@ -1,6 +1,8 @@
 //! sweep-into: sweep the puck into the hole in the table.
+use super::check_apart_xy;
+use super::families::puck::Puck;
 use super::sweep::sweep_caging_reward;
-use crate::env::{dist, quat_from_matrix_scipy, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
+use crate::env::{dist, EnvCore, Info, Objects, Obs, Task, TaskSpec, ACT_DIM};
 use crate::error::Result;
 use crate::reward::{hamacher_product, tolerance, Sigmoid};
 
@@ -25,18 +27,12 @@ const GOAL: [f64; 3] = [0.0, 0.84, 0.02];
 
 #[derive(Debug)]
 pub struct SweepInto {
-    obj: usize,
-    obj_geom: usize,
-    goal_site: usize,
+    puck: Puck,
 }
 
 impl SweepInto {
     pub fn new(model: &mujoco::Model) -> Result<Self> {
-        Ok(SweepInto {
-            obj: model.body_id("obj")?,
-            obj_geom: model.geom_id("objGeom")?,
-            goal_site: model.site_id("goal")?,
-        })
+        Ok(SweepInto { puck: Puck::new(model)? })
     }
 }
 
@@ -46,26 +42,21 @@ impl Task for SweepInto {
     }
 
     fn check_rand_vec(&self, v: &[f64]) -> std::result::Result<(), String> {
-        let d = ((v[0] - GOAL[0]).powi(2) + (v[1] - GOAL[1]).powi(2)).sqrt();
-        if d < 0.15 {
-            return Err(format!("puck and hole are {d:.3} apart in xy; sweep-into needs at least 0.15"));
-        }
-        Ok(())
+        check_apart_xy(SPEC.name, "puck and hole", v, &GOAL, 0.15)
     }
 
     fn reset(&mut self, core: &mut EnvCore, v: &[f64]) -> Result<()> {
         core.reset_hand(50);
         core.target_pos = GOAL;
-        let obj_z = core.body_com(self.obj)[2];
+        let obj_z = core.body_com(self.puck.obj)[2];
         core.obj_init_pos = [v[0], v[1], obj_z];
         core.set_obj_xyz(core.obj_init_pos);
-        let g = self.goal_site;
-        core.sim.model_mut().site_pos_mut()[3 * g..3 * g + 3].copy_from_slice(&core.target_pos);
+        self.puck.set_goal_site(core);
         Ok(())
     }
 
     fn objects(&self, core: &EnvCore) -> Objects {
-        Objects::one(core.body_com(self.obj), quat_from_matrix_scipy(&core.sim.geom_xmat(self.obj_geom)))
+        self.puck.objects(core)
     }
 
     fn evaluate(&mut self, core: &EnvCore, obs: &Obs, _action: &[f64; ACT_DIM]) -> (f64, Info) {
@@ -85,7 +76,7 @@ impl Task for SweepInto {
         let info = Info {
             success: obj_to_target <= 0.05,
             near_object: f64::from(tcp_to_obj <= 0.03),
-            grasp_success: f64::from(core.touching_object(self.obj_geom) && tcp_opened > 0.0),
+            grasp_success: f64::from(core.touching_object(self.puck.obj_geom) && tcp_opened > 0.0),
             grasp_reward: object_grasped,
             in_place_reward: in_place,
             obj_to_target,
