@@ -1,8 +1,8 @@
 //! Transport benchmarks, each against its reference in the same run:
 //! bulk MB/s for one payload between two participants (reference: a raw
 //! memcpy + SHA-256 of the same bytes, the floor any transfer pays), and a
-//! service round trip p50/p99 (reference: Cyclone ddsperf's 36 us loopback
-//! median, FACTS.md section 5).
+//! service round trip p50/p99 (reference: Cyclone DDS's `ddsperf` ping/pong
+//! measured in the same run, `transport::ddsperf`).
 //!
 //! `cargo run -p transport --release --example bench -- --bulk-mb 200 --calls 2000`
 
@@ -15,9 +15,6 @@ use std::time::{Duration, Instant};
 use transport::bulk::{self, AssemblerConfig};
 use transport::node::with_timeout;
 use transport::{names, BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, Node, RosArgs};
-
-/// Cyclone DDS ddsperf loopback round trip, 12 B, median (FACTS.md section 5).
-const DDSPERF_RTT_US: f64 = 36.0;
 
 #[derive(Parser, Debug)]
 struct Args {
@@ -155,12 +152,22 @@ fn rtt_bench(args: &Args, ros: &RosArgs) -> Result<()> {
     rtts.sort_by(f64::total_cmp);
     let pct = |p: f64| rtts[((rtts.len() - 1) as f64 * p).round() as usize];
     println!(
-        "service round trip ({:?}, {} calls): p50 {:.0} us, p99 {:.0} us; ddsperf reference {DDSPERF_RTT_US:.0} us; p50 ratio {:.1}x",
+        "service round trip ({:?}, {} calls): p50 {:.0} us, p99 {:.0} us",
         client_node.service_mapping(),
         rtts.len(),
         pct(0.5),
         pct(0.99),
-        pct(0.5) / DDSPERF_RTT_US,
     );
+    match transport::ddsperf::reference(args.domain, 4) {
+        Ok(r) => println!(
+            "ddsperf reference (this run, {} round trips): p50 {:.1} us, p99 {:.1} us; ratio p50 {:.1}x, p99 {:.1}x",
+            r.roundtrips,
+            r.p50_us,
+            r.p99_us,
+            pct(0.5) / r.p50_us,
+            pct(0.99) / r.p99_us
+        ),
+        Err(why) => println!("ddsperf reference unavailable ({why}): no ratio"),
+    }
     Ok(())
 }

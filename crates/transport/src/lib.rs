@@ -20,6 +20,7 @@ pub mod action;
 pub mod bulk;
 pub mod bulk_dds;
 pub mod contract;
+pub mod ddsperf;
 pub mod erased;
 pub mod error;
 pub mod names;

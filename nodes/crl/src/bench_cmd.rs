@@ -217,72 +217,6 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// The reference round trip, measured in the same run: Cyclone DDS's own
-/// `ddsperf` (Debian `cyclonedds-tools`, installed by `scripts/setup.sh`)
-/// ping/pong between two processes on this machine, 12-byte samples,
-/// reliable: a DDS stack in C independent of ours (`ros2-client`/RustDDS),
-/// the floor a DDS round trip costs here.
-#[derive(Debug, Clone, serde::Serialize)]
-struct DdsperfReference {
-    /// Median over ddsperf's one-second reports of their round-trip p50, us.
-    p50_us: f64,
-    /// Median over the reports of their p99, us.
-    p99_us: f64,
-    /// Round trips in the reports used.
-    roundtrips: u64,
-    /// Domain it ran on.
-    domain: u16,
-    /// `ddsperf` command lines run (pong, then ping).
-    commands: [String; 2],
-}
-
-/// One ddsperf ping report line (`... size 12 mean 21.3us min 12.0us 50%
-/// 12.9us 90% 14.6us 99% 83.5us max 2483.0us cnt 23347`): (p50, p99, count).
-fn parse_ddsperf_line(line: &str) -> Option<(f64, f64, u64)> {
-    let words: Vec<&str> = line.split_whitespace().collect();
-    let after = |key: &str| words.iter().position(|w| *w == key).and_then(|i| words.get(i + 1));
-    let us = |key: &str| after(key).and_then(|v| v.strip_suffix("us")).and_then(|v| v.parse::<f64>().ok());
-    Some((us("50%")?, us("99%")?, after("cnt")?.parse().ok()?))
-}
-
-/// Runs ddsperf pong and ping for `secs` seconds on `domain`. `Err` says
-/// why there is no reference (not installed, no reports): the caller
-/// prints that instead of a ratio.
-fn ddsperf_reference(domain: u16, secs: u32) -> std::result::Result<DdsperfReference, String> {
-    use std::process::{Command, Stdio};
-    let d = domain.to_string();
-    let pong_args = ["-i".to_string(), d.clone(), "-D".into(), (secs + 2).to_string(), "pong".into()];
-    let ping_args = ["-i".to_string(), d, "-D".into(), secs.to_string(), "ping".into()];
-    let mut pong = Command::new("ddsperf")
-        .args(&pong_args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .map_err(|e| format!("ddsperf not runnable ({e}); install cyclonedds-tools (scripts/setup.sh)"))?;
-    let ping = Command::new("ddsperf").args(&ping_args).stderr(Stdio::null()).output();
-    // pong ends by itself after its -D; stop it now that ping is done.
-    let _ = pong.kill();
-    let _ = pong.wait();
-    let ping = ping.map_err(|e| format!("ddsperf ping: {e}"))?;
-    let text = String::from_utf8_lossy(&ping.stdout);
-    // The first report includes discovery and warm-up: skip it when there are more.
-    let mut reports: Vec<(f64, f64, u64)> = text.lines().filter_map(parse_ddsperf_line).collect();
-    if reports.len() > 1 {
-        reports.remove(0);
-    }
-    if reports.is_empty() {
-        return Err(format!("ddsperf ping printed no round-trip report (exit {:?})", ping.status.code()));
-    }
-    let col = |f: fn(&(f64, f64, u64)) -> f64| median(&reports.iter().map(f).collect::<Vec<_>>());
-    Ok(DdsperfReference {
-        p50_us: col(|r| r.0),
-        p99_us: col(|r| r.1),
-        roundtrips: reports.iter().map(|r| r.2).sum(),
-        domain,
-        commands: [format!("ddsperf {}", pong_args.join(" ")), format!("ddsperf {}", ping_args.join(" "))],
-    })
-}
-
 fn percentiles(mut v: Vec<f64>) -> serde_json::Value {
     v.sort_by(f64::total_cmp);
     let p = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
@@ -300,7 +234,7 @@ fn act(a: ActBenchArgs) -> Result<()> {
     let domain = a.domain.or_else(|| std::env::var("ROS_DOMAIN_ID").ok().and_then(|v| v.parse().ok())).unwrap_or(0);
     // The reference first, on the same domain, before any node of ours exists.
     eprintln!("bench: measuring the ddsperf reference ({} s)", a.ddsperf_secs);
-    let reference = ddsperf_reference(domain, a.ddsperf_secs);
+    let reference = transport::ddsperf::reference(domain, a.ddsperf_secs);
     let path = a.config.clone().unwrap_or_else(|| PathBuf::from("launch_configs/quickstart.yaml"));
     let cfg = launch_config::load(&path)?.sequence;
     let task = cfg.tasks[0].clone();
@@ -428,18 +362,4 @@ fn act(a: ActBenchArgs) -> Result<()> {
         println!("wrote {}", o.display());
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// ddsperf's report lines give (p50, p99, count); its other lines give nothing.
-    #[test]
-    fn ddsperf_report_lines_parse() {
-        let line = "[5467] 3.000  vm:5465 size 12 mean 20.971us min 12.032us 50% 12.944us 90% 14.592us 99% 61.875us max 2444.273us cnt 23766";
-        assert_eq!(parse_ddsperf_line(line), Some((12.944, 61.875, 23766)));
-        assert_eq!(parse_ddsperf_line("[5467] 3.000  rss:7.6MB vcsw:11471 ivcsw:12391 recvUC:14%+18%"), None);
-        assert_eq!(parse_ddsperf_line("[5467] participant vm:5465: new"), None);
-    }
 }
