@@ -206,8 +206,14 @@ impl Distiller {
     /// task; the minibatch defaults to 128 for SAC and 512 for PPO (the
     /// paper's rnd.py).
     pub fn for_sequence(seq: &crate::config::SequenceConfig, obs_dim: usize, act_dim: usize) -> Result<Self> {
-        let offline = crate::learner::Learner::build(seq, obs_dim, act_dim, seq.n_heads(), seq.seed ^ 0x0ff1_1e)?
-            .policy_snapshot()?;
+        let offline = crate::learner::Learner::build(
+            seq,
+            obs_dim,
+            act_dim,
+            seq.n_heads(),
+            crate::seeds::stream(seq.seed, crate::seeds::OFFLINE_ACTOR_INIT),
+        )?
+        .policy_snapshot()?;
         Self::new(seq.distill.clone(), offline, Self::default_batch(seq.algo))
     }
 

@@ -30,6 +30,7 @@ pub mod pandc;
 pub mod regularizers;
 pub mod results;
 pub mod runner;
+pub mod seeds;
 pub mod store;
 pub mod study;
 pub mod tasks;

@@ -84,10 +84,21 @@ impl MethodState {
                         let Learner::Sac(s) = self.fresh_learner(0)? else {
                             return Err(Error::Config("pandc needs SAC".into()));
                         };
-                        KnowledgeBase::with_adaptors(&s.actor, &self.cfg.pandc, self.cfg.sac.actor_lr, seed ^ 0xada)?
+                        KnowledgeBase::with_adaptors(
+                            &s.actor,
+                            &self.cfg.pandc,
+                            self.cfg.sac.actor_lr,
+                            crate::seeds::stream(seed, crate::seeds::PANDC_ADAPTORS_INIT),
+                        )?
                     }
                     PandcLateral::InputFeatures => {
-                        let Learner::Sac(s) = Learner::build(&self.cfg, self.obs_dim, self.act_dim, n, seed ^ 0x0b0b)?
+                        let Learner::Sac(s) = Learner::build(
+                            &self.cfg,
+                            self.obs_dim,
+                            self.act_dim,
+                            n,
+                            crate::seeds::stream(seed, crate::seeds::PANDC_KB_INIT),
+                        )?
                         else {
                             return Err(Error::Config("pandc needs SAC".into()));
                         };
@@ -134,9 +145,15 @@ impl MethodState {
     pub fn fresh_learner(&self, i: usize) -> Result<Learner> {
         let cfg = &self.cfg;
         if cfg.method == Method::Rnd {
-            Learner::build(cfg, self.obs_dim, self.act_dim, 1, cfg.seed.wrapping_add(1 + i as u64))
+            Learner::build(cfg, self.obs_dim, self.act_dim, 1, crate::seeds::fresh_learner(cfg.seed, i))
         } else {
-            Learner::build(cfg, self.learner_obs_dim(), self.act_dim, cfg.n_heads(), cfg.seed.wrapping_add(1))
+            Learner::build(
+                cfg,
+                self.learner_obs_dim(),
+                self.act_dim,
+                cfg.n_heads(),
+                crate::seeds::carried_learner(cfg.seed),
+            )
         }
     }
 

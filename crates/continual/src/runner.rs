@@ -179,7 +179,7 @@ struct Run<'a> {
 /// learner node starts the same stream, so the graph draws what this runner
 /// draws.
 pub fn run_rng(cfg: &SequenceConfig) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed_c0de)
+    ChaCha8Rng::seed_from_u64(crate::seeds::stream(cfg.seed, crate::seeds::RUN_STREAM))
 }
 
 /// A `metrics.jsonl` line; `steps_now`: env steps of this invocation since `t0` (for SPS).
@@ -303,7 +303,7 @@ impl Run<'_> {
     /// Success of the deployable policy (offline actor, knowledge base, or the
     /// learner itself) on every task, head j for task j.
     fn eval_all(&mut self) -> Result<Vec<f64>> {
-        let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
+        let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, crate::seeds::evaluation(self.cfg.seed));
         let eval_fn = self.eval_fn();
         let (cfg, envs) = (self.cfg, &mut self.envs);
         self.m.with_deployable(|policy| -> Result<Vec<f64>> {
@@ -319,7 +319,7 @@ impl Run<'_> {
 
     /// Success of the online learner on task i (its current head).
     fn eval_online(&mut self, i: usize) -> Result<f64> {
-        let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, self.cfg.seed.wrapping_add(1_000_000));
+        let (eps, max_steps, seed) = (self.cfg.eval_episodes, self.max_steps, crate::seeds::evaluation(self.cfg.seed));
         let eval_fn = self.eval_fn();
         let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
         let agent = learner.agent();

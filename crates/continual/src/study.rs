@@ -99,7 +99,7 @@ pub struct Pair {
 /// The draw depends only on `pair_seed` and the two group indices.
 pub fn draw_pair(groups: &[Group], a: usize, b: usize, pair_seed: u64) -> Result<Pair> {
     let (ga, gb) = (&groups[a], &groups[b]);
-    let mut rng = ChaCha8Rng::seed_from_u64(pair_seed ^ 0x7a11_7a5c);
+    let mut rng = ChaCha8Rng::seed_from_u64(crate::seeds::stream(pair_seed, crate::seeds::STUDY_PAIRS));
     rng.set_stream(((a as u64) << 16) | b as u64);
     let first = ga.tasks.choose(&mut rng).ok_or_else(|| Error::Config(format!("study: group {} is empty", ga.name)))?;
     let others: Vec<&String> = gb.tasks.iter().filter(|t| a != b || *t != first).collect();

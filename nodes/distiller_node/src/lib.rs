@@ -64,7 +64,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
     let info = node.publisher::<PolicyInfo>(names::DISTILLER_POLICY_INFO, qos::latched())?;
     let srv = node.server::<Distill_Request, Distill_Response>(names::DISTILLER_DISTILL)?;
     let stats = Arc::new(Mutex::new(DistillerStats::default()));
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xd157);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(continual::seeds::stream(
+        cfg.seed,
+        continual::seeds::DISTILLER_NODE_STREAM,
+    ));
     tracing::info!(tasks = ?cfg.tasks, "distiller ready");
     std::thread::scope(|s| {
         for rx in [&online_rx, &data_rx] {
