@@ -18,62 +18,10 @@ use rl::{Adam, AdamConfig, GaussianPolicy};
 
 use crate::error::{Error, Result};
 use crate::expert_buffer::{ExpertBuffer, HeadBatch, TaskStore};
-use crate::kl::{policy_kl_loss_grad, Direction, KlSpace};
+use crate::kl::{policy_kl_loss_grad, Direction};
 use crate::regularizers::bc_step;
 
-/// Where the distillation states come from.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum DistillData {
-    /// The online learner's replay buffer D_tau (the paper's text, SAC).
-    ReplayBuffer,
-    /// Deterministic rollouts of the online actor (the paper's code).
-    ExpertRollouts,
-    /// Episodes sampled from the online policy (the paper's text, PPO).
-    SampledRollouts,
-}
-
-/// Distillation hyperparameters (defaults: the paper's code, FACTS.md §1).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(default, deny_unknown_fields)]
-pub struct DistillConfig {
-    /// Source of the distillation states.
-    pub data: DistillData,
-    /// Distillation states per task (paper: 1e6; capped by what the source has).
-    pub data_size: usize,
-    /// Epochs over the distillation states (paper: 5).
-    pub epochs: usize,
-    /// Minibatch size; `None`: 128 for SAC, 512 for PPO (paper).
-    pub batch_size: Option<usize>,
-    /// Adam learning rate (paper: 3e-4).
-    pub lr: f32,
-    /// Weight of the behavioural-cloning KL on the expert buffer (paper: 1.0).
-    pub bc_weight: f32,
-    /// States per task kept in the expert buffer (paper: 10,000).
-    pub expert_states_per_task: usize,
-    /// Which Gaussians every policy KL compares: R&D's distillation and BC,
-    /// ClonEx's BC, P&C's compression (paper: the squashed mean with the
-    /// pre-squash std; `pre_tanh` is the exact KL before the tanh).
-    pub kl_space: KlSpace,
-    /// Start the distiller's Adam afresh at every task (paper: kept).
-    pub reset_optimizer_per_task: bool,
-}
-
-impl Default for DistillConfig {
-    fn default() -> Self {
-        Self {
-            data: DistillData::ExpertRollouts,
-            data_size: 1_000_000,
-            epochs: 5,
-            batch_size: None,
-            lr: 3e-4,
-            bc_weight: 1.0,
-            expert_states_per_task: 10_000,
-            kl_space: KlSpace::SquashedMean,
-            reset_optimizer_per_task: false,
-        }
-    }
-}
+pub use crate::config::{DistillConfig, DistillData};
 
 /// States with the online actor's Gaussian on them. The `u` stored rows
 /// stand for `rows` states (row `r` is stored row `r % u`): a repeated

@@ -24,7 +24,6 @@ use std::time::Instant;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
 use rl::rollout::{Flow, ResetSeeds, Stopped, SuccessWindow, TrainLoop, SUCCESS_WINDOW};
 use rl::{Env, Metrics, RngState};
@@ -36,6 +35,7 @@ use crate::method::MethodState;
 use crate::pandc::LateralEnv;
 use crate::regularizers::Ewc;
 use crate::results::{write_results, EvalPoint, RunReport};
+pub use crate::results::{InTask, RunnerState};
 use crate::store::{self, TensorFile};
 use crate::tasks::TaskSet;
 
@@ -75,54 +75,6 @@ impl RunOptions {
             play_every_episode: false,
         }
     }
-}
-
-/// Everything the runner keeps between tasks.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct RunnerState {
-    /// Tasks finished.
-    pub completed: usize,
-    /// Env steps since the start of the sequence.
-    pub global_step: u64,
-    /// Rows of R filled so far.
-    pub rows: Vec<Vec<f64>>,
-    /// The online learner's own success at the end of each task.
-    pub online_final: Vec<f64>,
-    /// The online learner's success curve during each task (for FT).
-    pub online_curves: Vec<Vec<f64>>,
-    /// Every evaluation.
-    pub evals: Vec<EvalPoint>,
-    /// Per-task method diagnostics (distillation, compression, exploration).
-    pub task_reports: Vec<serde_json::Value>,
-    /// Runner RNG.
-    pub rng: Option<RngState>,
-    /// Lengths of metrics.jsonl / eval.jsonl at the checkpoint.
-    pub log_bytes: (u64, u64),
-    /// Wall-clock seconds spent, over all invocations.
-    pub elapsed_secs: f64,
-    /// Where a task stood at its last mid-task checkpoint (taken at each
-    /// evaluation, an episode boundary); `None` between tasks.
-    #[serde(default)]
-    pub in_task: Option<InTask>,
-}
-
-/// A task's loop state at a mid-task checkpoint.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct InTask {
-    /// Task index.
-    pub index: usize,
-    /// The learner's env-step counter when the task started.
-    pub task_start: u64,
-    /// `global_step` when the task started.
-    pub global_start: u64,
-    /// The online learner's evaluations so far in this task.
-    pub curve: Vec<f64>,
-    /// Task step of the next evaluation.
-    pub next_eval: u64,
-    /// Success of the last (up to 20) training episodes.
-    pub recent: Vec<bool>,
-    /// The task report so far (ClonEx exploration).
-    pub report: serde_json::Map<String, serde_json::Value>,
 }
 
 struct Logs {

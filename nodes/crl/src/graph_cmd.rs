@@ -20,7 +20,7 @@ use clap::Args;
 use transport::runtime::Shutdown;
 use transport::RosArgs;
 
-use crate::launch_config;
+use crate::launch_config::{self, node_name};
 
 #[derive(Debug, Args)]
 pub struct GraphArgs {
@@ -215,21 +215,6 @@ pub fn run_nodes(nodes: &[NodeSpec], shutdown: &Shutdown) -> Result<String> {
 /// `crl node NAME --ros-args ...`: one node of the graph in this process
 /// (what `crl launch` starts as each child, so the children are always the
 /// same build as the launcher; the standalone `*_node` binaries are equivalent).
-/// The graph's nodes (their executable names).
-pub const NODES: [&str; 6] =
-    ["sim_node", "learner_node", "distiller_node", "policy_node", "recorder_node", "coordinator_node"];
-
-/// A node's executable name from its full or short name (`sim` = `sim_node`).
-pub fn node_name(name: &str) -> Result<&'static str> {
-    NODES.iter().copied().find(|n| *n == name || n.strip_suffix("_node") == Some(name)).ok_or_else(|| {
-        anyhow::anyhow!(
-            "unknown node {name:?}; the nodes are {} (or their short names: {})",
-            NODES.join(", "),
-            NODES.map(|n| n.trim_end_matches("_node")).join(", ")
-        )
-    })
-}
-
 pub fn run_one(name: &str, ros_args: Vec<String>) -> Result<()> {
     let name = node_name(name)?;
     let args = RosArgs::parse(ros_args)?;
@@ -329,8 +314,38 @@ mod tests {
         assert_eq!(node_name("coordinator_node").unwrap(), "coordinator_node");
         let e = node_name("planner").unwrap_err().to_string();
         assert!(e.contains("\"planner\"") && e.contains("learner_node") && e.contains("recorder"), "{e}");
-        for n in NODES {
+        for n in launch_config::NODES {
             assert_eq!(node_name(n).unwrap(), n);
         }
+    }
+
+    /// Declared nodes get the launcher's parameters (the config, the results
+    /// directory, the sim's first task) under what they set themselves; with
+    /// `--record` a recorder joins before the coordinator; no section: today's graph.
+    #[test]
+    fn declared_nodes_get_the_launchers_parameters() {
+        use launch_config::tests::{with_nodes, GRAPH};
+        use std::path::Path;
+        let c = with_nodes("finetune", GRAPH).unwrap();
+        let n = c.nodes.unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let specs = plan_config(&c.sequence, dir.path(), None, Some(&n)).unwrap();
+        let sim = &specs[0];
+        assert!(
+            sim.params.contains(&("seed".into(), "7".into()))
+                && sim.params.iter().filter(|(k, _)| k == "seed").count() == 1
+        );
+        assert!(sim.params.contains(&("task".into(), "reach".into())), "{:?}", sim.params);
+        let coord = specs.iter().find(|s| s.name == "coordinator_node").unwrap();
+        assert!(coord.params.iter().any(|(k, _)| k == "config") && coord.params.iter().any(|(k, _)| k == "out"));
+        // With --record, a recorder joins before the coordinator.
+        let specs = plan_config(&c.sequence, dir.path(), Some(Path::new("x.mcap")), Some(&n)).unwrap();
+        assert_eq!(specs[specs.len() - 2].name, "recorder_node");
+        // Without a section: today's graph.
+        let d = plan_config(&c.sequence, dir.path(), None, None).unwrap();
+        assert_eq!(
+            d.iter().map(|s| s.name).collect::<Vec<_>>(),
+            ["sim_node", "learner_node", "policy_node", "coordinator_node"]
+        );
     }
 }

@@ -142,6 +142,21 @@ impl DeclaredNode {
     }
 }
 
+/// The graph's nodes (their executable names).
+pub const NODES: [&str; 6] =
+    ["sim_node", "learner_node", "distiller_node", "policy_node", "recorder_node", "coordinator_node"];
+
+/// A node's executable name from its full or short name (`sim` = `sim_node`).
+pub fn node_name(name: &str) -> Result<&'static str> {
+    NODES.iter().copied().find(|n| *n == name || n.strip_suffix("_node") == Some(name)).ok_or_else(|| {
+        anyhow::anyhow!(
+            "unknown node {name:?}; the nodes are {} (or their short names: {})",
+            NODES.join(", "),
+            NODES.map(|n| n.trim_end_matches("_node")).join(", ")
+        )
+    })
+}
+
 /// The parameters node `exec` accepts.
 fn node_params(exec: &str) -> &'static [&'static str] {
     match exec {
@@ -167,7 +182,7 @@ fn validate_nodes(entries: &[LaunchEntry], method: &str) -> Result<Vec<DeclaredN
         if d.pkg != "crl" {
             bail!("{at}.pkg: unknown package {:?}; the graph's nodes are in package crl", d.pkg);
         }
-        let exec = crate::graph_cmd::node_name(&d.exec).map_err(|e| anyhow::anyhow!("{at}.exec: {e}"))?;
+        let exec = node_name(&d.exec).map_err(|e| anyhow::anyhow!("{at}.exec: {e}"))?;
         let known = node_params(exec);
         let mut params = Vec::new();
         for (k, p) in d.param.iter().enumerate() {
@@ -372,7 +387,7 @@ pub fn load(path: &Path) -> Result<LaunchConfig> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A launch config that leaves a section out gets the continual crate's
@@ -394,16 +409,17 @@ mod tests {
 
     const BASE: &str = "name: n\ntasks: [reach, push]\nmethod: rnd\nalgo: sac\nsteps_per_task: 10\n";
 
-    fn with_nodes(method: &str, nodes: &str) -> Result<LaunchConfig> {
+    pub(crate) fn with_nodes(method: &str, nodes: &str) -> Result<LaunchConfig> {
         let text = format!("{}nodes:\n{nodes}", BASE.replace("method: rnd", &format!("method: {method}")));
         let raw: RawLaunchConfig = serde_yaml::from_str(&text)?;
         raw.validate()
     }
 
-    const GRAPH: &str = "  - node: {pkg: crl, exec: sim_node, param: [{name: seed, value: 7}]}\n  - node: {pkg: crl, exec: learner}\n  - node:\n      pkg: crl\n      exec: policy_node\n      name: policy_a\n      remap: [{from: policy/act, to: act}]\n  - node: {pkg: crl, exec: coordinator_node}\n";
+    pub(crate) const GRAPH: &str = "  - node: {pkg: crl, exec: sim_node, param: [{name: seed, value: 7}]}\n  - node: {pkg: crl, exec: learner}\n  - node:\n      pkg: crl\n      exec: policy_node\n      name: policy_a\n      remap: [{from: policy/act, to: act}]\n  - node: {pkg: crl, exec: coordinator_node}\n";
 
     /// A `nodes` section in ROS 2 launch-YAML shape resolves to the nodes'
-    /// ROS arguments; the launcher's parameters are added by the graph planner.
+    /// ROS arguments (the launcher's parameters are added by
+    /// `graph_cmd::plan_config`, tested there).
     #[test]
     fn a_nodes_section_declares_the_graph() {
         let c = with_nodes("finetune", GRAPH).unwrap();
@@ -414,26 +430,6 @@ mod tests {
         );
         assert_eq!(n[0].params, vec![("seed".to_string(), "7".to_string())]);
         assert_eq!(n[2].remap_args(), ["-r", "__node:=policy_a", "-r", "policy/act:=act"]);
-        let dir = tempfile::tempdir().unwrap();
-        let specs = crate::graph_cmd::plan_config(&c.sequence, dir.path(), None, Some(&n)).unwrap();
-        let sim = &specs[0];
-        assert!(
-            sim.params.contains(&("seed".into(), "7".into()))
-                && sim.params.iter().filter(|(k, _)| k == "seed").count() == 1
-        );
-        assert!(sim.params.contains(&("task".into(), "reach".into())), "{:?}", sim.params);
-        let coord = specs.iter().find(|s| s.name == "coordinator_node").unwrap();
-        assert!(coord.params.iter().any(|(k, _)| k == "config") && coord.params.iter().any(|(k, _)| k == "out"));
-        // With --record, a recorder joins before the coordinator.
-        let specs =
-            crate::graph_cmd::plan_config(&c.sequence, dir.path(), Some(Path::new("x.mcap")), Some(&n)).unwrap();
-        assert_eq!(specs[specs.len() - 2].name, "recorder_node");
-        // Without a section: today's graph.
-        let d = crate::graph_cmd::plan_config(&c.sequence, dir.path(), None, None).unwrap();
-        assert_eq!(
-            d.iter().map(|s| s.name).collect::<Vec<_>>(),
-            ["sim_node", "learner_node", "policy_node", "coordinator_node"]
-        );
     }
 
     #[test]
