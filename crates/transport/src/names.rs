@@ -32,6 +32,17 @@ pub const LEARNER_SWITCH_TASK: &str = "learner/switch_task";
 pub const LEARNER_TRAIN_TASK: &str = "learner/train_task";
 /// Bulk topic: offline actor weights, published by the distiller.
 pub const DISTILLER_OFFLINE_ACTOR: &str = "distiller/offline_actor";
+/// The bulk topic the deployable policy travels on: R&D's offline actor from
+/// the distiller (`distilled`), else the learner's own policy (the
+/// baselines' multi-head learner, P&C's knowledge base). The policy node
+/// serves it, the coordinator saves it.
+pub fn deployable_weights(distilled: bool) -> &'static str {
+    if distilled {
+        DISTILLER_OFFLINE_ACTOR
+    } else {
+        LEARNER_ONLINE_ACTOR
+    }
+}
 /// `crl_msgs/PolicyInfo` (reliable, transient-local).
 pub const DISTILLER_POLICY_INFO: &str = "distiller/policy_info";
 /// Service `crl_msgs/Distill`.

@@ -182,8 +182,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     wait_ready(&node, &g.act, "policy/act", wait)?;
     // The deployable policy as the policy node gets it (same topic), written to
     // `<out>/policy.safetensors` after every row, as `crl sequence` writes it.
-    let weights_topic =
-        if cfg.method == Method::Rnd { names::DISTILLER_OFFLINE_ACTOR } else { names::LEARNER_ONLINE_ACTOR };
+    let weights_topic = names::deployable_weights(cfg.method == Method::Rnd);
     let deployable = BulkReceiver::new(&mut node, weights_topic, BulkReceiverConfig::default())?;
     let done = Shutdown::new();
     std::thread::scope(|s| {

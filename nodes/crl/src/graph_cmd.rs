@@ -101,11 +101,7 @@ pub fn plan_config(
     std::fs::write(&cfg_path, serde_json::to_string_pretty(cfg)?)?;
     let c = cfg_path.display().to_string();
     let p = |k: &str, v: &str| (k.to_string(), v.to_string());
-    let weights_topic = if cfg.method == continual::Method::Rnd {
-        transport::names::DISTILLER_OFFLINE_ACTOR
-    } else {
-        transport::names::LEARNER_ONLINE_ACTOR
-    };
+    let weights_topic = transport::names::deployable_weights(cfg.method == continual::Method::Rnd);
     let launcher_params = |exec: &str| -> Vec<(String, String)> {
         match exec {
             "sim_node" => vec![p("task", &cfg.tasks[0]), p("seed", &cfg.seed.to_string())],
