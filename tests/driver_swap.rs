@@ -85,10 +85,10 @@ impl Orchestrator {
     }
 
     fn episode(&self, task: &str, goal: &[f64]) -> Result<Episode> {
-        let r = block_on(
-            self.switch
-                .call(SwitchTask_Request { task: task.into(), goal: goal.to_vec(), reset_networks: false }, CALL),
-        )?;
+        // Switching is idempotent: sent again if no answer comes (as the
+        // coordinator does; once seen to time out on a loaded machine).
+        let req = SwitchTask_Request { task: task.into(), goal: goal.to_vec(), reset_networks: false };
+        let r = self.switch.call_idempotent(req, CALL, 3)?;
         ensure!(r.ok, "switch_task {task}: {}", r.message);
         while self.obs.try_recv()?.is_some() {}
         let r = block_on(self.reset.call(Reset_Request { seed: 0 }, CALL))?;
