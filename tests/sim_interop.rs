@@ -84,6 +84,7 @@ fn sim_node_keeps_the_contract() -> Result<()> {
         after_end: 0,
         malformed: 0,
         switches: 1,
+        ..Default::default()
     };
     assert_eq!(stats, want);
     Ok(())

@@ -289,6 +289,14 @@ pub struct SequenceConfig {
     /// paper: one per task). Tasks must then be told apart by their observations.
     #[serde(default)]
     pub shared_head: bool,
+    /// Environments of the task stepped together while training: in-process,
+    /// copies of the task's env; in the node graph, a driver serving that
+    /// many, one message each way per step of all of them (the round trip
+    /// paid once per `num_envs` env steps). 1 (the default): the paper's one
+    /// env. PPO's iteration and SAC's update rounds keep their env steps;
+    /// evaluations and the methods' own rollouts use one env.
+    #[serde(default = "one_env", skip_serializing_if = "is_one_env")]
+    pub num_envs: usize,
     /// Env steps per task (paper: 3e6).
     pub steps_per_task: u64,
     /// Env steps of each task when they differ (one per task; overrides
@@ -329,6 +337,15 @@ pub struct SequenceConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<String>,
 }
+
+fn one_env() -> usize {
+    1
+}
+fn is_one_env(n: &usize) -> bool {
+    *n == 1
+}
+/// The most env slots a config may ask for.
+pub const MAX_ENVS: usize = 64;
 
 fn default_eval_every() -> u64 {
     100_000
@@ -395,6 +412,7 @@ impl SequenceConfig {
             network: Vec::new(),
             infer_outputs: InferOutputs::default(),
             shared_head: false,
+            num_envs: 1,
             steps_per_task,
             task_steps: None,
             seed: 0,
@@ -408,6 +426,34 @@ impl SequenceConfig {
             pandc: PandcConfig::default(),
             init_from: None,
         }
+    }
+
+    /// `num_envs` divides what it must: each task's budget, the evaluation
+    /// period, PPO's iteration, SAC's update round and warm-up (so every
+    /// step of the training loop steps all slots, and a round of the paper's
+    /// protocol is whole loop steps).
+    fn validate_envs(&self) -> Result<()> {
+        let k = self.num_envs;
+        if k == 0 || k > MAX_ENVS {
+            return Err(Error::Config(format!("num_envs: must be 1..={MAX_ENVS} (got {k})")));
+        }
+        let k64 = k as u64;
+        let mut must: Vec<(String, u64)> = vec![("eval_every_steps".into(), self.eval_every_steps)];
+        for i in 0..self.tasks.len() {
+            let name = if self.task_steps.is_some() { format!("task_steps[{i}]") } else { "steps_per_task".into() };
+            must.push((name, self.budget(i)));
+        }
+        match self.algo {
+            Algo::Ppo => must.push(("ppo.steps_per_iteration".into(), self.ppo.steps_per_iteration as u64)),
+            Algo::Sac => {
+                must.push(("sac.update_every_steps".into(), self.sac.update_every_steps));
+                must.push(("sac.warmup_steps".into(), self.sac.warmup_steps));
+            }
+        }
+        if let Some((what, v)) = must.into_iter().find(|(_, v)| v % k64 != 0) {
+            return Err(Error::Config(format!("num_envs: {k} must divide {what} ({v})")));
+        }
+        Ok(())
     }
 
     /// Checks every field against the task set; errors name the field.
@@ -432,6 +478,7 @@ impl SequenceConfig {
                 )));
             }
         }
+        self.validate_envs()?;
         if self.eval_episodes == 0 {
             return Err(Error::Config("eval_episodes: must be positive".into()));
         }
@@ -486,6 +533,28 @@ impl SequenceConfig {
 #[allow(clippy::unwrap_used)] // tests may unwrap
 mod tests {
     use super::*;
+
+    #[test]
+    fn num_envs_must_divide_the_rounds_of_the_protocol() {
+        let ppo = |k: usize| {
+            let mut c = SequenceConfig::new("t", &["toy-a"], Method::Finetune, Algo::Ppo, 30_000);
+            c.eval_every_steps = 15_000;
+            c.num_envs = k;
+            c.validate(&crate::tasks::ToyTasks).map_err(|e| e.to_string())
+        };
+        assert!(ppo(1).is_ok() && ppo(5).is_ok() && ppo(10).is_ok());
+        assert_eq!(ppo(0).unwrap_err(), "config: num_envs: must be 1..=64 (got 0)");
+        assert_eq!(ppo(65).unwrap_err(), "config: num_envs: must be 1..=64 (got 65)");
+        assert_eq!(ppo(7).unwrap_err(), "config: num_envs: 7 must divide eval_every_steps (15000)");
+        let mut sac = SequenceConfig::new("t", &["toy-a"], Method::Finetune, Algo::Sac, 20_000);
+        sac.num_envs = 8;
+        sac.eval_every_steps = 1000;
+        let e = sac.validate(&crate::tasks::ToyTasks).unwrap_err().to_string();
+        assert_eq!(e, "config: num_envs: 8 must divide sac.update_every_steps (500)");
+        // The paper's one env is not written out, so configs from before the field read and compare the same.
+        let one = serde_json::to_value(SequenceConfig::new("t", &["toy-a"], Method::Rnd, Algo::Sac, 10)).unwrap();
+        assert!(one.get("num_envs").is_none());
+    }
 
     #[test]
     fn a_task_name_becomes_its_index_in_the_sequence() {

@@ -232,6 +232,7 @@ impl Learner {
                 reward: ep.reward.clone(),
                 next_value,
                 episode_end,
+                ..Default::default()
             };
             let (adv_all, _) = p.advantages(&rollout);
             let mut idx: Vec<usize> = (0..n).collect();

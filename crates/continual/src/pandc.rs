@@ -439,14 +439,64 @@ impl<'a> LateralEnv<'a> {
     pub fn new(inner: &'a mut dyn rl::Env, kb: &'a mut KnowledgeBase) -> Self {
         Self { inner, kb, feat: Vec::new() }
     }
-    fn widen(&mut self, mut obs: Vec<f32>) -> Vec<f32> {
-        if self.kb.feature_dim() == 0 {
-            // `Adaptors`: the active column sees the raw observation.
-            return obs;
+    fn widen(&mut self, obs: Vec<f32>) -> Vec<f32> {
+        widen(self.kb, obs, &mut self.feat)
+    }
+}
+
+/// `obs` as the active column sees it: widened with the knowledge base's
+/// features (`InputFeatures`), or as it is (`Adaptors`).
+fn widen(kb: &mut KnowledgeBase, mut obs: Vec<f32>, feat: &mut Vec<f32>) -> Vec<f32> {
+    if kb.feature_dim() == 0 {
+        return obs;
+    }
+    kb.features(&obs, feat);
+    obs.extend_from_slice(feat);
+    obs
+}
+
+/// [`LateralEnv`] for the several env slots of a training loop.
+pub struct LateralVecEnv<'a> {
+    /// The task's envs.
+    pub inner: &'a mut dyn rl::VecEnv,
+    /// The knowledge base.
+    pub kb: &'a mut KnowledgeBase,
+    feat: Vec<f32>,
+}
+
+impl std::fmt::Debug for LateralVecEnv<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LateralVecEnv").field("feature_dim", &self.kb.feature_dim()).finish()
+    }
+}
+
+impl<'a> LateralVecEnv<'a> {
+    /// Wraps `inner`.
+    pub fn new(inner: &'a mut dyn rl::VecEnv, kb: &'a mut KnowledgeBase) -> Self {
+        Self { inner, kb, feat: Vec::new() }
+    }
+}
+
+impl rl::VecEnv for LateralVecEnv<'_> {
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim() + self.kb.feature_dim()
+    }
+    fn act_dim(&self) -> usize {
+        self.inner.act_dim()
+    }
+    fn reset(&mut self, slots: &[usize], seeds: &[u64]) -> std::result::Result<Vec<Vec<f32>>, rl::EnvError> {
+        let first = self.inner.reset(slots, seeds)?;
+        Ok(first.into_iter().map(|o| widen(self.kb, o, &mut self.feat)).collect())
+    }
+    fn step(&mut self, slots: &[usize], actions: &[f32]) -> std::result::Result<Vec<rl::Step>, rl::EnvError> {
+        let mut steps = self.inner.step(slots, actions)?;
+        for s in &mut steps {
+            s.obs = widen(self.kb, std::mem::take(&mut s.obs), &mut self.feat);
         }
-        self.kb.features(&obs, &mut self.feat);
-        obs.extend_from_slice(&self.feat);
-        obs
+        Ok(steps)
     }
 }
 

@@ -26,13 +26,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use rl::rollout::{Flow, ResetSeeds, Stopped, SuccessWindow, TrainLoop, SUCCESS_WINDOW};
-use rl::{Env, Metrics, RngState};
+use rl::{Env, Envs, Metrics, RngState, VecEnv};
 
 use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
 use crate::learner::Learner;
 use crate::method::MethodState;
-use crate::pandc::LateralEnv;
+use crate::pandc::{LateralEnv, LateralVecEnv};
 use crate::regularizers::Ewc;
 use crate::results::{write_results, EvalPoint, RunReport};
 pub use crate::results::{InTask, RunnerState};
@@ -116,6 +116,10 @@ struct Run<'a> {
     cfg: &'a SequenceConfig,
     opts: &'a RunOptions,
     envs: Vec<Box<dyn Env>>,
+    /// Where the task's envs come from (`num_envs` > 1: the copies below).
+    tasks: &'a dyn TaskSet,
+    /// Envs of slots 1.. of the task being trained (slot 0 is `envs[i]`).
+    extra_envs: Vec<Box<dyn Env>>,
     max_steps: usize,
     m: MethodState,
     rng: ChaCha8Rng,
@@ -200,6 +204,8 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
         cfg,
         opts,
         envs,
+        tasks,
+        extra_envs: Vec::new(),
         max_steps: tasks.max_episode_steps(),
         m: {
             let mut m = MethodState::new(cfg, obs_dim, act_dim)?;
@@ -335,35 +341,40 @@ impl Run<'_> {
         let mut next_log = (first_step / log_every + 1) * log_every;
         let t0 = Instant::now();
         let mut lp = TrainLoop::new(SuccessWindow::from_recent(SUCCESS_WINDOW, &recent));
+        // Slots 1.. of the training loop: more envs of the task (`num_envs`).
+        self.extra_envs =
+            (1..self.cfg.num_envs).map(|_| self.tasks.make(&name, self.cfg.seed)).collect::<Result<Vec<_>>>()?;
         loop {
-            let Run { cfg, envs, m, rng, state, logs, .. } = &mut *self;
+            let Run { cfg, envs, extra_envs, m, rng, state, logs, .. } = &mut *self;
             let learner = m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-            let env = envs[i].as_mut();
+            let mut slots: Vec<&mut dyn Env> = vec![envs[i].as_mut()];
+            slots.extend(extra_envs.iter_mut().map(|e| e.as_mut() as &mut dyn Env));
+            let mut batch = Envs::new(slots).map_err(Error::Env)?;
             let mut lat;
-            let env: &mut dyn Env = match m.kb.as_mut() {
+            let env: &mut dyn VecEnv = match m.kb.as_mut() {
                 Some(kb) => {
-                    lat = LateralEnv::new(env, kb);
+                    lat = LateralVecEnv::new(&mut batch, kb);
                     &mut lat
                 }
-                None => env,
+                None => &mut batch,
             };
             let stopped = lp.run(
                 env,
                 learner.agent(),
                 task_start + budget,
                 &mut ResetSeeds::Rng(rng),
-                &mut |_, _, r| -> Result<Flow> {
+                &mut |_, r| -> Result<Flow> {
                     let step = r.env_steps - task_start;
                     state.global_step = global_start + step;
                     let line = |m: Metrics| metrics_line(cfg, state.global_step, i, m, t0, step - first_step);
                     if let Some(m) = &r.metrics {
                         logs.line(false, &line(m.clone()))?;
                     }
-                    let mut eval_due = false;
                     if let Some(ep) = r.episode {
                         logs.line(false, &line(ep.metrics()))?;
-                        eval_due = step >= next_eval && step < budget;
                     }
+                    // Where no training episode is open (an episode end with one env).
+                    let eval_due = step >= next_eval && step < budget && r.batch_end && r.open_episodes == 0;
                     if step >= next_log {
                         next_log += log_every;
                         // Steps of this invocation: a resumed task started at `first_step`.

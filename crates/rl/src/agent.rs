@@ -66,6 +66,28 @@ pub trait Agent {
     fn act_dim(&self) -> usize;
     /// Exploration action for `obs` (what to send to the env).
     fn act(&mut self, obs: &[f32]) -> Result<Vec<f32>>;
+    /// Exploration actions for `n` observations, row j of `obs` being env
+    /// slot j's (a [`crate::VecEnv`]'s): `n × act_dim` values, row j for
+    /// slot j. Each slot's transition then goes to [`Agent::observe_slot`].
+    /// The default calls [`Agent::act`] row by row (so `n` = 1 is `act`);
+    /// an agent whose `observe` needs what `act` kept (PPO: the log-prob and
+    /// value) overrides both.
+    fn act_batch(&mut self, obs: &[f32], n: usize) -> Result<Vec<f32>> {
+        let o = self.obs_dim();
+        check_len("observations", obs, n * o)?;
+        let mut out = Vec::with_capacity(n * self.act_dim());
+        for row in obs.chunks(o.max(1)).take(n) {
+            out.extend(self.act(row)?);
+        }
+        Ok(out)
+    }
+    /// Records env slot `slot`'s transition (following [`Agent::act_batch`]
+    /// on its observation), training when an update is due. The default is
+    /// [`Agent::observe`].
+    fn observe_slot(&mut self, slot: usize, tr: &Transition<'_>) -> Result<Option<Metrics>> {
+        let _ = slot;
+        self.observe(tr)
+    }
     /// Deterministic (mean) action for evaluation.
     fn act_deterministic(&mut self, obs: &[f32], action: &mut [f32]);
     /// Records a transition (following `act` on its `obs`), training when an

@@ -35,6 +35,90 @@ pub trait Env {
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
 }
 
+/// Several environments of one task stepped together: what the training loop
+/// ([`crate::rollout::TrainLoop`]) drives. `num_envs` = 1 is the paper's one
+/// env. Slots are numbered `0..num_envs`; every call names the slots it
+/// touches, in increasing order, so an implementation may serve them in one
+/// exchange (the node graph's batched driver contract) or one by one
+/// ([`Envs`], in-process).
+pub trait VecEnv {
+    /// Environments (slots).
+    fn num_envs(&self) -> usize;
+    /// Observation width.
+    fn obs_dim(&self) -> usize;
+    /// Action width.
+    fn act_dim(&self) -> usize;
+    /// Starts an episode in each slot of `slots` (seed `seeds[j]` for slot
+    /// `slots[j]`); returns their first observations in the same order.
+    fn reset(&mut self, slots: &[usize], seeds: &[u64]) -> Result<Vec<Vec<f32>>, EnvError>;
+    /// Applies `actions` (row j, `act_dim` wide, for slot `slots[j]`) to the
+    /// running episodes of those slots; returns their steps in the same order.
+    fn step(&mut self, slots: &[usize], actions: &[f32]) -> Result<Vec<Step>, EnvError>;
+}
+
+/// [`VecEnv`] over single environments of the same task, stepped one after
+/// the other in slot order.
+pub struct Envs<'a> {
+    envs: Vec<&'a mut dyn Env>,
+}
+
+impl std::fmt::Debug for Envs<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Envs").field("num_envs", &self.envs.len()).finish()
+    }
+}
+
+impl<'a> Envs<'a> {
+    /// One environment (the paper's setting).
+    pub fn one(env: &'a mut dyn Env) -> Self {
+        Self { envs: vec![env] }
+    }
+    /// Several environments; an error unless there is at least one and all
+    /// have the same observation and action widths.
+    pub fn new(envs: Vec<&'a mut dyn Env>) -> Result<Self, EnvError> {
+        let first = envs.first().ok_or("envs: at least one environment")?;
+        let (o, a) = (first.obs_dim(), first.act_dim());
+        if envs.iter().any(|e| e.obs_dim() != o || e.act_dim() != a) {
+            return Err("envs: the environments differ in observation or action width".into());
+        }
+        Ok(Self { envs })
+    }
+    /// Slot 0's environment (evaluation and the methods' single-env rollouts use it).
+    pub fn first(&mut self) -> &mut dyn Env {
+        &mut *self.envs[0]
+    }
+}
+
+fn slot<'e, 'a>(envs: &'e mut [&'a mut dyn Env], i: usize) -> Result<&'e mut &'a mut dyn Env, EnvError> {
+    let n = envs.len();
+    envs.get_mut(i).ok_or_else(|| format!("envs: slot {i} of {n}").into())
+}
+
+impl VecEnv for Envs<'_> {
+    fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+    fn obs_dim(&self) -> usize {
+        self.envs[0].obs_dim()
+    }
+    fn act_dim(&self) -> usize {
+        self.envs[0].act_dim()
+    }
+    fn reset(&mut self, slots: &[usize], seeds: &[u64]) -> Result<Vec<Vec<f32>>, EnvError> {
+        if slots.len() != seeds.len() {
+            return Err(format!("envs: {} slots, {} seeds", slots.len(), seeds.len()).into());
+        }
+        slots.iter().zip(seeds).map(|(&i, &s)| slot(&mut self.envs, i)?.reset(s)).collect()
+    }
+    fn step(&mut self, slots: &[usize], actions: &[f32]) -> Result<Vec<Step>, EnvError> {
+        let a = self.act_dim();
+        if actions.len() != slots.len() * a {
+            return Err(format!("envs: {} actions for {} slots of width {a}", actions.len(), slots.len()).into());
+        }
+        slots.iter().zip(actions.chunks(a)).map(|(&i, act)| slot(&mut self.envs, i)?.step(act)).collect()
+    }
+}
+
 /// Configuration of [`PointMass`].
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

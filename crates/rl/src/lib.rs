@@ -25,7 +25,7 @@ pub mod weights;
 pub use actor::{Actor, ActorSpec, Sampled};
 pub use agent::{Agent, Metrics, RngState, Transition};
 pub use buffer::{Batch, ReplayBuffer, Rollout};
-pub use env::{Env, EnvError, PointMass, PointMassConfig, Step};
+pub use env::{Env, EnvError, Envs, PointMass, PointMassConfig, Step, VecEnv};
 pub use error::{Result, RlError};
 pub use eval::{evaluate, evaluate_all, EvalResult};
 pub use nn::{Activation, InitScheme, LayerNormMode, Mlp, MlpConfig, ParamSpec, Tape};

@@ -247,7 +247,8 @@ pub struct Ppo {
     pub env_steps: u64,
     /// Policy iterations done.
     pub iterations: u64,
-    pending: Option<Pending>,
+    /// What `act_batch` kept for each env slot's `observe_slot`.
+    pending: Vec<Option<Pending>>,
     tp: Tape,
     tv: Tape,
     /// Frozen initial (policy, value) parameters for InFeR's targets.
@@ -295,7 +296,7 @@ impl Ppo {
             task: 0,
             env_steps: 0,
             iterations: 0,
-            pending: None,
+            pending: Vec::new(),
             tp: Tape::default(),
             tv: Tape::default(),
             infer_init,
@@ -354,8 +355,26 @@ impl Ppo {
         }
         self.task = task;
         self.rollout.clear();
-        self.pending = None;
+        self.pending.clear();
         Ok(())
+    }
+
+    /// One exploration action for `obs` (clipped to [-1, 1]) and what
+    /// `observe` needs of it.
+    fn sample(&mut self, obs: &[f32]) -> (Vec<f32>, Pending) {
+        let nn = self.n_net();
+        self.pi_net.forward(&self.pi[..nn], obs, 1, self.task, &mut self.tp);
+        let ls = self.log_std(self.task).to_vec();
+        let mut raw = vec![0.0f32; self.act_dim];
+        let mut logp = 0.0f32;
+        for j in 0..self.act_dim {
+            let e: f32 = self.rng.sample(StandardNormal);
+            raw[j] = self.tp.out[j] + crate::math::exp(ls[j]) * e;
+            logp += -0.5 * e * e - ls[j] - HALF_LN_2PI;
+        }
+        let value = self.value_of(obs);
+        let action = raw.iter().map(|x| x.clamp(-1.0, 1.0)).collect();
+        (action, Pending { obs: obs.to_vec(), raw, logp, value })
     }
 
     fn value_of(&mut self, obs: &[f32]) -> f32 {
@@ -674,6 +693,9 @@ struct PpoState {
     /// Steps of the partly collected rollout saved with the state (0: none).
     #[serde(default)]
     rollout_len: usize,
+    /// The rollout holds steps of several env slots ("rollout.slot" saved).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    rollout_slots: bool,
 }
 
 /// The rollout's columns as (name, values), in a fixed order.
@@ -697,22 +719,19 @@ impl Agent for Ppo {
         self.act_dim
     }
     fn act(&mut self, obs: &[f32]) -> Result<Vec<f32>> {
-        check_len("observation", obs, self.obs_dim)?;
+        self.act_batch(obs, 1)
+    }
+    fn act_batch(&mut self, obs: &[f32], n: usize) -> Result<Vec<f32>> {
+        check_len(if n == 1 { "observation" } else { "observations" }, obs, n * self.obs_dim)?;
         check_finite("observation", obs, self.env_steps + 1)?;
-        let nn = self.n_net();
-        self.pi_net.forward(&self.pi[..nn], obs, 1, self.task, &mut self.tp);
-        let ls = self.log_std(self.task).to_vec();
-        let mut raw = vec![0.0f32; self.act_dim];
-        let mut logp = 0.0f32;
-        for j in 0..self.act_dim {
-            let e: f32 = self.rng.sample(StandardNormal);
-            raw[j] = self.tp.out[j] + crate::math::exp(ls[j]) * e;
-            logp += -0.5 * e * e - ls[j] - HALF_LN_2PI;
+        self.pending.clear();
+        let mut out = Vec::with_capacity(n * self.act_dim);
+        for row in obs.chunks(self.obs_dim.max(1)).take(n) {
+            let (action, p) = self.sample(row);
+            out.extend(action);
+            self.pending.push(Some(p));
         }
-        let value = self.value_of(obs);
-        let action = raw.iter().map(|x| x.clamp(-1.0, 1.0)).collect();
-        self.pending = Some(Pending { obs: obs.to_vec(), raw, logp, value });
-        Ok(action)
+        Ok(out)
     }
     fn act_deterministic(&mut self, obs: &[f32], action: &mut [f32]) {
         let nn = self.n_net();
@@ -722,10 +741,14 @@ impl Agent for Ppo {
         }
     }
     fn observe(&mut self, tr: &Transition<'_>) -> Result<Option<Metrics>> {
+        self.observe_slot(0, tr)
+    }
+    fn observe_slot(&mut self, slot: usize, tr: &Transition<'_>) -> Result<Option<Metrics>> {
         tr.validate(self.obs_dim, self.act_dim, self.env_steps + 1)?;
         let p = self
             .pending
-            .take()
+            .get_mut(slot)
+            .and_then(Option::take)
             .filter(|p| p.obs == tr.obs)
             .ok_or_else(|| RlError::Config("ppo: observe() must follow act() on the same observation".into()))?;
         // garage treats the time limit as the episode's end (no bootstrap);
@@ -740,10 +763,13 @@ impl Agent for Ppo {
         r.reward.push(tr.reward);
         r.next_value.push(next_value);
         r.episode_end.push(if tr.terminated || tr.truncated { 1.0 } else { 0.0 });
+        r.slot.push(u32::try_from(slot).map_err(|_| RlError::Config("ppo: env slot".into()))?);
         self.env_steps += 1;
         if self.rollout.len() < self.cfg.steps_per_iteration {
             return Ok(None);
         }
+        // Several env slots: each slot's steps as one stream for returns and advantages.
+        self.rollout.group_by_slot();
         let m = self.update()?;
         self.rollout.clear();
         Ok(Some(m))
@@ -781,6 +807,12 @@ impl Agent for Ppo {
                 groups.push(Group { prefix: name, specs: spec, values: v });
             }
         }
+        let slots = self.rollout.has_slots();
+        let slot_col: Vec<f32> = if slots { self.rollout.slot.iter().map(|&s| s as f32).collect() } else { Vec::new() };
+        let slot_spec = vector_spec("all", slot_col.len());
+        if slots {
+            groups.push(Group { prefix: "rollout.slot", specs: &slot_spec, values: &slot_col });
+        }
         let bytes = weights::to_bytes(&groups, BTreeMap::new())?;
         let st = PpoState {
             env_steps: self.env_steps,
@@ -789,6 +821,7 @@ impl Agent for Ppo {
             adam_t: [self.pi_opt.t, self.v_opt.t],
             rng: RngState::capture(&self.rng),
             rollout_len: self.rollout.len(),
+            rollout_slots: slots,
         };
         Ok((bytes, serde_json::to_value(st)?))
     }
@@ -807,6 +840,7 @@ impl Agent for Ppo {
             reward: vec![0.0; n],
             next_value: vec![0.0; n],
             episode_end: vec![0.0; n],
+            ..Default::default()
         };
         let specs: Vec<Vec<ParamSpec>> = [n * o, n * a, n, n, n, n, n].iter().map(|&k| vector_spec("all", k)).collect();
         let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> = vec![
@@ -822,7 +856,7 @@ impl Agent for Ppo {
             groups.push(("infer_init.value", &vfull, v0.as_mut_slice()));
         }
         if n > 0 {
-            let Rollout { obs, action, logp, value, reward, next_value, episode_end } = &mut ro;
+            let Rollout { obs, action, logp, value, reward, next_value, episode_end, .. } = &mut ro;
             let cols: [(&str, &mut Vec<f32>); 7] = [
                 ("rollout.obs", obs),
                 ("rollout.action", action),
@@ -836,14 +870,20 @@ impl Agent for Ppo {
                 groups.push((name, spec, v.as_mut_slice()));
             }
         }
+        let mut slot_col = vec![0.0f32; if st.rollout_slots { n } else { 0 }];
+        let slot_spec = vector_spec("all", slot_col.len());
+        if st.rollout_slots {
+            groups.push(("rollout.slot", &slot_spec, slot_col.as_mut_slice()));
+        }
         l.fill(&mut groups, true)?;
+        ro.slot = if st.rollout_slots { slot_col.iter().map(|&s| s as u32).collect() } else { vec![0; n] };
         self.env_steps = st.env_steps;
         self.iterations = st.iterations;
         self.task = st.task;
         [self.pi_opt.t, self.v_opt.t] = st.adam_t;
         self.rng = st.rng.restore()?;
         self.rollout = ro;
-        self.pending = None;
+        self.pending.clear();
         Ok(())
     }
     fn policy_safetensors(&self) -> Result<Vec<u8>> {

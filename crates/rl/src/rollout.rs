@@ -2,36 +2,40 @@
 //! the in-process continual runner and the learner node (on the engaged
 //! driver of the node graph) all step through [`TrainLoop::run`]; what
 //! differs between them (logging, evaluation, checkpoints, feedback,
-//! cancel) is the hook they pass, called after every step.
+//! cancel) is the hook they pass, called after every transition.
 //!
-//! One step: reset the env if no episode is running (seed from
-//! [`ResetSeeds`]), `act`, `step`, `observe`, add the reward and success to
-//! the episode; at an episode end the episode's totals go to the hook and
-//! into the success window of the last [`SUCCESS_WINDOW`] training episodes.
-//! Resets are lazy: the next episode starts at the next step, so a loop that
-//! stops at an episode end leaves no episode open, and [`TrainLoop::run`]
-//! called again (after the caller evaluated or checkpointed) continues
-//! exactly where it stopped.
+//! One step of the loop, on a [`VecEnv`] of `num_envs` slots (1: the
+//! paper's one env): reset every slot with no running episode (seeds from
+//! [`ResetSeeds`], drawn in slot order), `act_batch` on the slots'
+//! observations, `step` them all at once, then slot by slot `observe_slot`,
+//! the episode's reward and success, and the hook. At an episode end the
+//! episode's totals go to the hook and into the success window of the last
+//! [`SUCCESS_WINDOW`] training episodes. Resets are lazy: a slot's next
+//! episode starts at the next step, so a loop that stops where no episode is
+//! open ([`StepReport::open_episodes`] = 0 at a [`StepReport::batch_end`])
+//! leaves nothing behind, and [`TrainLoop::run`] called again (after the
+//! caller evaluated or checkpointed) continues exactly where it stopped.
+//! The last step before the budget steps only as many slots as the budget
+//! has steps left (slots from 0).
 
 use std::collections::VecDeque;
 
 use rand::RngCore;
 
 use crate::agent::{Agent, Metrics, Transition};
-use crate::env::Env;
+use crate::env::VecEnv;
 use crate::RlError;
 
 /// Training episodes in the success window (the progress lines' and the
 /// learner node's `train_success`), unless a caller says otherwise.
 pub const SUCCESS_WINDOW: usize = 20;
 
-/// An error unless `env` and `agent` have the same observation and action sizes.
-pub fn check_dims(env: &dyn Env, agent: &dyn Agent) -> Result<(), RlError> {
-    if env.obs_dim() != agent.obs_dim() || env.act_dim() != agent.act_dim() {
+/// An error unless an env of `obs_dim` x `act_dim` and `agent` have the same
+/// observation and action sizes.
+pub fn check_dims(obs_dim: usize, act_dim: usize, agent: &dyn Agent) -> Result<(), RlError> {
+    if obs_dim != agent.obs_dim() || act_dim != agent.act_dim() {
         return Err(RlError::Config(format!(
-            "env is obs {} act {}, learner is obs {} act {}",
-            env.obs_dim(),
-            env.act_dim(),
+            "env is obs {obs_dim} act {act_dim}, learner is obs {} act {}",
             agent.obs_dim(),
             agent.act_dim()
         )));
@@ -116,16 +120,24 @@ impl std::fmt::Debug for ResetSeeds<'_> {
     }
 }
 
-/// What one step produced, for the hook.
+/// What one transition produced, for the hook.
 #[derive(Debug)]
 pub struct StepReport<'a> {
-    /// The learner's env-step counter after the step.
+    /// The learner's env-step counter after the transition.
     pub env_steps: u64,
-    /// The learner's update metrics, when this step triggered an update.
+    /// The env slot it came from.
+    pub slot: usize,
+    /// The last transition of this step of the loop (every slot stepped):
+    /// the loop returns here when the hook said stop at any of them.
+    pub batch_end: bool,
+    /// Slots with an episode running now (slots not yet observed in this
+    /// step count as running); at a `batch_end`, 0 means none is open.
+    pub open_episodes: usize,
+    /// The learner's update metrics, when this transition triggered an update.
     pub metrics: Option<Metrics>,
-    /// The episode's totals, when this step ended it.
+    /// The episode's totals, when this transition ended it.
     pub episode: Option<Episode>,
-    /// The return of the running episode so far (0 right after an end).
+    /// The return of the slot's running episode so far (0 right after an end).
     pub running_return: f64,
     /// The training episodes' success window.
     pub window: &'a SuccessWindow,
@@ -134,9 +146,10 @@ pub struct StepReport<'a> {
 /// What the hook wants next.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Flow {
-    /// Take the next step.
+    /// Go on.
     Continue,
-    /// Return now ([`Stopped::Hook`]); [`TrainLoop::run`] may be called again.
+    /// Return at the end of this step of the loop ([`Stopped::Hook`]);
+    /// [`TrainLoop::run`] may be called again.
     Stop,
 }
 
@@ -152,8 +165,9 @@ pub enum Stopped {
 /// The loop's state between steps (and between calls of [`TrainLoop::run`]).
 #[derive(Clone, Debug)]
 pub struct TrainLoop {
-    obs: Option<Vec<f32>>,
-    episode: Episode,
+    /// Each slot's current observation (`None`: no episode running).
+    obs: Vec<Option<Vec<f32>>>,
+    episodes: Vec<Episode>,
     window: SuccessWindow,
 }
 
@@ -166,7 +180,7 @@ impl Default for TrainLoop {
 impl TrainLoop {
     /// A loop with no episode running.
     pub fn new(window: SuccessWindow) -> Self {
-        Self { obs: None, episode: Episode::default(), window }
+        Self { obs: Vec::new(), episodes: Vec::new(), window }
     }
 
     /// The training episodes' success window.
@@ -174,74 +188,117 @@ impl TrainLoop {
         &self.window
     }
 
-    /// Whether an episode is running (a stop at an episode end leaves none).
+    /// Whether an episode is running in any slot.
     pub fn in_episode(&self) -> bool {
-        self.obs.is_some()
+        self.obs.iter().any(Option::is_some)
     }
 
-    /// Steps `agent` on `env` until its env-step counter reaches `until` or
-    /// the hook, called after every step with the env and the learner (free
-    /// for evaluation or a checkpoint at an episode end), says stop.
+    /// Steps `agent` on `envs` until its env-step counter reaches `until` or
+    /// the hook, called after every transition with the learner, says stop
+    /// (the loop then returns at the end of that step, every slot observed).
     pub fn run<E: From<RlError>>(
         &mut self,
-        env: &mut dyn Env,
+        envs: &mut dyn VecEnv,
         agent: &mut dyn Agent,
         until: u64,
         seeds: &mut ResetSeeds<'_>,
-        hook: &mut dyn FnMut(&mut dyn Env, &mut dyn Agent, &StepReport<'_>) -> Result<Flow, E>,
+        hook: &mut dyn FnMut(&mut dyn Agent, &StepReport<'_>) -> Result<Flow, E>,
     ) -> Result<Stopped, E> {
-        check_dims(env, agent)?;
-        while agent.env_steps() < until {
-            let o = match self.obs.take() {
-                Some(o) => o,
-                None => {
-                    let seed = match seeds {
+        let (od, ad, k) = (envs.obs_dim(), envs.act_dim(), envs.num_envs());
+        check_dims(od, ad, agent)?;
+        if k == 0 {
+            return Err(RlError::Config("training loop: the env has no slots".into()).into());
+        }
+        if self.obs.len() != k {
+            if self.in_episode() {
+                let msg = format!("training loop: episodes of {} env slots are open, the env has {k}", self.obs.len());
+                return Err(RlError::Config(msg).into());
+            }
+            self.obs = vec![None; k];
+            self.episodes = vec![Episode::default(); k];
+        }
+        let bad = |what: String| RlError::Env(what.into());
+        let mut stop = false;
+        let mut flat = Vec::with_capacity(k * od);
+        while !stop && agent.env_steps() < until {
+            let n = usize::try_from(until - agent.env_steps()).map_or(k, |left| left.min(k));
+            let need: Vec<usize> = (0..n).filter(|&j| self.obs[j].is_none()).collect();
+            if !need.is_empty() {
+                let s: Vec<u64> = need
+                    .iter()
+                    .map(|_| match seeds {
                         ResetSeeds::Agent => agent.rng().next_u64(),
                         ResetSeeds::Rng(r) => r.next_u64(),
-                    };
-                    env.reset(seed).map_err(RlError::Env)?
+                    })
+                    .collect();
+                let first = envs.reset(&need, &s).map_err(RlError::Env)?;
+                if first.len() != need.len() {
+                    return Err(
+                        bad(format!("reset of {} slots returned {} observations", need.len(), first.len())).into()
+                    );
                 }
-            };
-            let action = agent.act(&o)?;
-            let s = env.step(&action).map_err(RlError::Env)?;
-            let metrics = agent.observe(&Transition {
-                obs: &o,
-                action: &action,
-                reward: s.reward,
-                next_obs: &s.obs,
-                terminated: s.terminated,
-                truncated: s.truncated,
-            })?;
-            self.episode.ret += s.reward as f64;
-            self.episode.len += 1;
-            self.episode.success |= s.success;
-            let episode = if s.terminated || s.truncated {
-                let ep = std::mem::take(&mut self.episode);
-                self.window.push(ep.success);
-                Some(ep)
-            } else {
-                self.obs = Some(s.obs);
-                None
-            };
-            let report = StepReport {
-                env_steps: agent.env_steps(),
-                metrics,
-                episode,
-                running_return: self.episode.ret,
-                window: &self.window,
-            };
-            if hook(env, agent, &report)? == Flow::Stop {
-                return Ok(Stopped::Hook);
+                for (&j, o) in need.iter().zip(first) {
+                    self.obs[j] = Some(o);
+                }
+            }
+            flat.clear();
+            for o in self.obs.iter().take(n).flatten() {
+                flat.extend_from_slice(o);
+            }
+            let actions = agent.act_batch(&flat, n)?;
+            let slots: Vec<usize> = (0..n).collect();
+            let steps = envs.step(&slots, &actions).map_err(RlError::Env)?;
+            if steps.len() != n || actions.len() != n * ad {
+                return Err(bad(format!("step of {n} slots returned {} steps", steps.len())).into());
+            }
+            for (j, s) in steps.into_iter().enumerate() {
+                let o = self.obs[j].take().ok_or_else(|| bad(format!("slot {j} has no observation")))?;
+                let metrics = agent.observe_slot(
+                    j,
+                    &Transition {
+                        obs: &o,
+                        action: &actions[j * ad..(j + 1) * ad],
+                        reward: s.reward,
+                        next_obs: &s.obs,
+                        terminated: s.terminated,
+                        truncated: s.truncated,
+                    },
+                )?;
+                let ep = &mut self.episodes[j];
+                ep.ret += s.reward as f64;
+                ep.len += 1;
+                ep.success |= s.success;
+                let episode = if s.terminated || s.truncated {
+                    let done = std::mem::take(ep);
+                    self.window.push(done.success);
+                    Some(done)
+                } else {
+                    self.obs[j] = Some(s.obs);
+                    None
+                };
+                let report = StepReport {
+                    env_steps: agent.env_steps(),
+                    slot: j,
+                    batch_end: j + 1 == n,
+                    open_episodes: self.obs.iter().filter(|o| o.is_some()).count(),
+                    metrics,
+                    episode,
+                    running_return: self.episodes[j].ret,
+                    window: &self.window,
+                };
+                if hook(agent, &report)? == Flow::Stop {
+                    stop = true;
+                }
             }
         }
-        Ok(Stopped::Budget)
+        Ok(if stop { Stopped::Hook } else { Stopped::Budget })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{PointMass, PointMassConfig};
+    use crate::env::{Env, Envs, PointMass, PointMassConfig};
     use crate::ppo::{Ppo, PpoConfig};
 
     fn agent() -> Ppo {
@@ -272,7 +329,7 @@ mod tests {
             let mut stops = 0;
             loop {
                 let r = l
-                    .run::<RlError>(&mut env, &mut a, 300, &mut ResetSeeds::Agent, &mut |_, _, r| {
+                    .run::<RlError>(&mut Envs::one(&mut env), &mut a, 300, &mut ResetSeeds::Agent, &mut |_, r| {
                         updates += r.metrics.is_some() as usize;
                         if let Some(ep) = r.episode {
                             episodes.push((ep.len, ep.ret));
@@ -300,6 +357,74 @@ mod tests {
         assert!(w1 == w2, "same weights");
     }
 
+    /// Two env slots: each slot runs whole episodes of its own, the success
+    /// window sees every episode, and stopping where no episode is open,
+    /// checkpointing the learner (a partly collected rollout of two slots)
+    /// and restoring it into a fresh one continues exactly.
+    #[test]
+    fn two_slots_stop_checkpoint_and_continue_exactly() {
+        let cfg = PointMassConfig { horizon: 25, ..PointMassConfig::default() };
+        let run = |checkpoint_at_stops: bool| {
+            let (mut e0, mut e1) = (PointMass::new(cfg.clone()), PointMass::new(cfg.clone()));
+            let mut a = agent();
+            let mut l = TrainLoop::default();
+            let (mut episodes, mut stops) = (Vec::new(), 0);
+            loop {
+                let mut envs = Envs::new(vec![&mut e0, &mut e1]).unwrap();
+                let r = l
+                    .run::<RlError>(&mut envs, &mut a, 400, &mut ResetSeeds::Agent, &mut |_, r| {
+                        if let Some(ep) = r.episode {
+                            episodes.push((r.slot, ep.len));
+                        }
+                        let stop = checkpoint_at_stops && r.batch_end && r.open_episodes == 0 && r.env_steps < 400;
+                        Ok(if stop { Flow::Stop } else { Flow::Continue })
+                    })
+                    .unwrap();
+                if r == Stopped::Budget {
+                    break;
+                }
+                stops += 1;
+                assert!(!l.in_episode());
+                let (t, st) = a.save_state().unwrap();
+                a = agent();
+                a.load_state(&t, &st).unwrap();
+            }
+            (episodes, a.policy_safetensors().unwrap(), stops, l.window().recent().len())
+        };
+        let (e1, w1, s1, n1) = run(false);
+        let (e2, w2, s2, _) = run(true);
+        assert_eq!(
+            (s1, s2),
+            (0, 7),
+            "400 steps of two slots: 8 rounds of 25-step episodes, the last ends at the budget"
+        );
+        assert_eq!(e1.len(), 16);
+        assert!(e1.iter().all(|&(_, len)| len == 25));
+        assert_eq!(e1.iter().filter(|&&(s, _)| s == 1).count(), 8);
+        assert_eq!(n1, SUCCESS_WINDOW.min(16));
+        assert_eq!(e1, e2);
+        assert!(w1 == w2, "same weights after checkpoints of two-slot rollouts");
+    }
+
+    /// The last step before the budget steps only the slots the budget has room for.
+    #[test]
+    fn the_budget_is_never_overrun() {
+        let cfg = PointMassConfig { horizon: 10, ..PointMassConfig::default() };
+        let (mut e0, mut e1, mut e2) =
+            (PointMass::new(cfg.clone()), PointMass::new(cfg.clone()), PointMass::new(cfg.clone()));
+        let mut a = agent();
+        let mut envs = Envs::new(vec![&mut e0, &mut e1, &mut e2]).unwrap();
+        let mut slots = Vec::new();
+        TrainLoop::default()
+            .run::<RlError>(&mut envs, &mut a, 50, &mut ResetSeeds::Agent, &mut |_, r| {
+                slots.push(r.slot);
+                Ok(Flow::Continue)
+            })
+            .unwrap();
+        assert_eq!(a.env_steps(), 50);
+        assert_eq!(&slots[45..], &[0, 1, 2, 0, 1]);
+    }
+
     #[test]
     fn seeds_come_from_the_callers_rng() {
         use rand::SeedableRng;
@@ -325,7 +450,9 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let mut l = TrainLoop::default();
         let r = l
-            .run::<RlError>(&mut env, &mut a, 30, &mut ResetSeeds::Rng(&mut rng), &mut |_, _, _| Ok(Flow::Continue))
+            .run::<RlError>(&mut Envs::one(&mut env), &mut a, 30, &mut ResetSeeds::Rng(&mut rng), &mut |_, _| {
+                Ok(Flow::Continue)
+            })
             .unwrap();
         assert_eq!(r, Stopped::Budget);
         let mut expect = rand_chacha::ChaCha8Rng::seed_from_u64(9);

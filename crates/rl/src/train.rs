@@ -12,9 +12,10 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{Agent, Metrics};
 use crate::checkpoint;
 use crate::env::Env;
+use crate::env::Envs;
 use crate::eval::{evaluate, EvalResult};
 use crate::ppo::{Ppo, PpoConfig};
-use crate::rollout::{Flow, ResetSeeds, TrainLoop};
+use crate::rollout::{Flow, ResetSeeds, Stopped, TrainLoop};
 use crate::sac::{Sac, SacConfig};
 use crate::{Result, RlError};
 
@@ -140,7 +141,7 @@ fn eval_metrics(r: &EvalResult) -> Metrics {
 /// Trains an existing learner (used by `train` and by callers that prepare
 /// the learner themselves, e.g. continual-learning methods).
 pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions) -> Result<TrainSummary> {
-    crate::rollout::check_dims(env, agent)?;
+    crate::rollout::check_dims(env.obs_dim(), env.act_dim(), agent)?;
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| RlError::io(&opts.out_dir, e))?;
     let ckpt_dir = opts.out_dir.join("checkpoint");
     let mut ts = TrainerState::default();
@@ -158,52 +159,68 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
     let mut next_log = (agent.env_steps() / opts.log_every_steps.max(1) + 1) * opts.log_every_steps.max(1);
     let mut last_losses = Metrics::new();
     let mut lp = TrainLoop::default();
-    lp.run(env, agent, opts.total_steps, &mut ResetSeeds::Agent, &mut |env, agent, r| -> Result<Flow> {
-        let step = r.env_steps;
-        let sps = (step - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-        if let Some(m) = &r.metrics {
-            let mut m = m.clone();
-            m.insert("charts/SPS".into(), sps);
-            log.write(step, &m)?;
-            last_losses = m;
-        }
-        if let Some(ep) = r.episode {
-            ts.episodes += 1;
-            log.write(step, &ep.metrics())?;
-            if step >= next_eval {
-                let r = evaluate(
-                    env,
-                    &mut |o, a| agent.act_deterministic(o, a),
-                    opts.eval_episodes,
-                    opts.eval_seed,
-                    opts.eval_max_steps,
-                )?;
-                log.write(step, &eval_metrics(&r))?;
-                tracing::info!(step, success_rate = r.success_rate, mean_return = r.mean_return, "eval");
-                // Checkpoint at every evaluation (an episode boundary, so a resumed
-                // SAC run continues exactly): long runs survive being stopped.
-                checkpoint::save(&ckpt_dir, agent, serde_json::to_value(&ts)?)?;
-                while next_eval <= step {
-                    next_eval += every;
+    loop {
+        let mut eval_due = false;
+        let stopped = lp.run(
+            &mut Envs::one(&mut *env),
+            &mut *agent,
+            opts.total_steps,
+            &mut ResetSeeds::Agent,
+            &mut |_, r| -> Result<Flow> {
+                let step = r.env_steps;
+                let sps = (step - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+                if let Some(m) = &r.metrics {
+                    let mut m = m.clone();
+                    m.insert("charts/SPS".into(), sps);
+                    log.write(step, &m)?;
+                    last_losses = m;
                 }
-            }
+                if let Some(ep) = r.episode {
+                    ts.episodes += 1;
+                    log.write(step, &ep.metrics())?;
+                    eval_due = step >= next_eval;
+                }
+                if step >= next_log {
+                    next_log += opts.log_every_steps.max(1);
+                    let get = |k: &str| last_losses.get(k).copied().unwrap_or(f64::NAN);
+                    tracing::info!(
+                        step,
+                        sps = format!("{sps:.0}"),
+                        train_success = format!("{:.2}", r.window.rate()),
+                        qf1_loss = format!("{:.4}", get("losses/qf1_loss")),
+                        actor_loss = format!("{:.4}", get("losses/actor_loss")),
+                        policy_loss = format!("{:.4}", get("losses/policy_loss")),
+                        alpha = format!("{:.4}", get("losses/alpha")),
+                        "progress"
+                    );
+                }
+                // An evaluation is due at this episode end: done below, with the env at hand.
+                Ok(if eval_due { Flow::Stop } else { Flow::Continue })
+            },
+        )?;
+        if stopped == Stopped::Budget && !eval_due {
+            break;
         }
-        if step >= next_log {
-            next_log += opts.log_every_steps.max(1);
-            let get = |k: &str| last_losses.get(k).copied().unwrap_or(f64::NAN);
-            tracing::info!(
-                step,
-                sps = format!("{sps:.0}"),
-                train_success = format!("{:.2}", r.window.rate()),
-                qf1_loss = format!("{:.4}", get("losses/qf1_loss")),
-                actor_loss = format!("{:.4}", get("losses/actor_loss")),
-                policy_loss = format!("{:.4}", get("losses/policy_loss")),
-                alpha = format!("{:.4}", get("losses/alpha")),
-                "progress"
-            );
+        let step = agent.env_steps();
+        let r = evaluate(
+            env,
+            &mut |o, a| agent.act_deterministic(o, a),
+            opts.eval_episodes,
+            opts.eval_seed,
+            opts.eval_max_steps,
+        )?;
+        log.write(step, &eval_metrics(&r))?;
+        tracing::info!(step, success_rate = r.success_rate, mean_return = r.mean_return, "eval");
+        // Checkpoint at every evaluation (an episode boundary, so a resumed
+        // SAC run continues exactly): long runs survive being stopped.
+        checkpoint::save(&ckpt_dir, agent, serde_json::to_value(&ts)?)?;
+        while next_eval <= step {
+            next_eval += every;
         }
-        Ok(Flow::Continue)
-    })?;
+        if stopped == Stopped::Budget {
+            break;
+        }
+    }
     let final_eval = evaluate(
         env,
         &mut |o, a| agent.act_deterministic(o, a),

@@ -34,6 +34,8 @@ macro_rules! dispatch {
         let t: &str = $type_name;
         if t == crl::Observation::TYPE_NAME { Some($f::<crl::Observation>($($arg),*)) }
         else if t == crl::Action::TYPE_NAME { Some($f::<crl::Action>($($arg),*)) }
+        else if t == crl::ObservationBatch::TYPE_NAME { Some($f::<crl::ObservationBatch>($($arg),*)) }
+        else if t == crl::ActionBatch::TYPE_NAME { Some($f::<crl::ActionBatch>($($arg),*)) }
         else if t == crl::BulkChunk::TYPE_NAME { Some($f::<crl::BulkChunk>($($arg),*)) }
         else if t == crl::BulkRequest::TYPE_NAME { Some($f::<crl::BulkRequest>($($arg),*)) }
         else if t == crl::PolicyInfo::TYPE_NAME { Some($f::<crl::PolicyInfo>($($arg),*)) }

@@ -20,6 +20,12 @@ pub const SIM_EE_POSE: &str = "sim/ee_pose";
 pub const SIM_SWITCH_TASK: &str = "sim/switch_task";
 /// Service `crl_msgs/Reset` of the driver.
 pub const SIM_RESET: &str = "sim/reset";
+/// Observations of a batched driver's slots (crl_msgs/ObservationBatch).
+pub const SIM_OBSERVATION_BATCH: &str = "sim/observation_batch";
+/// Actions for a batched driver's slots (crl_msgs/ActionBatch).
+pub const SIM_ACTION_BATCH: &str = "sim/action_batch";
+/// Resets slots of a batched driver (crl_msgs/ResetBatch).
+pub const SIM_RESET_BATCH: &str = "sim/reset_batch";
 /// `crl_msgs/Progress` of the learner.
 pub const LEARNER_PROGRESS: &str = "learner/progress";
 /// Bulk topic: online actor weights (safetensors bytes).
@@ -81,6 +87,9 @@ pub const ALL: &[(&str, Kind, &str)] = &[
     (SIM_EE_POSE, Kind::Topic, "geometry_msgs/msg/PoseStamped"),
     (SIM_SWITCH_TASK, Kind::Service, "crl_msgs/srv/SwitchTask"),
     (SIM_RESET, Kind::Service, "crl_msgs/srv/Reset"),
+    (SIM_OBSERVATION_BATCH, Kind::Topic, "crl_msgs/msg/ObservationBatch"),
+    (SIM_ACTION_BATCH, Kind::Topic, "crl_msgs/msg/ActionBatch"),
+    (SIM_RESET_BATCH, Kind::Service, "crl_msgs/srv/ResetBatch"),
     (LEARNER_PROGRESS, Kind::Topic, "crl_msgs/msg/Progress"),
     (LEARNER_ONLINE_ACTOR, Kind::Bulk, "crl_msgs/msg/BulkChunk"),
     (LEARNER_DISTILL_DATA, Kind::Bulk, "crl_msgs/msg/BulkChunk"),

@@ -46,6 +46,11 @@ pub struct RawLaunchConfig {
     /// One actor head for all tasks (default: one per task, as in the paper).
     #[serde(default)]
     pub shared_head: bool,
+    /// Environments of the task stepped together while training (default 1,
+    /// the paper's one env; `continual::SequenceConfig::num_envs`). In the
+    /// node graph one driver exchange then carries this many env steps.
+    #[serde(default)]
+    pub num_envs: Option<usize>,
     /// Algorithm and method hyperparameters; fields not given keep the paper's defaults.
     #[serde(default)]
     pub sac: Option<rl::SacConfig>,
@@ -311,6 +316,9 @@ impl RawLaunchConfig {
         sequence.seed = self.seed;
         sequence.eval_episodes = self.eval_episodes;
         sequence.shared_head = self.shared_head;
+        if let Some(k) = self.num_envs {
+            sequence.num_envs = k;
+        }
         if let Some(e) = self.eval_every_steps {
             if e == 0 {
                 bail!("eval_every_steps: must be positive");

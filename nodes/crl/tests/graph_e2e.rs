@@ -168,10 +168,30 @@ fn benchmarks_print_their_ratios() {
 /// (`continual::runner::run_rng`, drawn at the same points) make it so.
 /// Covers the baselines, whose method step runs in the learner node: EWC's
 /// Fisher, ClonEx's exploration and cloning data, P&C's lateral column and
-/// compression (SAC), BC's cloning data and fine-tuning (PPO). R&D is not
+/// compression (SAC), BC's cloning data and fine-tuning (PPO), and the
+/// batched driver contract (`num_envs` > 1: one exchange per step of all the
+/// driver's envs, against as many env copies in-process). R&D is not
 /// in it: the distiller node draws its minibatches from its own stream, the
 /// in-process runner from the run-level one (FIDELITY.md, "Graph and
 /// in-process").
+/// `text` without ANSI colour sequences (the nodes' log lines are coloured).
+fn plain(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' {
+            for d in chars.by_ref() {
+                if d.is_ascii_alphabetic() {
+                    break;
+                }
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 #[test]
 fn graph_equals_in_process() {
     let _graph = one_graph();
@@ -185,16 +205,19 @@ fn graph_equals_in_process() {
         (&sac, "pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\n"),
         (&ppo, "bc", ""),
         (&ppo, "finetune", ""),
+        // The batched driver contract against in-process copies of the env.
+        (&ppo, "finetune", "num_envs: 5\n"),
+        (&sac, "pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\nnum_envs: 4\n"),
     ];
     for (k, (base, method, yaml)) in cases.iter().enumerate() {
-        let cfg = dir.path().join(format!("{method}.yaml"));
+        let cfg = dir.path().join(format!("{method}-{k}.yaml"));
         let text = base.replace("method: rnd", &format!("method: {method}")).replace("name: e2e-tiny", "name: e2e");
         std::fs::write(&cfg, format!("{text}{yaml}")).unwrap();
-        let out = dir.path().join(format!("{method}-graph"));
+        let out = dir.path().join(format!("{method}-{k}-graph"));
         let o = crl_with("run", cfg.to_str().unwrap(), &out, 186 + k as u16);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(o.status.success(), "crl run ({method}): {}\n{}", o.status, error_lines(&err));
-        let seq = dir.path().join(format!("{method}-seq"));
+        let seq = dir.path().join(format!("{method}-{k}-seq"));
         let s = Command::new(env!("CARGO_BIN_EXE_crl"))
             .args(["sequence", cfg.to_str().unwrap(), "--out"])
             .arg(&seq)
@@ -215,6 +238,8 @@ fn graph_equals_in_process() {
         };
         assert_eq!(digest(&out), digest(&seq), "{method}: the graph's deployable policy is the in-process one");
         assert!(err.contains("method step"), "{method}: {}", &err[err.len().saturating_sub(3000)..]);
+        let envs = yaml.split("num_envs: ").nth(1).map_or("1", |v| v.trim());
+        assert!(plain(&err).contains(&format!("num_envs={envs}")), "{method}: trained on {envs} envs");
         if *method == "clonex" {
             assert!(err.contains("clonex best-return exploration"), "{}", &err[err.len().saturating_sub(3000)..]);
         }

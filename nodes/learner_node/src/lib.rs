@@ -35,9 +35,10 @@ use anyhow::{bail, Context, Result};
 use continual::learner::Learner;
 use continual::{Method, MethodState, SequenceConfig};
 use crl_msgs::crl_msgs::action::{TrainTask_Feedback, TrainTask_Goal, TrainTask_Result};
-use crl_msgs::crl_msgs::msg::{Action, Observation, Progress};
+use crl_msgs::crl_msgs::msg::{Action, ActionBatch, Observation, ObservationBatch, Progress};
 use crl_msgs::crl_msgs::srv::{
-    Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
+    Engage_Request, Engage_Response, ResetBatch_Request, ResetBatch_Response, Reset_Request, Reset_Response,
+    SwitchTask_Request, SwitchTask_Response,
 };
 use rl::rollout::Flow;
 use transport::contract::{DistillDataMeta, TaskRef, WeightsMeta, KIND_DISTILL_BUFFER, KIND_WEIGHTS};
@@ -66,11 +67,16 @@ struct Io<'a> {
     act: Publisher<Action>,
     obs: &'a Subscription<Observation>,
     reset: Client<Reset_Request, Reset_Response>,
+    act_batch: Publisher<ActionBatch>,
+    obs_batch: &'a Subscription<ObservationBatch>,
+    reset_batch: Client<ResetBatch_Request, ResetBatch_Response>,
     engage: Client<Engage_Request, Engage_Response>,
     progress: Publisher<Progress>,
     shutdown: &'a Shutdown,
     /// Wake-ups of the lockstep wait (one timer, not one per step).
     ticker: std::cell::RefCell<transport::Ticker>,
+    /// Action batches sent again (no answer in time).
+    resent: Cell<u64>,
 }
 
 const CALL: Duration = Duration::from_secs(8);
@@ -119,6 +125,133 @@ impl Io<'_> {
                 None => {}
             }
         }
+    }
+}
+
+impl Io<'_> {
+    fn reset_batch(&self, k: usize, slots: &[usize], seeds: &[u64]) -> Result<ObservationBatch> {
+        let req = ResetBatch_Request {
+            num_envs: u32::try_from(k).context("num_envs")?,
+            slots: slots_u32(slots)?,
+            seeds: seeds.to_vec(),
+        };
+        let r = self.reset_batch.call_idempotent(req, CALL, 4).context(
+            "sim/reset_batch (the batched driver contract; a driver of one environment, e.g. a real arm, \
+             needs num_envs: 1)",
+        )?;
+        if !r.ok {
+            bail!("sim/reset_batch: {}", r.message);
+        }
+        // The first observations come on the topic (the reply names their batch).
+        self.wait_batch(r.batch, &slots_u32(slots)?, None)
+    }
+    /// The ObservationBatch `want` for `slots`; `resend` goes out again
+    /// every 2 s without an answer (the driver answers a repeat again).
+    fn wait_batch(&self, want: u32, slots: &[u32], resend: Option<&ActionBatch>) -> Result<ObservationBatch> {
+        let t0 = Instant::now();
+        let mut waited = Instant::now();
+        loop {
+            if self.shutdown.is_set() {
+                bail!("shutdown");
+            }
+            match self.ticker.borrow_mut().block_race(self.obs_batch.recv()) {
+                Some(Ok((n, _))) if n.batch == want && n.slots == slots => return Ok(n),
+                Some(_) => {}
+                None if waited.elapsed() > Duration::from_secs(2) => {
+                    let Some(msg) = resend else {
+                        if t0.elapsed() > CALL {
+                            bail!("sim/observation_batch: no batch {want} within {CALL:?} of the reset");
+                        }
+                        continue;
+                    };
+                    self.resent.set(self.resent.get() + 1);
+                    self.act_batch.publish(msg.clone())?;
+                    waited = Instant::now();
+                }
+                None => {}
+            }
+        }
+    }
+    /// Sends the actions of `slots` for batch `batch` and waits for the answer
+    /// (the driver's next batch counter).
+    fn step_batch(&self, batch: u32, slots: &[usize], actions: &[f32]) -> Result<ObservationBatch> {
+        let slots = slots_u32(slots)?;
+        let msg = ActionBatch {
+            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+            batch,
+            slots: slots.clone(),
+            actions: actions.iter().map(|&v| f64::from(v)).collect(),
+            source: self.me.clone(),
+        };
+        self.act_batch.publish(msg.clone())?;
+        self.wait_batch(batch.wrapping_add(1), &slots, Some(&msg))
+    }
+}
+
+fn slots_u32(slots: &[usize]) -> Result<Vec<u32>> {
+    slots.iter().map(|&i| u32::try_from(i).context("slot")).collect()
+}
+
+/// The rows of an ObservationBatch for `slots`, checked.
+fn batch_rows(o: &ObservationBatch, slots: &[usize]) -> Result<Vec<rl::Step>, rl::EnvError> {
+    let d = metaworld::OBS_DIM;
+    let n = slots.len();
+    let ok = o.slots.len() == n
+        && o.slots.iter().zip(slots).all(|(&a, &b)| a as usize == b)
+        && o.obs_dim as usize == d
+        && o.observations.len() == n * d
+        && [o.reward.len(), o.success.len(), o.truncated.len(), o.terminated.len()].iter().all(|&l| l == n);
+    if !ok {
+        return Err(format!("sim/observation_batch: malformed answer for slots {slots:?}").into());
+    }
+    Ok((0..n)
+        .map(|j| rl::Step {
+            obs: o.observations[j * d..(j + 1) * d].iter().map(|&v| v as f32).collect(),
+            reward: o.reward[j] as f32,
+            terminated: o.terminated[j],
+            truncated: o.truncated[j],
+            success: o.success[j],
+        })
+        .collect())
+}
+
+/// The engaged driver's batched contract as an [`rl::VecEnv`] of `num_envs`
+/// slots: one `sim/reset_batch` call per reset of slots, one
+/// `sim/action_batch` / `sim/observation_batch` exchange per step of all
+/// slots (`num_envs` > 1 in the run's config).
+struct DriverBatchEnv<'a, 'b> {
+    io: &'a Io<'b>,
+    k: usize,
+    /// The driver's batch counter the next ActionBatch carries.
+    batch: u32,
+    stats: LearnerStats,
+    wait: &'a Cell<Duration>,
+}
+
+impl rl::VecEnv for DriverBatchEnv<'_, '_> {
+    fn num_envs(&self) -> usize {
+        self.k
+    }
+    fn obs_dim(&self) -> usize {
+        metaworld::OBS_DIM
+    }
+    fn act_dim(&self) -> usize {
+        metaworld::ACT_DIM
+    }
+    fn reset(&mut self, slots: &[usize], seeds: &[u64]) -> std::result::Result<Vec<Vec<f32>>, rl::EnvError> {
+        let t = Instant::now();
+        let o = self.io.reset_batch(self.k, slots, seeds)?;
+        self.wait.set(self.wait.get() + t.elapsed());
+        self.batch = o.batch;
+        Ok(batch_rows(&o, slots)?.into_iter().map(|s| s.obs).collect())
+    }
+    fn step(&mut self, slots: &[usize], actions: &[f32]) -> std::result::Result<Vec<rl::Step>, rl::EnvError> {
+        let t = Instant::now();
+        let o = self.io.step_batch(self.batch, slots, actions)?;
+        self.wait.set(self.wait.get() + t.elapsed());
+        self.batch = o.batch;
+        self.stats.steps += slots.len() as u64;
+        batch_rows(&o, slots)
     }
 }
 
@@ -206,15 +339,20 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     }
     let me = node.fully_qualified_name();
     let obs = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
+    let obs_batch = node.subscription::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control())?;
     let io = Io {
         me: me.clone(),
         act: node.publisher(names::SIM_ACTION, qos::control())?,
         obs: &obs,
         reset: node.client(names::SIM_RESET)?,
+        act_batch: node.publisher(names::SIM_ACTION_BATCH, qos::control())?,
+        obs_batch: &obs_batch,
+        reset_batch: node.client(names::SIM_RESET_BATCH)?,
         engage: node.client(names::SIM_ENGAGE)?,
         progress: node.publisher(names::LEARNER_PROGRESS, qos::control())?,
         shutdown,
         ticker: std::cell::RefCell::new(transport::Ticker::new(Duration::from_millis(500))),
+        resent: Cell::new(0),
     };
     let online_pub = BulkSender::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkSenderConfig::default())?;
     let data_pub = BulkSender::new(&mut node, names::LEARNER_DISTILL_DATA, BulkSenderConfig::default())?;
@@ -367,56 +505,79 @@ fn train_task(
     let t0 = Instant::now();
     let (sps, final_success) = {
         let learner = m.learner.as_mut().context("no learner")?;
-        // P&C trains its active column on the observation plus the knowledge base's features.
-        let mut lateral;
-        let e: &mut dyn rl::Env = match m.kb.as_mut() {
-            Some(kb) => {
-                lateral = continual::pandc::LateralEnv::new(&mut env, kb);
-                &mut lateral
-            }
-            None => &mut env,
-        };
         let mut next_progress = 1000u64;
         let mut canceled = None;
-        let mut lp = rl::rollout::TrainLoop::default();
-        let mut seeds = rl::rollout::ResetSeeds::Rng(&mut *rng);
-        lp.run(e, learner.agent(), task_start + budget, &mut seeds, &mut |_, _, r| -> Result<Flow> {
-            let steps = r.env_steps - task_start;
-            if steps % 100 == 0 && active.cancel_requested() {
-                canceled = Some(steps);
-                return Ok(Flow::Stop);
-            }
-            if steps >= next_progress {
-                next_progress += 1000;
-                let elapsed = t0.elapsed();
-                let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
-                let sr = r.window.rate();
-                let ret = r.running_return;
-                let wait = env_wait.get();
-                let _ = active.publish_feedback(TrainTask_Feedback {
-                    steps,
-                    steps_per_sec: sps,
-                    success_rate: sr,
-                    episodic_return: ret,
-                });
-                let _ = io.progress.publish(Progress {
-                    header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
-                    node: io.me.clone(),
-                    task: req.task.clone(),
-                    steps,
-                    budget_steps: budget,
-                    steps_per_sec: sps,
-                    success_rate: sr,
-                    episodic_return: ret,
-                    metric_names: vec!["time/driver_wait_s".into(), "time/learner_s".into()],
-                    metric_values: vec![wait.as_secs_f64(), (elapsed - wait.min(elapsed)).as_secs_f64()],
-                });
-                if steps % 10_000 == 0 {
-                    tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+        {
+            // The training loop's slots: the single-env contract (num_envs 1),
+            // or the driver's batched one.
+            let mut batched = (cfg.num_envs > 1).then(|| DriverBatchEnv {
+                io,
+                k: cfg.num_envs,
+                batch: 0,
+                stats: LearnerStats::default(),
+                wait: &env_wait,
+            });
+            let mut one;
+            let slots: &mut dyn rl::VecEnv = match batched.as_mut() {
+                Some(b) => b,
+                None => {
+                    one = rl::Envs::one(&mut env);
+                    &mut one
                 }
+            };
+            // P&C trains its active column on the observation plus the knowledge base's features.
+            let mut lateral;
+            let e: &mut dyn rl::VecEnv = match m.kb.as_mut() {
+                Some(kb) => {
+                    lateral = continual::pandc::LateralVecEnv::new(slots, kb);
+                    &mut lateral
+                }
+                None => slots,
+            };
+            let mut lp = rl::rollout::TrainLoop::default();
+            let mut seeds = rl::rollout::ResetSeeds::Rng(&mut *rng);
+            lp.run(e, learner.agent(), task_start + budget, &mut seeds, &mut |_, r| -> Result<Flow> {
+                let steps = r.env_steps - task_start;
+                if steps % 100 == 0 && active.cancel_requested() {
+                    canceled = Some(steps);
+                    return Ok(Flow::Stop);
+                }
+                if steps >= next_progress {
+                    next_progress += 1000;
+                    let elapsed = t0.elapsed();
+                    let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
+                    let sr = r.window.rate();
+                    let ret = r.running_return;
+                    let wait = env_wait.get();
+                    let _ = active.publish_feedback(TrainTask_Feedback {
+                        steps,
+                        steps_per_sec: sps,
+                        success_rate: sr,
+                        episodic_return: ret,
+                    });
+                    let _ = io.progress.publish(Progress {
+                        header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                        node: io.me.clone(),
+                        task: req.task.clone(),
+                        steps,
+                        budget_steps: budget,
+                        steps_per_sec: sps,
+                        success_rate: sr,
+                        episodic_return: ret,
+                        metric_names: vec!["time/driver_wait_s".into(), "time/learner_s".into()],
+                        metric_values: vec![wait.as_secs_f64(), (elapsed - wait.min(elapsed)).as_secs_f64()],
+                    });
+                    if steps % 10_000 == 0 {
+                        tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+                    }
+                }
+                Ok(Flow::Continue)
+            })?;
+            if let Some(b) = &batched {
+                env.stats.steps += b.stats.steps;
+                env.stats.resent += io.resent.take();
             }
-            Ok(Flow::Continue)
-        })?;
+        }
         if let Some(steps) = canceled {
             tracing::info!(task = %req.task, steps, "train_task canceled");
             let message = format!("canceled after {steps} of {budget} steps");
@@ -433,9 +594,18 @@ fn train_task(
             driver_wait_s = format!("{w:.1}"),
             learner_s = format!("{:.1}", train_secs - w),
             wait_per_step_us = format!("{:.0}", w * 1e6 / budget.max(1) as f64),
+            num_envs = cfg.num_envs,
             "training loop done"
         );
-        // The online learner's own deterministic success, through the driver.
+        // The online learner's own deterministic success, through the driver (one env).
+        let mut lateral;
+        let e: &mut dyn rl::Env = match m.kb.as_mut() {
+            Some(kb) => {
+                lateral = continual::pandc::LateralEnv::new(&mut env, kb);
+                &mut lateral
+            }
+            None => &mut env,
+        };
         let agent = learner.agent();
         let r = rl::evaluate(e, &mut |o, a| agent.act_deterministic(o, a), cfg.eval_episodes, 0, max_steps)?;
         (sps, r.success_rate)

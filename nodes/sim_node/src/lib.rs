@@ -13,6 +13,19 @@
 //!   tasks), `sim/reset` (starts an episode, returns and publishes its first
 //!   observation) and `sim/engage` (chooses the one driver explicitly).
 //!
+//! The batched contract (a learner training on `num_envs` > 1 copies of the
+//! task; a real arm, one environment, need not offer it):
+//! `sim/reset_batch` (crl_msgs/ResetBatch) keeps `num_envs` environments
+//! ("slots") of the current task and goal and starts episodes in the listed
+//! slots (their first observations go out on `sim/observation_batch`, the
+//! reply names that message's batch counter); `sim/action_batch` (crl_msgs/ActionBatch) steps the listed slots
+//! together when it carries the current batch counter, and each step or
+//! reset is answered by one `sim/observation_batch` (crl_msgs/ObservationBatch).
+//! A repeat of the last answered batch gets the same answer again; other
+//! stale batches, other senders, bad slots, lengths and values are dropped
+//! and counted. `/joint_states` and `sim/ee_pose` follow the single-env
+//! contract's environment only.
+//!
 //! Parameters: `task` (initial task, default `reach`), `seed` (goal seed, 0: a task's goal
 //! without an explicit one is its first train task in Meta-World's MT50(seed), the paper's).
 
@@ -20,9 +33,10 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use crl_msgs::crl_msgs::msg::{Action, Observation};
+use crl_msgs::crl_msgs::msg::{Action, ActionBatch, Observation, ObservationBatch};
 use crl_msgs::crl_msgs::srv::{
-    Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
+    Engage_Request, Engage_Response, ResetBatch_Request, ResetBatch_Response, Reset_Request, Reset_Response,
+    SwitchTask_Request, SwitchTask_Response,
 };
 use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion};
 use crl_msgs::sensor_msgs::msg::JointState;
@@ -48,6 +62,35 @@ pub struct SimStats {
     pub malformed: u64,
     /// Task switches.
     pub switches: u64,
+    /// Env steps taken through `sim/action_batch` (one per slot stepped).
+    pub batch_steps: u64,
+    /// Episodes started through `sim/reset_batch`.
+    pub batch_resets: u64,
+    /// Action batches dropped: stale counter, bad slots, lengths or values.
+    pub batch_dropped: u64,
+    /// Action batches answered again (a repeat of the last answered batch).
+    pub batch_repeats: u64,
+}
+
+/// The most slots `sim/reset_batch` keeps.
+pub const MAX_SLOTS: usize = 64;
+
+/// One environment of the batched contract.
+struct Slot {
+    env: metaworld::SawyerEnv,
+    episode: u32,
+    step: u32,
+    live: bool,
+}
+
+/// The batched contract's slots and counter.
+#[derive(Default)]
+struct Batch {
+    slots: Vec<Slot>,
+    /// What the next ActionBatch must carry.
+    counter: u32,
+    /// The last ObservationBatch sent for an ActionBatch, with that batch's counter.
+    last: Option<(u32, Vec<u32>, ObservationBatch)>,
 }
 
 const ARM_JOINTS: [&str; 9] =
@@ -65,6 +108,7 @@ struct Sim {
     last: Option<Observation>,
     stats: SimStats,
     joints: Vec<(String, usize)>,
+    batch: Batch,
 }
 
 impl Sim {
@@ -121,6 +165,123 @@ impl Sim {
     }
 }
 
+impl Sim {
+    /// `sim/reset_batch`: (re)makes the slots when their number or the task
+    /// changed, then starts an episode in each listed slot.
+    fn reset_batch(&mut self, req: &ResetBatch_Request) -> Result<ObservationBatch> {
+        let k = req.num_envs as usize;
+        anyhow::ensure!((1..=MAX_SLOTS).contains(&k), "num_envs: must be 1..={MAX_SLOTS} (got {k})");
+        check_slots(&req.slots, k)?;
+        anyhow::ensure!(
+            req.seeds.is_empty() || req.seeds.len() == req.slots.len(),
+            "seeds: {} for {} slots",
+            req.seeds.len(),
+            req.slots.len()
+        );
+        if self.batch.slots.len() != k {
+            let task = self.env.name().to_string();
+            self.batch.slots = (0..k)
+                .map(|_| {
+                    let (env, _) = Sim::make(&task, &self.goal, self.seed)?;
+                    Ok(Slot { env, episode: 0, step: 0, live: false })
+                })
+                .collect::<Result<_>>()?;
+        }
+        let mut rows = Vec::with_capacity(req.slots.len());
+        for &i in &req.slots {
+            let slot = &mut self.batch.slots[i as usize];
+            let obs = slot.env.reset()?;
+            slot.episode += 1;
+            slot.step = 0;
+            slot.live = true;
+            self.stats.batch_resets += 1;
+            rows.push((i, obs.to_vec(), 0.0, false, false));
+        }
+        self.batch.counter = self.batch.counter.wrapping_add(1);
+        Ok(self.observation_batch(&rows))
+    }
+
+    /// `sim/action_batch`: the answer to send, if any (drops are counted).
+    fn step_batch(&mut self, a: &ActionBatch) -> Option<ObservationBatch> {
+        if a.source != self.driver || self.driver.is_empty() {
+            self.stats.not_engaged += 1;
+            return None;
+        }
+        if a.batch != self.batch.counter {
+            match &self.batch.last {
+                Some((b, slots, o)) if *b == a.batch && *slots == a.slots => {
+                    self.stats.batch_repeats += 1;
+                    return Some(o.clone());
+                }
+                _ => {
+                    self.stats.batch_dropped += 1;
+                    return None;
+                }
+            }
+        }
+        let ad = metaworld::ACT_DIM;
+        let valid = check_slots(&a.slots, self.batch.slots.len()).is_ok()
+            && a.actions.len() == a.slots.len() * ad
+            && a.actions.iter().all(|v| v.is_finite())
+            && a.slots.iter().all(|&i| self.batch.slots[i as usize].live);
+        if !valid {
+            self.stats.batch_dropped += 1;
+            tracing::warn!(slots = ?a.slots, actions = a.actions.len(), "invalid action batch dropped");
+            return None;
+        }
+        let mut rows = Vec::with_capacity(a.slots.len());
+        for (&i, act) in a.slots.iter().zip(a.actions.chunks(ad)) {
+            let slot = &mut self.batch.slots[i as usize];
+            match slot.env.step(act) {
+                Ok(st) => {
+                    slot.step += 1;
+                    slot.live = !st.truncated;
+                    self.stats.batch_steps += 1;
+                    rows.push((i, st.obs.to_vec(), st.reward, st.info.success, st.truncated));
+                }
+                Err(e) => {
+                    // Slots before this one stepped: the batch still answers, this slot's episode ends.
+                    tracing::warn!(slot = i, error = %e, "batched step refused");
+                    slot.live = false;
+                    rows.push((i, vec![0.0; metaworld::OBS_DIM], 0.0, false, true));
+                }
+            }
+        }
+        let answered = self.batch.counter;
+        self.batch.counter = self.batch.counter.wrapping_add(1);
+        let o = self.observation_batch(&rows);
+        self.batch.last = Some((answered, a.slots.clone(), o.clone()));
+        Some(o)
+    }
+
+    /// Rows (slot, observation, reward, success, truncated) as one message.
+    fn observation_batch(&self, rows: &[(u32, Vec<f64>, f64, bool, bool)]) -> ObservationBatch {
+        let slot = |i: u32| &self.batch.slots[i as usize];
+        ObservationBatch {
+            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: "world".into() },
+            task: self.env.name().to_string(),
+            batch: self.batch.counter,
+            slots: rows.iter().map(|r| r.0).collect(),
+            episode: rows.iter().map(|r| slot(r.0).episode).collect(),
+            step: rows.iter().map(|r| slot(r.0).step).collect(),
+            obs_dim: metaworld::OBS_DIM as u32,
+            observations: rows.iter().flat_map(|r| r.1.iter().copied()).collect(),
+            reward: rows.iter().map(|r| r.2).collect(),
+            success: rows.iter().map(|r| r.3).collect(),
+            truncated: rows.iter().map(|r| r.4).collect(),
+            terminated: vec![false; rows.len()],
+        }
+    }
+}
+
+/// Slots must be increasing and below `k`.
+fn check_slots(slots: &[u32], k: usize) -> Result<()> {
+    anyhow::ensure!(!slots.is_empty(), "slots: none listed");
+    anyhow::ensure!(slots.windows(2).all(|w| w[0] < w[1]), "slots: must be increasing ({slots:?})");
+    anyhow::ensure!(slots.iter().all(|&i| (i as usize) < k), "slots: {slots:?} outside 0..{k}");
+    Ok(())
+}
+
 struct Pubs {
     obs: transport::Publisher<Observation>,
     joints: transport::Publisher<JointState>,
@@ -162,13 +323,17 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         last: None,
         stats: SimStats::default(),
         joints,
+        batch: Batch::default(),
     }));
     let pubs = Arc::new(Pubs {
         obs: node.publisher(names::SIM_OBSERVATION, qos::control())?,
         joints: node.publisher(names::JOINT_STATES, qos::sensor_data())?,
         pose: node.publisher(names::SIM_EE_POSE, qos::sensor_data())?,
     });
+    let obs_batch = Arc::new(node.publisher::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control())?);
     let actions = node.subscription::<Action>(names::SIM_ACTION, qos::control())?;
+    let action_batches = node.subscription::<ActionBatch>(names::SIM_ACTION_BATCH, qos::control())?;
+    let reset_batch = node.server::<ResetBatch_Request, ResetBatch_Response>(names::SIM_RESET_BATCH)?;
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::SIM_SWITCH_TASK)?;
     let reset = node.server::<Reset_Request, Reset_Response>(names::SIM_RESET)?;
     let engage = node.server::<Engage_Request, Engage_Response>(names::SIM_ENGAGE)?;
@@ -205,6 +370,23 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 }
             })
         });
+        let (sim4, sd, ob) = (sim.clone(), shutdown.clone(), obs_batch.clone());
+        s.spawn(move || {
+            transport::runtime::serve_until(&reset_batch, &sd, |req| {
+                let mut g = sim4.lock().unwrap_or_else(|e| e.into_inner());
+                match g.reset_batch(&req) {
+                    Ok(o) => {
+                        let batch = o.batch;
+                        if let Err(e) = ob.publish(o) {
+                            tracing::warn!(error = %e, "publish failed");
+                            return ResetBatch_Response { ok: false, message: format!("publish: {e}"), batch };
+                        }
+                        ResetBatch_Response { ok: true, message: String::new(), batch }
+                    }
+                    Err(e) => ResetBatch_Response { ok: false, message: format!("reset_batch: {e:#}"), batch: 0 },
+                }
+            })
+        });
         let (sim3, sd) = (sim.clone(), shutdown.clone());
         s.spawn(move || {
             transport::runtime::serve_until(&engage, &sd, |req| {
@@ -230,8 +412,26 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         // The action loop: lockstep stepping (one timer for the idle wake-ups, not one per action).
         let mut ticker = transport::Ticker::new(Duration::from_millis(200));
         while !shutdown.is_set() {
-            let Some(r) = ticker.block_race(actions.recv()) else {
-                continue;
+            // Both contracts on one loop (recv is cancel-safe: the loser takes nothing).
+            let (one, many) = (std::pin::pin!(actions.recv()), std::pin::pin!(action_batches.recv()));
+            let next = futures::future::select(one, many);
+            let r = match ticker.block_race(next) {
+                None => continue,
+                Some(futures::future::Either::Left((r, _))) => r,
+                Some(futures::future::Either::Right((r, _))) => {
+                    match r {
+                        Ok((a, _)) => {
+                            let mut g = sim.lock().unwrap_or_else(|e| e.into_inner());
+                            if let Some(o) = g.step_batch(&a) {
+                                if let Err(e) = obs_batch.publish(o) {
+                                    tracing::warn!(error = %e, "publish failed");
+                                }
+                            }
+                        }
+                        Err(e) => tracing::warn!(error = %e, "sim/action_batch"),
+                    }
+                    continue;
+                }
             };
             let (a, _) = match r {
                 Ok(v) => v,
@@ -241,7 +441,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 }
             };
             let mut g = sim.lock().unwrap_or_else(|e| e.into_inner());
-            g.stats.malformed = actions.malformed();
+            g.stats.malformed = actions.malformed() + action_batches.malformed();
             if a.source != g.driver || g.driver.is_empty() {
                 g.stats.not_engaged += 1;
                 continue;
@@ -279,7 +479,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         Ok(())
     })?;
     let mut st = sim.lock().unwrap_or_else(|e| e.into_inner()).stats.clone();
-    st.malformed = actions.malformed();
+    st.malformed = actions.malformed() + action_batches.malformed();
     Ok(st)
 }
 
@@ -294,6 +494,9 @@ fn switch_task(g: &mut Sim, req: SwitchTask_Request) -> SwitchTask_Response {
             g.env = env;
             g.goal = goal;
             g.live = false;
+            // The batched slots are remade for the new task at the next reset_batch.
+            g.batch.slots.clear();
+            g.batch.last = None;
             g.stats.switches += 1;
             tracing::info!(task = %req.task, goal = ?g.goal, "switched task");
             SwitchTask_Response { ok: true, message: format!("goal {:?}", g.goal), known_tasks: Vec::new() }
