@@ -1,7 +1,9 @@
 //! `crl bench graph`: training throughput through the node graph against the
 //! in-process runner, and the cost of recording it, measured in one run.
 //!
-//! The same one-task config (the launch config's task, its SAC settings,
+//! For each launch config given (default: the SAC and the PPO graph configs,
+//! `quickstart.yaml` and `quickstart_ppo.yaml`), the same one-task config
+//! (the config's first task, its algorithm settings and `num_envs`,
 //! `eval_every_steps` = the budget so no intermediate evaluation is timed)
 //! runs three ways, `--repeats` times each, interleaved so drift hits all:
 //! 1. `inprocess`: `continual::run_sequence` (env and learner in one loop);
@@ -11,7 +13,7 @@
 //! Each run's training steps/s is what its own learner measured over the
 //! training loop (`task_reports[0].train_steps_per_sec` in `R.json`: warm-up
 //! included, the end-of-task evaluation and distillation not). Printed: the
-//! median of each, and the ratios graph/inprocess (target >= 0.9) and
+//! median of each, and the ratios graph/inprocess (target >= 0.95) and
 //! (graph+recorder)/graph (the recorder's overhead), each the median of the
 //! per-repeat ratios of back-to-back runs, so drift of a shared machine
 //! cancels; `--out FILE` also writes them as JSON with the command and config.
@@ -56,8 +58,13 @@ pub struct ActBenchArgs {
 
 #[derive(Debug, Args)]
 pub struct GraphBenchArgs {
-    /// Launch config (default: launch_configs/quickstart.yaml); its method must run in the graph.
-    config: Option<PathBuf>,
+    /// Launch configs, each measured in the same run (default: the SAC and PPO
+    /// graph configs, launch_configs/quickstart.yaml and quickstart_ppo.yaml,
+    /// with their `num_envs`); each method must run in the graph.
+    configs: Vec<PathBuf>,
+    /// Override each config's `num_envs` (envs per driver exchange).
+    #[arg(long)]
+    num_envs: Option<usize>,
     /// Task (default: the config's first).
     #[arg(long)]
     task: Option<String>,
@@ -105,8 +112,41 @@ fn median(v: &[f64]) -> f64 {
 }
 
 fn graph(a: GraphBenchArgs) -> Result<()> {
-    let path = a.config.clone().unwrap_or_else(|| PathBuf::from("launch_configs/quickstart.yaml"));
-    let lc = launch_config::load(&path)?;
+    let paths = if a.configs.is_empty() {
+        vec![PathBuf::from("launch_configs/quickstart.yaml"), PathBuf::from("launch_configs/quickstart_ppo.yaml")]
+    } else {
+        a.configs.clone()
+    };
+    anyhow::ensure!(a.task.is_none() || paths.len() == 1, "--task: with one config only");
+    anyhow::ensure!(a.repeats > 0, "--repeats: must be positive");
+    if let Some(d) = a.domain {
+        std::env::set_var("ROS_DOMAIN_ID", d.to_string());
+    }
+    let mut reports = Vec::new();
+    for path in &paths {
+        reports.push(graph_one(&a, path)?);
+    }
+    if let Some(o) = &a.out {
+        // One config: its report as it was; several: a list.
+        let j = match reports.len() {
+            1 => reports.remove(0),
+            _ => serde_json::json!({
+                "command": std::env::args().collect::<Vec<_>>().join(" "),
+                "runs": reports,
+            }),
+        };
+        if let Some(d) = o.parent() {
+            std::fs::create_dir_all(d)?;
+        }
+        std::fs::write(o, serde_json::to_string_pretty(&j)?)?;
+        println!("wrote {}", o.display());
+    }
+    Ok(())
+}
+
+/// One config's variants, interleaved over the repeats; its report as JSON.
+fn graph_one(a: &GraphBenchArgs, path: &Path) -> Result<serde_json::Value> {
+    let lc = launch_config::load(path)?;
     let mut cfg = lc.sequence.clone();
     let task = a.task.clone().unwrap_or_else(|| cfg.tasks[0].clone());
     anyhow::ensure!(metaworld::task_names().contains(&task.as_str()), "--task: unknown task {task:?}");
@@ -115,19 +155,21 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
         anyhow::ensure!(s > 0, "--steps: must be positive");
         cfg.steps_per_task = s;
     }
+    if let Some(k) = a.num_envs {
+        cfg.num_envs = k;
+    }
     cfg.eval_every_steps = cfg.steps_per_task;
     cfg.eval_episodes = 1;
     cfg.name = format!("bench-{}", cfg.name);
-    anyhow::ensure!(a.repeats > 0, "--repeats: must be positive");
-    if let Some(d) = a.domain {
-        std::env::set_var("ROS_DOMAIN_ID", d.to_string());
-    }
+    cfg.validate(&continual::MetaWorldTasks).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let tmp = tempfile::tempdir()?;
     let shutdown = Shutdown::on_signals()?;
     let variants: &[&str] =
         if a.no_recorder { &["inprocess", "graph"] } else { &["inprocess", "graph", "graph+recorder"] };
     let mut sps: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let mut recorded_messages = Vec::new();
+    // Messages per recorded topic (the first recorded run).
+    let mut recorded_topics = serde_json::Map::new();
     for r in 0..a.repeats {
         for (k, v) in variants.iter().enumerate() {
             let out = tmp.path().join(format!("{r}-{k}"));
@@ -163,6 +205,11 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
                     if record.is_some() {
                         let info = record::info(&mcap)?;
                         recorded_messages.push(info.topics.iter().map(|t| t.message_count).sum::<u64>());
+                        if recorded_topics.is_empty() {
+                            for t in &info.topics {
+                                recorded_topics.insert(t.topic.clone(), t.message_count.into());
+                            }
+                        }
                     }
                 }
             }
@@ -179,14 +226,21 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
         }
     }
     let med: Vec<f64> = sps.iter().map(|v| median(v)).collect();
-    println!("training steps/s, {task}, {} steps, {} repeat(s), median:", cfg.steps_per_task, a.repeats);
+    println!(
+        "{}: {:?}, training steps/s, {task}, {} steps, num_envs {}, {} repeat(s), median:",
+        path.display(),
+        cfg.algo,
+        cfg.steps_per_task,
+        cfg.num_envs,
+        a.repeats
+    );
     for (v, m) in variants.iter().zip(&med) {
         println!("  {v:<15} {m:8.1}");
     }
     // Ratios of back-to-back runs of the same repeat (machine drift cancels), then their median.
     let paired = |a: usize, b: usize| median(&sps[a].iter().zip(&sps[b]).map(|(x, y)| x / y).collect::<Vec<_>>());
     let graph_ratio = paired(1, 0);
-    println!("ratio graph / inprocess          {graph_ratio:.3}   (target >= 0.9; median of per-repeat ratios)");
+    println!("ratio graph / inprocess          {graph_ratio:.3}   (target >= 0.95; median of per-repeat ratios)");
     let rec_ratio = (variants.len() == 3).then(|| paired(2, 1));
     if let Some(r) = rec_ratio {
         println!(
@@ -195,26 +249,19 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
             recorded_messages.first().copied().unwrap_or(0)
         );
     }
-    if let Some(o) = &a.out {
-        let j = serde_json::json!({
-            "command": std::env::args().collect::<Vec<_>>().join(" "),
-            "launch_config": path.display().to_string(),
-            "config": cfg,
-            "host": {"cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0)},
-            "variants": variants,
-            "steps_per_sec": sps,
-            "median_steps_per_sec": med,
-            "ratio_graph_over_inprocess": graph_ratio,
-            "ratio_recorder_over_graph": rec_ratio,
-            "recorded_messages": recorded_messages,
-        });
-        if let Some(d) = o.parent() {
-            std::fs::create_dir_all(d)?;
-        }
-        std::fs::write(o, serde_json::to_string_pretty(&j)?)?;
-        println!("wrote {}", o.display());
-    }
-    Ok(())
+    Ok(serde_json::json!({
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "launch_config": path.display().to_string(),
+        "config": cfg,
+        "host": {"cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0)},
+        "variants": variants,
+        "steps_per_sec": sps,
+        "median_steps_per_sec": med,
+        "ratio_graph_over_inprocess": graph_ratio,
+        "ratio_recorder_over_graph": rec_ratio,
+        "recorded_messages": recorded_messages,
+        "recorded_topics": recorded_topics,
+    }))
 }
 
 fn percentiles(mut v: Vec<f64>) -> serde_json::Value {

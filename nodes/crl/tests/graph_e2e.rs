@@ -137,7 +137,8 @@ fn benchmarks_print_their_ratios() {
     let json = dir.path().join("graph.json");
     let o = Command::new(env!("CARGO_BIN_EXE_crl"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["bench", "graph", "tests/configs/valid-e2e-tiny.yaml", "--steps", "700", "--domain", "183", "--out"])
+        .args(["bench", "graph", "tests/configs/valid-e2e-tiny.yaml", "--steps", "800", "--num-envs", "4"])
+        .args(["--domain", "183", "--out"])
         .arg(&json)
         .output()
         .unwrap();
@@ -148,7 +149,11 @@ fn benchmarks_print_their_ratios() {
     let med = j["median_steps_per_sec"].as_array().unwrap();
     assert_eq!(med.len(), 3, "{j}");
     assert!(med.iter().all(|v| v.as_f64().unwrap() > 0.0), "{j}");
-    assert!(j["recorded_messages"][0].as_u64().unwrap() > 700, "the recorder recorded the run: {j}");
+    assert!(j["recorded_messages"][0].as_u64().unwrap() > 200, "the recorder recorded the run: {j}");
+    // The batched contract's messages (one per step of the 4 envs) are recorded too.
+    let batches = j["recorded_topics"]["/crl/sim/observation_batch"].as_u64().unwrap_or(0);
+    assert!(batches >= 200, "observation batches recorded: {}", j["recorded_topics"]);
+    assert!(j["recorded_topics"]["/crl/sim/action_batch"].as_u64().unwrap_or(0) >= 200, "{}", j["recorded_topics"]);
 
     let o = Command::new(env!("CARGO_BIN_EXE_crl"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))

@@ -1,0 +1,21 @@
+# The node graph with PPO (`crl run launch_configs/quickstart_ppo.yaml`): R&D
+# on two tasks through DDS, a few minutes on 2 cores, with the paper's PPO
+# (15k-step iterations). The driver serves num_envs copies of the task and one
+# lockstep exchange carries a step of all of them, so the DDS round trip is
+# paid once per 10 env steps (`crl bench graph launch_configs/quickstart_ppo.yaml`
+# measures it against the in-process runner). Budgets are far too small to
+# learn; the paper-sized runs are the other files in this folder (one env, as
+# in the paper).
+name: quickstart-ppo
+tasks: [reach, handle-press]
+method: rnd
+algo: ppo
+steps_per_task: 30000
+seed: 0
+eval_every_steps: 30000
+eval_episodes: 1
+num_envs: 10
+distill:
+  data: sampled_rollouts
+  data_size: 4000
+  expert_states_per_task: 2000
