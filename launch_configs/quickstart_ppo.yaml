@@ -1,11 +1,11 @@
 # The node graph with PPO (`crl run launch_configs/quickstart_ppo.yaml`): R&D
 # on two tasks through DDS, a few minutes on 2 cores, with the paper's PPO
-# (15k-step iterations). The driver serves num_envs copies of the task and one
-# lockstep exchange carries a step of all of them, so the DDS round trip is
-# paid once per 10 env steps (`crl bench graph launch_configs/quickstart_ppo.yaml`
-# measures it against the in-process runner). Budgets are far too small to
-# learn; the paper-sized runs are the other files in this folder (one env, as
-# in the paper).
+# (15k-step iterations). The driver serves num_envs = 30 copies of the task,
+# one episode each per iteration, and one lockstep exchange carries a step of
+# all of them: the DDS round trip (~0.4 ms here) is paid once per 30 env steps
+# instead of at every step (`crl bench graph` measures graph against
+# in-process). Budgets are far too small to learn; the paper-sized runs are
+# the other files in this folder (one env, as in the paper).
 name: quickstart-ppo
 tasks: [reach, handle-press]
 method: rnd
@@ -14,7 +14,7 @@ steps_per_task: 30000
 seed: 0
 eval_every_steps: 30000
 eval_episodes: 1
-num_envs: 10
+num_envs: 30
 distill:
   data: sampled_rollouts
   data_size: 4000
