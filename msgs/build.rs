@@ -191,6 +191,12 @@ fn field_type(f: &Field, msgs: &BTreeMap<String, Msg>) -> String {
     }
 }
 
+/// `uint8[]` / `byte[]` (a `Vec<u8>`): serialised as one byte string
+/// (`crate::octets`), the same CDR bytes as element by element.
+fn is_octet_sequence(f: &Field) -> bool {
+    matches!(f.len, Len::Unbounded) && primitive(&f.ty) == Some("u8")
+}
+
 fn literal(ty: &str, value: &str) -> String {
     match primitive(ty) {
         Some("String") => {
@@ -319,6 +325,9 @@ fn main() {
             let _ = writeln!(code, "#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]");
             let _ = writeln!(code, "pub struct {} {{", m.name);
             for f in &m.fields {
+                if is_octet_sequence(f) {
+                    let _ = writeln!(code, "    #[serde(with = \"crate::octets\")]");
+                }
                 let _ = writeln!(code, "    pub {}: {},", rust_ident(&f.name), field_type(f, &msgs));
             }
             if m.fields.is_empty() {

@@ -11,6 +11,53 @@
 
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
+/// Serde of `uint8[]` / `byte[]` fields (`Vec<u8>`) as one byte string.
+///
+/// CDR writes a byte string exactly as it writes a sequence of octets (a u32
+/// element count, then the bytes), so the wire format is unchanged; but
+/// serde's default element-by-element path costs a call per byte, which made
+/// the 1 MB chunks of a bulk transfer slow to encode and decode. Formats
+/// without byte strings (JSON) still read a sequence of numbers.
+pub mod octets {
+    use serde::de::{Error, SeqAccess, Visitor};
+
+    /// Writes the bytes as one byte string.
+    pub fn serialize<S: serde::Serializer>(bytes: &[u8], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_bytes(bytes)
+    }
+
+    /// Reads a byte string (or a sequence of bytes).
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
+        d.deserialize_byte_buf(Octets)
+    }
+
+    struct Octets;
+
+    impl<'de> Visitor<'de> for Octets {
+        type Value = Vec<u8>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a sequence of octets")
+        }
+
+        fn visit_bytes<E: Error>(self, v: &[u8]) -> Result<Vec<u8>, E> {
+            Ok(v.to_vec())
+        }
+
+        fn visit_byte_buf<E: Error>(self, v: Vec<u8>) -> Result<Vec<u8>, E> {
+            Ok(v)
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<u8>, A::Error> {
+            let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(1 << 20));
+            while let Some(b) = seq.next_element()? {
+                out.push(b);
+            }
+            Ok(out)
+        }
+    }
+}
+
 /// A ROS 2 interface type.
 pub trait RosMessage: serde::Serialize + serde::de::DeserializeOwned {
     /// `pkg/msg/Type` (or `pkg/srv/Type_Request`, `pkg/action/Type_Goal`).

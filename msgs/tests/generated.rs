@@ -60,6 +60,58 @@ fn round_trip_of_every_field_kind() {
     assert_eq!(back, c);
 }
 
+/// `uint8[]` goes through serde as one byte string (`crl_msgs::octets`); the
+/// CDR must be byte for byte what an element-by-element `sequence<octet>`
+/// gives (what Cyclone DDS and rosbag2 write), both ways.
+#[test]
+fn octet_sequences_keep_the_cdr_of_a_sequence() {
+    #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+    struct ElementWise {
+        transfer_id: String,
+        kind: String,
+        metadata: String,
+        index: u32,
+        count: u32,
+        total_bytes: u64,
+        sha256: [u8; 32],
+        data: Vec<u8>,
+    }
+    type Le = byteorder::LittleEndian;
+    // Odd string lengths, so the sequence's u32 length needs padding.
+    let c = BulkChunk {
+        transfer_id: "t".into(),
+        kind: "ab".into(),
+        metadata: "{}x".into(),
+        index: 1,
+        count: 2,
+        total_bytes: 5,
+        sha256: [9; 32],
+        data: vec![1, 2, 3, 250, 0],
+    };
+    let e = ElementWise {
+        transfer_id: c.transfer_id.clone(),
+        kind: c.kind.clone(),
+        metadata: c.metadata.clone(),
+        index: c.index,
+        count: c.count,
+        total_bytes: c.total_bytes,
+        sha256: c.sha256,
+        data: c.data.clone(),
+    };
+    let fast = to_cdr(&c).expect("cdr");
+    let slow = cdr_encoding::to_vec::<_, Le>(&e).expect("cdr");
+    assert_eq!(fast[4..], slow[..]);
+    let back: BulkChunk = from_cdr(&[&crl_msgs::CDR_LE[..], &slow].concat()).expect("decode");
+    assert_eq!(back, c);
+    let (back, _) = cdr_encoding::from_bytes::<ElementWise, Le>(&fast[4..]).expect("decode");
+    assert_eq!(back, e);
+    // Big-endian peers too.
+    let be = cdr_encoding::to_vec::<_, byteorder::BigEndian>(&e).expect("cdr");
+    assert_eq!(from_cdr::<BulkChunk>(&[&[0, 0, 0, 0][..], &be].concat()).expect("decode"), c);
+    // A truncated byte string is an error.
+    assert!(from_cdr::<BulkChunk>(&fast[..fast.len() - 1]).is_err());
+}
+
 #[test]
 fn malformed_bytes_are_errors_not_panics() {
     assert!(from_cdr::<Observation>(&[0, 1]).is_err());
