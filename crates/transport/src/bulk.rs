@@ -9,7 +9,7 @@
 use crate::error::{BulkError, Error, Result};
 use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest};
 use sha2::{Digest, Sha256};
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -166,7 +166,11 @@ pub enum Accepted {
     Complete(Payload),
 }
 
-#[derive(Debug)]
+/// A transfer being reassembled. Chunks are appended to `data` (and hashed)
+/// in index order as they arrive, so a payload that arrives in order is
+/// copied and hashed while the rest is still on the wire, and completing it
+/// costs no more pass over the whole; a chunk that arrives ahead of a gap
+/// waits in `early` until the gap is filled.
 struct Partial {
     transfer_id: String,
     kind: String,
@@ -174,16 +178,60 @@ struct Partial {
     count: u32,
     total_bytes: u64,
     sha256: [u8; 32],
-    chunks: Vec<Option<Vec<u8>>>,
+    /// Which chunks have arrived (appended or early).
+    have: Vec<bool>,
+    /// Chunks `0..next` in order.
+    data: Vec<u8>,
+    /// SHA-256 of `data` so far.
+    hasher: Sha256,
+    next: u32,
+    /// Chunks past a gap, by index.
+    early: BTreeMap<u32, Vec<u8>>,
+    /// Chunks missing below this index have been asked for already because
+    /// a later chunk arrived (see [`Assembler::poll`]).
+    gap_requested: u32,
     received: u32,
     received_bytes: u64,
     last_progress: Instant,
     rerequests: u32,
 }
 
+impl std::fmt::Debug for Partial {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Partial")
+            .field("transfer_id", &self.transfer_id)
+            .field("count", &self.count)
+            .field("total_bytes", &self.total_bytes)
+            .field("received", &self.received)
+            .field("next", &self.next)
+            .field("early", &self.early.len())
+            .finish()
+    }
+}
+
 impl Partial {
     fn missing(&self) -> impl Iterator<Item = u32> + '_ {
-        self.chunks.iter().enumerate().filter(|(_, c)| c.is_none()).map(|(i, _)| i as u32)
+        self.have.iter().enumerate().filter(|(_, h)| !**h).map(|(i, _)| i as u32)
+    }
+
+    fn append(&mut self, chunk: &[u8]) {
+        self.hasher.update(chunk);
+        self.data.extend_from_slice(chunk);
+        self.next += 1;
+    }
+
+    /// Stores chunk `index` (not held yet) and appends what is now in order.
+    fn store(&mut self, index: u32, chunk: Vec<u8>) {
+        self.have[index as usize] = true;
+        self.received += 1;
+        if index != self.next {
+            self.early.insert(index, chunk);
+            return;
+        }
+        self.append(&chunk);
+        while let Some(c) = self.early.remove(&self.next) {
+            self.append(&c);
+        }
     }
 }
 
@@ -298,7 +346,13 @@ impl Assembler {
             count: chunk.count,
             total_bytes: chunk.total_bytes,
             sha256: chunk.sha256,
-            chunks: vec![None; chunk.count as usize],
+            have: vec![false; chunk.count as usize],
+            // Within max_payload_bytes (checked above); pages are touched as chunks land.
+            data: Vec::with_capacity(chunk.total_bytes as usize),
+            hasher: Sha256::new(),
+            next: 0,
+            early: BTreeMap::new(),
+            gap_requested: 0,
             received: 0,
             received_bytes: 0,
             last_progress: now,
@@ -316,8 +370,7 @@ impl Assembler {
             );
             return Err(self.reject(inconsistent(reason)));
         }
-        let slot = &mut p.chunks[chunk.index as usize];
-        if slot.is_some() {
+        if p.have[chunk.index as usize] {
             self.stats.duplicates += 1;
             return Ok(Accepted::Duplicate);
         }
@@ -326,8 +379,7 @@ impl Assembler {
             let reason = format!("chunks carry more than the announced {} bytes", p.total_bytes);
             return Err(self.reject(inconsistent(reason)));
         }
-        *slot = Some(chunk.data);
-        p.received += 1;
+        p.store(chunk.index, chunk.data);
         p.last_progress = now;
         if p.received < p.count {
             return Ok(Accepted::Stored);
@@ -369,13 +421,9 @@ impl Assembler {
                 total_bytes: p.total_bytes,
             });
         }
-        let mut data = Vec::with_capacity(p.total_bytes as usize);
-        let mut hasher = Sha256::new();
-        for c in p.chunks.into_iter().flatten() {
-            hasher.update(&c);
-            data.extend_from_slice(&c);
-        }
-        let actual: [u8; 32] = hasher.finalize().into();
+        // Every chunk has arrived, so every chunk has been appended and hashed.
+        debug_assert!(p.next == p.count && p.early.is_empty());
+        let actual: [u8; 32] = p.hasher.finalize().into();
         if actual != p.sha256 {
             self.stats.rejected += 1;
             return Err(BulkError::HashMismatch {
@@ -390,17 +438,45 @@ impl Assembler {
             kind: p.kind,
             metadata: p.metadata,
             sha256: p.sha256,
-            data,
+            data: p.data,
         }))
     }
 
-    /// Called periodically: after `missing_timeout` without a new chunk, returns
-    /// a request for the missing chunks; after `max_rerequests` of them, gives
-    /// the transfer up as [`BulkError::Incomplete`].
+    /// Called after each chunk and periodically; returns a request for missing
+    /// chunks when
+    /// - a chunk arrived past one that is still missing, for the missing ones
+    ///   not asked for yet: a reliable DDS reader hands over a writer's samples
+    ///   in order, so a sample skipped is one the protocol gave up (RustDDS
+    ///   gives up a lost sample once later ones pile up); asking at once
+    ///   instead of after the quiet period also tells the sender to slow down
+    ///   while the rest is still on its way;
+    /// - or `missing_timeout` passed without a new chunk: every missing chunk;
+    ///   after `max_rerequests` of these the transfer is given up as
+    ///   [`BulkError::Incomplete`].
     pub fn poll(&mut self, now: Instant) -> Result<Option<BulkRequest>, BulkError> {
         let Some(p) = self.current.as_mut() else {
             return Ok(None);
         };
+        // Every chunk at or past `next` that has arrived waits in `early`.
+        let ahead = p.early.last_key_value().map_or(0, |(i, _)| *i);
+        if ahead > p.gap_requested {
+            let from = p.gap_requested.max(p.next);
+            let missing: Vec<u32> =
+                (from..ahead).filter(|i| !p.have[*i as usize]).take(self.cfg.max_missing_per_request).collect();
+            p.gap_requested = if missing.len() == self.cfg.max_missing_per_request {
+                missing.last().map_or(ahead, |i| i + 1)
+            } else {
+                ahead
+            };
+            if !missing.is_empty() {
+                self.stats.rerequests += 1;
+                return Ok(Some(BulkRequest {
+                    transfer_id: p.transfer_id.clone(),
+                    requester: self.requester.clone(),
+                    missing,
+                }));
+            }
+        }
         if now.saturating_duration_since(p.last_progress) < self.cfg.missing_timeout {
             return Ok(None);
         }
@@ -487,6 +563,44 @@ mod tests {
     }
 
     #[test]
+    fn chunks_after_a_gap_wait_until_it_is_filled() {
+        let data = payload(1000, 5);
+        let t = Splitter::new(100).unwrap().split("t1", "k", "", data.clone()).unwrap();
+        let mut a = asm();
+        let now = Instant::now();
+        for i in [0, 1, 3, 4, 2, 9, 5, 6, 8] {
+            assert_eq!(a.push(t.chunk(i).unwrap(), now), Ok(Accepted::Stored), "chunk {i}");
+        }
+        let p = a.current.as_ref().unwrap();
+        assert_eq!((p.next, p.early.len(), p.data.len()), (7, 2, 700), "0..7 in order, 8 and 9 wait");
+        assert_eq!(p.missing().collect::<Vec<_>>(), [7]);
+        let Ok(Accepted::Complete(p)) = a.push(t.chunk(7).unwrap(), now) else { panic!("not complete") };
+        assert_eq!((p.data, p.sha256), (data, t.sha256));
+    }
+
+    #[test]
+    fn a_gap_is_asked_for_once_when_a_later_chunk_arrives() {
+        let t = Splitter::new(100).unwrap().split("t1", "k", "", payload(1000, 3)).unwrap();
+        let cfg = AssemblerConfig { max_missing_per_request: 2, ..Default::default() };
+        let mut a = Assembler::new("/crl/rx", cfg);
+        let now = Instant::now();
+        let mut push = |i: u32| a.push(t.chunk(i).unwrap(), now).unwrap();
+        push(0);
+        push(1);
+        assert_eq!(push(2), Accepted::Stored);
+        let poll = |a: &mut Assembler| a.poll(now).unwrap().map(|r| r.missing);
+        assert_eq!(poll(&mut a), None, "in order so far");
+        a.push(t.chunk(4).unwrap(), now).unwrap();
+        assert_eq!(poll(&mut a), Some(vec![3]));
+        assert_eq!(poll(&mut a), None, "3 asked for already");
+        a.push(t.chunk(9).unwrap(), now).unwrap();
+        assert_eq!(poll(&mut a), Some(vec![5, 6]), "at most max_missing_per_request");
+        assert_eq!(poll(&mut a), Some(vec![7, 8]));
+        assert_eq!(poll(&mut a), None);
+        assert_eq!(a.stats().rerequests, 3);
+    }
+
+    #[test]
     fn empty_payload_round_trips() {
         let t = Splitter::new(100).unwrap().split("e", "k", "", vec![]).unwrap();
         let mut a = asm();
@@ -563,9 +677,12 @@ mod tests {
         for c in t.chunks().filter(|c| c.index != 2 && c.index != 7) {
             a.push(c, t0).unwrap();
         }
-        assert_eq!(a.poll(t0 + Duration::from_millis(50)), Ok(None), "not quiet long enough");
+        // Chunks past 2 and 7 arrived: both are asked for at once, once.
+        let gap = BulkRequest { transfer_id: "t1".into(), requester: "/crl/rx".into(), missing: vec![2, 7] };
+        assert_eq!(a.poll(t0), Ok(Some(gap.clone())));
+        assert_eq!(a.poll(t0 + Duration::from_millis(50)), Ok(None), "asked already; not quiet long enough");
         let req = a.poll(t0 + Duration::from_millis(100)).unwrap().expect("request");
-        assert_eq!(req, BulkRequest { transfer_id: "t1".into(), requester: "/crl/rx".into(), missing: vec![2, 7] });
+        assert_eq!(req, gap, "after the quiet period, every missing chunk again");
         // The re-sent chunk 2 arrives; 7 is still missing.
         assert_eq!(a.push(t.chunk(2).unwrap(), t0 + Duration::from_millis(150)), Ok(Accepted::Stored));
         assert_eq!(a.poll(t0 + Duration::from_millis(200)), Ok(None), "progress restarts the quiet period");
@@ -573,14 +690,15 @@ mod tests {
         let e = a.poll(t0 + Duration::from_millis(400)).unwrap_err();
         assert_eq!(e, BulkError::Incomplete { transfer_id: "t1".into(), missing: 1, count: 10, rerequests: 2 });
         assert!(a.in_progress().is_none());
-        assert_eq!(a.stats().rerequests, 2);
+        assert_eq!(a.stats().rerequests, 3, "one gap request and two after quiet periods");
 
         // Recovery: with the re-sent chunk the transfer completes.
         let mut a = Assembler::new("/crl/rx", AssemblerConfig::default());
         for c in t.chunks().filter(|c| c.index != 7) {
             a.push(c, t0).unwrap();
         }
-        let req = a.poll(t0 + Duration::from_secs(1)).unwrap().unwrap();
+        let req = a.poll(t0).unwrap().unwrap();
+        assert_eq!(req.missing, [7]);
         let resent: Vec<_> = req.missing.iter().filter_map(|&i| t.chunk(i)).collect();
         assert_eq!(completed(&feed(&mut a, resent)).unwrap().sha256, t.sha256);
     }

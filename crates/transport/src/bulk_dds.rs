@@ -33,11 +33,20 @@ pub struct BulkSenderConfig {
     pub bytes_per_sec: Option<u64>,
     /// Floor of the adaptive rate.
     pub min_bytes_per_sec: u64,
+    /// Re-requests within this time of a halving do not halve the rate again:
+    /// one burst of loss is reported in several requests (a receiver learns
+    /// of each lost chunk when a later one arrives).
+    pub backoff_interval: Duration,
 }
 
 impl Default for BulkSenderConfig {
     fn default() -> Self {
-        Self { chunk_bytes: MAX_CHUNK_BYTES, bytes_per_sec: Some(100_000_000), min_bytes_per_sec: 5_000_000 }
+        Self {
+            chunk_bytes: MAX_CHUNK_BYTES,
+            bytes_per_sec: Some(100_000_000),
+            min_bytes_per_sec: 5_000_000,
+            backoff_interval: Duration::from_millis(250),
+        }
     }
 }
 
@@ -50,24 +59,43 @@ pub struct TransferInfo {
     pub total_bytes: u64,
 }
 
+/// Spaces the chunks a sender writes at its current rate, read for every
+/// chunk, so a re-request that halves the rate slows the rest of a transfer
+/// still going out. Shared by every publish loop of the sender (a transfer
+/// and the re-sends it draws), so together they keep to the rate. Time lost
+/// (a slow write) is not made up with a burst.
+#[derive(Debug)]
 struct Pacer {
-    bytes_per_sec: Option<u64>,
-    start: Instant,
-    sent: u64,
+    /// Current adaptive rate in bytes/s (0: unpaced).
+    rate: AtomicU64,
+    /// When the next chunk may go out.
+    next: Mutex<Instant>,
 }
 
 impl Pacer {
-    fn new(bytes_per_sec: Option<u64>) -> Self {
-        Self { bytes_per_sec, start: Instant::now(), sent: 0 }
+    fn new(bytes_per_sec: u64) -> Self {
+        Self { rate: AtomicU64::new(bytes_per_sec), next: Mutex::new(Instant::now()) }
     }
 
-    async fn sent(&mut self, bytes: usize) {
-        self.sent += bytes as u64;
-        if let Some(rate) = self.bytes_per_sec.filter(|r| *r > 0) {
-            let due = self.start + Duration::from_secs_f64(self.sent as f64 / rate as f64);
-            if due > Instant::now() {
-                async_io::Timer::at(due).await;
-            }
+    fn rate(&self) -> u64 {
+        self.rate.load(Ordering::Relaxed)
+    }
+
+    fn set_rate(&self, bytes_per_sec: u64) {
+        self.rate.store(bytes_per_sec, Ordering::Relaxed);
+    }
+
+    /// Waits until a chunk of `bytes` may be written, and books its time.
+    async fn wait(&self, bytes: usize) {
+        let slot = {
+            let mut next = self.next.lock().unwrap_or_else(PoisonError::into_inner);
+            let slot = (*next).max(Instant::now());
+            let rate = self.rate();
+            *next = if rate == 0 { slot } else { slot + Duration::from_secs_f64(bytes as f64 / rate as f64) };
+            slot
+        };
+        if slot > Instant::now() {
+            async_io::Timer::at(slot).await;
         }
     }
 }
@@ -81,10 +109,11 @@ pub struct BulkSender {
     node_name: String,
     counter: AtomicU64,
     latest: Mutex<Option<Arc<Transfer>>>,
-    /// Current adaptive rate in bytes/s (0: unpaced).
-    rate: AtomicU64,
+    pacer: Pacer,
     /// Whether a re-request arrived since the last send started.
     rerequested: AtomicBool,
+    /// When the rate was last halved.
+    last_backoff: Mutex<Option<Instant>>,
 }
 
 impl std::fmt::Debug for BulkSender {
@@ -108,8 +137,9 @@ impl BulkSender {
             node_name: node.fully_qualified_name(),
             counter: AtomicU64::new(0),
             latest: Mutex::new(None),
-            rate: AtomicU64::new(rate),
+            pacer: Pacer::new(rate),
             rerequested: AtomicBool::new(false),
+            last_backoff: Mutex::new(None),
         })
     }
 
@@ -136,8 +166,7 @@ impl BulkSender {
         *self.latest.lock().unwrap_or_else(PoisonError::into_inner) = Some(t.clone());
         if !self.rerequested.swap(false, Ordering::Relaxed) {
             if let Some(max) = self.cfg.bytes_per_sec {
-                let up = (self.rate.load(Ordering::Relaxed) / 4 * 5).min(max);
-                self.rate.store(up, Ordering::Relaxed);
+                self.pacer.set_rate((self.pacer.rate() / 4 * 5).min(max));
             }
         }
         tracing::info!(topic = self.chunks.topic(), transfer = %info.transfer_id, bytes = info.total_bytes, chunks = info.count, "bulk send");
@@ -146,13 +175,10 @@ impl BulkSender {
     }
 
     async fn publish(&self, t: &Transfer, indices: impl IntoIterator<Item = u32>) -> Result<()> {
-        let rate = self.rate.load(Ordering::Relaxed);
-        let mut pacer = Pacer::new((rate > 0).then_some(rate));
         for i in indices {
             if let Some(chunk) = t.chunk(i) {
-                let len = chunk.data.len();
+                self.pacer.wait(chunk.data.len()).await;
                 self.chunks.publish_async(chunk).await?;
-                pacer.sent(len).await;
             }
         }
         Ok(())
@@ -171,12 +197,17 @@ impl BulkSender {
             return Ok(());
         }
         if !req.missing.is_empty() && self.cfg.bytes_per_sec.is_some() {
-            // Lost chunks: slow down for the re-send and what follows.
+            // Lost chunks: slow down for the re-send and what follows,
+            // including the rest of a transfer still going out.
             self.rerequested.store(true, Ordering::Relaxed);
-            let down = (self.rate.load(Ordering::Relaxed) / 2).max(self.cfg.min_bytes_per_sec);
-            self.rate.store(down, Ordering::Relaxed);
+            let now = Instant::now();
+            let mut last = self.last_backoff.lock().unwrap_or_else(PoisonError::into_inner);
+            if last.is_none_or(|t| now.saturating_duration_since(t) >= self.cfg.backoff_interval) {
+                *last = Some(now);
+                self.pacer.set_rate((self.pacer.rate() / 2).max(self.cfg.min_bytes_per_sec));
+            }
         }
-        tracing::info!(requester = %req.requester, transfer = %t.transfer_id, chunks = req.missing.len(), rate = self.rate.load(Ordering::Relaxed), "bulk re-send");
+        tracing::info!(requester = %req.requester, transfer = %t.transfer_id, chunks = req.missing.len(), rate = self.pacer.rate(), "bulk re-send");
         if req.missing.is_empty() {
             self.publish(&t, 0..t.count()).await
         } else {
@@ -283,31 +314,27 @@ impl BulkReceiver {
     pub async fn next_event(&self) -> Result<BulkEvent> {
         loop {
             let recv = std::pin::pin!(self.chunks.recv());
-            let outcome = match future::select(recv, async_io::Timer::after(self.cfg.poll_interval)).await {
+            let polled = match future::select(recv, async_io::Timer::after(self.cfg.poll_interval)).await {
                 Either::Left((chunk, _)) => {
                     let (chunk, _) = chunk?;
+                    let now = Instant::now();
                     let mut a = self.assembler.lock().unwrap_or_else(PoisonError::into_inner);
-                    match a.push(chunk, Instant::now()) {
-                        Ok(Accepted::Complete(p)) => Some(self.accept(p)),
-                        Ok(Accepted::Stored | Accepted::Duplicate) => None,
-                        Err(e) => Some(self.reject(e)),
+                    match a.push(chunk, now) {
+                        Ok(Accepted::Complete(p)) => return Ok(self.accept(p)),
+                        Err(e) => return Ok(self.reject(e)),
+                        // A chunk past a gap asks for the gap at once.
+                        Ok(Accepted::Stored | Accepted::Duplicate) => a.poll(now),
                     }
                 }
-                Either::Right(_) => {
-                    let polled = self.assembler.lock().unwrap_or_else(PoisonError::into_inner).poll(Instant::now());
-                    match polled {
-                        Ok(None) => None,
-                        Ok(Some(req)) => {
-                            tracing::info!(topic = self.chunks.topic(), transfer = %req.transfer_id, missing = req.missing.len(), "bulk re-request");
-                            self.requests.publish_async(req).await?;
-                            None
-                        }
-                        Err(e) => Some(self.reject(e)),
-                    }
-                }
+                Either::Right(_) => self.assembler.lock().unwrap_or_else(PoisonError::into_inner).poll(Instant::now()),
             };
-            if let Some(event) = outcome {
-                return Ok(event);
+            match polled {
+                Ok(None) => {}
+                Ok(Some(req)) => {
+                    tracing::info!(topic = self.chunks.topic(), transfer = %req.transfer_id, missing = req.missing.len(), "bulk re-request");
+                    self.requests.publish_async(req).await?;
+                }
+                Err(e) => return Ok(self.reject(e)),
             }
         }
     }
