@@ -4,13 +4,20 @@
 //! service round trip p50/p99 (reference: Cyclone DDS's `ddsperf` ping/pong
 //! measured in the same run, `transport::ddsperf`).
 //!
-//! `cargo run -p transport --release --example bench -- --bulk-mb 200 --calls 2000`
+//! The bulk transfer uses the settings the nodes use
+//! (`BulkSenderConfig::default()`, `BulkReceiverConfig::default()`) unless
+//! `--chunk-bytes` / `--rate-mb-s` override them; the receiver runs on a
+//! thread of its own, as it would in its own process. The run fails (exit
+//! status 1) if the payload does not arrive intact.
+//!
+//! `cargo run -p transport --release --example bench -- --bulk-mb 200 --calls 2000 --out bench.json`
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use crl_msgs::crl_msgs::srv::{Engage_Request, Engage_Response};
 use futures::executor::block_on;
 use futures::future::{self, Either};
+use serde::Serialize;
 use std::time::{Duration, Instant};
 use transport::bulk::{self, AssemblerConfig};
 use transport::node::with_timeout;
@@ -21,95 +28,198 @@ struct Args {
     /// Bulk payload size in MB (0: skip).
     #[arg(long, default_value_t = 200)]
     bulk_mb: usize,
-    /// Chunk size in bytes.
-    #[arg(long, default_value_t = bulk::MAX_CHUNK_BYTES)]
-    chunk_bytes: usize,
-    /// Sender pacing in MB/s (0: unpaced).
-    #[arg(long, default_value_t = 100)]
-    rate_mb_s: u64,
+    /// Chunk size in bytes (default: `BulkSenderConfig::default()`'s).
+    #[arg(long)]
+    chunk_bytes: Option<usize>,
+    /// Sender pacing in MB/s, 0: unpaced (default: `BulkSenderConfig::default()`'s).
+    #[arg(long)]
+    rate_mb_s: Option<u64>,
+    /// Longest a bulk transfer may take before the run fails, in seconds.
+    #[arg(long, default_value_t = 120)]
+    bulk_timeout_secs: u64,
     /// Service round trips to time (0: skip).
     #[arg(long, default_value_t = 2000)]
     calls: usize,
     /// DDS domain id.
     #[arg(long, default_value_t = 71)]
     domain: u16,
+    /// Also write the results as JSON to this file.
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
     /// ROS arguments for both nodes (e.g. `--ros-args -p service_mapping:=enhanced`).
     #[arg(last = true)]
     ros_args: Vec<String>,
 }
 
+/// What the bulk benchmark measured.
+#[derive(Debug, Serialize)]
+struct BulkResult {
+    payload_bytes: usize,
+    chunk_bytes: usize,
+    /// Pacing cap the sender started with, bytes/s (`None`: unpaced).
+    pacing_bytes_per_sec: Option<u64>,
+    /// From the first chunk sent to the payload verified at the receiver.
+    transfer_secs: f64,
+    transfer_mb_per_sec: f64,
+    /// The reference: a copy of the payload into fresh memory plus its SHA-256, in this run.
+    floor_secs: f64,
+    floor_mb_per_sec: f64,
+    /// floor_secs / transfer_secs (transfer MB/s over floor MB/s).
+    ratio: f64,
+    rerequests: u64,
+    duplicates: u64,
+    /// Received size and SHA-256 equal the sent payload's.
+    intact: bool,
+}
+
+/// What the service round-trip benchmark measured.
+#[derive(Debug, Serialize)]
+struct RttResult {
+    service_mapping: String,
+    calls: usize,
+    p50_us: f64,
+    p99_us: f64,
+    /// Cyclone `ddsperf` in the same run, if it could run.
+    ddsperf: Option<transport::ddsperf::Reference>,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    command: String,
+    cpus: usize,
+    bulk: Option<BulkResult>,
+    rtt: Option<RttResult>,
+}
+
 fn main() -> Result<()> {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).init();
+    // Logs on stderr as the nodes log, results on stdout.
+    transport::runtime::init_logging();
     let args = Args::parse();
     let ros = RosArgs::parse(args.ros_args.iter().cloned()).context("ROS arguments")?;
+    let mut report = Report {
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        cpus: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        bulk: None,
+        rtt: None,
+    };
+    let mut intact = true;
     if args.bulk_mb > 0 {
-        bulk_bench(&args, &ros)?;
+        let r = bulk_bench(&args, &ros)?;
+        println!(
+            "bulk: {} MB in {:.3} s = {:.0} MB/s (chunk {} B, pacing {}, re-requests {}, {})",
+            r.payload_bytes / 1_000_000,
+            r.transfer_secs,
+            r.transfer_mb_per_sec,
+            r.chunk_bytes,
+            r.pacing_bytes_per_sec.map_or("none".to_string(), |b| format!("{} MB/s", b / 1_000_000)),
+            r.rerequests,
+            if r.intact { "SHA-256 verified" } else { "NOT INTACT" },
+        );
+        println!(
+            "reference: memcpy + SHA-256 of the same bytes {:.0} MB/s ({:.3} s)\nratio bulk / reference: {:.2}",
+            r.floor_mb_per_sec, r.floor_secs, r.ratio
+        );
+        intact = r.intact;
+        report.bulk = Some(r);
     }
     if args.calls > 0 {
-        rtt_bench(&args, &ros)?;
+        report.rtt = Some(rtt_bench(&args, &ros)?);
+    }
+    if let Some(path) = &args.out {
+        let json = serde_json::to_string_pretty(&report)?;
+        std::fs::write(path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
+    }
+    if !intact {
+        bail!("the bulk payload did not arrive intact");
     }
     Ok(())
 }
 
-fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<()> {
+/// What the receiving thread saw: when the payload was verified, its size and hash.
+type Received = (Instant, usize, [u8; 32], transport::bulk_dds::BulkReceiverStats);
+
+fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
     let mut tx_node = Node::new("bench_tx", ros, Some(args.domain))?;
     let mut rx_node = Node::new("bench_rx", ros, Some(args.domain))?;
-    let cfg = BulkSenderConfig {
-        chunk_bytes: args.chunk_bytes,
-        bytes_per_sec: (args.rate_mb_s > 0).then_some(args.rate_mb_s * 1_000_000),
-        ..Default::default()
-    };
+    let mut cfg = BulkSenderConfig::default();
+    if let Some(c) = args.chunk_bytes {
+        cfg.chunk_bytes = c;
+    }
+    if let Some(r) = args.rate_mb_s {
+        cfg.bytes_per_sec = (r > 0).then_some(r * 1_000_000);
+    }
+    let (chunk_bytes, pacing) = (cfg.chunk_bytes, cfg.bytes_per_sec);
     let sender = BulkSender::new(&mut tx_node, names::LEARNER_DISTILL_DATA, cfg)?;
-    let rx_cfg = BulkReceiverConfig {
-        assembler: AssemblerConfig { max_payload_bytes: 4 << 30, ..Default::default() },
-        ..Default::default()
-    };
-    let rx = BulkReceiver::new(&mut rx_node, names::LEARNER_DISTILL_DATA, rx_cfg)?;
     let n = args.bulk_mb * 1_000_000;
+    let default_rx = BulkReceiverConfig::default();
+    let max_payload_bytes = default_rx.assembler.max_payload_bytes.max(n as u64);
+    let rx_cfg =
+        BulkReceiverConfig { assembler: AssemblerConfig { max_payload_bytes, ..default_rx.assembler }, ..default_rx };
+    let rx = BulkReceiver::new(&mut rx_node, names::LEARNER_DISTILL_DATA, rx_cfg)?;
     let data: Vec<u8> = (0..n).map(|i| (i as u32).wrapping_mul(2_654_435_761).to_le_bytes()[1]).collect();
 
     let t = Instant::now();
     let copy = data.clone();
     let hash = bulk::sha256(&copy);
-    let floor_s = t.elapsed().as_secs_f64();
+    let floor_secs = t.elapsed().as_secs_f64();
     drop(copy);
 
-    block_on(async {
+    // The receiver on its own thread, as in its own process.
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<()>();
+    let (done_tx, done_rx) = futures::channel::oneshot::channel::<Result<Received>>();
+    let timeout = Duration::from_secs(args.bulk_timeout_secs);
+    let receiver = std::thread::spawn(move || {
+        let result = block_on(async {
+            with_timeout(Duration::from_secs(20), rx.request_publisher().wait_for_subscription(&rx_node))
+                .await
+                .context("no request reader")?;
+            let _ = ready_tx.send(());
+            match with_timeout(timeout, rx.next_event()).await {
+                None => bail!("no payload within {} s", timeout.as_secs()),
+                Some(event) => match event? {
+                    BulkEvent::Complete(p) => Ok((Instant::now(), p.data.len(), p.sha256, rx.stats())),
+                    BulkEvent::Rejected(e) => bail!("transfer rejected: {e}"),
+                },
+            }
+        });
+        let _ = done_tx.send(result);
+    });
+    let outcome = block_on(async {
         with_timeout(Duration::from_secs(20), sender.chunk_publisher().wait_for_subscription(&tx_node))
             .await
             .context("no bulk reader")?;
-        with_timeout(Duration::from_secs(20), rx.request_publisher().wait_for_subscription(&rx_node))
-            .await
-            .context("no request reader")?;
-        let t = Instant::now();
-        let work = std::pin::pin!(future::join(sender.send("bench", "", data), rx.next_event()));
+        ready_rx.recv_timeout(Duration::from_secs(20)).context("receiver not ready")?;
+        let t0 = Instant::now();
+        let done = async { done_rx.await.context("receiver thread stopped")? };
+        let work = std::pin::pin!(future::join(sender.send("bench", "", data), done));
         let serve = std::pin::pin!(sender.serve_requests());
-        let (sent, event) = match future::select(work, serve).await {
+        let (sent, received) = match future::select(work, serve).await {
             Either::Left((v, _)) => v,
             Either::Right((r, _)) => bail!("serving re-requests stopped: {r:?}"),
         };
-        let secs = t.elapsed().as_secs_f64();
         sent?;
-        match event? {
-            BulkEvent::Complete(p) if p.sha256 == hash => {}
-            other => bail!("transfer failed: {other:?}"),
-        }
-        let stats = rx.stats();
-        println!(
-            "bulk: {} MB in {secs:.2} s = {:.0} MB/s (chunk {} B, pacing {} MB/s, re-requests {}); memcpy+SHA-256 floor {:.0} MB/s; ratio {:.2}",
-            args.bulk_mb,
-            args.bulk_mb as f64 / secs,
-            args.chunk_bytes,
-            args.rate_mb_s,
-            stats.assembler.rerequests,
-            args.bulk_mb as f64 / floor_s,
-            floor_s / secs,
-        );
-        Ok(())
+        let (at, len, sha, stats) = received?;
+        Ok::<_, anyhow::Error>((at.duration_since(t0).as_secs_f64(), len, sha, stats))
+    });
+    receiver.join().map_err(|_| anyhow::anyhow!("receiver thread panicked"))?;
+    let (transfer_secs, len, sha, stats) = outcome?;
+    let mb = n as f64 / 1e6;
+    Ok(BulkResult {
+        payload_bytes: n,
+        chunk_bytes,
+        pacing_bytes_per_sec: pacing,
+        transfer_secs,
+        transfer_mb_per_sec: mb / transfer_secs,
+        floor_secs,
+        floor_mb_per_sec: mb / floor_secs,
+        ratio: floor_secs / transfer_secs,
+        rerequests: stats.assembler.rerequests,
+        duplicates: stats.assembler.duplicates,
+        intact: len == n && sha == hash,
     })
 }
 
-fn rtt_bench(args: &Args, ros: &RosArgs) -> Result<()> {
+fn rtt_bench(args: &Args, ros: &RosArgs) -> Result<RttResult> {
     let mut server_node = Node::new("bench_server", ros, Some(args.domain))?;
     let mut client_node = Node::new("bench_client", ros, Some(args.domain))?;
     let server = server_node.server::<Engage_Request, Engage_Response>(names::POLICY_ENGAGE)?;
@@ -158,16 +268,28 @@ fn rtt_bench(args: &Args, ros: &RosArgs) -> Result<()> {
         pct(0.5),
         pct(0.99),
     );
-    match transport::ddsperf::reference(args.domain, 4) {
-        Ok(r) => println!(
-            "ddsperf reference (this run, {} round trips): p50 {:.1} us, p99 {:.1} us; ratio p50 {:.1}x, p99 {:.1}x",
-            r.roundtrips,
-            r.p50_us,
-            r.p99_us,
-            pct(0.5) / r.p50_us,
-            pct(0.99) / r.p99_us
-        ),
-        Err(why) => println!("ddsperf reference unavailable ({why}): no ratio"),
-    }
-    Ok(())
+    let ddsperf = match transport::ddsperf::reference(args.domain, 4) {
+        Ok(r) => {
+            println!(
+                "ddsperf reference (this run, {} round trips): p50 {:.1} us, p99 {:.1} us; ratio p50 {:.1}x, p99 {:.1}x",
+                r.roundtrips,
+                r.p50_us,
+                r.p99_us,
+                pct(0.5) / r.p50_us,
+                pct(0.99) / r.p99_us
+            );
+            Some(r)
+        }
+        Err(why) => {
+            println!("ddsperf reference unavailable ({why}): no ratio");
+            None
+        }
+    };
+    Ok(RttResult {
+        service_mapping: format!("{:?}", client_node.service_mapping()),
+        calls: rtts.len(),
+        p50_us: pct(0.5),
+        p99_us: pct(0.99),
+        ddsperf,
+    })
 }
