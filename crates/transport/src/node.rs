@@ -45,6 +45,50 @@ pub fn service_mapping(params: &Params) -> Result<ServiceMapping> {
     }
 }
 
+/// Which peers a node's participant reaches: ROS 2's
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE` (`SUBNET`, `LOCALHOST`; `SYSTEM_DEFAULT`
+/// or unset: `SUBNET`) and the older `ROS_LOCALHOST_ONLY=1` (= `LOCALHOST`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// Every interface (the default).
+    Subnet,
+    /// Loopback only: only peers on this host. Besides keeping a graph off
+    /// the network, it makes same-host bulk transfers several times faster:
+    /// RustDDS sizes its datagrams to the smallest MTU among the addresses a
+    /// reader advertises, so with a NIC advertised a 1 MB chunk goes out as
+    /// ~800 NIC-sized datagrams even over loopback, and with loopback alone
+    /// as ~16 of 64 KB.
+    Localhost,
+}
+
+/// Reads [`DiscoveryRange`] from the values of `ROS_AUTOMATIC_DISCOVERY_RANGE`
+/// and `ROS_LOCALHOST_ONLY` (either asking for localhost is enough, as in rcl).
+pub fn discovery_range(automatic_range: Option<&str>, localhost_only: Option<&str>) -> Result<DiscoveryRange> {
+    let localhost_only = match localhost_only.map(str::trim) {
+        None | Some("" | "0") => false,
+        Some("1") => true,
+        Some(other) => {
+            return Err(Error::Param { name: "ROS_LOCALHOST_ONLY".into(), reason: format!("`{other}` is not 0 or 1") })
+        }
+    };
+    let range = match automatic_range.map(str::trim) {
+        None | Some("" | "SUBNET" | "SYSTEM_DEFAULT") => DiscoveryRange::Subnet,
+        Some("LOCALHOST") => DiscoveryRange::Localhost,
+        Some(other) => {
+            return Err(Error::Param {
+                name: "ROS_AUTOMATIC_DISCOVERY_RANGE".into(),
+                reason: format!("`{other}` is not one of SUBNET, LOCALHOST, SYSTEM_DEFAULT (OFF is not supported)"),
+            })
+        }
+    };
+    Ok(if localhost_only { DiscoveryRange::Localhost } else { range })
+}
+
+fn env_discovery_range() -> Result<DiscoveryRange> {
+    let var = |name: &str| std::env::var(name).ok();
+    discovery_range(var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref(), var("ROS_LOCALHOST_ONLY").as_deref())
+}
+
 /// Serde-transparent wrapper so generated `crl_msgs` types satisfy
 /// ros2-client's `Message` bound (the orphan rule forbids implementing it on
 /// them here).
@@ -120,7 +164,8 @@ impl std::fmt::Debug for Node {
 impl Node {
     /// Starts node `default_name` in [`names::NAMESPACE`] (both overridable by
     /// `-r __node:=` / `-r __ns:=`), on `domain_id` if given, else on
-    /// `$ROS_DOMAIN_ID`, else 0.
+    /// `$ROS_DOMAIN_ID`, else 0, reaching the peers [`DiscoveryRange`] says
+    /// (from the environment).
     pub fn new(default_name: &str, args: &RosArgs, domain_id: Option<u16>) -> Result<Self> {
         let name = args.node_name.as_deref().unwrap_or(default_name);
         let namespace = args.namespace.as_deref().unwrap_or(names::NAMESPACE);
@@ -131,8 +176,19 @@ impl Node {
             Some(d) => d,
             None => env_domain_id()?,
         };
-        let context =
-            Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(create_err("DDS context"))?;
+        let range = env_discovery_range()?;
+        let context = match range {
+            DiscoveryRange::Subnet => {
+                Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(create_err("DDS context"))?
+            }
+            DiscoveryRange::Localhost => {
+                let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id)
+                    .with_only_networks([std::net::Ipv4Addr::LOCALHOST])
+                    .build()
+                    .map_err(|e| Error::Create { what: "DDS participant".into(), reason: e.to_string() })?;
+                Context::from_domain_participant(participant).map_err(create_err("DDS context"))?
+            }
+        };
         let node_name = NodeName::new(resolver.namespace(), resolver.node_name())
             .map_err(|e| Error::Name { name: resolver.fully_qualified_node_name(), reason: format!("{e:?}") })?;
         let mut inner = context
@@ -148,7 +204,7 @@ impl Node {
                 }
             })
             .map_err(|e| Error::Create { what: "spinner thread".into(), reason: e.to_string() })?;
-        tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, "node started");
+        tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, "node started");
         Ok(Self { inner, resolver, params, mapping })
     }
 
@@ -501,6 +557,20 @@ mod tests {
         assert_eq!((s.package_name(), s.type_name()), ("crl_msgs", "SwitchTask"));
         assert!(service_type::<srv::SwitchTask_Request, srv::Act_Response>().is_err());
         assert!(message_type::<srv::Act_Request>().is_err());
+    }
+
+    #[test]
+    fn discovery_range_from_the_ros2_variables() {
+        use DiscoveryRange::{Localhost, Subnet};
+        assert_eq!(discovery_range(None, None).unwrap(), Subnet);
+        assert_eq!(discovery_range(Some("SYSTEM_DEFAULT"), Some("0")).unwrap(), Subnet);
+        assert_eq!(discovery_range(Some("SUBNET"), Some("")).unwrap(), Subnet);
+        assert_eq!(discovery_range(Some("LOCALHOST"), None).unwrap(), Localhost);
+        assert_eq!(discovery_range(None, Some("1")).unwrap(), Localhost);
+        assert_eq!(discovery_range(Some("SUBNET"), Some("1")).unwrap(), Localhost, "either asks for localhost");
+        let e = discovery_range(Some("OFF"), None).unwrap_err().to_string();
+        assert!(e.contains("ROS_AUTOMATIC_DISCOVERY_RANGE") && e.contains("OFF"), "{e}");
+        assert!(discovery_range(None, Some("yes")).is_err());
     }
 
     #[test]

@@ -42,12 +42,14 @@ impl Shutdown {
     }
 }
 
-/// `tracing` to stderr, filtered by `RUST_LOG` (default info).
+/// `tracing` to stderr, filtered by `RUST_LOG` (default info; RustDDS's
+/// sender warns about every datagram over 1500 bytes, which loopback peers
+/// get by the thousand in a bulk transfer, so only its errors).
 pub fn init_logging() {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn".into()),
+                .unwrap_or_else(|_| "info,rustdds=warn,rustdds::network::udp_sender=error,ros2_client=warn".into()),
         )
         .with_writer(std::io::stderr)
         .try_init();
