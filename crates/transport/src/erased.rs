@@ -159,7 +159,7 @@ impl<T: RosMessage> CdrPublisher for Typed<T> {
             type_name: T::TYPE_NAME.to_string(),
             source,
         })?;
-        Ok(self.publisher.publish(value)?)
+        self.publisher.publish(value)
     }
 
     fn subscription_count(&self, node: &Node) -> usize {
