@@ -54,6 +54,8 @@ struct Args {
 /// What the bulk benchmark measured.
 #[derive(Debug, Serialize)]
 struct BulkResult {
+    /// `Subnet` or `Localhost` (`ROS_AUTOMATIC_DISCOVERY_RANGE`): decides the datagram size.
+    discovery_range: String,
     payload_bytes: usize,
     chunk_bytes: usize,
     /// Pacing cap the sender started with, bytes/s (`None`: unpaced).
@@ -106,12 +108,13 @@ fn main() -> Result<()> {
     if args.bulk_mb > 0 {
         let r = bulk_bench(&args, &ros)?;
         println!(
-            "bulk: {} MB in {:.3} s = {:.0} MB/s (chunk {} B, pacing {}, re-requests {}, {})",
+            "bulk: {} MB in {:.3} s = {:.0} MB/s (chunk {} B, pacing {}, discovery range {}, re-requests {}, {})",
             r.payload_bytes / 1_000_000,
             r.transfer_secs,
             r.transfer_mb_per_sec,
             r.chunk_bytes,
             r.pacing_bytes_per_sec.map_or("none".to_string(), |b| format!("{} MB/s", b / 1_000_000)),
+            r.discovery_range,
             r.rerequests,
             if r.intact { "SHA-256 verified" } else { "NOT INTACT" },
         );
@@ -205,6 +208,7 @@ fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
     let (transfer_secs, len, sha, stats) = outcome?;
     let mb = n as f64 / 1e6;
     Ok(BulkResult {
+        discovery_range: format!("{:?}", tx_node.discovery_range()),
         payload_bytes: n,
         chunk_bytes,
         pacing_bytes_per_sec: pacing,

@@ -28,8 +28,12 @@ pub struct BulkSenderConfig {
     /// Pacing: the most bytes per second put on the wire; `None`: as fast as
     /// the writer takes them. A burst that outruns the receiving participant
     /// loses UDP datagrams, which RustDDS repairs slowly for 1 MB samples, so
-    /// the rate also adapts: halved (down to `min_bytes_per_sec`) for every
+    /// the rate also adapts: halved (down to `min_bytes_per_sec`) for a
     /// re-request, raised by a quarter (up to this) after a send that drew none.
+    /// The default, 300 MB/s, is what a same-host receiver on the loaded 2-core
+    /// development machine took without loss in loopback-sized datagrams
+    /// ([`crate::node::DiscoveryRange::Localhost`]; 400 MB/s lost some in most runs); with
+    /// NIC-sized datagrams RustDDS itself stays near 100 MB/s there.
     pub bytes_per_sec: Option<u64>,
     /// Floor of the adaptive rate.
     pub min_bytes_per_sec: u64,
@@ -43,7 +47,7 @@ impl Default for BulkSenderConfig {
     fn default() -> Self {
         Self {
             chunk_bytes: MAX_CHUNK_BYTES,
-            bytes_per_sec: Some(100_000_000),
+            bytes_per_sec: Some(300_000_000),
             min_bytes_per_sec: 5_000_000,
             backoff_interval: Duration::from_millis(250),
         }

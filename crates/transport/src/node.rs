@@ -149,6 +149,7 @@ pub struct Node {
     resolver: Resolver,
     params: Params,
     mapping: ServiceMapping,
+    range: DiscoveryRange,
 }
 
 impl std::fmt::Debug for Node {
@@ -205,7 +206,7 @@ impl Node {
             })
             .map_err(|e| Error::Create { what: "spinner thread".into(), reason: e.to_string() })?;
         tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, "node started");
-        Ok(Self { inner, resolver, params, mapping })
+        Ok(Self { inner, resolver, params, mapping, range })
     }
 
     /// Names resolved for this node.
@@ -226,6 +227,11 @@ impl Node {
     /// The service mapping [`SERVICE_MAPPING_PARAM`] chose.
     pub fn service_mapping(&self) -> ServiceMapping {
         self.mapping
+    }
+
+    /// The peers this node's participant reaches (from the environment).
+    pub fn discovery_range(&self) -> DiscoveryRange {
+        self.range
     }
 
     /// The DDS domain.
