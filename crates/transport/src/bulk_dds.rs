@@ -104,6 +104,21 @@ impl Pacer {
     }
 }
 
+/// Returns to the executor once, so the other futures of the task get polled.
+async fn yield_now() {
+    let mut yielded = false;
+    future::poll_fn(|cx| {
+        if yielded {
+            std::task::Poll::Ready(())
+        } else {
+            yielded = true;
+            cx.waker().wake_by_ref();
+            std::task::Poll::Pending
+        }
+    })
+    .await
+}
+
 /// Publishes payloads in chunks on one bulk topic and serves re-requests.
 pub struct BulkSender {
     chunks: Publisher<BulkChunk>,
@@ -183,6 +198,9 @@ impl BulkSender {
             if let Some(chunk) = t.chunk(i) {
                 self.pacer.wait(chunk.data.len()).await;
                 self.chunks.publish_async(chunk).await?;
+                // A write with room and a pacer behind schedule complete at
+                // once: let `serve_requests` run beside us in the same task.
+                yield_now().await;
             }
         }
         Ok(())
