@@ -2,7 +2,8 @@
 //! domain id so parallel tests do not see each other):
 //! - bulk: a 200 MB payload arrives intact, corrupted and truncated transfers
 //!   are rejected while the previous payload stays current, a late joiner gets
-//!   the latest transfer by asking for it;
+//!   the latest transfer by asking for it, a receiver that missed the start of
+//!   a transfer asks for what it missed and completes;
 //! - services: a round trip under both service mappings;
 //! - topics: remapped names meet, QoS profiles match.
 
@@ -170,6 +171,42 @@ fn bulk_200mb_arrives_intact_and_bad_transfers_keep_the_previous_payload() {
             panic!("late joiner got nothing")
         };
         assert_eq!(got.data, small);
+    });
+}
+
+/// Chunks a receiver never saw (it matched mid-transfer, as after a burst of
+/// loss): the first chunk it gets shows the gap, it asks for the missing ones
+/// while the rest is still going out, and the payload completes intact.
+#[test]
+fn a_receiver_that_missed_the_start_asks_for_the_gap_and_completes() {
+    init_logs();
+    let args = RosArgs::default();
+    let topic = names::LEARNER_DISTILL_DATA;
+    let mut tx_node = Node::new("gap_tx", &args, Some(65)).unwrap();
+    // 40 chunks at 20 MB/s: 2 s on the wire, so the receiver below joins mid-way.
+    let cfg = BulkSenderConfig { bytes_per_sec: Some(20_000_000), ..Default::default() };
+    let sender = BulkSender::new(&mut tx_node, topic, cfg).unwrap();
+    let data = payload(40_000_000, 29);
+    let want = bulk::sha256(&data);
+    let (stop_tx, stop_rx) = futures::channel::oneshot::channel::<()>();
+    std::thread::scope(|s| {
+        let sending = s.spawn(|| {
+            block_on(with_server(&sender, async {
+                let info = sender.send("distill/buffer", "", data).await.unwrap();
+                let _ = stop_rx.await;
+                info
+            }))
+        });
+        std::thread::sleep(Duration::from_millis(300));
+        let mut rx_node = Node::new("gap_rx", &args, Some(65)).unwrap();
+        let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
+        let BulkEvent::Complete(got) = block_on(next_event(&rx)) else { panic!("transfer rejected") };
+        let _ = stop_tx.send(());
+        let info = sending.join().unwrap();
+        assert_eq!((got.sha256, info.sha256, bulk::sha256(&got.data)), (want, want, want));
+        let stats = rx.stats().assembler;
+        assert!(stats.rerequests >= 1, "the chunks sent before it matched were asked for: {stats:?}");
+        eprintln!("joined mid-transfer: {stats:?}");
     });
 }
 
