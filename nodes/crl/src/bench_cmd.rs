@@ -122,9 +122,11 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
     if let Some(d) = a.domain {
         std::env::set_var("ROS_DOMAIN_ID", d.to_string());
     }
+    // Ctrl-C stops whichever graph runs (one handler for the whole command).
+    let shutdown = Shutdown::on_signals()?;
     let mut reports = Vec::new();
     for path in &paths {
-        reports.push(graph_one(&a, path)?);
+        reports.push(graph_one(&a, path, &shutdown)?);
     }
     if let Some(o) = &a.out {
         // One config: its report as it was; several: a list.
@@ -145,7 +147,7 @@ fn graph(a: GraphBenchArgs) -> Result<()> {
 }
 
 /// One config's variants, interleaved over the repeats; its report as JSON.
-fn graph_one(a: &GraphBenchArgs, path: &Path) -> Result<serde_json::Value> {
+fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<serde_json::Value> {
     let lc = launch_config::load(path)?;
     let mut cfg = lc.sequence.clone();
     let task = a.task.clone().unwrap_or_else(|| cfg.tasks[0].clone());
@@ -163,7 +165,6 @@ fn graph_one(a: &GraphBenchArgs, path: &Path) -> Result<serde_json::Value> {
     cfg.name = format!("bench-{}", cfg.name);
     cfg.validate(&continual::MetaWorldTasks).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let tmp = tempfile::tempdir()?;
-    let shutdown = Shutdown::on_signals()?;
     let variants: &[&str] =
         if a.no_recorder { &["inprocess", "graph"] } else { &["inprocess", "graph", "graph+recorder"] };
     let mut sps: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
@@ -187,7 +188,7 @@ fn graph_one(a: &GraphBenchArgs, path: &Path) -> Result<serde_json::Value> {
                     let nodes = graph_cmd::plan_config(&cfg, &out, record, None)?;
                     let sd = Shutdown::new();
                     // Ctrl-C stops the graph too.
-                    let stop = &shutdown;
+                    let stop = shutdown;
                     std::thread::scope(|s| -> Result<()> {
                         let watcher = s.spawn(|| {
                             while !sd.is_set() {
