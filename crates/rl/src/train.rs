@@ -158,6 +158,16 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
     let mut next_eval = agent.env_steps().checked_div(every).map_or(u64::MAX, |q| (q + 1) * every);
     let mut next_log = (agent.env_steps() / opts.log_every_steps.max(1) + 1) * opts.log_every_steps.max(1);
     let mut last_losses = Metrics::new();
+    // The deterministic evaluation (at evaluation points and at the end).
+    let eval = |env: &mut dyn Env, agent: &mut dyn Agent| {
+        evaluate(
+            env,
+            &mut |o, a| agent.act_deterministic(o, a),
+            opts.eval_episodes,
+            opts.eval_seed,
+            opts.eval_max_steps,
+        )
+    };
     let mut lp = TrainLoop::default();
     loop {
         let mut eval_due = false;
@@ -202,13 +212,7 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
             break;
         }
         let step = agent.env_steps();
-        let r = evaluate(
-            env,
-            &mut |o, a| agent.act_deterministic(o, a),
-            opts.eval_episodes,
-            opts.eval_seed,
-            opts.eval_max_steps,
-        )?;
+        let r = eval(env, agent)?;
         log.write(step, &eval_metrics(&r))?;
         tracing::info!(step, success_rate = r.success_rate, mean_return = r.mean_return, "eval");
         // Checkpoint at every evaluation (an episode boundary, so a resumed
@@ -221,13 +225,7 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
             break;
         }
     }
-    let final_eval = evaluate(
-        env,
-        &mut |o, a| agent.act_deterministic(o, a),
-        opts.eval_episodes,
-        opts.eval_seed,
-        opts.eval_max_steps,
-    )?;
+    let final_eval = eval(env, agent)?;
     log.write(agent.env_steps(), &eval_metrics(&final_eval))?;
     checkpoint::save(&ckpt_dir, agent, serde_json::to_value(&ts)?)?;
     let pp = opts.out_dir.join("policy.safetensors");
