@@ -350,6 +350,6 @@ mod tests {
                 r.resolve(&bulk_request_topic(name)).unwrap();
             }
         }
-        assert_eq!(seen.len(), 18);
+        assert_eq!(seen.len(), 21);
     }
 }
