@@ -14,7 +14,10 @@
 //!   for another task than the switched one is rejected. An accepted goal
 //!   engages the driver (`sim/engage`), trains for the budget in lockstep
 //!   (`sim/action` for the observation's (episode, step), then the next
-//!   `sim/observation`), resets episodes through `sim/reset`, sends feedback
+//!   `sim/observation`; with `num_envs` > 1 in the config, the driver's
+//!   batched contract instead: `sim/reset_batch`, then one `sim/action_batch`
+//!   / `sim/observation_batch` exchange per step of all its envs), resets
+//!   episodes through `sim/reset`, sends feedback
 //!   every 1000 steps (also published on `learner/progress`, crl_msgs/Progress,
 //!   with the time split between waiting for the driver and learning),
 //!   evaluates the online actor, releases the driver, and publishes the
