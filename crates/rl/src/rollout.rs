@@ -220,6 +220,7 @@ impl TrainLoop {
         let bad = |what: String| RlError::Env(what.into());
         let mut stop = false;
         let mut flat = Vec::with_capacity(k * od);
+        let all_slots: Vec<usize> = (0..k).collect();
         while !stop && agent.env_steps() < until {
             let n = usize::try_from(until - agent.env_steps()).map_or(k, |left| left.min(k));
             let need: Vec<usize> = (0..n).filter(|&j| self.obs[j].is_none()).collect();
@@ -246,8 +247,7 @@ impl TrainLoop {
                 flat.extend_from_slice(o);
             }
             let actions = agent.act_batch(&flat, n)?;
-            let slots: Vec<usize> = (0..n).collect();
-            let steps = envs.step(&slots, &actions).map_err(RlError::Env)?;
+            let steps = envs.step(&all_slots[..n], &actions).map_err(RlError::Env)?;
             if steps.len() != n || actions.len() != n * ad {
                 return Err(bad(format!("step of {n} slots returned {} steps", steps.len())).into());
             }

@@ -227,7 +227,8 @@ struct DriverBatchEnv<'a, 'b> {
     k: usize,
     /// The driver's batch counter the next ActionBatch carries.
     batch: u32,
-    stats: LearnerStats,
+    /// Env steps taken (one per slot stepped).
+    steps: u64,
     wait: &'a Cell<Duration>,
 }
 
@@ -253,7 +254,7 @@ impl rl::VecEnv for DriverBatchEnv<'_, '_> {
         let o = self.io.step_batch(self.batch, slots, actions)?;
         self.wait.set(self.wait.get() + t.elapsed());
         self.batch = o.batch;
-        self.stats.steps += slots.len() as u64;
+        self.steps += slots.len() as u64;
         batch_rows(&o, slots)
     }
 }
@@ -513,13 +514,8 @@ fn train_task(
         {
             // The training loop's slots: the single-env contract (num_envs 1),
             // or the driver's batched one.
-            let mut batched = (cfg.num_envs > 1).then(|| DriverBatchEnv {
-                io,
-                k: cfg.num_envs,
-                batch: 0,
-                stats: LearnerStats::default(),
-                wait: &env_wait,
-            });
+            let mut batched =
+                (cfg.num_envs > 1).then(|| DriverBatchEnv { io, k: cfg.num_envs, batch: 0, steps: 0, wait: &env_wait });
             let mut one;
             let slots: &mut dyn rl::VecEnv = match batched.as_mut() {
                 Some(b) => b,
@@ -577,7 +573,7 @@ fn train_task(
                 Ok(Flow::Continue)
             })?;
             if let Some(b) = &batched {
-                env.stats.steps += b.stats.steps;
+                env.stats.steps += b.steps;
                 env.stats.resent += io.resent.take();
             }
         }
