@@ -137,7 +137,8 @@ pub struct AssemblerConfig {
     pub max_chunk_bytes: usize,
     /// Quiet time (no new chunk) after which missing chunks are requested again.
     pub missing_timeout: Duration,
-    /// Re-requests before the transfer is given up as incomplete.
+    /// Quiet-period re-requests in a row (no chunk arriving in between)
+    /// before the transfer is given up as incomplete.
     pub max_rerequests: u32,
     /// Most chunk indices listed in one request (the rest follow in the next one).
     pub max_missing_per_request: usize,
@@ -381,6 +382,9 @@ impl Assembler {
         }
         p.store(chunk.index, chunk.data);
         p.last_progress = now;
+        // A transfer that moves is not stuck: the give-up count is of quiet
+        // periods in a row (a slow link has many quiet periods in all).
+        p.rerequests = 0;
         if p.received < p.count {
             return Ok(Accepted::Stored);
         }
@@ -451,8 +455,8 @@ impl Assembler {
     ///   instead of after the quiet period also tells the sender to slow down
     ///   while the rest is still on its way;
     /// - or `missing_timeout` passed without a new chunk: every missing chunk;
-    ///   after `max_rerequests` of these the transfer is given up as
-    ///   [`BulkError::Incomplete`].
+    ///   after `max_rerequests` of these in a row with no chunk arriving in
+    ///   between, the transfer is given up as [`BulkError::Incomplete`].
     pub fn poll(&mut self, now: Instant) -> Result<Option<BulkRequest>, BulkError> {
         let Some(p) = self.current.as_mut() else {
             return Ok(None);
@@ -686,11 +690,13 @@ mod tests {
         // The re-sent chunk 2 arrives; 7 is still missing.
         assert_eq!(a.push(t.chunk(2).unwrap(), t0 + Duration::from_millis(150)), Ok(Accepted::Stored));
         assert_eq!(a.poll(t0 + Duration::from_millis(200)), Ok(None), "progress restarts the quiet period");
+        // The arrival reset the give-up count: two more quiet re-requests in a row, then it gives up.
         assert_eq!(a.poll(t0 + Duration::from_millis(250)).unwrap().unwrap().missing, vec![7]);
-        let e = a.poll(t0 + Duration::from_millis(400)).unwrap_err();
+        assert_eq!(a.poll(t0 + Duration::from_millis(350)).unwrap().unwrap().missing, vec![7]);
+        let e = a.poll(t0 + Duration::from_millis(450)).unwrap_err();
         assert_eq!(e, BulkError::Incomplete { transfer_id: "t1".into(), missing: 1, count: 10, rerequests: 2 });
         assert!(a.in_progress().is_none());
-        assert_eq!(a.stats().rerequests, 3, "one gap request and two after quiet periods");
+        assert_eq!(a.stats().rerequests, 4, "one gap request and three after quiet periods");
 
         // Recovery: with the re-sent chunk the transfer completes.
         let mut a = Assembler::new("/crl/rx", AssemblerConfig::default());

@@ -61,7 +61,7 @@ fn rx_config() -> BulkReceiverConfig {
     BulkReceiverConfig {
         assembler: AssemblerConfig {
             max_payload_bytes: 256 << 20,
-            missing_timeout: Duration::from_millis(300),
+            missing_timeout: Duration::from_millis(500),
             max_rerequests: 8,
             ..Default::default()
         },
