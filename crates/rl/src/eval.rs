@@ -13,7 +13,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::agent::check_finite;
-use crate::env::Env;
+use crate::env::{Env, Envs, VecEnv};
 use crate::{Result, RlError};
 
 /// Outcome of an evaluation.
@@ -56,7 +56,7 @@ pub fn evaluate(
     seed: u64,
     max_steps: usize,
 ) -> Result<EvalResult> {
-    evaluate_with(env, policy, episodes, seed, max_steps, true)
+    evaluate_with(&mut Envs::one(env), policy, episodes, seed, max_steps, true)
 }
 
 /// [`evaluate`] playing every episode.
@@ -67,46 +67,91 @@ pub fn evaluate_all(
     seed: u64,
     max_steps: usize,
 ) -> Result<EvalResult> {
-    evaluate_with(env, policy, episodes, seed, max_steps, false)
+    evaluate_with(&mut Envs::one(env), policy, episodes, seed, max_steps, false)
 }
 
-fn play(
-    env: &mut dyn Env,
+/// [`evaluate`] on several environments of the task: episodes are played
+/// `num_envs` at a time (a batched driver then pays one exchange per step of
+/// all of them). The result is the one [`evaluate`] gives on one environment
+/// whenever an episode depends only on its reset seed and the policy (a
+/// simulator and deterministic actions): episode `i` is reset with seed
+/// `seed + i` on whichever slot plays it, and the sums run in episode order.
+pub fn evaluate_vec(
+    env: &mut dyn VecEnv,
     policy: &mut dyn FnMut(&[f32], &mut [f32]),
+    episodes: usize,
+    seed: u64,
+    max_steps: usize,
+) -> Result<EvalResult> {
+    evaluate_with(env, policy, episodes, seed, max_steps, true)
+}
+
+/// Plays episodes `eps` (up to `num_envs` at a time; episode `i` reset with
+/// seed `seed + i`), returned in episode order.
+fn play_many(
+    env: &mut dyn VecEnv,
+    policy: &mut dyn FnMut(&[f32], &mut [f32]),
+    eps: std::ops::Range<usize>,
     seed: u64,
     max_steps: usize,
     record: bool,
-) -> Result<Played> {
-    let mut action = vec![0.0f32; env.act_dim()];
-    let mut p = Played::default();
-    let mut obs = env.reset(seed).map_err(RlError::Env)?;
-    if record {
-        p.obs_bits.extend(obs.iter().map(|v| v.to_bits()));
-    }
-    for t in 0..max_steps {
-        check_finite("eval observation", &obs, t as u64)?;
-        policy(&obs, &mut action);
-        let s = env.step(&action).map_err(RlError::Env)?;
-        if !s.reward.is_finite() {
-            return Err(RlError::NonFinite { what: "eval reward", step: t as u64 + 1 });
-        }
-        p.ret += s.reward as f64;
-        p.len += 1;
-        p.success |= s.success;
+) -> Result<Vec<Played>> {
+    let k = env.num_envs().max(1);
+    let a = env.act_dim();
+    let mut out = Vec::with_capacity(eps.len());
+    let mut first = eps.start;
+    while first < eps.end {
+        let n = k.min(eps.end - first);
+        let slots: Vec<usize> = (0..n).collect();
+        let seeds: Vec<u64> = (first..first + n).map(|e| seed.wrapping_add(e as u64)).collect();
+        let mut obs = env.reset(&slots, &seeds).map_err(RlError::Env)?;
+        let mut played: Vec<Played> = (0..n).map(|_| Played::default()).collect();
         if record {
-            p.obs_bits.extend(s.obs.iter().map(|v| v.to_bits()));
-            p.reward_bits.push(s.reward.to_bits());
+            for (p, o) in played.iter_mut().zip(&obs) {
+                p.obs_bits.extend(o.iter().map(|v| v.to_bits()));
+            }
         }
-        obs = s.obs;
-        if s.terminated || s.truncated {
-            break;
+        let mut active = slots;
+        let mut actions = Vec::new();
+        for t in 0..max_steps {
+            if active.is_empty() {
+                break;
+            }
+            actions.clear();
+            actions.resize(active.len() * a, 0.0);
+            for (&s, act) in active.iter().zip(actions.chunks_mut(a)) {
+                check_finite("eval observation", &obs[s], t as u64)?;
+                policy(&obs[s], act);
+            }
+            let steps = env.step(&active, &actions).map_err(RlError::Env)?;
+            let mut running = Vec::with_capacity(active.len());
+            for (&s, st) in active.iter().zip(steps) {
+                if !st.reward.is_finite() {
+                    return Err(RlError::NonFinite { what: "eval reward", step: t as u64 + 1 });
+                }
+                let p = &mut played[s];
+                p.ret += st.reward as f64;
+                p.len += 1;
+                p.success |= st.success;
+                if record {
+                    p.obs_bits.extend(st.obs.iter().map(|v| v.to_bits()));
+                    p.reward_bits.push(st.reward.to_bits());
+                }
+                if !(st.terminated || st.truncated) {
+                    running.push(s);
+                }
+                obs[s] = st.obs;
+            }
+            active = running;
         }
+        out.extend(played);
+        first += n;
     }
-    Ok(p)
+    Ok(out)
 }
 
 fn evaluate_with(
-    env: &mut dyn Env,
+    env: &mut dyn VecEnv,
     policy: &mut dyn FnMut(&[f32], &mut [f32]),
     episodes: usize,
     seed: u64,
@@ -114,28 +159,31 @@ fn evaluate_with(
     dedup: bool,
 ) -> Result<EvalResult> {
     let (mut succ, mut ret, mut len) = (0usize, 0.0f64, 0usize);
-    let mut first: Option<Played> = None;
-    let mut played = 0usize;
-    for ep in 0..episodes {
-        let record = dedup && ep < 2 && episodes > 2;
-        let p = play(env, policy, seed.wrapping_add(ep as u64), max_steps, record)?;
-        played += 1;
+    let mut add = |p: &Played| {
         succ += p.success as usize;
         ret += p.ret;
         len += p.len;
-        if ep == 0 && record {
-            first = Some(p);
-        } else if ep == 1 && record && first.as_ref() == Some(&p) {
-            // Identical to the bit: the remaining episodes repeat it.
-            let rest = episodes - 2;
-            succ += rest * p.success as usize;
-            // Summed in episode order, as playing them would.
-            for _ in 0..rest {
-                ret += p.ret;
+    };
+    let mut played = 0usize;
+    let mut next = 0usize;
+    if dedup && episodes > 2 {
+        let two = play_many(env, policy, 0..2, seed, max_steps, true)?;
+        played = 2;
+        two.iter().for_each(&mut add);
+        next = 2;
+        if two[0] == two[1] {
+            // Identical to the bit: the remaining episodes repeat it
+            // (summed in episode order, as playing them would).
+            for _ in 2..episodes {
+                add(&two[1]);
             }
-            len += rest * p.len;
-            break;
+            next = episodes;
         }
+    }
+    if next < episodes {
+        let rest = play_many(env, policy, next..episodes, seed, max_steps, false)?;
+        played += rest.len();
+        rest.iter().for_each(&mut add);
     }
     let n = episodes.max(1) as f64;
     Ok(EvalResult {

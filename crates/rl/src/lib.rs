@@ -27,7 +27,7 @@ pub use agent::{Agent, Metrics, RngState, Transition};
 pub use buffer::{Batch, ReplayBuffer, Rollout};
 pub use env::{Env, EnvError, Envs, PointMass, PointMassConfig, Step, VecEnv};
 pub use error::{Result, RlError};
-pub use eval::{evaluate, evaluate_all, EvalResult};
+pub use eval::{evaluate, evaluate_all, evaluate_vec, EvalResult};
 pub use nn::{Activation, InitScheme, LayerNormMode, Mlp, MlpConfig, ParamSpec, Tape};
 pub use optim::{Adam, AdamConfig};
 pub use policy::{policy_from_safetensors, ActorLateral, GaussianPolicy, IndepGaussian, PolicyRegularizer, Squash};

@@ -196,6 +196,35 @@ fn evaluation_plays_a_repeated_episode_once_and_only_then() {
     assert_eq!(evaluate(&mut env, &mut noisy, 50, 7, 1000).unwrap().played, 50);
 }
 
+/// Evaluation on several envs of the task (a batched driver): episodes are
+/// played up to num_envs at a time, and the result is the one-env result to
+/// the bit, with random starts (all played, episodes of different lengths
+/// with terminate_on_success) and with a repeated episode (played once).
+#[test]
+fn evaluation_on_several_envs_gives_the_one_env_result() {
+    let mut pol = |o: &[f32], a: &mut [f32]| {
+        a[0] = (o[2] * 3.0).clamp(-1.0, 1.0);
+        a[1] = (o[3] * 3.0).clamp(-1.0, 1.0);
+    };
+    let random = PointMassConfig { terminate_on_success: true, ..PointMassConfig::default() };
+    let fixed = PointMassConfig { start_range: 0.0, ..PointMassConfig::default() };
+    for cfg in [random, fixed] {
+        let mut one = PointMass::new(cfg.clone());
+        let want = evaluate(&mut one, &mut pol, 11, 5, 1000).unwrap();
+        for k in [1usize, 2, 3, 4, 16] {
+            let mut envs: Vec<PointMass> = (0..k).map(|_| PointMass::new(cfg.clone())).collect();
+            let mut v = Envs::new(envs.iter_mut().map(|e| e as &mut dyn Env).collect()).unwrap();
+            let got = evaluate_vec(&mut v, &mut pol, 11, 5, 1000).unwrap();
+            assert_eq!(
+                (got.episodes, got.played, got.success_rate, got.mean_return.to_bits(), got.mean_length),
+                (want.episodes, want.played, want.success_rate, want.mean_return.to_bits(), want.mean_length),
+                "num_envs {k}, {cfg:?}"
+            );
+        }
+    }
+    assert!(evaluate(&mut PointMass::new(PointMassConfig::default()), &mut pol, 11, 5, 1000).unwrap().played == 11);
+}
+
 /// InFeR on PPO as vpg.py l.204-209, 472-475, 504-507, 530-533: the policy
 /// AND the value function each get a linear head on their last hidden layer
 /// (PyTorch's default `nn.Linear` init, U(-1/sqrt(width), 1/sqrt(width)))

@@ -8,7 +8,7 @@
 //! `distiller/policy_info` only says what R&D's distiller sent) and
 //! fills row i of R by evaluating every task through policy + driver:
 //! `sim/switch_task`, `policy/engage`, `sim/reset` per episode while watching
-//! `sim/observation` for success, `policy/engage(false)`. Publishes
+//! `sim/observation` (scored as `crl sequence` scores it, `rl::evaluate`), `policy/engage(false)`. Publishes
 //! `coordinator/results` (crl_msgs/Results) after every row.
 //!
 //! Parameters: `config` (the run's `config.json`), `out` (results directory).
@@ -78,40 +78,14 @@ impl Graph {
         Ok(())
     }
 
-    /// Success of the policy node on the driver's current task over `episodes`.
-    fn evaluate(&self, episodes: usize, shutdown: &Shutdown) -> Result<f64> {
-        let mut succ = 0usize;
-        for _ in 0..episodes {
-            let r = call_retry(&self.sim_reset, Reset_Request { seed: 0 })?;
-            if !r.ok {
-                bail!("sim/reset: {}", r.message);
-            }
-            let ep = r.observation.episode;
-            let mut ok = false;
-            let mut last = Instant::now();
-            let mut ticker = transport::Ticker::new(Duration::from_millis(500));
-            loop {
-                if shutdown.is_set() {
-                    bail!("shutdown");
-                }
-                match ticker.block_race(self.obs.recv()) {
-                    Some(Ok((o, _))) if o.episode == ep => {
-                        last = Instant::now();
-                        ok |= o.success;
-                        if o.truncated || o.terminated {
-                            break;
-                        }
-                    }
-                    Some(_) => {}
-                    None if last.elapsed() > Duration::from_secs(15) => {
-                        bail!("evaluation: no observation for 15 s (is the policy node engaged and serving?)")
-                    }
-                    None => {}
-                }
-            }
-            succ += ok as usize;
-        }
-        Ok(succ as f64 / episodes.max(1) as f64)
+    /// Success of the policy node on the driver's current task: scored by
+    /// [`rl::evaluate`] over the episodes the coordinator watches ([`Watched`]),
+    /// as `crl sequence` scores the in-process policy (success at any step;
+    /// the run's evaluation seeds; repeated deterministic episodes played once).
+    fn evaluate(&self, cfg: &continual::SequenceConfig, shutdown: &Shutdown) -> Result<rl::EvalResult> {
+        let mut env = Watched { g: self, shutdown, at: (0, 0) };
+        let seed = continual::seeds::evaluation(cfg.seed);
+        Ok(rl::evaluate(&mut env, &mut |_, _| {}, cfg.eval_episodes, seed, metaworld::MAX_PATH_LENGTH)?)
     }
 
     fn wait_policy_version(&self, task: &str, version: u32) -> Result<()> {
@@ -127,6 +101,65 @@ impl Graph {
                 bail!("policy node still serves {serves} after 120 s; expected version {version}");
             }
             std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+/// The driver as the coordinator sees it while the engaged policy node drives
+/// it: a reset is `sim/reset`, a step is the driver's next observation of that
+/// episode on `sim/observation` (the action is the policy node's answer; the
+/// one passed in is not used).
+struct Watched<'a> {
+    g: &'a Graph,
+    shutdown: &'a Shutdown,
+    /// Episode and step of the last observation taken.
+    at: (u32, u32),
+}
+
+fn obs_f32(o: &Observation) -> Vec<f32> {
+    o.observation.iter().map(|&v| v as f32).collect()
+}
+
+impl rl::Env for Watched<'_> {
+    fn obs_dim(&self) -> usize {
+        metaworld::OBS_DIM
+    }
+    fn act_dim(&self) -> usize {
+        metaworld::ACT_DIM
+    }
+    fn reset(&mut self, seed: u64) -> std::result::Result<Vec<f32>, rl::EnvError> {
+        // The message's seed is 32 bits wide (a fixed-goal reset does not use it).
+        let r = call_retry(&self.g.sim_reset, Reset_Request { seed: seed as u32 })?;
+        if !r.ok {
+            return Err(format!("sim/reset: {}", r.message).into());
+        }
+        self.at = (r.observation.episode, r.observation.step);
+        Ok(obs_f32(&r.observation))
+    }
+    fn step(&mut self, _action: &[f32]) -> std::result::Result<rl::Step, rl::EnvError> {
+        let last = Instant::now();
+        let mut ticker = transport::Ticker::new(Duration::from_millis(500));
+        loop {
+            if self.shutdown.is_set() {
+                return Err("shutdown".into());
+            }
+            match ticker.block_race(self.g.obs.recv()) {
+                Some(Ok((o, _))) if o.episode == self.at.0 && o.step > self.at.1 => {
+                    self.at.1 = o.step;
+                    return Ok(rl::Step {
+                        obs: obs_f32(&o),
+                        reward: o.reward as f32,
+                        terminated: o.terminated,
+                        truncated: o.truncated,
+                        success: o.success,
+                    });
+                }
+                Some(_) => {}
+                None if last.elapsed() > Duration::from_secs(15) => {
+                    return Err("evaluation: no observation for 15 s (is the policy node engaged and serving?)".into())
+                }
+                None => {}
+            }
         }
     }
 }
@@ -256,17 +289,20 @@ fn run_tasks(
         g.wait_policy_version(task, version)?;
         save_deployable(out, deployable, version)?;
         let mut row = Vec::with_capacity(n);
+        let mut played = Vec::with_capacity(n);
         for t in &cfg.tasks {
             g.switch_sim(t)?;
             let e = call_retry(&g.engage, Engage_Request { driver: String::new(), engage: true })?;
             if !e.ok {
                 bail!("policy/engage: {}", e.message);
             }
-            let s = g.evaluate(cfg.eval_episodes, shutdown);
+            let r = g.evaluate(cfg, shutdown);
             let _ = call_retry(&g.engage, Engage_Request { driver: String::new(), engage: false });
-            row.push(s?);
+            let r = r?;
+            row.push(r.success_rate);
+            played.push(r.played);
         }
-        tracing::info!(task = %task, row = ?row, "row of R");
+        tracing::info!(task = %task, row = ?row, episodes = cfg.eval_episodes, played = ?played, "row of R");
         let global_step: u64 = (0..=i).map(|k| cfg.budget(k)).sum();
         st.evals.push(EvalPoint {
             global_step,

@@ -211,12 +211,25 @@ fn graph_equals_in_process() {
         (&ppo, "bc", ""),
         (&ppo, "finetune", ""),
         // The batched driver contract against in-process copies of the env.
-        (&ppo, "finetune", "num_envs: 5\n"),
+        // Evaluations there play a repeated deterministic episode once (2 of 3
+        // played, on two slots at once in the learner), as in-process.
+        (&ppo, "finetune", "num_envs: 5\neval_episodes: 3\n"),
         (&sac, "pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\nnum_envs: 4\n"),
     ];
     for (k, (base, method, yaml)) in cases.iter().enumerate() {
         let cfg = dir.path().join(format!("{method}-{k}.yaml"));
         let text = base.replace("method: rnd", &format!("method: {method}")).replace("name: e2e-tiny", "name: e2e");
+        // The case's top-level keys replace the base's.
+        let keys: Vec<String> = yaml
+            .lines()
+            .filter(|l| !l.starts_with(' '))
+            .map(|l| l.split(':').next().unwrap().to_string() + ":")
+            .collect();
+        let text: String = text
+            .lines()
+            .filter(|l| !keys.iter().any(|k| l.starts_with(k.as_str())))
+            .map(|l| format!("{l}\n"))
+            .collect();
         std::fs::write(&cfg, format!("{text}{yaml}")).unwrap();
         let out = dir.path().join(format!("{method}-{k}-graph"));
         let o = crl_with("run", cfg.to_str().unwrap(), &out, 186 + k as u16);
@@ -243,8 +256,11 @@ fn graph_equals_in_process() {
         };
         assert_eq!(digest(&out), digest(&seq), "{method}: the graph's deployable policy is the in-process one");
         assert!(err.contains("method step"), "{method}: {}", &err[err.len().saturating_sub(3000)..]);
-        let envs = yaml.split("num_envs: ").nth(1).map_or("1", |v| v.trim());
+        let envs = yaml.split("num_envs: ").nth(1).map_or("1", |v| v.lines().next().unwrap().trim());
         assert!(plain(&err).contains(&format!("num_envs={envs}")), "{method}: trained on {envs} envs");
+        if yaml.contains("eval_episodes: 3") {
+            assert!(plain(&err).contains("played=[2, 2]"), "{method}: rows of R played 2 of 3 episodes");
+        }
         if *method == "clonex" {
             assert!(err.contains("clonex best-return exploration"), "{}", &err[err.len().saturating_sub(3000)..]);
         }

@@ -259,6 +259,37 @@ impl rl::VecEnv for DriverBatchEnv<'_, '_> {
     }
 }
 
+/// Runs `f` on the driver's slots as the training loop and evaluation see
+/// them: the single-env contract (`num_envs` 1) or the batched one, with
+/// P&C's knowledge-base features on top where there is a knowledge base.
+fn with_slots<R>(
+    io: &Io<'_>,
+    num_envs: usize,
+    env: &mut DriverEnv<'_, '_>,
+    kb: Option<&mut continual::pandc::KnowledgeBase>,
+    f: impl FnOnce(&mut dyn rl::VecEnv) -> R,
+) -> R {
+    fn lateral<R>(
+        slots: &mut dyn rl::VecEnv,
+        kb: Option<&mut continual::pandc::KnowledgeBase>,
+        f: impl FnOnce(&mut dyn rl::VecEnv) -> R,
+    ) -> R {
+        match kb {
+            Some(kb) => f(&mut continual::pandc::LateralVecEnv::new(slots, kb)),
+            None => f(slots),
+        }
+    }
+    if num_envs > 1 {
+        let mut b = DriverBatchEnv { io, k: num_envs, batch: 0, steps: 0, wait: env.wait };
+        let r = lateral(&mut b, kb, f);
+        env.stats.steps += b.steps;
+        env.stats.resent += io.resent.take();
+        r
+    } else {
+        lateral(&mut rl::Envs::one(env), kb, f)
+    }
+}
+
 fn obs_f32(o: &Observation) -> Vec<f32> {
     o.observation.iter().map(|&v| v as f32).collect()
 }
@@ -511,28 +542,7 @@ fn train_task(
         let learner = m.learner.as_mut().context("no learner")?;
         let mut next_progress = 1000u64;
         let mut canceled = None;
-        {
-            // The training loop's slots: the single-env contract (num_envs 1),
-            // or the driver's batched one.
-            let mut batched =
-                (cfg.num_envs > 1).then(|| DriverBatchEnv { io, k: cfg.num_envs, batch: 0, steps: 0, wait: &env_wait });
-            let mut one;
-            let slots: &mut dyn rl::VecEnv = match batched.as_mut() {
-                Some(b) => b,
-                None => {
-                    one = rl::Envs::one(&mut env);
-                    &mut one
-                }
-            };
-            // P&C trains its active column on the observation plus the knowledge base's features.
-            let mut lateral;
-            let e: &mut dyn rl::VecEnv = match m.kb.as_mut() {
-                Some(kb) => {
-                    lateral = continual::pandc::LateralVecEnv::new(slots, kb);
-                    &mut lateral
-                }
-                None => slots,
-            };
+        with_slots(io, cfg.num_envs, &mut env, m.kb.as_mut(), |e| -> Result<()> {
             let mut lp = rl::rollout::TrainLoop::default();
             let mut seeds = rl::rollout::ResetSeeds::Rng(&mut *rng);
             lp.run(e, learner.agent(), task_start + budget, &mut seeds, &mut |_, r| -> Result<Flow> {
@@ -572,11 +582,8 @@ fn train_task(
                 }
                 Ok(Flow::Continue)
             })?;
-            if let Some(b) = &batched {
-                env.stats.steps += b.steps;
-                env.stats.resent += io.resent.take();
-            }
-        }
+            Ok(())
+        })?;
         if let Some(steps) = canceled {
             tracing::info!(task = %req.task, steps, "train_task canceled");
             let message = format!("canceled after {steps} of {budget} steps");
@@ -596,17 +603,13 @@ fn train_task(
             num_envs = cfg.num_envs,
             "training loop done"
         );
-        // The online learner's own deterministic success, through the driver (one env).
-        let mut lateral;
-        let e: &mut dyn rl::Env = match m.kb.as_mut() {
-            Some(kb) => {
-                lateral = continual::pandc::LateralEnv::new(&mut env, kb);
-                &mut lateral
-            }
-            None => &mut env,
-        };
+        // The online learner's own deterministic success, through the driver
+        // (its slots at once with the batched contract; the same result).
         let agent = learner.agent();
-        let r = rl::evaluate(e, &mut |o, a| agent.act_deterministic(o, a), cfg.eval_episodes, 0, max_steps)?;
+        let seed = continual::seeds::evaluation(cfg.seed);
+        let r = with_slots(io, cfg.num_envs, &mut env, m.kb.as_mut(), |e| {
+            rl::evaluate_vec(e, &mut |o, a| agent.act_deterministic(o, a), cfg.eval_episodes, seed, max_steps)
+        })?;
         (sps, r.success_rate)
     };
     let version = u32::try_from(env.stats.tasks + 1).context("version")?;
