@@ -150,6 +150,34 @@ pub struct Node {
     params: Params,
     mapping: ServiceMapping,
     range: DiscoveryRange,
+    /// Dropped after `inner` (fields drop in order).
+    _teardown: Teardown,
+}
+
+/// The end of a node, in an order RustDDS accepts: `inner` (the ros2-client
+/// node) drops first and tells its spinner to stop; this waits for the
+/// spinner thread to end, then lets this last handle on the DDS context go.
+/// ros2-client's node and spinner each drop their context handle before their
+/// own endpoints (rosout, parameter events, the parameter services); when
+/// that handle was the last one, the participant was gone by then and RustDDS
+/// logged "Cannot remove Writer/Reader" as an ERROR for every one of them.
+struct Teardown {
+    spinner: Option<std::thread::JoinHandle<()>>,
+    _context: Context,
+}
+
+impl Drop for Teardown {
+    fn drop(&mut self) {
+        if let Some(h) = self.spinner.take() {
+            let t0 = std::time::Instant::now();
+            while !h.is_finished() && t0.elapsed() < std::time::Duration::from_secs(2) {
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            }
+            if h.is_finished() {
+                let _ = h.join();
+            }
+        }
+    }
 }
 
 impl std::fmt::Debug for Node {
@@ -197,7 +225,7 @@ impl Node {
             .map_err(|e| Error::Create { what: "node".into(), reason: e.to_string() })?;
         let spinner = inner.spinner().map_err(create_err("node spinner"))?;
         let fqn = resolver.fully_qualified_node_name();
-        std::thread::Builder::new()
+        let spin_thread = std::thread::Builder::new()
             .name(format!("spin {fqn}"))
             .spawn(move || {
                 if let Err(e) = futures::executor::block_on(spinner.spin()) {
@@ -206,7 +234,8 @@ impl Node {
             })
             .map_err(|e| Error::Create { what: "spinner thread".into(), reason: e.to_string() })?;
         tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, "node started");
-        Ok(Self { inner, resolver, params, mapping, range })
+        let _teardown = Teardown { spinner: Some(spin_thread), _context: context };
+        Ok(Self { inner, resolver, params, mapping, range, _teardown })
     }
 
     /// Names resolved for this node.
