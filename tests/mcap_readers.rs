@@ -121,7 +121,7 @@ fn rosbags_reads_the_rosbag2_directory_with_counts_and_values() -> Result<()> {
     let rec = Recorder::create_rosbag2(&bag, RecorderConfig::default(), clock.clone())?;
     let expected = record_all_types(rec, &clock, 7, 2, on_topics)?;
     let kept: Vec<&str> = ALL.iter().map(|(n, _)| *n).filter(|n| on_topics(n)).collect();
-    assert_eq!(kept.len(), 20, "8 standard + 9 crl_msgs messages + 3 action parts");
+    assert_eq!(kept.len(), 21, "9 standard + 9 crl_msgs messages + 3 action parts");
     let lines = json_lines(&run_python("rosbags_read.py", &[bag.to_str().context("path")?])?)?;
     let (meta, msgs) = lines.split_first().context("no output")?;
     assert_eq!(meta["message_count"].as_u64(), Some(expected.len() as u64), "{meta}");

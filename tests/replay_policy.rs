@@ -205,6 +205,7 @@ fn replay(mcap: &Path, weights: &str, want: &BTreeMap<Key, Vec<f64>>) -> Result<
                 let options = record::PlayOptions {
                     topics: record::TopicFilter { include: vec![OBS_TOPIC.into()], exclude: vec![] },
                     timing: record::Timing::Original { rate: 1.0 },
+                    clock_hz: None,
                 };
                 let report = record::play(mcap, &options, &record::SystemClock, &mut sink)?;
                 ensure!(report.played as usize > want.len(), "{report:?}");

@@ -87,6 +87,13 @@ fn sim_node_keeps_the_contract() -> Result<()> {
         ..Default::default()
     };
     assert_eq!(stats, want);
+    // /clock reaches a Cyclone reader of rosgraph_msgs/Clock (the type ROS 2
+    // tools use; Cyclone matches by type name): 12.5 ms of simulated time per
+    // step, two steps (best effort: a sample may be lost on the way).
+    let clock: Vec<u64> =
+        r["clock_nanos"].as_array().context("clock_nanos")?.iter().filter_map(|v| v.as_u64()).collect();
+    assert!(!clock.is_empty(), "no /clock sample reached the Cyclone peer");
+    assert!(clock.iter().all(|&t| t % 12_500_000 == 0 && (1..=2).contains(&(t / 12_500_000))), "/clock {clock:?}");
     Ok(())
 }
 

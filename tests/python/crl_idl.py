@@ -27,6 +27,11 @@ class Time_(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
 
 
 @dataclass
+class Clock_(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    clock: Time_
+
+
+@dataclass
 class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
     stamp: Time_
     frame_id: str
@@ -152,6 +157,7 @@ NAMESPACE = "/crl"
 OBSERVATION = "rt/crl/sim/observation"
 ACTION = "rt/crl/sim/action"
 JOINT_STATES = "rt/joint_states"
+CLOCK = "rt/clock"
 EE_POSE = "rt/crl/sim/ee_pose"
 SERVICES = {  # name -> (request type, response type)
     "/crl/sim/switch_task": (SwitchTask_Request_, SwitchTask_Response_),

@@ -7,6 +7,7 @@ on stderr. The caller checks the driver's own counters afterwards:
   switch_task: known task ok, unknown task ok=false + known_tasks;
   engage /probe; reset -> Observation (episode e, step 0, 39 values), also
   on rt/crl/sim/observation, and JointState samples on rt/joint_states;
+  rosgraph_msgs/Clock samples on rt/clock, if the driver publishes them (reported);
   a valid action for (e, 0) -> observation (e, 1);
   then dropped, each with no observation in --quiet seconds:
     stale    (e, 0) again (a duplicate),
@@ -55,6 +56,8 @@ def main():
     dp = DomainParticipant(a.domain)
     obs_r = DataReader(dp, Topic(dp, idl.OBSERVATION, idl.Observation_), qos=idl.RELIABLE)
     joints_r = DataReader(dp, Topic(dp, idl.JOINT_STATES, idl.JointState_), qos=idl.SENSOR)
+    clock_r = DataReader(dp, Topic(dp, idl.CLOCK, idl.Clock_), qos=idl.SENSOR)
+    clocks = []
     act_w = DataWriter(dp, Topic(dp, idl.ACTION, idl.Action_), qos=idl.RELIABLE)
     switch = idl.ServiceClient(dp, "/crl/sim/switch_task")
     reset = idl.ServiceClient(dp, "/crl/sim/reset")
@@ -64,6 +67,7 @@ def main():
 
     def drain_joints():
         joints.extend(idl.take(joints_r, 64))
+        clocks.extend(c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in idl.take(clock_r, 64))
 
     def next_obs(timeout):
         end = time.time() + timeout
@@ -152,6 +156,7 @@ def main():
         out["joint_states"] = dict(count=len(joints), name=list(js.name), position=list(js.position),
                                    velocity=len(js.velocity), effort=len(js.effort))
         check(len(js.name) == len(js.position) > 0, f"JointState: {len(js.name)} names, {len(js.position)} positions")
+        out["clock_nanos"] = clocks
         print(json.dumps(out), flush=True)
         return 0
     except (Broken, TimeoutError) as err:

@@ -39,6 +39,11 @@ pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
 /// Receives played messages at their time.
 pub trait Sink {
     fn send(&mut self, msg: &Played<'_>) -> std::result::Result<(), SinkError>;
+    /// The playback time is `log_time` ([`PlayOptions::clock_hz`]): a DDS
+    /// sink publishes it on `/clock`. Others ignore it.
+    fn clock(&mut self, _log_time: u64) -> std::result::Result<(), SinkError> {
+        Ok(())
+    }
 }
 
 impl<F: FnMut(&Played<'_>) -> std::result::Result<(), SinkError>> Sink for F {
@@ -61,11 +66,21 @@ pub enum Timing {
 pub struct PlayOptions {
     pub topics: TopicFilter,
     pub timing: Timing,
+    /// Hand the sink the playback time ([`Sink::clock`]) this many times per
+    /// second of recorded time, as `ros2 bag play --clock` publishes `/clock`:
+    /// a tick at the first message's log time, then every `1/hz` of log time,
+    /// each before the messages at or after it (with the original timing, at
+    /// its own moment, through gaps too). A recorded `/clock` is then not
+    /// played (two clocks would fight); it counts as skipped by the filter.
+    pub clock_hz: Option<f64>,
 }
+
+/// The topic a recorded clock is on (`transport::names::CLOCK`).
+pub const CLOCK_TOPIC: &str = "/clock";
 
 impl Default for PlayOptions {
     fn default() -> Self {
-        Self { topics: TopicFilter::default(), timing: Timing::Original { rate: 1.0 } }
+        Self { topics: TopicFilter::default(), timing: Timing::Original { rate: 1.0 }, clock_hz: None }
     }
 }
 
@@ -79,6 +94,8 @@ pub struct PlayReport {
     /// Clock time the replay took.
     pub elapsed_nanos: u64,
     pub per_topic: BTreeMap<String, u64>,
+    /// Playback-time ticks handed to the sink ([`PlayOptions::clock_hz`]).
+    pub clock_ticks: u64,
 }
 
 struct ChunkLoc {
@@ -100,6 +117,11 @@ pub fn play(path: &Path, options: &PlayOptions, clock: &dyn Clock, sink: &mut dy
     if let Timing::Original { rate } = options.timing {
         if !(rate.is_finite() && rate > 0.0) {
             return Err(Error::Config(format!("play rate must be a positive number, got {rate}")));
+        }
+    }
+    if let Some(hz) = options.clock_hz {
+        if !(hz.is_finite() && hz > 0.0) {
+            return Err(Error::Config(format!("clock rate must be a positive number of Hz, got {hz}")));
         }
     }
     // Pass 1: where the chunks are, and the records outside chunks.
@@ -164,6 +186,7 @@ pub fn play(path: &Path, options: &PlayOptions, clock: &dyn Clock, sink: &mut dy
     let mut report = PlayReport::default();
     let wall_start = clock.now_nanos();
     let mut first: Option<u64> = None;
+    let mut next_tick: Option<u64> = None;
     let mut next_chunk = 0usize;
     loop {
         // Load every chunk that may hold a message at or before the heap's earliest.
@@ -188,12 +211,24 @@ pub fn play(path: &Path, options: &PlayOptions, clock: &dyn Clock, sink: &mut dy
                 what: format!("message on unknown channel {}", m.channel),
             });
         };
-        if !options.topics.accepts(topic) {
+        if !options.topics.accepts(topic) || (options.clock_hz.is_some() && topic == CLOCK_TOPIC) {
             report.skipped_by_filter += 1;
             continue;
         }
         let t0 = *first.get_or_insert(m.log_time);
         let offset_nanos = m.log_time.saturating_sub(t0);
+        if let Some(hz) = options.clock_hz {
+            let period = ((1e9 / hz) as u64).max(1);
+            let tick = next_tick.get_or_insert(t0);
+            while *tick <= m.log_time {
+                if let Timing::Original { rate } = options.timing {
+                    clock.sleep_until(wall_start + ((*tick - t0) as f64 / rate) as u64);
+                }
+                sink.clock(*tick).map_err(|e| Error::Sink { topic: CLOCK_TOPIC.into(), what: e.to_string() })?;
+                report.clock_ticks += 1;
+                *tick += period;
+            }
+        }
         if let Timing::Original { rate } = options.timing {
             clock.sleep_until(wall_start + (offset_nanos as f64 / rate) as u64);
         }

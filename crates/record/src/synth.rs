@@ -203,6 +203,7 @@ all_types!(
     crl_msgs::geometry_msgs::msg::Pose,
     crl_msgs::geometry_msgs::msg::PoseStamped,
     crl_msgs::geometry_msgs::msg::Quaternion,
+    crl_msgs::rosgraph_msgs::msg::Clock,
     crl_msgs::sensor_msgs::msg::JointState,
     crl_msgs::std_msgs::msg::Header,
     crl_msgs::crl_msgs::msg::Action,

@@ -317,7 +317,7 @@ fn play_keeps_time_order_and_timing_and_filters() {
         seen.push((m.topic.to_string(), m.offset_nanos, clock.now_nanos()));
         Ok(())
     };
-    let opts = PlayOptions { topics: TopicFilter::default(), timing: Timing::Original { rate: 2.0 } };
+    let opts = PlayOptions { topics: TopicFilter::default(), timing: Timing::Original { rate: 2.0 }, clock_hz: None };
     let rep = play(&path, &opts, &clock, &mut sink).expect("play");
     let offsets: Vec<u64> = seen.iter().map(|s| s.1 / 1_000_000).collect();
     assert_eq!(offsets, [0, 10, 20, 30, 40, 50]);
@@ -335,6 +335,7 @@ fn play_keeps_time_order_and_timing_and_filters() {
     let opts = PlayOptions {
         topics: TopicFilter { include: vec!["/b".into()], exclude: vec![] },
         timing: Timing::AsFastAsPossible,
+        clock_hz: None,
     };
     let rep = play(&path, &opts, &clock, &mut sink).expect("play");
     assert_eq!(topics, ["/b", "/b", "/b"]);
@@ -343,6 +344,70 @@ fn play_keeps_time_order_and_timing_and_filters() {
     let mut failing = |_: &Played<'_>| -> Result<(), SinkError> { Err("sink down".into()) };
     let e = play(&path, &PlayOptions::default(), &ManualClock::new(0), &mut failing).expect_err("sink error");
     assert!(e.to_string().contains("sink down"), "{e}");
+}
+
+/// `--clock`: the playback time goes to the sink at `hz` ticks per second of
+/// recorded time, each at its own moment (rate-scaled) and before the
+/// messages at or after it; a recorded `/clock` is not played then.
+#[test]
+fn play_hands_the_playback_time_to_the_sink_at_the_clock_rate() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let path = dir.path().join("clock.mcap");
+    let mut rec = Recorder::create(&path, RecorderConfig::default(), Arc::new(ManualClock::new(0))).expect("rec");
+    let ty = "builtin_interfaces/msg/Time";
+    let t =
+        |sec: u32| crl_msgs::to_cdr(&crl_msgs::builtin_interfaces::msg::Time { sec: sec as i32, nanosec: 0 }).unwrap();
+    // Messages at 0, 250 and 600 ms of log time; a recorded /clock at 100 ms.
+    for (topic, at) in [("/a", 0u64), ("/clock", 100), ("/a", 250), ("/a", 600)] {
+        rec.write(topic, ty, &t(at as u32), T0 + at * 1_000_000).expect("w");
+    }
+    rec.finish().expect("finish");
+    #[derive(Default)]
+    struct Seen(Vec<(String, u64, u64)>, Option<Arc<ManualClock>>);
+    impl record::Sink for Seen {
+        fn send(&mut self, m: &Played<'_>) -> Result<(), SinkError> {
+            let now = self.1.as_ref().map_or(0, |c| c.now_nanos());
+            self.0.push((m.topic.to_string(), m.log_time - T0, now));
+            Ok(())
+        }
+        fn clock(&mut self, log_time: u64) -> Result<(), SinkError> {
+            let now = self.1.as_ref().map_or(0, |c| c.now_nanos());
+            self.0.push(("tick".into(), log_time - T0, now));
+            Ok(())
+        }
+    }
+    let clock = Arc::new(ManualClock::new(0));
+    let mut seen = Seen(Vec::new(), Some(clock.clone()));
+    let opts = PlayOptions { timing: Timing::Original { rate: 2.0 }, clock_hz: Some(5.0), ..Default::default() };
+    let rep = play(&path, &opts, &*clock, &mut seen).expect("play");
+    let ms = |v: u64| v / 1_000_000;
+    let got: Vec<(&str, u64, u64)> = seen.0.iter().map(|(t, l, w)| (t.as_str(), ms(*l), ms(*w))).collect();
+    assert_eq!(
+        got,
+        [
+            ("tick", 0, 0),
+            ("/a", 0, 0),
+            ("tick", 200, 100),
+            ("/a", 250, 125),
+            ("tick", 400, 200),
+            ("tick", 600, 300),
+            ("/a", 600, 300),
+        ],
+        "5 Hz of log time at rate 2; the recorded /clock skipped"
+    );
+    assert_eq!((rep.played, rep.skipped_by_filter, rep.clock_ticks), (3, 1, 4));
+    // Without clock_hz the recorded /clock plays and no tick is made.
+    let mut seen = Seen::default();
+    let rep = play(
+        &path,
+        &PlayOptions { timing: Timing::AsFastAsPossible, ..Default::default() },
+        &ManualClock::new(0),
+        &mut seen,
+    )
+    .expect("play");
+    assert_eq!((rep.played, rep.clock_ticks), (4, 0));
+    let bad = PlayOptions { clock_hz: Some(0.0), ..Default::default() };
+    assert!(play(&path, &bad, &ManualClock::new(0), &mut Seen::default()).is_err());
 }
 
 #[test]

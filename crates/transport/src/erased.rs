@@ -28,6 +28,7 @@ macro_rules! dispatch {
         use crl_msgs::builtin_interfaces::msg as bi;
         use crl_msgs::crl_msgs::msg as crl;
         use crl_msgs::geometry_msgs::msg as geo;
+        use crl_msgs::rosgraph_msgs::msg as rosgraph;
         use crl_msgs::sensor_msgs::msg as sensor;
         use crl_msgs::std_msgs::msg as std_msgs;
         use crl_msgs::RosMessage as _;
@@ -42,6 +43,7 @@ macro_rules! dispatch {
         else if t == crl::Progress::TYPE_NAME { Some($f::<crl::Progress>($($arg),*)) }
         else if t == crl::Results::TYPE_NAME { Some($f::<crl::Results>($($arg),*)) }
         else if t == sensor::JointState::TYPE_NAME { Some($f::<sensor::JointState>($($arg),*)) }
+        else if t == rosgraph::Clock::TYPE_NAME { Some($f::<rosgraph::Clock>($($arg),*)) }
         else if t == geo::PoseStamped::TYPE_NAME { Some($f::<geo::PoseStamped>($($arg),*)) }
         else if t == geo::Pose::TYPE_NAME { Some($f::<geo::Pose>($($arg),*)) }
         else if t == geo::Point::TYPE_NAME { Some($f::<geo::Point>($($arg),*)) }

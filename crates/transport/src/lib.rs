@@ -14,11 +14,13 @@
 //! - [`erased`]: endpoints chosen by type name that take and give CDR bytes
 //!   (the recorder node's subscriptions, the replay publishers);
 //! - [`replay`]: a `record::Sink` that publishes a recording over DDS (`crl bag play`);
+//! - [`clock`]: node time, wall or simulated (`use_sim_time`, `/clock`);
 //! - [`timer`] and [`runtime`]: deadlines and wake-ups; what node binaries share at run time.
 
 pub mod action;
 pub mod bulk;
 pub mod bulk_dds;
+pub mod clock;
 pub mod contract;
 pub mod ddsperf;
 pub mod erased;
@@ -35,6 +37,7 @@ pub use action::{
     ActionClient, ActionServer, ActiveGoal, ClientGoal, GoalEndStatus, GoalId, GoalRejected, GoalResult, NewGoal,
 };
 pub use bulk_dds::{BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig};
+pub use clock::Clock;
 pub use error::{BulkError, ContractError, Error, Result};
 pub use node::{Client, Node, Publisher, Server, Subscription};
 /// Re-exported so callers can build their own profiles and name mappings.

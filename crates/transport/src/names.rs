@@ -14,6 +14,8 @@ pub const SIM_OBSERVATION: &str = "sim/observation";
 pub const SIM_ACTION: &str = "sim/action";
 /// `sensor_msgs/JointState` (absolute, as robot tooling expects it).
 pub const JOINT_STATES: &str = "/joint_states";
+/// Simulated time (`rosgraph_msgs/msg/Clock`), absolute as in every ROS 2 graph; the simulator publishes it.
+pub const CLOCK: &str = "/clock";
 /// `geometry_msgs/PoseStamped` of the end effector.
 pub const SIM_EE_POSE: &str = "sim/ee_pose";
 /// Service `crl_msgs/SwitchTask` of the driver.
@@ -85,6 +87,7 @@ pub const ALL: &[(&str, Kind, &str)] = &[
     (SIM_ACTION, Kind::Topic, "crl_msgs/msg/Action"),
     (JOINT_STATES, Kind::Topic, "sensor_msgs/msg/JointState"),
     (SIM_EE_POSE, Kind::Topic, "geometry_msgs/msg/PoseStamped"),
+    (CLOCK, Kind::Topic, "rosgraph_msgs/msg/Clock"),
     (SIM_SWITCH_TASK, Kind::Service, "crl_msgs/srv/SwitchTask"),
     (SIM_RESET, Kind::Service, "crl_msgs/srv/Reset"),
     (SIM_OBSERVATION_BATCH, Kind::Topic, "crl_msgs/msg/ObservationBatch"),
@@ -350,6 +353,6 @@ mod tests {
                 r.resolve(&bulk_request_topic(name)).unwrap();
             }
         }
-        assert_eq!(seen.len(), 21);
+        assert_eq!(seen.len(), 22);
     }
 }

@@ -14,14 +14,18 @@
 //! logged and counted per subscription or server, never returned as errors:
 //! one bad peer must not stop a subscriber.
 
+use crate::clock::Clock;
+pub use crate::clock::USE_SIM_TIME_PARAM;
 use crate::error::{Error, Result};
 use crate::names::{self, Resolver};
+use crate::qos;
 use crate::ros_args::{Params, RosArgs};
+use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
 use crl_msgs::RosMessage;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceTypeName,
 };
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -150,6 +154,7 @@ pub struct Node {
     params: Params,
     mapping: ServiceMapping,
     range: DiscoveryRange,
+    clock: Clock,
     /// Dropped after `inner` (fields drop in order).
     _teardown: Teardown,
 }
@@ -161,21 +166,33 @@ pub struct Node {
 /// own endpoints (rosout, parameter events, the parameter services); when
 /// that handle was the last one, the participant was gone by then and RustDDS
 /// logged "Cannot remove Writer/Reader" as an ERROR for every one of them.
+/// The `/clock` listener thread of a node with `use_sim_time` (it owns the
+/// subscription) is stopped and joined first, the same way.
 struct Teardown {
     spinner: Option<std::thread::JoinHandle<()>>,
+    clock_listener: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
     _context: Context,
+}
+
+/// Joins `h` if it ends within 2 s (a stuck thread is left behind, not waited for).
+fn join_briefly(h: std::thread::JoinHandle<()>) {
+    let t0 = std::time::Instant::now();
+    while !h.is_finished() && t0.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    if h.is_finished() {
+        let _ = h.join();
+    }
 }
 
 impl Drop for Teardown {
     fn drop(&mut self) {
+        if let Some((stop, h)) = self.clock_listener.take() {
+            stop.store(true, Ordering::Release);
+            join_briefly(h);
+        }
         if let Some(h) = self.spinner.take() {
-            let t0 = std::time::Instant::now();
-            while !h.is_finished() && t0.elapsed() < std::time::Duration::from_secs(2) {
-                std::thread::sleep(std::time::Duration::from_millis(2));
-            }
-            if h.is_finished() {
-                let _ = h.join();
-            }
+            join_briefly(h);
         }
     }
 }
@@ -234,8 +251,13 @@ impl Node {
             })
             .map_err(|e| Error::Create { what: "spinner thread".into(), reason: e.to_string() })?;
         tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, "node started");
-        let _teardown = Teardown { spinner: Some(spin_thread), _context: context };
-        Ok(Self { inner, resolver, params, mapping, range, _teardown })
+        let use_sim_time = params.bool(USE_SIM_TIME_PARAM, false)?;
+        let _teardown = Teardown { spinner: Some(spin_thread), clock_listener: None, _context: context };
+        let mut node = Self { inner, resolver, params, mapping, range, clock: Clock::wall(), _teardown };
+        if use_sim_time {
+            node.listen_to_clock()?;
+        }
+        Ok(node)
     }
 
     /// Names resolved for this node.
@@ -261,6 +283,34 @@ impl Node {
     /// The peers this node's participant reaches (from the environment).
     pub fn discovery_range(&self) -> DiscoveryRange {
         self.range
+    }
+
+    /// The node's clock ([`crate::clock`]): wall time, or with
+    /// `use_sim_time:=true` the latest `/clock`. Clones share the time.
+    pub fn clock(&self) -> Clock {
+        self.clock.clone()
+    }
+
+    /// `use_sim_time`: a thread takes every `/clock` sample into the node's clock.
+    fn listen_to_clock(&mut self) -> Result<()> {
+        self.clock = Clock::sim();
+        let sub = self.subscription::<ClockMsg>(names::CLOCK, qos::clock())?;
+        let (clock, stop) = (self.clock.clone(), Arc::new(AtomicBool::new(false)));
+        let stop2 = stop.clone();
+        let h = std::thread::Builder::new()
+            .name(format!("clock {}", self.fully_qualified_name()))
+            .spawn(move || {
+                while !stop2.load(Ordering::Acquire) {
+                    let got =
+                        futures::executor::block_on(crate::timer::with_timeout(Duration::from_millis(200), sub.recv()));
+                    if let Some(Ok((m, _))) = got {
+                        clock.advance_to(&m.clock);
+                    }
+                }
+            })
+            .map_err(|e| Error::Create { what: "clock thread".into(), reason: e.to_string() })?;
+        self._teardown.clock_listener = Some((stop, h));
+        Ok(())
     }
 
     /// The DDS domain.

@@ -41,6 +41,15 @@ pub const fn sensor_data() -> QosProfile {
         .history(History::KeepLast { depth: 5 })
 }
 
+/// `/clock`: best-effort, volatile, keep-last 1, as rclcpp's `ClockQoS`
+/// (a newer time makes an older one worthless).
+pub const fn clock() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::BestEffort)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
+}
+
 /// Latched state (`distiller/policy_info`): reliable, transient-local,
 /// keep-last 1, so a late subscriber gets the latest sample.
 pub const fn latched() -> QosProfile {
@@ -96,7 +105,8 @@ pub fn action_client() -> ActionClientQosPolicies {
 pub enum QosClass {
     /// Observations, actions, progress, results: [`control`].
     Control,
-    /// `/joint_states`, `sim/ee_pose`: [`sensor_data`].
+    /// `/joint_states`, `sim/ee_pose`, `/clock`: [`sensor_data`] (best-effort,
+    /// what rclcpp's `ClockQoS` also is; the simulator offers [`clock`]).
     Sensor,
     /// `distiller/policy_info`: [`latched`].
     Latched,
@@ -111,9 +121,10 @@ impl QosClass {
     pub fn for_type(type_name: &str) -> Self {
         use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest, PolicyInfo};
         use crl_msgs::geometry_msgs::msg::PoseStamped;
+        use crl_msgs::rosgraph_msgs::msg::Clock;
         use crl_msgs::sensor_msgs::msg::JointState;
         match type_name {
-            t if t == JointState::TYPE_NAME || t == PoseStamped::TYPE_NAME => Self::Sensor,
+            t if t == JointState::TYPE_NAME || t == PoseStamped::TYPE_NAME || t == Clock::TYPE_NAME => Self::Sensor,
             t if t == PolicyInfo::TYPE_NAME => Self::Latched,
             t if t == BulkChunk::TYPE_NAME => Self::Bulk,
             t if t == BulkRequest::TYPE_NAME => Self::BulkRequest,

@@ -135,4 +135,11 @@ impl record::Sink for DdsSink<'_> {
     fn send(&mut self, m: &Played<'_>) -> std::result::Result<(), SinkError> {
         Ok(self.publish(m.topic, m.type_name, m.cdr)?)
     }
+    /// `/clock` with the playback time (a rosgraph_msgs/Clock).
+    fn clock(&mut self, log_time: u64) -> std::result::Result<(), SinkError> {
+        use crl_msgs::rosgraph_msgs::msg::Clock;
+        let cdr = crl_msgs::to_cdr(&Clock { clock: crate::clock::time_from_nanos(log_time) })
+            .map_err(|e| format!("/clock: {e}"))?;
+        Ok(self.publish(crate::names::CLOCK, <Clock as crl_msgs::RosMessage>::TYPE_NAME, &cdr)?)
+    }
 }

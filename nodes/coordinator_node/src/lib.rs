@@ -27,7 +27,7 @@ use crl_msgs::crl_msgs::srv::{
     Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
 use transport::contract::WeightsMeta;
-use transport::runtime::{stamp, Shutdown};
+use transport::runtime::Shutdown;
 use transport::{names, qos, BulkReceiver, BulkReceiverConfig, Client, Node, RosArgs};
 
 /// Training a task can take hours at the paper's budgets.
@@ -64,6 +64,8 @@ struct Graph {
     engage: Client<Engage_Request, Engage_Response>,
     act: Client<Act_Request, Act_Response>,
     obs: transport::Subscription<Observation>,
+    /// Stamps (wall, or `/clock` with `use_sim_time`).
+    clock: transport::Clock,
 }
 
 impl Graph {
@@ -178,7 +180,8 @@ fn train(g: &Graph, task: &str, budget_steps: u64, seed: u64) -> Result<TrainTas
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] = &["config", "out", transport::node::SERVICE_MAPPING_PARAM];
+pub const PARAMS: &[&str] =
+    &["config", "out", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
 
 /// Runs the sequence once; returns the report (the node then exits).
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
@@ -200,6 +203,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         engage: node.client(names::POLICY_ENGAGE)?,
         act: node.client(names::POLICY_ACT)?,
         obs: node.subscription(names::SIM_OBSERVATION, qos::control())?,
+        clock: node.clock(),
     };
     let results = node.publisher::<Results>(names::COORDINATOR_RESULTS, qos::latched())?;
     let wait = Duration::from_secs(180);
@@ -321,7 +325,7 @@ fn run_tasks(
         st.global_step = global_step;
         let rep = write_results(cfg, out, None, &st, t0.elapsed().as_secs_f64())?;
         let _ = results.publish(Results {
-            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+            header: crl_msgs::std_msgs::msg::Header { stamp: g.clock.now(), frame_id: String::new() },
             method: cfg.method.name().into(),
             sequence: cfg.name.clone(),
             after_task: i as u32,

@@ -74,6 +74,12 @@ struct PlayArgs {
     /// Do not wait between messages.
     #[arg(long)]
     fast: bool,
+    /// Publish the playback time on /clock (rosgraph_msgs/Clock) at this rate
+    /// in Hz of recorded time (40 if no rate is given), as `ros2 bag play
+    /// --clock`; nodes with `use_sim_time:=true` then stamp with the
+    /// recording's time. A recorded /clock is not played then.
+    #[arg(long, num_args = 0..=1, default_missing_value = "40", value_name = "HZ")]
+    clock: Option<f64>,
     /// Print the messages instead of publishing them.
     #[arg(long)]
     dry_run: bool,
@@ -236,6 +242,7 @@ fn play(a: PlayArgs) -> Result<()> {
     let options = PlayOptions {
         topics: TopicFilter { include: a.topics.clone(), exclude: a.exclude.clone() },
         timing: if a.fast { Timing::AsFastAsPossible } else { Timing::Original { rate: a.rate } },
+        clock_hz: a.clock,
     };
     let rep = if a.dry_run {
         let out = std::io::stdout();

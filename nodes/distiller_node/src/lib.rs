@@ -24,7 +24,7 @@ use crl_msgs::crl_msgs::srv::{Distill_Request, Distill_Response};
 use rand::SeedableRng;
 use transport::bulk::Payload;
 use transport::contract::{DistillDataMeta, WeightsMeta, KIND_WEIGHTS};
-use transport::runtime::{serve_until, stamp, Shutdown};
+use transport::runtime::{serve_until, Shutdown};
 use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, Node, RosArgs};
 
 /// Counters.
@@ -42,11 +42,13 @@ fn parse_data(p: &Payload) -> Result<DistillSet> {
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] = &["config", "wait_secs", transport::node::SERVICE_MAPPING_PARAM];
+pub const PARAMS: &[&str] =
+    &["config", "wait_secs", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
 
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
     let mut node = Node::new("distiller", args, None)?;
+    let clock = node.clock();
     node.params().check_known(PARAMS)?;
     let cfg: SequenceConfig = {
         let path = node.params().require_string("config")?;
@@ -129,7 +131,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                 let m = WeightsMeta { tasks: cfg.tasks.clone(), version, trained: None }.to_metadata();
                 let sent = futures::executor::block_on(offline_tx.send(KIND_WEIGHTS, &m, bytes))?;
                 info.publish(PolicyInfo {
-                    header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                    header: crl_msgs::std_msgs::msg::Header { stamp: clock.now(), frame_id: String::new() },
                     transfer_id: sent.transfer_id,
                     sha256: sent.sha256,
                     tasks: cfg.tasks.clone(),

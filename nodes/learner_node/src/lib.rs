@@ -45,7 +45,7 @@ use crl_msgs::crl_msgs::srv::{
 };
 use rl::rollout::Flow;
 use transport::contract::{DistillDataMeta, TaskRef, WeightsMeta, KIND_DISTILL_BUFFER, KIND_WEIGHTS};
-use transport::runtime::{serve_until, stamp, Shutdown};
+use transport::runtime::{serve_until, Shutdown};
 use transport::{names, qos, BulkSender, BulkSenderConfig, Client, Node, Publisher, RosArgs, Subscription};
 
 /// Reads the run config a launcher wrote.
@@ -80,6 +80,8 @@ struct Io<'a> {
     ticker: std::cell::RefCell<transport::Ticker>,
     /// Action batches sent again (no answer in time).
     resent: Cell<u64>,
+    /// Stamps (wall, or `/clock` with `use_sim_time`).
+    clock: transport::Clock,
 }
 
 const CALL: Duration = Duration::from_secs(8);
@@ -103,7 +105,7 @@ impl Io<'_> {
     /// Sends the action for `o` and waits for the next observation of the same episode.
     fn step(&self, o: &Observation, action: &[f32], stats: &mut LearnerStats) -> Result<Observation> {
         let msg = Action {
-            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+            header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: String::new() },
             episode: o.episode,
             step: o.step,
             action: action.iter().map(|&v| f64::from(v)).collect(),
@@ -180,7 +182,7 @@ impl Io<'_> {
     fn step_batch(&self, batch: u32, slots: &[usize], actions: &[f32]) -> Result<ObservationBatch> {
         let slots = slots_u32(slots)?;
         let msg = ActionBatch {
-            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+            header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: String::new() },
             batch,
             slots: slots.clone(),
             actions: actions.iter().map(|&v| f64::from(v)).collect(),
@@ -360,7 +362,7 @@ struct LearnerState {
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] = &["config", transport::node::SERVICE_MAPPING_PARAM];
+pub const PARAMS: &[&str] = &["config", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
 
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
@@ -388,6 +390,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
         shutdown,
         ticker: std::cell::RefCell::new(transport::Ticker::new(Duration::from_millis(500))),
         resent: Cell::new(0),
+        clock: node.clock(),
     };
     let online_pub = BulkSender::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkSenderConfig::default())?;
     let data_pub = BulkSender::new(&mut node, names::LEARNER_DISTILL_DATA, BulkSenderConfig::default())?;
@@ -565,7 +568,7 @@ fn train_task(
                         episodic_return: ret,
                     });
                     let _ = io.progress.publish(Progress {
-                        header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                        header: crl_msgs::std_msgs::msg::Header { stamp: io.clock.now(), frame_id: String::new() },
                         node: io.me.clone(),
                         task: req.task.clone(),
                         steps,

@@ -24,7 +24,7 @@ use crl_msgs::crl_msgs::msg::{Action, Observation};
 use crl_msgs::crl_msgs::srv::{Act_Request, Act_Response, Engage_Request, Engage_Response};
 use rl::GaussianPolicy;
 use transport::contract::WeightsMeta;
-use transport::runtime::{serve_until, stamp, Shutdown};
+use transport::runtime::{serve_until, Shutdown};
 use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, Node, RosArgs};
 
 /// Counters of the node.
@@ -119,12 +119,20 @@ pub fn load_offline(bytes: &[u8], metadata: &str, obs_dim: usize) -> Result<(Box
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] =
-    &["policy", "weights", "tasks", "obs_dim", "weights_topic", transport::node::SERVICE_MAPPING_PARAM];
+pub const PARAMS: &[&str] = &[
+    "policy",
+    "weights",
+    "tasks",
+    "obs_dim",
+    "weights_topic",
+    transport::node::SERVICE_MAPPING_PARAM,
+    transport::node::USE_SIM_TIME_PARAM,
+];
 
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
     let mut node = Node::new("policy", args, None)?;
+    let clock = node.clock();
     let p = node.params().clone();
     p.check_known(PARAMS)?;
     let weights_topic = p.string("weights_topic", names::DISTILLER_OFFLINE_ACTOR)?;
@@ -237,7 +245,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
             match g.act(&o.task, &o.observation) {
                 Ok(action) => {
                     let msg = Action {
-                        header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: String::new() },
+                        header: crl_msgs::std_msgs::msg::Header { stamp: clock.now(), frame_id: String::new() },
                         episode: o.episode,
                         step: o.step,
                         action,

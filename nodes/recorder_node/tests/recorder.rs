@@ -520,6 +520,7 @@ mod replay {
         let options = PlayOptions {
             timing: Timing::AsFastAsPossible,
             topics: TopicFilter { include: vec!["/crl/sim/*".into()], exclude: vec![] },
+            clock_hz: None,
         };
         drop(sink);
         let mut sink = DdsSink::new(&mut tx, DEFAULT_DEPTH);

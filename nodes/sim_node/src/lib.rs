@@ -26,6 +26,11 @@
 //! and counted. `/joint_states` and `sim/ee_pose` follow the single-env
 //! contract's environment only.
 //!
+//! Time: `/clock` (rosgraph_msgs/Clock) after every env step, simulated time
+//! moving `frame_skip` x MuJoCo's time step (5 x 2.5 ms) per step (a step of
+//! the batched slots counts once), from 0 at start and never back. Stamps are
+//! wall time, or this simulated time with `use_sim_time:=true`.
+//!
 //! Parameters: `task` (initial task, default `reach`), `seed` (goal seed, 0: a task's goal
 //! without an explicit one is its first train task in Meta-World's MT50(seed), the paper's).
 
@@ -39,8 +44,9 @@ use crl_msgs::crl_msgs::srv::{
     SwitchTask_Request, SwitchTask_Response,
 };
 use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion};
+use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
 use crl_msgs::sensor_msgs::msg::JointState;
-use transport::runtime::{stamp, Shutdown};
+use transport::runtime::Shutdown;
 use transport::{names, qos, Node, RosArgs};
 
 /// Counters of what the node accepted and dropped.
@@ -109,6 +115,12 @@ struct Sim {
     stats: SimStats,
     joints: Vec<(String, usize)>,
     batch: Batch,
+    /// Stamps: the node's clock (wall, or with `use_sim_time` this simulator's time).
+    clock: transport::Clock,
+    /// Simulated time: `step_nanos` per env step (a step of the batched slots
+    /// counts once: they run side by side), never reset, published on `/clock`.
+    sim_nanos: u64,
+    step_nanos: u64,
 }
 
 impl Sim {
@@ -128,9 +140,16 @@ impl Sim {
         ARM_JOINTS.iter().filter_map(|n| m.joint_id(n).ok().map(|j| (n.to_string(), m.jnt_qpos_adr(j)))).collect()
     }
 
+    /// Simulated time moves one env step on; the node's clock follows it
+    /// when it is a sim clock.
+    fn tick(&mut self) {
+        self.sim_nanos += self.step_nanos;
+        self.clock.advance_to(&transport::clock::time_from_nanos(self.sim_nanos));
+    }
+
     fn observation(&self, obs: &[f64], reward: f64, success: bool, truncated: bool) -> Observation {
         Observation {
-            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: "world".into() },
+            header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: "world".into() },
             task: self.env.name().to_string(),
             episode: self.episode,
             step: self.step,
@@ -145,7 +164,7 @@ impl Sim {
     fn joint_state(&self) -> JointState {
         let qpos = self.env.core().sim.qpos();
         JointState {
-            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: "world".into() },
+            header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: "world".into() },
             name: self.joints.iter().map(|(n, _)| n.clone()).collect(),
             position: self.joints.iter().map(|(_, a)| qpos[*a]).collect(),
             velocity: Vec::new(),
@@ -156,7 +175,7 @@ impl Sim {
     fn ee_pose(&self) -> PoseStamped {
         let p = self.env.core().hand_pos();
         PoseStamped {
-            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: "world".into() },
+            header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: "world".into() },
             pose: Pose {
                 position: Point { x: p[0], y: p[1], z: p[2] },
                 orientation: Quaternion { x: 0.0, y: 1.0, z: 0.0, w: 0.0 },
@@ -247,6 +266,7 @@ impl Sim {
                 }
             }
         }
+        self.tick();
         let answered = self.batch.counter;
         self.batch.counter = self.batch.counter.wrapping_add(1);
         let o = self.observation_batch(&rows);
@@ -258,7 +278,7 @@ impl Sim {
     fn observation_batch(&self, rows: &[(u32, Vec<f64>, f64, bool, bool)]) -> ObservationBatch {
         let slot = |i: u32| &self.batch.slots[i as usize];
         ObservationBatch {
-            header: crl_msgs::std_msgs::msg::Header { stamp: stamp(), frame_id: "world".into() },
+            header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: "world".into() },
             task: self.env.name().to_string(),
             batch: self.batch.counter,
             slots: rows.iter().map(|r| r.0).collect(),
@@ -286,6 +306,7 @@ struct Pubs {
     obs: transport::Publisher<Observation>,
     joints: transport::Publisher<JointState>,
     pose: transport::Publisher<PoseStamped>,
+    clock: transport::Publisher<ClockMsg>,
 }
 
 impl Pubs {
@@ -297,11 +318,20 @@ impl Pubs {
             }
         }
     }
+
+    /// `/clock` after a step (after the observation: off the lockstep's path).
+    fn clock(&self, sim: &Sim) {
+        let clock = transport::clock::time_from_nanos(sim.sim_nanos);
+        if let Err(e) = self.clock.publish(ClockMsg { clock }) {
+            tracing::warn!(error = %e, "/clock publish failed");
+        }
+    }
 }
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] = &["task", "seed", transport::node::SERVICE_MAPPING_PARAM];
+pub const PARAMS: &[&str] =
+    &["task", "seed", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
 
 /// Runs the node until `shutdown`; returns its counters.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
@@ -312,6 +342,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
     let seed = p.u64("seed", 0)?;
     let (env, goal) = Sim::make(&task, &[], seed).with_context(|| format!("parameter task: {task}"))?;
     let joints = Sim::joint_ids(&env);
+    let step_nanos = (metaworld::env::FRAME_SKIP as f64 * env.core().sim.model().timestep_secs() * 1e9).round() as u64;
     let sim = Arc::new(Mutex::new(Sim {
         env,
         seed,
@@ -324,11 +355,15 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         stats: SimStats::default(),
         joints,
         batch: Batch::default(),
+        clock: node.clock(),
+        sim_nanos: 0,
+        step_nanos,
     }));
     let pubs = Arc::new(Pubs {
         obs: node.publisher(names::SIM_OBSERVATION, qos::control())?,
         joints: node.publisher(names::JOINT_STATES, qos::sensor_data())?,
         pose: node.publisher(names::SIM_EE_POSE, qos::sensor_data())?,
+        clock: node.publisher(names::CLOCK, qos::clock())?,
     });
     let obs_batch = Arc::new(node.publisher::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control())?);
     let actions = node.subscription::<Action>(names::SIM_ACTION, qos::control())?;
@@ -426,6 +461,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                                 if let Err(e) = obs_batch.publish(o) {
                                     tracing::warn!(error = %e, "publish failed");
                                 }
+                                pubs.clock(&g);
                             }
                         }
                         Err(e) => tracing::warn!(error = %e, "sim/action_batch"),
@@ -463,12 +499,14 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 Ok(st) => {
                     g.step += 1;
                     g.stats.steps += 1;
+                    g.tick();
                     if st.truncated {
                         g.live = false;
                     }
                     let o = g.observation(&st.obs, st.reward, st.info.success, st.truncated);
                     g.last = Some(o.clone());
                     pubs.publish(&g, &o);
+                    pubs.clock(&g);
                 }
                 Err(e) => {
                     g.stats.invalid += 1;
