@@ -160,6 +160,8 @@ fn chunk_boundaries(bytes: &[u8]) -> Vec<(usize, usize)> {
 }
 
 #[test]
+/// Also: `play` of the cut file itself plays the same prefix of the
+/// messages, in order and intact, without an error.
 fn repair_of_a_file_cut_anywhere_keeps_every_complete_chunk() {
     let dir = tempfile::tempdir().expect("tmp");
     let path = dir.path().join("full.mcap");
@@ -176,6 +178,22 @@ fn repair_of_a_file_cut_anywhere_keeps_every_complete_chunk() {
         let p = dir.path().join("cut.mcap");
         let out = dir.path().join("fixed.mcap");
         std::fs::write(&p, &bytes[..cut]).expect("write");
+        // Playing the cut file directly: the messages of every chunk that ends
+        // before the cut, in order and intact (as repair keeps), and no error.
+        let mut played: Vec<(String, Vec<u8>)> = Vec::new();
+        let mut sink = |m: &Played<'_>| -> Result<(), SinkError> {
+            played.push((m.topic.to_string(), m.cdr.to_vec()));
+            Ok(())
+        };
+        let fast = PlayOptions { timing: Timing::AsFastAsPossible, ..Default::default() };
+        let rep = play(&p, &fast, &ManualClock::new(0), &mut sink).unwrap_or_else(|e| panic!("play at {cut}: {e}"));
+        let expect = bounds.iter().rev().find(|(b, _)| *b <= cut).map_or(0, |b| b.1);
+        let next = bounds.iter().find(|(b, _)| *b > cut).map_or(written.len(), |b| b.1);
+        assert!((expect..=next).contains(&played.len()), "cut {cut}: played {}, want {expect}..={next}", played.len());
+        assert_eq!(rep.played as usize, played.len());
+        for (i, m) in played.iter().enumerate() {
+            assert_eq!((&m.0, &m.1), (&written[i].0, &written[i].1), "cut {cut}: played message {i}");
+        }
         let rep = repair(&p, Some(&out)).unwrap_or_else(|e| panic!("repair at {cut}: {e}"));
         // Every chunk that ends before the cut survives; nothing after it can.
         let expect = bounds.iter().rev().find(|(b, _)| *b <= cut).map_or(0, |b| b.1);

@@ -7,7 +7,9 @@
 //! (SHA-256 mismatch). A good set sent after them is installed, so the bad
 //! ones were all processed; then a PPO policy (the other weights format)
 //! replaces it. Every answer says which version computed it
-//! (`policy_version`), and the test checks it for each action.
+//! (`policy_version`), and the test checks it for each action. Bad
+//! `policy/act` requests (wrong length, empty, NaN, infinite, unknown task)
+//! get a clear refusal and change nothing.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -156,11 +158,30 @@ fn bad_weights_are_refused_while_the_old_policy_keeps_serving() {
         let v3 = wait_version(3);
         assert!(v3.action.iter().all(|a| (-1.0..=1.0).contains(a)) && v3.action != v2.action, "{v3:?}");
 
+        // Bad requests: a clear refusal each, the node alive, the policy unchanged.
+        let mut nan = obs.clone();
+        nan[5] = f64::NAN;
+        let bad: [(&str, Vec<f64>, &str); 5] = [
+            ("reach", obs[..10].to_vec(), "10 values, expected 39"),
+            ("reach", Vec::new(), "0 values, expected 39"),
+            ("reach", nan, "NaN or infinite"),
+            ("reach", vec![f64::INFINITY; metaworld::OBS_DIM], "NaN or infinite"),
+            ("no-such-task", obs.clone(), "has no head; the policy knows reach"),
+        ];
+        for (task, observation, why) in bad {
+            let r = act
+                .call_idempotent(Act_Request { task: task.into(), observation }, Duration::from_secs(5), 3)
+                .expect("policy/act answers a bad request");
+            assert!(!r.ok && r.message.contains(why) && r.action.is_empty(), "{why}: {r:?}");
+            assert_eq!(r.policy_version, 3, "the refusal names the served version");
+        }
+        assert_eq!(call().action, v3.action, "still version 3, unchanged");
+
         stop_serving.trigger();
         shutdown.trigger();
         let stats = policy.join().expect("no panic").expect("policy node ran");
         assert_eq!(stats.swaps, 3, "{stats:?}");
         assert_eq!(stats.rejected_weights, 7, "{stats:?}");
-        assert!(stats.act_refused >= 1 && stats.act_ok >= 22, "{stats:?}");
+        assert!(stats.act_refused >= 6 && stats.act_ok >= 23, "{stats:?}");
     });
 }
