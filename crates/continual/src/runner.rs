@@ -191,7 +191,8 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
     let ckpt = out.join("checkpoint");
     let resumed = ckpt.join("runner.json").exists();
     let state: RunnerState = if resumed {
-        serde_json::from_slice(&store::read(&ckpt.join("runner.json"))?)?
+        let path = ckpt.join("runner.json");
+        serde_json::from_slice(&store::read(&path)?).map_err(corrupt(&path))?
     } else {
         RunnerState::default()
     };
@@ -237,6 +238,12 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
         run.write_results()?;
     }
     run.write_results()
+}
+
+/// A checkpoint file that does not parse: the error names it (the file is
+/// left as it is; the run does not resume from it).
+fn corrupt<E: std::fmt::Display>(path: &Path) -> impl FnOnce(E) -> Error + '_ {
+    move |e| Error::State(format!("checkpoint file {} is damaged: {e}", path.display()))
 }
 
 impl Run<'_> {
@@ -526,14 +533,16 @@ impl Run<'_> {
 
     fn load_checkpoint(&mut self, dir: &Path) -> Result<()> {
         let cfg = self.cfg;
-        let extra_bytes = store::read(&dir.join("extra.safetensors"))?;
+        let extra_path = dir.join("extra.safetensors");
+        let extra_bytes = store::read(&extra_path)?;
         if cfg.method == Method::Finetune {
             // Nothing but the learner to restore (older checkpoints hold an empty, unparsable file).
             return self.load_learner(dir);
         }
-        let extra = rl::weights::Loaded::parse(&extra_bytes)?;
+        let extra = rl::weights::Loaded::parse(&extra_bytes).map_err(corrupt(&extra_path))?;
         if let Some(d) = self.m.distiller.as_mut() {
-            d.offline.load_safetensors(&store::read(&dir.join("offline.safetensors"))?)?;
+            let path = dir.join("offline.safetensors");
+            d.offline.load_safetensors(&store::read(&path)?).map_err(corrupt(&path))?;
             d.expert = store::load_buffer(&extra, "expert")?;
             d.heads_done = (0..self.state.completed).collect();
             // Checkpoints from before the distiller kept its Adam have none: start it fresh.
@@ -551,7 +560,8 @@ impl Run<'_> {
             }
         }
         if let Some(kb) = self.m.kb.as_mut() {
-            kb.kb.load_safetensors(&store::read(&dir.join("kb.safetensors"))?)?;
+            let path = dir.join("kb.safetensors");
+            kb.kb.load_safetensors(&store::read(&path)?).map_err(corrupt(&path))?;
             if self.state.completed > 0 {
                 kb.ewc = Some(Ewc {
                     fisher: store::vector(&extra, "kb_ewc.fisher")?,
@@ -584,8 +594,9 @@ impl Run<'_> {
         let mid_task = self.state.in_task.as_ref().map(|t| t.index);
         if dir.join("learner.safetensors").exists() && (cfg.method != Method::Rnd || mid_task.is_some()) {
             let mut l = self.m.fresh_learner(mid_task.unwrap_or(self.state.completed))?;
-            let json: serde_json::Value = serde_json::from_slice(&store::read(&dir.join("learner.json"))?)?;
-            l.agent().load_state(&store::read(&dir.join("learner.safetensors"))?, &json)?;
+            let (jp, wp) = (dir.join("learner.json"), dir.join("learner.safetensors"));
+            let json: serde_json::Value = serde_json::from_slice(&store::read(&jp)?).map_err(corrupt(&jp))?;
+            l.agent().load_state(&store::read(&wp)?, &json).map_err(corrupt(&wp))?;
             self.m.learner = Some(l);
         }
         Ok(())

@@ -42,12 +42,23 @@ impl TensorFile {
     }
 }
 
-/// Writes `bytes` to `path` via a temporary file and a rename, so a crash
-/// never leaves a half-written file under the final name.
+/// Writes `bytes` to `path` via a temporary file, fsync and a rename (then
+/// an fsync of the folder), so neither a crash nor a power cut leaves a
+/// half-written file under the final name.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write as _;
     let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    f.write_all(bytes).and_then(|()| f.sync_all()).map_err(|e| Error::io(&tmp, e))?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        // The rename itself reaches the disk with the folder's entry.
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
+    Ok(())
 }
 
 /// Reads a file written by [`TensorFile::write`].

@@ -227,6 +227,47 @@ fn resume_inside_a_task_matches_a_straight_run() {
     }
 }
 
+/// A corrupted checkpoint (each file cut short, then each file garbage) is a
+/// clear error on resume, never a panic, and loses nothing: the files stay
+/// as they are, and once the original file is back the run resumes and ends
+/// exactly as a run straight through.
+#[test]
+fn a_corrupted_checkpoint_is_a_clear_error_and_loses_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = toy_config(Method::Rnd);
+    let straight = run_sequence(&c, &ToyTasks, &RunOptions::new(dir.path().join("a"))).unwrap();
+    let b = dir.path().join("b");
+    let mut o = RunOptions::new(&b);
+    o.stop_after_checkpoints = Some(1);
+    assert!(!run_sequence(&c, &ToyTasks, &o).unwrap().finished);
+    o.stop_after_checkpoints = None;
+    let ck = b.join("checkpoint");
+    let mut files: Vec<_> = std::fs::read_dir(&ck).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    assert!(files.len() >= 4, "{files:?}");
+    for f in &files {
+        let good = std::fs::read(f).unwrap();
+        let name = f.file_name().unwrap().to_string_lossy().to_string();
+        for (how, bad) in [("cut", good[..good.len() / 2].to_vec()), ("garbage", b"\x07not a checkpoint".to_vec())] {
+            std::fs::write(f, &bad).unwrap();
+            let r = std::panic::catch_unwind(|| run_sequence(&c, &ToyTasks, &o));
+            let e = match r {
+                Ok(Err(e)) => e.to_string(),
+                Ok(Ok(rep)) => panic!("{name} {how}: resumed from a corrupted checkpoint ({} tasks)", rep.completed),
+                Err(_) => panic!("{name} {how}: panicked"),
+            };
+            assert!(e.contains(&format!("checkpoint file {} is damaged", f.display())), "{name} {how}: {e}");
+            assert_eq!(std::fs::read(f).unwrap(), bad, "{name} {how}: the file is left as it was");
+        }
+        std::fs::write(f, &good).unwrap();
+    }
+    let resumed = run_sequence(&c, &ToyTasks, &o).unwrap();
+    assert!(resumed.finished);
+    assert_eq!(straight.r, resumed.r);
+    let read = |p: &std::path::Path, f: &str| std::fs::read(p.join(f)).unwrap();
+    assert_eq!(read(&dir.path().join("a"), "eval.jsonl"), read(&b, "eval.jsonl"));
+}
+
 /// Fine-tuning and EWC runs resume their carried-over learner too.
 #[test]
 fn finetune_resume_matches() {
