@@ -58,6 +58,16 @@ pub enum Algo {
     Ppo,
 }
 
+impl Algo {
+    /// The name papers print: "SAC", "PPO".
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Sac => "SAC",
+            Self::Ppo => "PPO",
+        }
+    }
+}
+
 /// Network options, combinable with any method.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]

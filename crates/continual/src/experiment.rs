@@ -454,9 +454,18 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
         }
         series.push(report::BandSeries { name: t.clone(), points: b });
     }
-    let title = format!("{}: {} / {:?}, deployable policy, {} seed(s)", x.name, e.id, e.config.algo, seeds.len());
+    let title = format!("{}: {} / {}, deployable policy, {} seed(s)", x.name, e.id, e.config.algo.label(), seeds.len());
     let png = x.results_dir.join(format!("{}_deployable.png", e.id));
-    report::band_chart(&png, &title, "env steps (sequence)", "success rate", &series, Some((-0.02, 1.02)))?;
+    let marks = task_marks(&e.config);
+    report::band_chart_marked(
+        &png,
+        &title,
+        "env steps (sequence)",
+        "success rate",
+        &series,
+        Some((-0.02, 1.02)),
+        &marks,
+    )?;
     let online = online_band(&evals);
     for (gx, m, lo, hi) in &online {
         csv.push_str(&format!("online,,{gx},{m},{lo},{hi}\n"));
@@ -464,8 +473,22 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
     let title = format!("{}: {}, online learner on the task it trains", x.name, e.id);
     let png = x.results_dir.join(format!("{}_online.png", e.id));
     let s = [report::BandSeries { name: e.id.clone(), points: online }];
-    report::band_chart(&png, &title, "env steps (sequence)", "success rate", &s, Some((-0.02, 1.02)))?;
+    report::band_chart_marked(&png, &title, "env steps (sequence)", "success rate", &s, Some((-0.02, 1.02)), &marks)?;
     store::write_atomic(&x.results_dir.join(format!("{}_curves.csv", e.id)), csv.as_bytes())
+}
+
+/// Where each task of the sequence starts (global env step) and its name.
+fn task_marks(c: &crate::config::SequenceConfig) -> Vec<(f64, String)> {
+    let mut at = 0u64;
+    c.tasks
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let m = (at as f64, t.clone());
+            at += c.budget(i);
+            m
+        })
+        .collect()
 }
 
 fn online_band(evals: &[Vec<EvalPoint>]) -> Vec<(f64, f64, f64, f64)> {
@@ -488,13 +511,15 @@ fn plot_online_overlay(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64])
         return Ok(());
     }
     let title = format!("{}: online learner on the task being trained (mean, min-max over seeds)", x.name);
-    report::band_chart(
+    let marks = entries.first().map(|e| task_marks(&e.config)).unwrap_or_default();
+    report::band_chart_marked(
         &x.results_dir.join("online.png"),
         &title,
         "env steps (sequence)",
         "success rate",
         &series,
         Some((-0.02, 1.02)),
+        &marks,
     )?;
     Ok(())
 }
@@ -519,10 +544,10 @@ fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &se
         let a = &v[&e.id];
         let m = &a["metrics"];
         s.push_str(&format!(
-            "| {} | {} | {:?} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             e.id,
             e.config.method.name(),
-            e.config.algo,
+            e.config.algo.label(),
             (0..e.config.tasks.len()).map(|i| e.config.budget(i).to_string()).collect::<Vec<_>>().join("+"),
             a["finished_seeds"].as_array().map_or(0, |x| x.len()),
             fmt_stats(&m["average_success"]),
@@ -556,5 +581,5 @@ pub fn describe(run: &PlannedRun) -> String {
     // `init_from` is fine-tuning only (validated).
     let m = if run.config.init_from.is_some() { "finetune (from first task)" } else { run.config.method.name() };
     let steps: Vec<String> = (0..run.config.tasks.len()).map(|i| run.config.budget(i).to_string()).collect();
-    format!("{} {:?} {} x {} steps", m, run.config.algo, run.config.tasks.join(">"), steps.join("+"))
+    format!("{} {} {} x {} steps", m, run.config.algo.label(), run.config.tasks.join(">"), steps.join("+"))
 }

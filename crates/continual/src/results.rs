@@ -193,7 +193,7 @@ pub fn write_results(
             .collect();
         report::line_chart(
             &out.join("success_curves.png"),
-            &format!("{}: {} / {:?} (deployable policy)", cfg.name, cfg.method.name(), cfg.algo),
+            &format!("{}: {} / {} (deployable policy)", cfg.name, cfg.method.name(), cfg.algo.label()),
             "env steps (sequence)",
             "success rate",
             &series,
@@ -207,7 +207,7 @@ pub fn write_results(
         let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("after {t}")).collect();
         report::heatmap(
             &out.join("R.png"),
-            &format!("R: {} / {:?}", cfg.method.name(), cfg.algo),
+            &format!("R: {} / {}", cfg.method.name(), cfg.algo.label()),
             &rows,
             &cfg.tasks,
             &vals,

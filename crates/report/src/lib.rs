@@ -89,6 +89,38 @@ pub fn band_chart(
     series: &[BandSeries],
     y_range: Option<(f64, f64)>,
 ) -> Result<()> {
+    band_chart_marked(path, title, x_label, y_label, series, y_range, &[])
+}
+
+/// Axis numbers as people write them: 1500000 -> "1.5M", 4000 -> "4k",
+/// 0.25 -> "0.25", 1 -> "1".
+pub fn compact(v: &f64) -> String {
+    fn trim(x: f64) -> String {
+        let s = format!("{x:.2}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+    let a = v.abs();
+    if a >= 1e6 {
+        format!("{}M", trim(v / 1e6))
+    } else if a >= 1e3 {
+        format!("{}k", trim(v / 1e3))
+    } else {
+        trim(*v)
+    }
+}
+
+/// [`band_chart`] with dashed vertical marks at `marks` (x, label), e.g. where
+/// each task of a sequence starts, the label at the top.
+#[allow(clippy::too_many_arguments)]
+pub fn band_chart_marked(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[BandSeries],
+    y_range: Option<(f64, f64)>,
+    marks: &[(f64, String)],
+) -> Result<()> {
     ensure_font()?;
     let all: Vec<(f64, f64)> =
         series.iter().flat_map(|s| s.points.iter().flat_map(|p| [(p.0, p.2), (p.0, p.3)])).collect();
@@ -116,9 +148,24 @@ pub fn band_chart(
         .configure_mesh()
         .x_desc(x_label)
         .y_desc(y_label)
+        .x_label_formatter(&compact)
+        .y_label_formatter(&compact)
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(|e| err(e.to_string()))?;
+    for (x, label) in marks.iter().filter(|(x, _)| (x0..=x1).contains(x)) {
+        let grey = RGBColor(90, 90, 90);
+        let steps = 40;
+        let dashes = (0..steps).step_by(2).map(|k| {
+            let a = y0 + (y1 - y0) * k as f64 / steps as f64;
+            let b = y0 + (y1 - y0) * (k + 1) as f64 / steps as f64;
+            PathElement::new(vec![(*x, a), (*x, b)], grey.stroke_width(1))
+        });
+        chart.draw_series(dashes).map_err(|e| err(e.to_string()))?;
+        let text =
+            Text::new(format!(" {label}"), (*x, y1 - (y1 - y0) * 0.005), ("sans-serif", 13).into_font().color(&grey));
+        chart.draw_series(std::iter::once(text)).map_err(|e| err(e.to_string()))?;
+    }
     for (i, s) in series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
         if s.points.iter().any(|p| p.2 < p.3) {
@@ -208,6 +255,13 @@ mod tests {
 
     fn is_png(path: &Path) -> bool {
         std::fs::read(path).map(|b| b.len() > 1000 && b.starts_with(b"\x89PNG")).unwrap_or(false)
+    }
+
+    #[test]
+    fn axis_numbers_are_compact() {
+        let got: Vec<String> =
+            [0.0, 0.25, 1.0, 4000.0, 1_500_000.0, 3_000_000.0, -2000.0, 12_345.0].iter().map(compact).collect();
+        assert_eq!(got, ["0", "0.25", "1", "4k", "1.5M", "3M", "-2k", "12.35k"]);
     }
 
     #[test]
