@@ -24,7 +24,8 @@
 //! - `queue_depth` (integer, 1000): history depth of the subscriptions, so
 //!   bursts queue while a chunk is compressed instead of being evicted.
 //!
-//! Log time = receive time (wall clock, when the sample is taken from DDS);
+//! Log time = receive time (wall clock when the sample is taken from DDS, or
+//! with `use_sim_time:=true` the latest /clock, as rosbag2's --use-sim-time);
 //! publish time = the publisher's DDS source timestamp when it sent one. On
 //! shutdown the node takes what is still queued, writes the last chunk and
 //! the summary (and `metadata.yaml`); killed, it leaves a file that
@@ -63,6 +64,7 @@ pub const PARAMS: &[&str] = &[
     "chunk_max_ms",
     "queue_depth",
     transport::node::SERVICE_MAPPING_PARAM,
+    transport::node::USE_SIM_TIME_PARAM,
 ];
 
 /// The node's configuration, resolved from its parameters.
@@ -190,6 +192,20 @@ pub struct RecorderStats {
     pub recording: RecordingStats,
 }
 
+/// The node's simulated clock as the recorder's log-time source.
+struct NodeClock(transport::Clock);
+
+impl Clock for NodeClock {
+    fn now_nanos(&self) -> u64 {
+        transport::clock::nanos(&self.0.now())
+    }
+    fn sleep_until(&self, deadline_nanos: u64) {
+        while self.now_nanos() < deadline_nanos {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+}
+
 /// Runs the node until `shutdown`; returns what it recorded.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RecorderStats> {
     run_with(args, shutdown, &Options::default())
@@ -198,9 +214,15 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RecorderStats> {
 /// [`run`] with in-process hooks.
 pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Result<RecorderStats> {
     let mut node = Node::new(NODE_NAME, args, options.domain_id)?;
-    let clock = Arc::new(SystemClock);
-    let config =
-        RecorderNodeConfig::from_params(node.params(), node.resolver().namespace(), clock.now_nanos() / 1_000_000_000)?;
+    // Log times: wall time, or with `use_sim_time` the latest /clock (as
+    // rosbag2's `--use-sim-time`). The default file name is always wall time.
+    let clock: Arc<dyn Clock> =
+        if node.clock().is_sim() { Arc::new(NodeClock(node.clock())) } else { Arc::new(SystemClock) };
+    let config = RecorderNodeConfig::from_params(
+        node.params(),
+        node.resolver().namespace(),
+        SystemClock.now_nanos() / 1_000_000_000,
+    )?;
     let topics = config.select(&erased::graph_topics(&node)?)?;
 
     let mut rec = if config.rosbag2 {

@@ -317,6 +317,51 @@ mod in_process {
         Ok(())
     }
 
+    /// With `use_sim_time:=true` log times are the latest /clock (rosbag2's
+    /// --use-sim-time), and /clock itself is recorded.
+    #[test]
+    fn with_use_sim_time_log_times_follow_clock() -> Result<()> {
+        use crl_msgs::builtin_interfaces::msg::Time;
+        use crl_msgs::rosgraph_msgs::msg::Clock;
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("sim.mcap");
+        let args = ros_args(&[format!("output:={}", path.display()), "use_sim_time:=true".into()])?;
+        let options = recorder_node::Options { domain_id: Some(96), ..Default::default() };
+        let shutdown = Shutdown::new();
+        std::thread::scope(|s| -> Result<()> {
+            let sd = shutdown.clone();
+            let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
+            let mut tx = Node::new("sim_time_tx", &RosArgs::default(), Some(96))?;
+            let clock = tx.publisher::<Clock>(names::CLOCK, transport::qos::clock())?;
+            let obs = tx.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.offered())?;
+            wait_matched(&clock, &tx)?;
+            wait_matched(&obs, &tx)?;
+            // Both of the recorder's /clock readers (its recording and its
+            // clock) are announced together; give discovery time to match both.
+            std::thread::sleep(Duration::from_millis(500));
+            for (i, t) in [(1u32, Time { sec: 5, nanosec: 0 }), (2, Time { sec: 7, nanosec: 500_000_000 })] {
+                clock.publish(Clock { clock: t })?;
+                std::thread::sleep(Duration::from_millis(400));
+                obs.publish(observation(i))?;
+                std::thread::sleep(Duration::from_millis(400));
+            }
+            shutdown.trigger();
+            recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
+            Ok(())
+        })?;
+        let mut got = Vec::new();
+        record::for_each_message(&path, |m| {
+            got.push((m.topic.to_string(), m.log_time));
+            Ok(())
+        })?;
+        let obs_times: Vec<u64> = got.iter().filter(|(t, _)| t == OBS).map(|(_, l)| *l).collect();
+        assert_eq!(obs_times, [5_000_000_000, 7_500_000_000], "{got:?}");
+        // /clock itself is recorded (its log time is the clock before or after
+        // the sample itself was taken in: the listener is another reader).
+        assert!(got.iter().any(|(t, _)| t == "/clock"), "{got:?}");
+        Ok(())
+    }
+
     #[test]
     fn a_pattern_matching_no_graph_topic_is_an_error() {
         let args = ros_args(&["topics:=[sim/obsrvation]".into()]).expect("args");
