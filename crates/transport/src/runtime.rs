@@ -40,6 +40,21 @@ impl Shutdown {
     pub fn is_set(&self) -> bool {
         self.0.load(Ordering::SeqCst)
     }
+    /// A guard that sets the flag when dropped, so a scope that panics (a
+    /// test's assertion) still stops the threads waiting on the flag.
+    pub fn trigger_on_drop(&self) -> TriggerOnDrop {
+        TriggerOnDrop(self.clone())
+    }
+}
+
+/// Sets its [`Shutdown`] when dropped ([`Shutdown::trigger_on_drop`]).
+#[derive(Debug)]
+pub struct TriggerOnDrop(Shutdown);
+
+impl Drop for TriggerOnDrop {
+    fn drop(&mut self) {
+        self.0.trigger();
+    }
 }
 
 /// `tracing` to stderr, filtered by `RUST_LOG` (default info; RustDDS's

@@ -60,15 +60,8 @@ fn every_distill_error_is_refused_and_changes_nothing() {
     let online_seen =
         BulkReceiver::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkReceiverConfig::default()).expect("rx");
     let stop_serving = Shutdown::new();
-    struct StopOnDrop(Shutdown, Shutdown);
-    impl Drop for StopOnDrop {
-        fn drop(&mut self) {
-            self.0.trigger();
-            self.1.trigger();
-        }
-    }
     let stats = std::thread::scope(|s| {
-        let _stop = StopOnDrop(shutdown.clone(), stop_serving.clone());
+        let _stop = (shutdown.trigger_on_drop(), stop_serving.trigger_on_drop());
         let sd = shutdown.clone();
         let args = RosArgs::parse([
             "--ros-args".to_string(),

@@ -26,15 +26,9 @@ fn batched_slots_step_together_and_bad_batches_are_dropped() {
     let engage = node.client::<Engage_Request, Engage_Response>(names::SIM_ENGAGE).expect("client");
     let act = node.publisher::<ActionBatch>(names::SIM_ACTION_BATCH, qos::control()).expect("pub");
     let obs = node.subscription::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control()).expect("sub");
-    /// Stops the sim thread when the test body panics (the scope would wait forever).
-    struct StopOnDrop(Shutdown);
-    impl Drop for StopOnDrop {
-        fn drop(&mut self) {
-            self.0.trigger();
-        }
-    }
     let stats = std::thread::scope(|s| {
-        let _stop = StopOnDrop(shutdown.clone());
+        // Stops the sim thread when an assertion fails (the scope would wait forever).
+        let _stop = shutdown.trigger_on_drop();
         let sd = shutdown.clone();
         let args = RosArgs::parse(["--ros-args", "-p", "task:=reach"]).expect("args");
         let sim = s.spawn(move || sim_node::run(&args, &sd));

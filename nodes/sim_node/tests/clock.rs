@@ -50,14 +50,9 @@ fn the_simulator_publishes_clock_and_sim_time_nodes_stamp_with_it() {
     let obs = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control()).expect("sub");
     let obs_batch = node.subscription::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control()).expect("sub");
     let clock = node.subscription::<ClockMsg>(names::CLOCK, qos::sensor_data()).expect("sub");
-    struct StopOnDrop(Shutdown);
-    impl Drop for StopOnDrop {
-        fn drop(&mut self) {
-            self.0.trigger();
-        }
-    }
     std::thread::scope(|s| {
-        let _stop = StopOnDrop(shutdown.clone());
+        // Stops the sim thread when an assertion fails (the scope would wait forever).
+        let _stop = shutdown.trigger_on_drop();
         let sd = shutdown.clone();
         let args = RosArgs::parse(["--ros-args", "-p", "task:=reach", "-p", "use_sim_time:=true"]).expect("args");
         let sim = s.spawn(move || sim_node::run(&args, &sd));

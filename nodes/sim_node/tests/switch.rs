@@ -19,14 +19,9 @@ fn bad_task_switches_are_refused_and_change_nothing() {
     let mut node = Node::new("switch_test", &RosArgs::default(), Some(DOMAIN)).expect("node");
     let switch = node.client::<SwitchTask_Request, SwitchTask_Response>(names::SIM_SWITCH_TASK).expect("client");
     let reset = node.client::<Reset_Request, Reset_Response>(names::SIM_RESET).expect("client");
-    struct StopOnDrop(Shutdown);
-    impl Drop for StopOnDrop {
-        fn drop(&mut self) {
-            self.0.trigger();
-        }
-    }
     let stats = std::thread::scope(|s| {
-        let _stop = StopOnDrop(shutdown.clone());
+        // Stops the sim thread when an assertion fails (the scope would wait forever).
+        let _stop = shutdown.trigger_on_drop();
         let sd = shutdown.clone();
         let args = RosArgs::parse(["--ros-args", "-p", "task:=push"]).expect("args");
         let sim = s.spawn(move || sim_node::run(&args, &sd));
