@@ -457,15 +457,7 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
     let title = format!("{}: {} / {}, deployable policy, {} seed(s)", x.name, e.id, e.config.algo.label(), seeds.len());
     let png = x.results_dir.join(format!("{}_deployable.png", e.id));
     let marks = task_marks(&e.config);
-    report::band_chart_marked(
-        &png,
-        &title,
-        "env steps (sequence)",
-        "success rate",
-        &series,
-        Some((-0.02, 1.02)),
-        &marks,
-    )?;
+    success_chart(&png, &title, &series, &marks)?;
     let online = online_band(&evals);
     for (gx, m, lo, hi) in &online {
         csv.push_str(&format!("online,,{gx},{m},{lo},{hi}\n"));
@@ -473,8 +465,21 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
     let title = format!("{}: {}, online learner on the task it trains", x.name, e.id);
     let png = x.results_dir.join(format!("{}_online.png", e.id));
     let s = [report::BandSeries { name: e.id.clone(), points: online }];
-    report::band_chart_marked(&png, &title, "env steps (sequence)", "success rate", &s, Some((-0.02, 1.02)), &marks)?;
+    success_chart(&png, &title, &s, &marks)?;
     store::write_atomic(&x.results_dir.join(format!("{}_curves.csv", e.id)), csv.as_bytes())
+}
+
+/// A success-rate chart over the sequence's env steps, with the tasks' starts marked.
+fn success_chart(png: &Path, title: &str, series: &[report::BandSeries], marks: &[(f64, String)]) -> Result<()> {
+    Ok(report::band_chart_marked(
+        png,
+        title,
+        "env steps (sequence)",
+        "success rate",
+        series,
+        Some((-0.02, 1.02)),
+        marks,
+    )?)
 }
 
 /// Where each task of the sequence starts (global env step) and its name.
@@ -512,15 +517,7 @@ fn plot_online_overlay(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64])
     }
     let title = format!("{}: online learner on the task being trained (mean, min-max over seeds)", x.name);
     let marks = entries.first().map(|e| task_marks(&e.config)).unwrap_or_default();
-    report::band_chart_marked(
-        &x.results_dir.join("online.png"),
-        &title,
-        "env steps (sequence)",
-        "success rate",
-        &series,
-        Some((-0.02, 1.02)),
-        &marks,
-    )?;
+    success_chart(&x.results_dir.join("online.png"), &title, &series, &marks)?;
     Ok(())
 }
 
