@@ -5,13 +5,14 @@
 //!   of the online actor) and `learner/distill_data` (states with the online
 //!   Gaussian), each verified by SHA-256 before use.
 //! - `distiller/distill` (crl_msgs/Distill: task + the data transfer id):
-//!   waits for that transfer, distils (forward KL + BC reverse KL on the
+//!   waits for that transfer and for the online actor that labelled it (the
+//!   same task index and learner version in `WeightsMeta`), distils (forward KL + BC reverse KL on the
 //!   expert buffer; a copy of the expert for the first task), publishes the
 //!   offline actor on the bulk topic `distiller/offline_actor` (metadata:
 //!   `transport::contract::WeightsMeta`, head tasks and version) and `distiller/policy_info` (latched).
 //!
 //! Parameters: `config` (the run's `config.json`), `wait_secs` (how long a
-//! distill call waits for its data, default 120).
+//! distill call waits for its data and online actor, default 120).
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -108,15 +109,20 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                     }
                 };
                 let meta = DistillDataMeta::from_metadata(&data.metadata)?;
-                // The online actor trained on the same task as the data.
-                let same_task = |p: &Payload| {
-                    WeightsMeta::from_metadata(&p.metadata)
-                        .is_ok_and(|m| m.trained.is_some_and(|t| t.index == meta.task.index))
+                // The online actor that labelled the data: trained on the same task,
+                // of the same learner version (an older actor of that task, or one
+                // still on its way, is never taken in its place).
+                let labelled_it = |p: &Payload| {
+                    WeightsMeta::from_metadata(&p.metadata).is_ok_and(|m| {
+                        m.version == meta.version && m.trained.is_some_and(|t| t.index == meta.task.index)
+                    })
                 };
                 let online_p = loop {
                     match online_rx.latest() {
-                        Some(p) if same_task(&p) => break p,
-                        _ if t0.elapsed() > wait => bail!("online actor for task {i} did not arrive in {wait:?}"),
+                        Some(p) if labelled_it(&p) => break p,
+                        _ if t0.elapsed() > wait => {
+                            bail!("online actor for task {i} (version {}) did not arrive in {wait:?}", meta.version)
+                        }
                         _ => std::thread::sleep(Duration::from_millis(50)),
                     }
                 };

@@ -1,7 +1,7 @@
 //! Every error path of `distiller/distill` on the running distiller node
 //! (DDS domain 73): a task outside the sequence, distillation data that never
 //! arrives, data with unreadable metadata, data of the wrong width, an online
-//! actor that never comes for the data's task, online-actor bytes that are not
+//! actor that never comes for the data's task and version, online-actor bytes that are not
 //! weights, an online actor of another architecture. Each is refused with a clear message, the node stays up and
 //! nothing changes (no offline actor is published); a good request after
 //! them distils and publishes version 1.
@@ -101,15 +101,14 @@ fn every_distill_error_is_refused_and_changes_nothing() {
                 .expect("distiller/distill answers")
         };
         let reach = TaskRef { task: "reach".into(), index: 0 };
-        let weights_meta = |index: u32| {
-            WeightsMeta {
-                tasks: vec!["reach".into()],
-                version: 1,
-                trained: Some(TaskRef { task: "reach".into(), index }),
-            }
-            .to_metadata()
+        // Every case has its own learner version: the distiller takes only the
+        // online actor of the data's task and version, so no case can be
+        // answered with the actor of the case before it.
+        let weights_meta = |index: u32, version: u32| {
+            WeightsMeta { tasks: vec!["reach".into()], version, trained: Some(TaskRef { task: "reach".into(), index }) }
+                .to_metadata()
         };
-        let data_meta = DistillDataMeta { task: reach.clone(), version: 1 }.to_metadata();
+        let data_meta = |version: u32| DistillDataMeta { task: reach.clone(), version }.to_metadata();
         let send = |tx: &BulkSender, kind: &str, meta: &str, bytes: Vec<u8>| {
             futures::executor::block_on(tx.send(kind, meta, bytes)).expect("sent").transfer_id
         };
@@ -123,7 +122,6 @@ fn every_distill_error_is_refused_and_changes_nothing() {
                 ));
                 assert!(t0.elapsed() < Duration::from_secs(20), "online actor {id} not received");
             }
-            std::thread::sleep(Duration::from_millis(200));
         };
         // The config's SAC actor (256 x 256): what the offline actor's trunk copies.
         let a = actor(metaworld::OBS_DIM, &[256, 256], 1);
@@ -135,30 +133,28 @@ fn every_distill_error_is_refused_and_changes_nothing() {
         refused(call("reach", "never-sent"), "did not arrive");
         let id = send(&dataset, KIND_DISTILL_BUFFER, "{not json", data(&a, metaworld::OBS_DIM, 50));
         refused(call("reach", &id), "metadata");
-        let id = send(&dataset, KIND_DISTILL_BUFFER, &data_meta, data(&actor(20, &[32, 32], 2), 20, 50));
-        send_online(&weights_meta(0), a.to_safetensors().expect("bytes"));
+        let id = send(&dataset, KIND_DISTILL_BUFFER, &data_meta(1), data(&actor(20, &[32, 32], 2), 20, 50));
+        send_online(&weights_meta(0, 1), a.to_safetensors().expect("bytes"));
         refused(call("reach", &id), "distill data");
         let good_data = data(&a, metaworld::OBS_DIM, 50);
-        // The only online actor is for another task of the sequence.
-        send_online(&weights_meta(1), a.to_safetensors().expect("bytes"));
-        let id = send(&dataset, KIND_DISTILL_BUFFER, &data_meta, good_data.clone());
-        refused(call("reach", &id), "online actor for task 0 did not arrive");
-        send_online(&weights_meta(0), b"\x07not weights".to_vec());
+        // The only online actor of this version is for another task of the sequence.
+        send_online(&weights_meta(1, 2), a.to_safetensors().expect("bytes"));
+        let id = send(&dataset, KIND_DISTILL_BUFFER, &data_meta(2), good_data.clone());
+        refused(call("reach", &id), "online actor for task 0 (version 2) did not arrive");
+        send_online(&weights_meta(0, 3), b"\x07not weights".to_vec());
+        let id = send(&dataset, KIND_DISTILL_BUFFER, &data_meta(3), good_data.clone());
         refused(call("reach", &id), "online actor: weights");
         // An online actor of another architecture than the sequence's.
-        send(
-            &online,
-            KIND_WEIGHTS,
-            &weights_meta(0),
-            actor(metaworld::OBS_DIM, &[32, 32], 3).to_safetensors().expect("bytes"),
-        );
+        send_online(&weights_meta(0, 4), actor(metaworld::OBS_DIM, &[32, 32], 3).to_safetensors().expect("bytes"));
+        let id = send(&dataset, KIND_DISTILL_BUFFER, &data_meta(4), good_data.clone());
         refused(call("reach", &id), "trunks differ");
 
         // Nothing was distilled or published meanwhile.
         let none = futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(300), info.recv()));
         assert!(none.is_none(), "no policy_info before a good distillation: {none:?}");
 
-        send_online(&weights_meta(0), a.to_safetensors().expect("bytes"));
+        send_online(&weights_meta(0, 5), a.to_safetensors().expect("bytes"));
+        let id = send(&dataset, KIND_DISTILL_BUFFER, &data_meta(5), good_data);
         let r = call("reach", &id);
         assert!(r.ok && r.policy_version == 1, "{r:?}");
         let t0 = Instant::now();
