@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One-stop, idempotent set-up on Debian 12. Each step is skipped when already done.
 #   scripts/setup.sh            everything the main job needs (deps, assets)
-#   scripts/setup.sh all        that plus the Python reference venv the tests use
-#   scripts/setup.sh deps|assets|ref   one step
+#   scripts/setup.sh all        that plus what the tests use: the Python reference
+#                               venv and Slurm + munge (for the cluster test)
+#   scripts/setup.sh deps|assets|ref|cluster   one step
 # Paths (override with environment variables):
 #   CRL_METAWORLD_ASSETS  Meta-World assets   (default ~/.cache/crl/metaworld-3.1.1/assets)
 #   CRL_REF_VENV          reference venv      (default ~/.cache/crl/ref-venv)
@@ -59,6 +60,20 @@ PY
   rm -rf "$tmp"
 }
 
+cluster() {
+  # A single-node Slurm cluster for the tests (nodes/crl/tests/slurm.rs starts
+  # its own munged, slurmctld and slurmd; nothing here starts a service).
+  local pkgs=(slurmctld slurmd slurm-client munge)
+  local missing=()
+  for p in "${pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p"); done
+  if [ ${#missing[@]} -gt 0 ]; then
+    log "apt-get install ${missing[*]}"
+    need_root apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive need_root apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  fi
+  log "cluster tools ok (slurm $(dpkg-query -W -f='${Version}' slurmctld))"
+}
+
 ref_venv() {
   local req="$root/tests/python/requirements.txt"
   local stamp="$venv/.requirements"
@@ -72,9 +87,10 @@ ref_venv() {
 
 case "${1:-main}" in
   main) deps; fetch_assets ;;
-  all) deps; fetch_assets; ref_venv ;;
+  all) deps; fetch_assets; ref_venv; cluster ;;
   deps) deps ;;
   assets) fetch_assets ;;
   ref) ref_venv ;;
-  *) echo "usage: $0 [main|all|deps|assets|ref]" >&2; exit 2 ;;
+  cluster) cluster ;;
+  *) echo "usage: $0 [main|all|deps|assets|ref|cluster]" >&2; exit 2 ;;
 esac

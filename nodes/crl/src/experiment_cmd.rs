@@ -284,9 +284,25 @@ pub struct ExperimentArgs {
     /// `config.before-upgrade.json` and the upgrade is recorded in `provenance.json`.
     #[arg(long)]
     upgrade_configs: bool,
+    /// Write the experiment as job scripts for a cluster scheduler instead of
+    /// running it here (`slurm`: array jobs, one task per run, and a
+    /// `submit.sh`; see `--emit-dir`). `--jobs` then caps the array tasks
+    /// running at once.
+    #[arg(long, value_enum)]
+    emit: Option<Emit>,
+    /// Where `--emit` writes (default: `<runs_dir>/slurm`).
+    #[arg(long, requires = "emit")]
+    emit_dir: Option<PathBuf>,
     /// Internal: run this one run in this process.
     #[arg(long, hide = true)]
     run: Option<String>,
+}
+
+/// The schedulers `--emit` writes for.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum Emit {
+    /// Slurm (sbatch array jobs with dependencies).
+    Slurm,
 }
 
 pub fn run(a: ExperimentArgs) -> Result<()> {
@@ -294,6 +310,31 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     let plan = l.exp.plan(l.tasks)?;
     if let Some(id) = &a.run {
         return run_one(&l, &plan, id, a.upgrade_configs);
+    }
+    if let Some(Emit::Slurm) = a.emit {
+        std::fs::create_dir_all(&l.exp.runs_dir)?;
+        let bin = pinned_binary(&l.exp.runs_dir)?;
+        let results_dir = std::path::absolute(&l.exp.results_dir)?;
+        let paths = crate::slurm_cmd::JobPaths {
+            name: &l.exp.name,
+            spec: &l.spec_path,
+            runs_dir: &l.exp.runs_dir,
+            results_dir: &results_dir,
+            bin: &bin,
+        };
+        let dir = a.emit_dir.clone().unwrap_or_else(|| l.exp.runs_dir.join("slurm"));
+        let e = crate::slurm_cmd::emit(&paths, &plan, &dir, a.jobs, a.upgrade_configs)?;
+        let sizes: Vec<String> = e.stages.iter().map(|s| s.len().to_string()).collect();
+        println!(
+            "{}: {} runs in {} stage(s) of {} runs, job scripts in {}\nsubmit with: {}/submit.sh [SBATCH ARGS...]",
+            l.exp.name,
+            plan.len(),
+            e.stages.len(),
+            sizes.join(" + "),
+            e.dir.display(),
+            e.dir.display()
+        );
+        return Ok(());
     }
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     if a.plan {
@@ -472,6 +513,12 @@ fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str, upgrade: bool) -> Result<(
     let Some(_lock) = experiment::lock(&dir)? else {
         bail!("run {id} is already running (another process holds {})", dir.join("run.lock").display());
     };
+    if experiment::progress(r, &dir)?.finished {
+        // Idempotent for schedulers that start every run again (a resubmitted
+        // Slurm array): nothing to do, nothing recorded.
+        println!("{id}: already finished");
+        return Ok(());
+    }
     if let Some(after) = &r.after {
         if experiment::final_success(&l.exp.run_dir(after))?.is_none() {
             bail!("run {id} needs {after} to finish first");
@@ -706,6 +753,8 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         runs_dir: None,
         results_dir: None,
         upgrade_configs: false,
+        emit: None,
+        emit_dir: None,
         run: None,
     })
 }

@@ -9,6 +9,7 @@ mod graph_cmd;
 mod launch_config;
 mod plot_cmd;
 mod sequence_cmd;
+mod slurm_cmd;
 mod train_cmd;
 
 use clap::{Parser, Subcommand};
