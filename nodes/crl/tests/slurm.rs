@@ -313,3 +313,28 @@ fn experiment_on_a_slurm_cluster_equals_a_local_one_and_resumes() {
     assert_eq!(json(&t.join("long_results/aggregate.json")), json(&t.join("long_local_results/aggregate.json")));
     drop(cluster);
 }
+
+/// The two-task study's plan: its pairs wait for their from-scratch runs, so
+/// they go in a second array job that depends on the first (no cluster needed).
+#[test]
+fn study_pairs_are_a_second_stage() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let spec = t.join("s.yaml");
+    std::fs::write(&spec, "name: s\nseeds: [0, 1]\nstudy:\n  algo: ppo\n").unwrap();
+    let submit = emit(&spec, &t.join("r"), &t.join("o"));
+    let stage = |k: usize| std::fs::read_to_string(t.join(format!("r/slurm/stage-{k}.runs"))).unwrap();
+    let (s0, s1) = (stage(0), stage(1));
+    // 24 tasks from scratch + 64 pairs, per seed.
+    assert_eq!((s0.lines().count(), s1.lines().count()), (48, 128));
+    assert!(s0.lines().all(|l| l.starts_with("scratch/")) && s1.lines().all(|l| l.starts_with("pair/")));
+    assert!(!t.join("r/slurm/stage-2.runs").exists());
+    let script = std::fs::read_to_string(submit).unwrap();
+    assert!(script.contains("--array=0-47%2") && script.contains("--array=0-127%2"), "{script}");
+    assert!(script.contains("--dependency=afterok:$j") && script.contains("--dependency=afterany:$j"), "{script}");
+    // The job scripts are valid shell.
+    for f in ["submit.sh", "run.sbatch", "aggregate.sbatch"] {
+        let o = Command::new("bash").arg("-n").arg(t.join("r/slurm").join(f)).output().unwrap();
+        assert!(o.status.success(), "{f}: {}", text(&o));
+    }
+}
