@@ -47,11 +47,41 @@ pub struct NodeSpec {
     pub name: &'static str,
     pub params: Vec<(String, String)>,
     pub extra: Vec<String>,
+    /// The host `crl launch` starts it on (None: this machine).
+    pub host: Option<launch_config::Host>,
 }
+
+/// The launcher's ROS 2 environment, passed explicitly to nodes on other hosts.
+const ROS_ENV: [&str; 5] =
+    ["ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_DISTRO", "RUST_LOG"];
 
 impl NodeSpec {
     fn new(name: &'static str, params: Vec<(String, String)>) -> Self {
-        Self { name, params, extra: Vec::new() }
+        Self { name, params, extra: Vec::new(), host: None }
+    }
+
+    /// The command that starts this node as a process: `exe node NAME
+    /// --ros-args ...` here, or behind its host's `exec_prefix` there.
+    fn command(&self, exe: &std::path::Path, domain: Option<u16>) -> Command {
+        let Some(h) = &self.host else {
+            let mut cmd = Command::new(exe);
+            cmd.arg("node").arg(self.name).args(self.ros_args());
+            if let Some(d) = domain {
+                cmd.env("ROS_DOMAIN_ID", d.to_string());
+            }
+            return cmd;
+        };
+        let mut cmd = Command::new(&h.exec_prefix[0]);
+        cmd.args(&h.exec_prefix[1..]).arg("env");
+        for k in ROS_ENV {
+            let v = if k == "ROS_DOMAIN_ID" { domain.map(|d| d.to_string()) } else { None };
+            if let Some(v) = v.or_else(|| std::env::var(k).ok()) {
+                cmd.arg(format!("{k}={v}"));
+            }
+        }
+        cmd.arg(h.crl.clone().unwrap_or_else(|| exe.display().to_string()));
+        cmd.arg("node").arg(self.name).args(self.ros_args());
+        cmd
     }
 
     fn ros_args(&self) -> Vec<String> {
@@ -130,7 +160,7 @@ pub fn plan_config(
             let mut params = launcher_params(d.exec);
             params.retain(|(k, _)| !d.params.iter().any(|(dk, _)| dk == k));
             params.extend(d.params.iter().cloned());
-            NodeSpec { name: d.exec, params, extra: d.remap_args() }
+            NodeSpec { name: d.exec, params, extra: d.remap_args(), host: d.host.clone() }
         })
         .collect();
     if record.is_some() && !nodes.iter().any(|n| n.name == "recorder_node") {
@@ -170,6 +200,13 @@ fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
 /// `crl run`: the whole graph in this process.
 pub fn run_in_process(a: GraphArgs) -> Result<()> {
     let (cfg, out, nodes) = plan(&a)?;
+    if let Some(n) = nodes.iter().find(|n| n.host.is_some()) {
+        bail!(
+            "{} is placed on host {}: `crl run` runs every node in this process; start a graph with hosts with `crl launch`",
+            n.name,
+            n.host.as_ref().map_or("", |h| h.name.as_str())
+        );
+    }
     if let Some(d) = a.domain {
         std::env::set_var("ROS_DOMAIN_ID", d.to_string());
     }
@@ -259,15 +296,12 @@ pub fn launch(a: GraphArgs) -> Result<()> {
     let shutdown = Shutdown::on_signals()?;
     let mut children: Vec<(&'static str, Child)> = Vec::new();
     for spec in &nodes {
-        let mut cmd = Command::new(&exe);
-        cmd.arg("node").arg(spec.name).args(spec.ros_args());
-        if let Some(d) = a.domain {
-            cmd.env("ROS_DOMAIN_ID", d.to_string());
-        }
-        let child = cmd.spawn().with_context(|| format!("starting {}", spec.name));
+        let mut cmd = spec.command(&exe, a.domain);
+        let child = cmd.spawn().with_context(|| format!("starting {} ({cmd:?})", spec.name));
         match child {
             Ok(c) => {
-                tracing::info!(node = spec.name, pid = c.id(), "started");
+                let host = spec.host.as_ref().map_or("local", |h| h.name.as_str());
+                tracing::info!(node = spec.name, pid = c.id(), host, "started");
                 children.push((spec.name, c));
             }
             Err(e) => {
@@ -343,5 +377,32 @@ mod tests {
             d.iter().map(|s| s.name).collect::<Vec<_>>(),
             ["sim_node", "learner_node", "policy_node", "coordinator_node"]
         );
+    }
+
+    /// A node on another host starts behind the host's prefix, with the
+    /// launcher's domain and that host's binary; a local one as before.
+    #[test]
+    fn a_node_on_a_host_starts_behind_its_prefix() {
+        let mut spec = NodeSpec::new("sim_node", vec![("seed".into(), "7".into())]);
+        let exe = std::path::Path::new("/here/crl");
+        let argv = |c: &Command| {
+            std::iter::once(c.get_program())
+                .chain(c.get_args())
+                .map(|a| a.to_string_lossy().to_string())
+                .collect::<Vec<_>>()
+        };
+        let local = spec.command(exe, Some(5));
+        assert_eq!(argv(&local), ["/here/crl", "node", "sim_node", "--ros-args", "-p", "seed:=7"]);
+        assert!(local.get_envs().any(|(k, v)| k == "ROS_DOMAIN_ID" && v == Some("5".as_ref())));
+        spec.host = Some(launch_config::Host {
+            name: "arm".into(),
+            exec_prefix: vec!["ssh".into(), "-T".into(), "robot@arm-pc".into()],
+            crl: Some("/opt/crl".into()),
+        });
+        let a = argv(&spec.command(exe, Some(5)));
+        assert_eq!(&a[..4], ["ssh", "-T", "robot@arm-pc", "env"]);
+        assert!(a.contains(&"ROS_DOMAIN_ID=5".to_string()), "{a:?}");
+        let at = a.iter().position(|x| x == "/opt/crl").expect("the host's binary");
+        assert_eq!(&a[at..], ["/opt/crl", "node", "sim_node", "--ros-args", "-p", "seed:=7"]);
     }
 }

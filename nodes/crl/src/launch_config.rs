@@ -69,6 +69,33 @@ pub struct RawLaunchConfig {
     /// ([`crate::graph_cmd::plan_config`]).
     #[serde(default)]
     pub nodes: Option<Vec<LaunchEntry>>,
+    /// Hosts that `crl launch` starts nodes on (a node's `host`): name ->
+    /// how to run a command there. Absent: every node on this machine.
+    #[serde(default)]
+    pub hosts: std::collections::BTreeMap<String, HostDecl>,
+}
+
+/// How `crl launch` starts a node on another host: `exec_prefix` goes before
+/// the node's command line, e.g. `[ssh, -T, robot@arm-pc]` or (the tests'
+/// hosts) `[ip, netns, exec, crl-h1]`. The node's command is
+/// `env ROS_...=... <crl> node <exec> --ros-args ...`: the launcher's ROS 2
+/// environment (domain id, discovery range) goes with it explicitly.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HostDecl {
+    pub exec_prefix: Vec<String>,
+    /// The `crl` binary on that host (default: this binary's path, which
+    /// the host must then have too: a shared file system, or the same install).
+    #[serde(default)]
+    pub crl: Option<String>,
+}
+
+/// A node's host, resolved: its name and how to start commands there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Host {
+    pub name: String,
+    pub exec_prefix: Vec<String>,
+    pub crl: Option<String>,
 }
 
 /// One entry of the `nodes` section.
@@ -98,6 +125,10 @@ pub struct NodeDecl {
     /// Remappings (`-r from:=to`).
     #[serde(default)]
     pub remap: Vec<RemapDecl>,
+    /// One of the config's `hosts` to start it on (`crl launch` only);
+    /// default: this machine.
+    #[serde(default)]
+    pub host: Option<String>,
 }
 
 /// `- name: N\n  value: V` of a node's `param` list.
@@ -129,6 +160,8 @@ pub struct DeclaredNode {
     /// `(name, value as YAML text)`.
     pub params: Vec<(String, String)>,
     pub remaps: Vec<(String, String)>,
+    /// Where `crl launch` starts it (None: this machine).
+    pub host: Option<Host>,
 }
 
 impl DeclaredNode {
@@ -179,7 +212,16 @@ fn node_params(exec: &str) -> &'static [&'static str] {
 /// that resolve, one node per fully qualified name, exactly one
 /// coordinator, a distiller only for R&D. Nodes left out (a real arm for
 /// `sim_node`, a learner on another host) are expected elsewhere on the domain.
-fn validate_nodes(entries: &[LaunchEntry], method: &str) -> Result<Vec<DeclaredNode>> {
+fn validate_nodes(
+    entries: &[LaunchEntry],
+    method: &str,
+    hosts: &std::collections::BTreeMap<String, HostDecl>,
+) -> Result<Vec<DeclaredNode>> {
+    for (name, h) in hosts {
+        if h.exec_prefix.is_empty() || h.exec_prefix[0].trim().is_empty() {
+            bail!("hosts.{name}.exec_prefix: give the command that runs a program there (e.g. [ssh, -T, user@host])");
+        }
+    }
     let mut out: Vec<DeclaredNode> = Vec::new();
     let mut names = std::collections::BTreeSet::new();
     for (i, LaunchEntry { node: d }) in entries.iter().enumerate() {
@@ -200,12 +242,26 @@ fn validate_nodes(entries: &[LaunchEntry], method: &str) -> Result<Vec<DeclaredN
             let text = serde_yaml::to_string(&p.value)?.trim_end().to_string();
             params.push((p.name.clone(), text));
         }
+        let host = match &d.host {
+            None => None,
+            Some(h) => {
+                let decl = hosts.get(h).ok_or_else(|| {
+                    let known: Vec<&str> = hosts.keys().map(String::as_str).collect();
+                    anyhow::anyhow!(
+                        "{at}.host: no host {h:?} in `hosts` (declared: {})",
+                        if known.is_empty() { "none".to_string() } else { known.join(", ") }
+                    )
+                })?;
+                Some(Host { name: h.clone(), exec_prefix: decl.exec_prefix.clone(), crl: decl.crl.clone() })
+            }
+        };
         let decl = DeclaredNode {
             exec,
             name: d.name.clone(),
             namespace: d.namespace.clone(),
             params,
             remaps: d.remap.iter().map(|r| (r.from.clone(), r.to.clone())).collect(),
+            host,
         };
         let mut args = vec!["--ros-args".to_string()];
         args.extend(decl.remap_args());
@@ -346,7 +402,10 @@ impl RawLaunchConfig {
             sequence.pandc = c;
         }
         sequence.validate(&continual::MetaWorldTasks).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let nodes = self.nodes.as_deref().map(|n| validate_nodes(n, &self.method)).transpose()?;
+        if !self.hosts.is_empty() && self.nodes.is_none() {
+            bail!("hosts: nodes are placed on hosts in the `nodes` section (`host:`), which this config lacks");
+        }
+        let nodes = self.nodes.as_deref().map(|n| validate_nodes(n, &self.method, &self.hosts)).transpose()?;
         Ok(LaunchConfig {
             nodes,
             sequence,
@@ -474,5 +533,48 @@ pub(crate) mod tests {
                 .unwrap_err()
         );
         assert!(e.contains("nodes[0].exec: distiller_node serves R&D only"), "{e}");
+    }
+
+    fn with_hosts(hosts: &str, nodes: &str) -> Result<LaunchConfig> {
+        let text = format!("{BASE}hosts:\n{hosts}nodes:\n{nodes}");
+        let raw: RawLaunchConfig = serde_yaml::from_str(&text)?;
+        raw.validate()
+    }
+
+    /// Nodes placed on named hosts carry the host's command prefix; a host
+    /// that is not declared, an empty prefix, or hosts without a `nodes`
+    /// section are refused naming the field.
+    #[test]
+    fn nodes_are_placed_on_declared_hosts() {
+        let hosts = "  arm: {exec_prefix: [ssh, -T, robot@arm-pc], crl: /opt/crl/bin/crl}\n  gpu: {exec_prefix: [ip, netns, exec, g]}\n";
+        let c = with_hosts(
+            hosts,
+            "  - node: {pkg: crl, exec: sim, host: arm}\n  - node: {pkg: crl, exec: learner, host: gpu}\n  - node: {pkg: crl, exec: coordinator}\n",
+        )
+        .unwrap();
+        let n = c.nodes.unwrap();
+        let arm = n[0].host.as_ref().unwrap();
+        assert_eq!(arm.name, "arm");
+        assert_eq!(arm.exec_prefix, ["ssh", "-T", "robot@arm-pc"]);
+        assert_eq!(arm.crl.as_deref(), Some("/opt/crl/bin/crl"));
+        assert_eq!(n[1].host.as_ref().unwrap().exec_prefix, ["ip", "netns", "exec", "g"]);
+        assert_eq!(n[2].host, None);
+        let bad = [
+            (
+                hosts,
+                "  - node: {pkg: crl, exec: sim, host: moon}\n  - node: {pkg: crl, exec: coordinator}\n",
+                "nodes[0].host: no host \"moon\" in `hosts` (declared: arm, gpu)",
+            ),
+            ("  arm: {exec_prefix: []}\n", "  - node: {pkg: crl, exec: coordinator}\n", "hosts.arm.exec_prefix"),
+            ("  arm: {prefix: [ssh]}\n", "  - node: {pkg: crl, exec: coordinator}\n", "unknown field `prefix`"),
+        ];
+        for (h, nodes, want) in bad {
+            let e = format!("{:#}", with_hosts(h, nodes).unwrap_err());
+            assert!(e.contains(want), "{h}{nodes}: {e}");
+        }
+        let raw: RawLaunchConfig =
+            serde_yaml::from_str(&format!("{BASE}hosts:\n  arm: {{exec_prefix: [ssh, arm]}}\n")).unwrap();
+        let e = format!("{:#}", raw.validate().unwrap_err());
+        assert!(e.contains("hosts: nodes are placed on hosts in the `nodes` section"), "{e}");
     }
 }
