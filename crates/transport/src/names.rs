@@ -64,6 +64,39 @@ pub const SIM_ENGAGE: &str = "sim/engage";
 /// `crl_msgs/Results` of the coordinator.
 pub const COORDINATOR_RESULTS: &str = "coordinator/results";
 
+/// Parameter of the learner and the coordinator: the number of drivers the
+/// learner collects from at once (default 1). Driver 0 has the graph's own
+/// names; driver `j` >= 1 is a driver node in the namespace
+/// [`driver_namespace`]`(j)` below the graph's ([`driver`]).
+pub const DRIVERS_PARAM: &str = "drivers";
+/// The most drivers one learner collects from.
+pub const MAX_DRIVERS: usize = 16;
+
+/// The namespace of driver `j` >= 1, relative to the graph's: `driver{j}`
+/// (a sim node there: `-r __ns:=/crl/driver1`).
+pub fn driver_namespace(j: usize) -> String {
+    format!("driver{j}")
+}
+
+/// Driver `j`'s name for `name` (one of the driver's relative `sim/...`
+/// names): `name` itself for driver 0, `driver{j}/name` for the others.
+pub fn driver(j: usize, name: &str) -> String {
+    if j == 0 {
+        name.to_string()
+    } else {
+        format!("{}/{name}", driver_namespace(j))
+    }
+}
+
+/// The [`DRIVERS_PARAM`] of a node: 1..=[`MAX_DRIVERS`].
+pub fn drivers(params: &crate::ros_args::Params) -> Result<usize> {
+    let n = params.u64(DRIVERS_PARAM, 1)?;
+    match usize::try_from(n) {
+        Ok(n) if (1..=MAX_DRIVERS).contains(&n) => Ok(n),
+        _ => Err(Error::Param { name: DRIVERS_PARAM.into(), reason: format!("must be 1..={MAX_DRIVERS}, got {n}") }),
+    }
+}
+
 /// Suffix of the topic on which bulk receivers ask again for chunks
 /// (`crl_msgs/BulkRequest`), next to the chunk topic itself.
 pub const BULK_REQUEST_SUFFIX: &str = "request";

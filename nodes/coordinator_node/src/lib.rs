@@ -56,7 +56,8 @@ where
 }
 
 struct Graph {
-    sim_switch: Client<SwitchTask_Request, SwitchTask_Response>,
+    /// `sim/switch_task` of every driver (driver 0's, then the others').
+    sim_switch: Vec<Client<SwitchTask_Request, SwitchTask_Response>>,
     sim_reset: Client<Reset_Request, Reset_Response>,
     learner_switch: Client<SwitchTask_Request, SwitchTask_Response>,
     train: transport::ActionClient<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>,
@@ -69,13 +70,18 @@ struct Graph {
 }
 
 impl Graph {
+    /// Every driver to `task`.
     fn switch_sim(&self, task: &str) -> Result<()> {
-        let r = call_retry(
-            &self.sim_switch,
-            SwitchTask_Request { task: task.into(), goal: vec![], reset_networks: false },
-        )?;
-        if !r.ok {
-            bail!("sim/switch_task {task}: {} (known: {})", r.message, r.known_tasks.join(", "));
+        for (j, c) in self.sim_switch.iter().enumerate() {
+            let r = call_retry(c, SwitchTask_Request { task: task.into(), goal: vec![], reset_networks: false })?;
+            if !r.ok {
+                bail!(
+                    "{} {task}: {} (known: {})",
+                    names::driver(j, names::SIM_SWITCH_TASK),
+                    r.message,
+                    r.known_tasks.join(", ")
+                );
+            }
         }
         Ok(())
     }
@@ -180,8 +186,13 @@ fn train(g: &Graph, task: &str, budget_steps: u64, seed: u64) -> Result<TrainTas
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] =
-    &["config", "out", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
+pub const PARAMS: &[&str] = &[
+    "config",
+    "out",
+    names::DRIVERS_PARAM,
+    transport::node::SERVICE_MAPPING_PARAM,
+    transport::node::USE_SIM_TIME_PARAM,
+];
 
 /// Runs the sequence once; returns the report (the node then exits).
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
@@ -194,8 +205,11 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     };
     let out = PathBuf::from(node.params().require_string("out")?);
     std::fs::create_dir_all(&out).with_context(|| format!("parameter out: {}", out.display()))?;
+    let drivers = names::drivers(node.params())?;
     let g = Graph {
-        sim_switch: node.client(names::SIM_SWITCH_TASK)?,
+        sim_switch: (0..drivers)
+            .map(|j| node.client(&names::driver(j, names::SIM_SWITCH_TASK)))
+            .collect::<transport::Result<_>>()?,
         sim_reset: node.client(names::SIM_RESET)?,
         learner_switch: node.client(names::LEARNER_SWITCH_TASK)?,
         train: node.action_client(names::LEARNER_TRAIN_TASK)?,
@@ -207,7 +221,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     };
     let results = node.publisher::<Results>(names::COORDINATOR_RESULTS, qos::latched())?;
     let wait = Duration::from_secs(180);
-    wait_ready(&node, &g.sim_switch, "sim/switch_task", wait)?;
+    for (j, c) in g.sim_switch.iter().enumerate() {
+        wait_ready(&node, c, &names::driver(j, names::SIM_SWITCH_TASK), wait)?;
+    }
     wait_ready(&node, &g.sim_reset, "sim/reset", wait)?;
     wait_ready(&node, &g.learner_switch, "learner/switch_task", wait)?;
     // Long, non-idempotent calls are only sent once their server is matched.

@@ -185,7 +185,7 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
                 _ => {
                     let mcap = out.with_extension("mcap");
                     let record = (*v == "graph+recorder").then_some(mcap.as_path());
-                    let nodes = graph_cmd::plan_config(&cfg, &out, record, None)?;
+                    let nodes = graph_cmd::plan_config(&cfg, &out, record, None, 1)?;
                     let sd = Shutdown::new();
                     // Ctrl-C stops the graph too.
                     let stop = shutdown;

@@ -105,7 +105,7 @@ pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<No
         cfg.steps_per_task = s;
     }
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&lc.out));
-    let nodes = plan_config(&cfg, &out, a.record.as_deref(), lc.nodes.as_deref())
+    let nodes = plan_config(&cfg, &out, a.record.as_deref(), lc.nodes.as_deref(), lc.drivers)
         .with_context(|| path.display().to_string())?;
     Ok((cfg, out, nodes))
 }
@@ -122,6 +122,7 @@ pub fn plan_config(
     out: &std::path::Path,
     record: Option<&std::path::Path>,
     declared: Option<&[launch_config::DeclaredNode]>,
+    drivers: usize,
 ) -> Result<Vec<NodeSpec>> {
     if cfg.shared_head {
         bail!("shared_head: the policy node serves one head per task; run shared-head configs with `crl sequence`");
@@ -132,15 +133,37 @@ pub fn plan_config(
     let c = cfg_path.display().to_string();
     let p = |k: &str, v: &str| (k.to_string(), v.to_string());
     let weights_topic = transport::names::deployable_weights(cfg.method == continual::Method::Rnd);
+    let n = drivers.to_string();
+    let with_drivers = |mut v: Vec<(String, String)>| {
+        if drivers > 1 {
+            v.push(p(transport::names::DRIVERS_PARAM, &n));
+        }
+        v
+    };
     let launcher_params = |exec: &str| -> Vec<(String, String)> {
         match exec {
             "sim_node" => vec![p("task", &cfg.tasks[0]), p("seed", &cfg.seed.to_string())],
-            "learner_node" | "distiller_node" => vec![p("config", &c)],
+            "learner_node" => with_drivers(vec![p("config", &c)]),
+            "distiller_node" => vec![p("config", &c)],
             "policy_node" => vec![p("weights_topic", weights_topic)],
             "recorder_node" => record.map(|r| vec![p("output", &r.display().to_string())]).unwrap_or_default(),
-            "coordinator_node" => vec![p("config", &c), p("out", &out.display().to_string())],
+            "coordinator_node" => with_drivers(vec![p("config", &c), p("out", &out.display().to_string())]),
             _ => Vec::new(),
         }
+    };
+    // Drivers 1.. of the default graph: sim nodes in their own namespace, with
+    // the absolute /clock and /joint_states moved there (the graph's clock and
+    // joint states stay driver 0's).
+    let extra_driver = |j: usize| NodeSpec {
+        extra: [
+            format!("__ns:={}/{}", transport::names::NAMESPACE, transport::names::driver_namespace(j)),
+            format!("{}:=clock", transport::names::CLOCK),
+            format!("{}:=joint_states", transport::names::JOINT_STATES),
+        ]
+        .into_iter()
+        .flat_map(|r| ["-r".to_string(), r])
+        .collect(),
+        ..NodeSpec::new("sim_node", launcher_params("sim_node"))
     };
     let mut default_graph = vec!["sim_node", "learner_node"];
     if cfg.method == continual::Method::Rnd {
@@ -152,7 +175,10 @@ pub fn plan_config(
             default_graph.push("recorder_node");
         }
         default_graph.push("coordinator_node");
-        return Ok(default_graph.into_iter().map(|n| NodeSpec::new(n, launcher_params(n))).collect());
+        let mut nodes: Vec<NodeSpec> =
+            default_graph.into_iter().map(|n| NodeSpec::new(n, launcher_params(n))).collect();
+        nodes.splice(1..1, (1..drivers).map(extra_driver));
+        return Ok(nodes);
     };
     let mut nodes: Vec<NodeSpec> = declared
         .iter()
@@ -359,7 +385,7 @@ mod tests {
         let c = with_nodes("finetune", GRAPH).unwrap();
         let n = c.nodes.unwrap();
         let dir = tempfile::tempdir().unwrap();
-        let specs = plan_config(&c.sequence, dir.path(), None, Some(&n)).unwrap();
+        let specs = plan_config(&c.sequence, dir.path(), None, Some(&n), 1).unwrap();
         let sim = &specs[0];
         assert!(
             sim.params.contains(&("seed".into(), "7".into()))
@@ -369,10 +395,10 @@ mod tests {
         let coord = specs.iter().find(|s| s.name == "coordinator_node").unwrap();
         assert!(coord.params.iter().any(|(k, _)| k == "config") && coord.params.iter().any(|(k, _)| k == "out"));
         // With --record, a recorder joins before the coordinator.
-        let specs = plan_config(&c.sequence, dir.path(), Some(Path::new("x.mcap")), Some(&n)).unwrap();
+        let specs = plan_config(&c.sequence, dir.path(), Some(Path::new("x.mcap")), Some(&n), 1).unwrap();
         assert_eq!(specs[specs.len() - 2].name, "recorder_node");
         // Without a section: today's graph.
-        let d = plan_config(&c.sequence, dir.path(), None, None).unwrap();
+        let d = plan_config(&c.sequence, dir.path(), None, None, 1).unwrap();
         assert_eq!(
             d.iter().map(|s| s.name).collect::<Vec<_>>(),
             ["sim_node", "learner_node", "policy_node", "coordinator_node"]

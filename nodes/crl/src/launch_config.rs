@@ -51,6 +51,13 @@ pub struct RawLaunchConfig {
     /// node graph one driver exchange then carries this many env steps.
     #[serde(default)]
     pub num_envs: Option<usize>,
+    /// Driver nodes the learner collects from at once (default 1): the
+    /// `num_envs` slots are split over them, and each steps its own at the
+    /// same time (`crl run`/`crl launch` start that many sim nodes, driver
+    /// `j` >= 1 in namespace `/crl/driver{j}`). Graph only; `crl sequence`
+    /// ignores it (the same slots in one process).
+    #[serde(default)]
+    pub drivers: Option<usize>,
     /// Algorithm and method hyperparameters; fields not given keep the paper's defaults.
     #[serde(default)]
     pub sac: Option<rl::SacConfig>,
@@ -312,6 +319,8 @@ pub struct LaunchConfig {
     pub sequence: continual::SequenceConfig,
     /// The declared graph (`None`: the default graph).
     pub nodes: Option<Vec<DeclaredNode>>,
+    /// Driver nodes the learner collects from (`drivers`, default 1).
+    pub drivers: usize,
 }
 
 fn one_of(field: &str, value: &str, allowed: &[&str]) -> Result<()> {
@@ -372,6 +381,13 @@ impl RawLaunchConfig {
         sequence.seed = self.seed;
         sequence.eval_episodes = self.eval_episodes;
         sequence.shared_head = self.shared_head;
+        let drivers = self.drivers.unwrap_or(1);
+        if !(1..=transport::names::MAX_DRIVERS).contains(&drivers) {
+            bail!("drivers: must be 1..={} (got {drivers})", transport::names::MAX_DRIVERS);
+        }
+        if drivers > 1 && self.num_envs.unwrap_or(1) < drivers {
+            bail!("drivers: {drivers} drivers need num_envs >= {drivers} (one env each at least)");
+        }
         if let Some(k) = self.num_envs {
             sequence.num_envs = k;
         }
@@ -408,6 +424,7 @@ impl RawLaunchConfig {
         let nodes = self.nodes.as_deref().map(|n| validate_nodes(n, &self.method, &self.hosts)).transpose()?;
         Ok(LaunchConfig {
             nodes,
+            drivers,
             sequence,
             name: self.name,
             tasks,

@@ -214,7 +214,9 @@ fn graph_equals_in_process() {
         // Evaluations there play a repeated deterministic episode once (2 of 3
         // played, on two slots at once in the learner), as in-process.
         (&ppo, "finetune", "num_envs: 5\neval_episodes: 3\n"),
-        (&sac, "pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\nnum_envs: 4\n"),
+        // Two drivers (sim nodes) stepping their halves of the slots at once.
+        (&sac, "pandc", "pandc:\n  compression_steps: 50\n  fisher_states: 200\nnum_envs: 4\ndrivers: 2\n"),
+        (&ppo, "finetune", "num_envs: 4\ndrivers: 2\n"),
     ];
     for (k, (base, method, yaml)) in cases.iter().enumerate() {
         let cfg = dir.path().join(format!("{method}-{k}.yaml"));
@@ -261,6 +263,17 @@ fn graph_equals_in_process() {
         assert!(err.contains("method step"), "{method}: {}", &err[err.len().saturating_sub(3000)..]);
         let envs = yaml.split("num_envs: ").nth(1).map_or("1", |v| v.lines().next().unwrap().trim());
         assert!(plain(&err).contains(&format!("num_envs={envs}")), "{method}: trained on {envs} envs");
+        if yaml.contains("drivers: 2") {
+            let p = plain(&err);
+            assert!(p.contains("drivers=2") && p.contains("node=/crl/driver1/sim"), "{method}: two drivers");
+            // Both drivers stepped slots (the stats each sim node reports when it stops).
+            let stepped = p
+                .lines()
+                .filter(|l| l.contains("node stopped") && l.contains("SimStats"))
+                .filter(|l| !l.contains("batch_steps: 0,"))
+                .count();
+            assert_eq!(stepped, 2, "{method}: both drivers stepped\n{}", error_lines(&err));
+        }
         if yaml.contains("eval_episodes: 3") {
             assert!(plain(&err).contains("played=[2, 2]"), "{method}: rows of R played 2 of 3 episodes");
         }

@@ -180,10 +180,10 @@ fn graph_across_four_hosts_equals_one_host() {
     let d = dir.path();
     // The reference: every node on this host.
     let local_cfg = config(d, None, PLACE, &d.join("local.mcap"));
-    finished(launch(&local_cfg, &d.join("local"), 193).wait_with_output().unwrap(), "one host");
+    finished(launch(&local_cfg, &d.join("local"), 220).wait_with_output().unwrap(), "one host");
     let hosts = Hosts::up("four", 78);
     let cfg = config(d, Some(&hosts), PLACE, &d.join("hosts.mcap"));
-    let o = launch(&cfg, &d.join("hosts"), 194).wait_with_output().unwrap();
+    let o = launch(&cfg, &d.join("hosts"), 221).wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     finished(o, "four hosts");
     for (n, h) in ["sim_node", "learner_node", "distiller_node", "policy_node", "recorder_node"].iter().zip(PLACE) {
@@ -209,9 +209,9 @@ fn two_graphs_in_two_domains_on_one_network_never_meet() {
     let d = dir.path();
     let hosts = Hosts::up("iso", 79);
     // Both graphs on the same four hosts, at the same time.
-    let a = launch(&config(d, Some(&hosts), PLACE, &d.join("a.mcap")), &d.join("a"), 195);
+    let a = launch(&config(d, Some(&hosts), PLACE, &d.join("a.mcap")), &d.join("a"), 222);
     let b =
-        launch(&config(d, Some(&hosts), ["h4", "h3", "h2", "h2", "h1", "h1"], &d.join("b.mcap")), &d.join("b"), 196);
+        launch(&config(d, Some(&hosts), ["h4", "h3", "h2", "h2", "h1", "h1"], &d.join("b.mcap")), &d.join("b"), 223);
     finished(a.wait_with_output().unwrap(), "graph a");
     finished(b.wait_with_output().unwrap(), "graph b");
     // One graph's sequence is deterministic: had either seen the other's

@@ -65,15 +65,34 @@ pub struct LearnerStats {
     pub resent: u64,
 }
 
+/// One driver's batched contract and its engagement.
+struct DriverLink {
+    act_batch: Publisher<ActionBatch>,
+    obs_batch: Subscription<ObservationBatch>,
+    reset_batch: Client<ResetBatch_Request, ResetBatch_Response>,
+    engage: Client<Engage_Request, Engage_Response>,
+}
+
+impl DriverLink {
+    /// Driver `j`'s endpoints ([`names::driver`]: driver 0 at the graph's own names).
+    fn new(node: &mut Node, j: usize) -> Result<Self> {
+        Ok(Self {
+            act_batch: node.publisher(&names::driver(j, names::SIM_ACTION_BATCH), qos::control())?,
+            obs_batch: node.subscription(&names::driver(j, names::SIM_OBSERVATION_BATCH), qos::control())?,
+            reset_batch: node.client(&names::driver(j, names::SIM_RESET_BATCH))?,
+            engage: node.client(&names::driver(j, names::SIM_ENGAGE))?,
+        })
+    }
+}
+
 struct Io<'a> {
     me: String,
+    /// The single-env contract (driver 0's; a real arm is one environment).
     act: Publisher<Action>,
     obs: &'a Subscription<Observation>,
     reset: Client<Reset_Request, Reset_Response>,
-    act_batch: Publisher<ActionBatch>,
-    obs_batch: &'a Subscription<ObservationBatch>,
-    reset_batch: Client<ResetBatch_Request, ResetBatch_Response>,
-    engage: Client<Engage_Request, Engage_Response>,
+    /// The batched contract of every driver (`drivers` parameter; one by default).
+    drivers: Vec<DriverLink>,
     progress: Publisher<Progress>,
     shutdown: &'a Shutdown,
     /// Wake-ups of the lockstep wait (one timer, not one per step).
@@ -87,11 +106,14 @@ struct Io<'a> {
 const CALL: Duration = Duration::from_secs(8);
 
 impl Io<'_> {
+    /// Engages (or releases) every driver.
     fn engage(&self, on: bool) -> Result<()> {
-        let req = Engage_Request { driver: self.me.clone(), engage: on };
-        let r = self.engage.call_idempotent(req, CALL, 4)?;
-        if !r.ok {
-            bail!("sim/engage: {}", r.message);
+        for (j, d) in self.drivers.iter().enumerate() {
+            let req = Engage_Request { driver: self.me.clone(), engage: on };
+            let r = d.engage.call_idempotent(req, CALL, 4).with_context(|| names::driver(j, names::SIM_ENGAGE))?;
+            if !r.ok {
+                bail!("{}: {}", names::driver(j, names::SIM_ENGAGE), r.message);
+            }
         }
         Ok(())
     }
@@ -134,62 +156,69 @@ impl Io<'_> {
 }
 
 impl Io<'_> {
-    fn reset_batch(&self, k: usize, slots: &[usize], seeds: &[u64]) -> Result<ObservationBatch> {
+    /// Starts episodes in `slots` of driver `j` (of its `k` slots).
+    fn reset_batch(&self, j: usize, k: usize, slots: &[usize], seeds: &[u64]) -> Result<ObservationBatch> {
         let req = ResetBatch_Request {
             num_envs: u32::try_from(k).context("num_envs")?,
             slots: slots_u32(slots)?,
             seeds: seeds.to_vec(),
         };
-        let r = self.reset_batch.call_idempotent(req, CALL, 4).context(
-            "sim/reset_batch (the batched driver contract; a driver of one environment, e.g. a real arm, \
-             needs num_envs: 1)",
-        )?;
+        let r = self.drivers[j].reset_batch.call_idempotent(req, CALL, 4).with_context(|| {
+            format!(
+                "{} (the batched driver contract; a driver of one environment, e.g. a real arm, \
+                 needs num_envs: 1)",
+                names::driver(j, names::SIM_RESET_BATCH)
+            )
+        })?;
         if !r.ok {
-            bail!("sim/reset_batch: {}", r.message);
+            bail!("{}: {}", names::driver(j, names::SIM_RESET_BATCH), r.message);
         }
         // The first observations come on the topic (the reply names their batch).
-        self.wait_batch(r.batch, &slots_u32(slots)?, None)
+        self.wait_batch(j, r.batch, &slots_u32(slots)?, None)
     }
-    /// The ObservationBatch `want` for `slots`; `resend` goes out again
-    /// every 2 s without an answer (the driver answers a repeat again).
-    fn wait_batch(&self, want: u32, slots: &[u32], resend: Option<&ActionBatch>) -> Result<ObservationBatch> {
+    /// Driver `j`'s ObservationBatch `want` for `slots`; `resend` goes out
+    /// again every 2 s without an answer (the driver answers a repeat again).
+    fn wait_batch(&self, j: usize, want: u32, slots: &[u32], resend: Option<&ActionBatch>) -> Result<ObservationBatch> {
+        let d = &self.drivers[j];
         let t0 = Instant::now();
         let mut waited = Instant::now();
         loop {
             if self.shutdown.is_set() {
                 bail!("shutdown");
             }
-            match self.ticker.borrow_mut().block_race(self.obs_batch.recv()) {
+            match self.ticker.borrow_mut().block_race(d.obs_batch.recv()) {
                 Some(Ok((n, _))) if n.batch == want && n.slots == slots => return Ok(n),
                 Some(_) => {}
                 None if waited.elapsed() > Duration::from_secs(2) => {
                     let Some(msg) = resend else {
                         if t0.elapsed() > CALL {
-                            bail!("sim/observation_batch: no batch {want} within {CALL:?} of the reset");
+                            bail!(
+                                "{}: no batch {want} within {CALL:?} of the reset",
+                                names::driver(j, names::SIM_OBSERVATION_BATCH)
+                            );
                         }
                         continue;
                     };
                     self.resent.set(self.resent.get() + 1);
-                    self.act_batch.publish(msg.clone())?;
+                    d.act_batch.publish(msg.clone())?;
                     waited = Instant::now();
                 }
                 None => {}
             }
         }
     }
-    /// Sends the actions of `slots` for batch `batch` and waits for the answer
-    /// (the driver's next batch counter).
-    fn step_batch(&self, batch: u32, slots: &[usize], actions: &[f32]) -> Result<ObservationBatch> {
-        let slots = slots_u32(slots)?;
+    /// Sends driver `j` the actions of `slots` for its batch `batch`; the
+    /// answer is [`Self::wait_batch`] of `batch + 1` (the driver's next counter).
+    fn send_batch(&self, j: usize, batch: u32, slots: &[usize], actions: &[f32]) -> Result<ActionBatch> {
         let msg = ActionBatch {
             header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: String::new() },
             batch,
-            slots: slots.clone(),
+            slots: slots_u32(slots)?,
             actions: actions.iter().map(|&v| f64::from(v)).collect(),
             source: self.me.clone(),
         };
-        self.act_batch.publish(msg.clone())?;
-        self.wait_batch(batch.wrapping_add(1), &slots, Some(&msg))
+        self.drivers[j].act_batch.publish(msg.clone())?;
+        Ok(msg)
     }
 }
 
@@ -220,18 +249,59 @@ fn batch_rows(o: &ObservationBatch, slots: &[usize]) -> Result<Vec<rl::Step>, rl
         .collect())
 }
 
-/// The engaged driver's batched contract as an [`rl::VecEnv`] of `num_envs`
-/// slots: one `sim/reset_batch` call per reset of slots, one
-/// `sim/action_batch` / `sim/observation_batch` exchange per step of all
-/// slots (`num_envs` > 1 in the run's config).
+/// The engaged drivers' batched contract as one [`rl::VecEnv`] of
+/// `num_envs` slots: slot `i` is a slot of one driver (contiguous ranges,
+/// [`split_slots`]); a reset of slots is one `sim/reset_batch` call per
+/// driver concerned, a step of slots one `sim/action_batch` to each of them
+/// (all sent before any answer is awaited, so the drivers step at once) and
+/// their `sim/observation_batch` answers. The learner passes every slot's
+/// seed, so the slots' content does not depend on how they are split.
 struct DriverBatchEnv<'a, 'b> {
     io: &'a Io<'b>,
     k: usize,
-    /// The driver's batch counter the next ActionBatch carries.
-    batch: u32,
+    /// Per driver: its first slot and number of slots.
+    parts: Vec<(usize, usize)>,
+    /// Per driver: the batch counter its next ActionBatch carries.
+    batch: Vec<u32>,
     /// Env steps taken (one per slot stepped).
     steps: u64,
     wait: &'a Cell<Duration>,
+}
+
+/// `k` slots over `n` drivers: contiguous ranges `(first, len)`, the first
+/// `k % n` drivers one slot more.
+fn split_slots(k: usize, n: usize) -> Vec<(usize, usize)> {
+    let mut at = 0;
+    (0..n)
+        .map(|j| {
+            let len = k / n + usize::from(j < k % n);
+            let part = (at, len);
+            at += len;
+            part
+        })
+        .collect()
+}
+
+impl DriverBatchEnv<'_, '_> {
+    /// `slots` by driver: `(driver, its local slots, positions in slots)`.
+    fn by_driver(&self, slots: &[usize]) -> std::result::Result<Vec<(usize, Vec<usize>, Vec<usize>)>, rl::EnvError> {
+        let mut out: Vec<(usize, Vec<usize>, Vec<usize>)> = Vec::new();
+        for (pos, &s) in slots.iter().enumerate() {
+            let j = self
+                .parts
+                .iter()
+                .position(|&(first, len)| (first..first + len).contains(&s))
+                .ok_or_else(|| format!("slot {s} outside the {} slots", self.k))?;
+            match out.iter_mut().find(|(d, _, _)| *d == j) {
+                Some((_, local, at)) => {
+                    local.push(s - self.parts[j].0);
+                    at.push(pos);
+                }
+                None => out.push((j, vec![s - self.parts[j].0], vec![pos])),
+            }
+        }
+        Ok(out)
+    }
 }
 
 impl rl::VecEnv for DriverBatchEnv<'_, '_> {
@@ -246,18 +316,38 @@ impl rl::VecEnv for DriverBatchEnv<'_, '_> {
     }
     fn reset(&mut self, slots: &[usize], seeds: &[u64]) -> std::result::Result<Vec<Vec<f32>>, rl::EnvError> {
         let t = Instant::now();
-        let o = self.io.reset_batch(self.k, slots, seeds)?;
+        let mut out = vec![Vec::new(); slots.len()];
+        for (j, local, at) in self.by_driver(slots)? {
+            let s: Vec<u64> = if seeds.is_empty() { Vec::new() } else { at.iter().map(|&p| seeds[p]).collect() };
+            let o = self.io.reset_batch(j, self.parts[j].1, &local, &s)?;
+            self.batch[j] = o.batch;
+            for (row, p) in batch_rows(&o, &local)?.into_iter().zip(at) {
+                out[p] = row.obs;
+            }
+        }
         self.wait.set(self.wait.get() + t.elapsed());
-        self.batch = o.batch;
-        Ok(batch_rows(&o, slots)?.into_iter().map(|s| s.obs).collect())
+        Ok(out)
     }
     fn step(&mut self, slots: &[usize], actions: &[f32]) -> std::result::Result<Vec<rl::Step>, rl::EnvError> {
         let t = Instant::now();
-        let o = self.io.step_batch(self.batch, slots, actions)?;
+        let ad = metaworld::ACT_DIM;
+        let groups = self.by_driver(slots)?;
+        let mut sent = Vec::with_capacity(groups.len());
+        for (j, local, at) in &groups {
+            let a: Vec<f32> = at.iter().flat_map(|&p| actions[p * ad..(p + 1) * ad].iter().copied()).collect();
+            sent.push(self.io.send_batch(*j, self.batch[*j], local, &a)?);
+        }
+        let mut out: Vec<Option<rl::Step>> = vec![None; slots.len()];
+        for ((j, local, at), msg) in groups.into_iter().zip(sent) {
+            let o = self.io.wait_batch(j, self.batch[j].wrapping_add(1), &msg.slots, Some(&msg))?;
+            self.batch[j] = o.batch;
+            for (row, p) in batch_rows(&o, &local)?.into_iter().zip(at) {
+                out[p] = Some(row);
+            }
+        }
         self.wait.set(self.wait.get() + t.elapsed());
-        self.batch = o.batch;
         self.steps += slots.len() as u64;
-        batch_rows(&o, slots)
+        Ok(out.into_iter().map(|r| r.expect("every slot answered")).collect())
     }
 }
 
@@ -282,7 +372,9 @@ fn with_slots<R>(
         }
     }
     if num_envs > 1 {
-        let mut b = DriverBatchEnv { io, k: num_envs, batch: 0, steps: 0, wait: env.wait };
+        let parts = split_slots(num_envs, io.drivers.len());
+        let batch = vec![0; parts.len()];
+        let mut b = DriverBatchEnv { io, k: num_envs, parts, batch, steps: 0, wait: env.wait };
         let r = lateral(&mut b, kb, f);
         env.stats.steps += b.steps;
         env.stats.resent += io.resent.take();
@@ -362,7 +454,8 @@ struct LearnerState {
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] = &["config", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
+pub const PARAMS: &[&str] =
+    &["config", names::DRIVERS_PARAM, transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
 
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
@@ -374,18 +467,24 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
             "shared_head: the policy node serves one head per task; run shared-head configs in-process (crl sequence)"
         );
     }
+    let n_drivers = names::drivers(node.params())?;
+    if n_drivers > 1 && cfg.num_envs < n_drivers {
+        bail!(
+            "parameter {}: {n_drivers} drivers need at least one env each (num_envs is {}); the single-env \
+             contract has one driver",
+            names::DRIVERS_PARAM,
+            cfg.num_envs
+        );
+    }
     let me = node.fully_qualified_name();
     let obs = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
-    let obs_batch = node.subscription::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control())?;
+    let drivers = (0..n_drivers).map(|j| DriverLink::new(&mut node, j)).collect::<Result<Vec<_>>>()?;
     let io = Io {
         me: me.clone(),
         act: node.publisher(names::SIM_ACTION, qos::control())?,
         obs: &obs,
         reset: node.client(names::SIM_RESET)?,
-        act_batch: node.publisher(names::SIM_ACTION_BATCH, qos::control())?,
-        obs_batch: &obs_batch,
-        reset_batch: node.client(names::SIM_RESET_BATCH)?,
-        engage: node.client(names::SIM_ENGAGE)?,
+        drivers,
         progress: node.publisher(names::LEARNER_PROGRESS, qos::control())?,
         shutdown,
         ticker: std::cell::RefCell::new(transport::Ticker::new(Duration::from_millis(500))),
@@ -404,7 +503,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
         stats: LearnerStats::default(),
         rng: continual::runner::run_rng(&cfg),
     });
-    tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, "learner ready");
+    tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, drivers = n_drivers, "learner ready");
     std::thread::scope(|s| {
         s.spawn(|| {
             while !shutdown.is_set() {
