@@ -8,7 +8,9 @@
 //! runs three ways, `--repeats` times each, interleaved so drift hits all:
 //! 1. `inprocess`: `continual::run_sequence` (env and learner in one loop);
 //! 2. `graph`: the node graph as threads of this process over DDS (`crl run`);
-//! 3. `graph+recorder`: the same graph with recorder_node recording every topic.
+//! 3. `graph+recorder`: the same graph with recorder_node recording every topic;
+//! 4. with `--drivers N`: `graph N drivers`, the graph with N sim nodes sharing
+//!    the slots and stepping at once (ratio to the one-driver graph printed).
 //!
 //! Each run's training steps/s is what its own learner measured over the
 //! training loop (`task_reports[0].train_steps_per_sec` in `R.json`: warm-up
@@ -77,6 +79,11 @@ pub struct GraphBenchArgs {
     /// Skip the recorder variant.
     #[arg(long)]
     no_recorder: bool,
+    /// Also run the graph with this many drivers (sim nodes sharing the
+    /// `num_envs` slots and stepping at once; the config's `num_envs` must be
+    /// at least this) and print its ratio to the one-driver graph.
+    #[arg(long, default_value_t = 1)]
+    drivers: usize,
     /// DDS domain (default: $ROS_DOMAIN_ID, else 0).
     #[arg(long)]
     domain: Option<u16>,
@@ -165,8 +172,20 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
     cfg.name = format!("bench-{}", cfg.name);
     cfg.validate(&continual::MetaWorldTasks).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let tmp = tempfile::tempdir()?;
-    let variants: &[&str] =
-        if a.no_recorder { &["inprocess", "graph"] } else { &["inprocess", "graph", "graph+recorder"] };
+    anyhow::ensure!(
+        (1..=transport::names::MAX_DRIVERS).contains(&a.drivers) && (a.drivers == 1 || cfg.num_envs >= a.drivers),
+        "--drivers: 1..={} and at most num_envs ({})",
+        transport::names::MAX_DRIVERS,
+        cfg.num_envs
+    );
+    let drivers_variant = format!("graph {} drivers", a.drivers);
+    let mut variants: Vec<&str> = vec!["inprocess", "graph"];
+    if !a.no_recorder {
+        variants.push("graph+recorder");
+    }
+    if a.drivers > 1 {
+        variants.push(&drivers_variant);
+    }
     let mut sps: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let mut recorded_messages = Vec::new();
     // Messages per recorded topic (the first recorded run).
@@ -185,7 +204,8 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
                 _ => {
                     let mcap = out.with_extension("mcap");
                     let record = (*v == "graph+recorder").then_some(mcap.as_path());
-                    let nodes = graph_cmd::plan_config(&cfg, &out, record, None, 1)?;
+                    let drivers = if *v == drivers_variant { a.drivers } else { 1 };
+                    let nodes = graph_cmd::plan_config(&cfg, &out, record, None, drivers)?;
                     let sd = Shutdown::new();
                     // Ctrl-C stops the graph too.
                     let stop = shutdown;
@@ -216,7 +236,7 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
             }
             let x = train_sps(&out)?;
             eprintln!(
-                "bench: repeat {r} {v:<15} {x:8.1} steps/s ({:.0} s wall, {} steps of {task})",
+                "bench: repeat {r} {v:<17} {x:8.1} steps/s ({:.0} s wall, {} steps of {task})",
                 t0.elapsed().as_secs_f64(),
                 cfg.steps_per_task
             );
@@ -236,18 +256,26 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
         a.repeats
     );
     for (v, m) in variants.iter().zip(&med) {
-        println!("  {v:<15} {m:8.1}");
+        println!("  {v:<17} {m:8.1}");
     }
     // Ratios of back-to-back runs of the same repeat (machine drift cancels), then their median.
     let paired = |a: usize, b: usize| median(&sps[a].iter().zip(&sps[b]).map(|(x, y)| x / y).collect::<Vec<_>>());
     let graph_ratio = paired(1, 0);
     println!("ratio graph / inprocess          {graph_ratio:.3}   (target >= 0.95; median of per-repeat ratios)");
-    let rec_ratio = (variants.len() == 3).then(|| paired(2, 1));
+    let rec_ratio = variants.iter().position(|v| *v == "graph+recorder").map(|k| paired(k, 1));
     if let Some(r) = rec_ratio {
         println!(
             "ratio graph+recorder / graph     {r:.3}   (recorder overhead {:.1}%, {} messages recorded per run)",
             (1.0 - r) * 100.0,
             recorded_messages.first().copied().unwrap_or(0)
+        );
+    }
+    let drivers_ratio = variants.iter().position(|v| *v == drivers_variant).map(|k| (paired(k, 1), paired(k, 0)));
+    if let Some((g, i)) = drivers_ratio {
+        println!(
+            "ratio graph {} drivers / graph    {g:.3}   (/ inprocess {i:.3}; {} cores here)",
+            a.drivers,
+            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0)
         );
     }
     Ok(serde_json::json!({
@@ -260,6 +288,9 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
         "median_steps_per_sec": med,
         "ratio_graph_over_inprocess": graph_ratio,
         "ratio_recorder_over_graph": rec_ratio,
+        "drivers": a.drivers,
+        "ratio_drivers_over_graph": drivers_ratio.map(|r| r.0),
+        "ratio_drivers_over_inprocess": drivers_ratio.map(|r| r.1),
         "recorded_messages": recorded_messages,
         "recorded_topics": recorded_topics,
     }))
