@@ -43,4 +43,4 @@ pub use node::{Client, Node, Publisher, Server, Subscription};
 /// Re-exported so callers can build their own profiles and name mappings.
 pub use ros2_client::{self, QosProfile, ServiceMapping};
 pub use ros_args::{Params, RosArgs};
-pub use timer::{with_timeout, Ticker};
+pub use timer::{with_timeout, Rto, Ticker};

@@ -50,3 +50,69 @@ pub async fn with_timeout<F: std::future::Future>(timeout: Duration, fut: F) -> 
         Either::Right(_) => None,
     }
 }
+
+/// When to send a lockstep message again: a retransmission timeout from the
+/// round trips seen, as TCP's (RFC 6298, simplified): 4 x the smoothed round
+/// trip, within `[min, max]`; `max` before any round trip was seen. Only
+/// answers to messages sent once are observed (Karn's rule: a repeat's answer
+/// cannot tell which send it answers).
+#[derive(Debug, Clone)]
+pub struct Rto {
+    srtt: Option<Duration>,
+    min: Duration,
+    max: Duration,
+}
+
+impl Rto {
+    pub fn new(min: Duration, max: Duration) -> Self {
+        Self { srtt: None, min, max: max.max(min) }
+    }
+
+    /// The graph's lockstep timeout (a learner or policy node waiting for the
+    /// driver's next observation): 20 ms .. 500 ms. The driver answers a
+    /// repeat of what it last answered, so a datagram lost on a lossy link
+    /// costs about this, not RustDDS's heartbeat-driven reliable repair.
+    pub fn lockstep() -> Self {
+        Self::new(Self::LOCKSTEP_MIN, Duration::from_millis(500))
+    }
+
+    /// The shortest lockstep timeout; wait loops wake at least twice as often.
+    pub const LOCKSTEP_MIN: Duration = Duration::from_millis(20);
+
+    /// A round trip of a message sent once.
+    pub fn observe(&mut self, rtt: Duration) {
+        self.srtt = Some(match self.srtt {
+            None => rtt,
+            // srtt = 7/8 srtt + 1/8 rtt
+            Some(s) => (s * 7 + rtt) / 8,
+        });
+    }
+
+    /// The timeout now.
+    pub fn timeout(&self) -> Duration {
+        self.srtt.map_or(self.max, |s| (s * 4).clamp(self.min, self.max))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rto_follows_the_round_trips_within_its_bounds() {
+        let ms = Duration::from_millis;
+        let mut r = Rto::new(ms(20), ms(500));
+        assert_eq!(r.timeout(), ms(500), "nothing seen yet: the longest");
+        r.observe(ms(1));
+        assert_eq!(r.timeout(), ms(20), "4 x 1 ms, but not below the minimum");
+        for _ in 0..100 {
+            r.observe(ms(30));
+        }
+        let t = r.timeout();
+        assert!(t > ms(110) && t <= ms(120), "{t:?}: ~4 x 30 ms");
+        for _ in 0..100 {
+            r.observe(ms(400));
+        }
+        assert_eq!(r.timeout(), ms(500), "never above the maximum");
+    }
+}

@@ -281,8 +281,10 @@ pub fn run_one(name: &str, ros_args: Vec<String>) -> Result<()> {
     let stats = run_node(name, &args, &shutdown)?;
     if name == "coordinator_node" {
         println!("{stats}");
+        tracing::info!(node = name, "stopped");
+    } else {
+        tracing::info!(node = name, %stats, "stopped");
     }
-    tracing::info!(node = name, "stopped");
     Ok(())
 }
 

@@ -9,6 +9,10 @@
 //! - Isolation: two graphs at once on the same hosts and wire, in two DDS
 //!   domains, never meet: each gets the one-host R and records only its own
 //!   messages.
+//! - A lossy link: the same graph split over two hosts that each drop 10% of
+//!   the UDP packets they receive (nftables `numgen random`) ends with the R
+//!   and the deployable policy (SHA-256) of the lossless run: the bulk
+//!   transfers arrive intact and the lockstep loses no step.
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::{Mutex, MutexGuard};
@@ -42,6 +46,25 @@ impl Hosts {
             String::from_utf8_lossy(&o.stderr)
         );
         Hosts { prefix }
+    }
+
+    /// Host `h` drops a random `pct`% of the UDP packets it receives (nftables).
+    fn loss(&self, h: &str, pct: u32) {
+        let o = Command::new(root().join("scripts/test-hosts.sh"))
+            .args(["loss", &self.prefix, h, &pct.to_string()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "nftables loss rule (needs nftables): {}", String::from_utf8_lossy(&o.stderr));
+    }
+
+    /// UDP packets host `h` dropped so far.
+    fn dropped(&self, h: &str) -> u64 {
+        let o = Command::new("ip")
+            .args(["netns", "exec", &format!("{}-{h}", self.prefix), "nft", "list", "table", "inet", "crl_loss"])
+            .output()
+            .unwrap();
+        let t = String::from_utf8_lossy(&o.stdout).to_string();
+        t.split("packets ").nth(1).and_then(|x| x.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0)
     }
 
     /// The `hosts:` section naming them h1..h4.
@@ -145,8 +168,10 @@ fn topics(mcap: &Path) -> std::collections::BTreeMap<String, u64> {
 }
 
 /// The topics of one graph's run that must carry messages, and how many
-/// where the count is fixed by the config.
-fn check_recording(t: &std::collections::BTreeMap<String, u64>, what: &str) {
+/// where the count is fixed by the config. (Lockstep counts are not: a late
+/// answer makes the learner or policy node send a step again and the driver
+/// answer it again, both recorded.)
+fn check_recording(t: &std::collections::BTreeMap<String, u64>, what: &str, lossless: bool) {
     for topic in [
         "/crl/sim/observation",
         "/crl/sim/action",
@@ -164,9 +189,12 @@ fn check_recording(t: &std::collections::BTreeMap<String, u64>, what: &str) {
     {
         assert_eq!(t.get(topic).copied(), Some(n), "{what}: {topic}: {t:?}");
     }
-    // Every observation has its pose and joint state: one sim's stream.
-    assert_eq!(t["/crl/sim/ee_pose"], t["/crl/sim/observation"], "{what}: {t:?}");
-    assert_eq!(t["/joint_states"], t["/crl/sim/observation"], "{what}: {t:?}");
+    // Every step and reset has its pose and joint state (best-effort sensor
+    // streams: some are lost on a lossy link).
+    if lossless {
+        assert_eq!(t["/crl/sim/ee_pose"], t["/joint_states"], "{what}: {t:?}");
+        assert!(t["/crl/sim/observation"] >= t["/crl/sim/ee_pose"], "{what}: {t:?}");
+    }
     // 2 x 1200 training steps at least, plus the evaluations.
     assert!(t["/crl/sim/action"] >= 2400, "{what}: {t:?}");
 }
@@ -194,12 +222,10 @@ fn graph_across_four_hosts_equals_one_host() {
     }
     assert_eq!(results(&d.join("hosts")), results(&d.join("local")), "R across hosts differs from one host");
     let (th, tl) = (topics(&d.join("hosts.mcap")), topics(&d.join("local.mcap")));
-    check_recording(&th, "four hosts");
-    check_recording(&tl, "one host");
-    // The lockstep streams are fixed by the config: the same counts.
-    for topic in ["/crl/sim/observation", "/crl/sim/action", "/crl/coordinator/results"] {
-        assert_eq!(th[topic], tl[topic], "{topic}: four hosts {th:?}, one host {tl:?}");
-    }
+    check_recording(&th, "four hosts", true);
+    check_recording(&tl, "one host", true);
+    // The steps the driver took (each has one pose) are fixed by the config.
+    assert_eq!(th["/crl/sim/ee_pose"], tl["/crl/sim/ee_pose"], "four hosts {th:?}, one host {tl:?}");
 }
 
 #[test]
@@ -218,9 +244,45 @@ fn two_graphs_in_two_domains_on_one_network_never_meet() {
     // actions, observations or weights, its R or its counts would differ.
     assert_eq!(results(&d.join("a")), results(&d.join("b")));
     let (ta, tb) = (topics(&d.join("a.mcap")), topics(&d.join("b.mcap")));
-    check_recording(&ta, "graph a");
-    check_recording(&tb, "graph b");
-    for topic in ["/crl/sim/observation", "/crl/sim/action"] {
-        assert_eq!(ta[topic], tb[topic], "{topic}: {ta:?} vs {tb:?}");
-    }
+    check_recording(&ta, "graph a", true);
+    check_recording(&tb, "graph b", true);
+    // Each recorded exactly its own driver's steps (one pose per step).
+    assert_eq!(ta["/crl/sim/ee_pose"], tb["/crl/sim/ee_pose"], "{ta:?} vs {tb:?}");
+}
+
+/// R and the deployable policy's SHA-256.
+fn outcome(out: &Path) -> (serde_json::Value, String) {
+    let b = std::fs::read(out.join("policy.safetensors")).unwrap();
+    (results(out), transport::bulk::hex(&transport::bulk::sha256(&b)))
+}
+
+#[test]
+fn a_lossy_link_changes_nothing_but_the_speed() {
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let hosts = Hosts::up("loss", 80);
+    // sim and distiller on h1; learner, policy, coordinator (and recorder) on
+    // h2: every lockstep step and every bulk transfer crosses the link.
+    let place = ["h1", "h2", "h1", "h2", "h2", "h2"];
+    let cfg = |name: &str| config(d, Some(&hosts), place, &d.join(format!("{name}.mcap")));
+    let (clean_cfg, lossy_cfg) = (cfg("clean"), cfg("lossy"));
+    let t0 = std::time::Instant::now();
+    finished(launch(&clean_cfg, &d.join("clean"), 224).wait_with_output().unwrap(), "lossless link");
+    let clean_s = t0.elapsed().as_secs_f64();
+    hosts.loss("h1", 10);
+    hosts.loss("h2", 10);
+    let t0 = std::time::Instant::now();
+    finished(launch(&lossy_cfg, &d.join("lossy"), 225).wait_with_output().unwrap(), "10% loss");
+    let lossy_s = t0.elapsed().as_secs_f64();
+    let dropped = (hosts.dropped("h1"), hosts.dropped("h2"));
+    assert!(dropped.0 > 100 && dropped.1 > 100, "the link did drop packets: {dropped:?}");
+    assert_eq!(outcome(&d.join("lossy")), outcome(&d.join("clean")), "a lossy link changed the run");
+    let (tl, tc) = (topics(&d.join("lossy.mcap")), topics(&d.join("clean.mcap")));
+    check_recording(&tl, "lossy link", false);
+    check_recording(&tc, "lossless link", true);
+    eprintln!(
+        "lossless {clean_s:.0} s, 10% loss {lossy_s:.0} s ({:?} packets dropped); sim/action {} vs {}",
+        dropped, tc["/crl/sim/action"], tl["/crl/sim/action"]
+    );
 }

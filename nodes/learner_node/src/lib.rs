@@ -99,6 +99,9 @@ struct Io<'a> {
     ticker: std::cell::RefCell<transport::Ticker>,
     /// Action batches sent again (no answer in time).
     resent: Cell<u64>,
+    /// When a lockstep message is late ([`transport::Rto::lockstep`]: a
+    /// lost datagram costs about that, not RustDDS's slower reliable repair).
+    rto: std::cell::RefCell<transport::Rto>,
     /// Stamps (wall, or `/clock` with `use_sim_time`).
     clock: transport::Clock,
 }
@@ -134,17 +137,24 @@ impl Io<'_> {
             source: self.me.clone(),
         };
         self.act.publish(msg.clone())?;
-        let mut waited = Instant::now();
+        let (sent, mut waited, mut repeated) = (Instant::now(), Instant::now(), false);
         loop {
             if self.shutdown.is_set() {
                 bail!("shutdown");
             }
             let got = self.ticker.borrow_mut().block_race(self.obs.recv());
             match got {
-                Some(Ok((n, _))) if n.episode == o.episode && n.step == o.step + 1 => return Ok(n),
+                Some(Ok((n, _))) if n.episode == o.episode && n.step == o.step + 1 => {
+                    if !repeated {
+                        self.rto.borrow_mut().observe(sent.elapsed());
+                    }
+                    return Ok(n);
+                }
                 Some(_) => {}
-                None if waited.elapsed() > Duration::from_secs(2) => {
-                    // Reliable QoS should not lose it; resend once in a while (the driver drops duplicates).
+                None if waited.elapsed() > self.rto.borrow().timeout() => {
+                    repeated = true;
+                    // Lost on a lossy link (reliable QoS repairs it too, but later):
+                    // send it again; the driver answers a repeat of the step it took.
                     stats.resent += 1;
                     self.act.publish(msg.clone())?;
                     waited = Instant::now();
@@ -177,19 +187,25 @@ impl Io<'_> {
         self.wait_batch(j, r.batch, &slots_u32(slots)?, None)
     }
     /// Driver `j`'s ObservationBatch `want` for `slots`; `resend` goes out
-    /// again every 2 s without an answer (the driver answers a repeat again).
+    /// again whenever the answer is late ([`transport::Rto::lockstep`]; the
+    /// driver answers a repeat again).
     fn wait_batch(&self, j: usize, want: u32, slots: &[u32], resend: Option<&ActionBatch>) -> Result<ObservationBatch> {
         let d = &self.drivers[j];
         let t0 = Instant::now();
-        let mut waited = Instant::now();
+        let (mut waited, mut repeated) = (Instant::now(), false);
         loop {
             if self.shutdown.is_set() {
                 bail!("shutdown");
             }
             match self.ticker.borrow_mut().block_race(d.obs_batch.recv()) {
-                Some(Ok((n, _))) if n.batch == want && n.slots == slots => return Ok(n),
+                Some(Ok((n, _))) if n.batch == want && n.slots == slots => {
+                    if resend.is_some() && !repeated {
+                        self.rto.borrow_mut().observe(t0.elapsed());
+                    }
+                    return Ok(n);
+                }
                 Some(_) => {}
-                None if waited.elapsed() > Duration::from_secs(2) => {
+                None => {
                     let Some(msg) = resend else {
                         if t0.elapsed() > CALL {
                             bail!(
@@ -199,11 +215,13 @@ impl Io<'_> {
                         }
                         continue;
                     };
-                    self.resent.set(self.resent.get() + 1);
-                    d.act_batch.publish(msg.clone())?;
-                    waited = Instant::now();
+                    if waited.elapsed() > self.rto.borrow().timeout() {
+                        repeated = true;
+                        self.resent.set(self.resent.get() + 1);
+                        d.act_batch.publish(msg.clone())?;
+                        waited = Instant::now();
+                    }
                 }
-                None => {}
             }
         }
     }
@@ -487,8 +505,9 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
         drivers,
         progress: node.publisher(names::LEARNER_PROGRESS, qos::control())?,
         shutdown,
-        ticker: std::cell::RefCell::new(transport::Ticker::new(Duration::from_millis(500))),
+        ticker: std::cell::RefCell::new(transport::Ticker::new(transport::Rto::LOCKSTEP_MIN / 2)),
         resent: Cell::new(0),
+        rto: std::cell::RefCell::new(transport::Rto::lockstep()),
         clock: node.clock(),
     };
     let online_pub = BulkSender::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkSenderConfig::default())?;

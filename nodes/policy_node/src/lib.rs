@@ -17,7 +17,7 @@
 //!   right shapes and head count (rl); otherwise the old one keeps serving.
 
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use crl_msgs::crl_msgs::msg::{Action, Observation};
@@ -36,6 +36,10 @@ pub struct PolicyStats {
     pub act_refused: u64,
     /// Actions published in topic mode.
     pub actions_published: u64,
+    /// Observations answered already, received again (dropped).
+    pub observations_repeated: u64,
+    /// Actions sent again (no next observation in time, [`transport::Rto::lockstep`]).
+    pub actions_resent: u64,
     /// Observations ignored in topic mode (unknown task, bad length/NaN, episode over).
     pub observations_ignored: u64,
     /// Weight sets installed.
@@ -229,15 +233,50 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
             }
         });
         // Topic mode (one timer for the idle wake-ups, not one per observation).
-        let mut ticker = transport::Ticker::new(Duration::from_millis(200));
+        let mut ticker = transport::Ticker::new(transport::Rto::LOCKSTEP_MIN / 2);
+        // The last action sent, when, and whether it went out again: sent
+        // again when the next observation is late (lost on a lossy link; the
+        // driver answers a repeat of the step it took).
+        let mut last: Option<(Action, Instant, bool)> = None;
+        let mut rto = transport::Rto::lockstep();
+        let mut sent_at = Instant::now();
         while !shutdown.is_set() {
             let Some(r) = ticker.block_race(obs_sub.recv()) else {
+                let engaged = state.lock().unwrap_or_else(|e| e.into_inner()).engaged;
+                match &mut last {
+                    Some((a, at, repeated)) if engaged && at.elapsed() > rto.timeout() => {
+                        if act_pub.publish(a.clone()).is_ok() {
+                            state.lock().unwrap_or_else(|e| e.into_inner()).stats.actions_resent += 1;
+                        }
+                        *at = Instant::now();
+                        *repeated = true;
+                    }
+                    Some(_) if !engaged => last = None,
+                    _ => {}
+                }
                 continue;
             };
             let Ok((o, _)) = r else { continue };
             let mut g = state.lock().unwrap_or_else(|e| e.into_inner());
             if !g.engaged {
                 continue;
+            }
+            if let Some((a, _, _)) = &last {
+                if a.episode == o.episode && o.step <= a.step {
+                    // An observation answered already, again (the driver
+                    // answering a repeat): acting on it twice would make every
+                    // later step a repeat too.
+                    g.stats.observations_repeated += 1;
+                    continue;
+                }
+            }
+            if let Some((a, _, repeated)) = &last {
+                if a.episode != o.episode || o.step > a.step {
+                    if !repeated && a.episode == o.episode && o.step == a.step + 1 {
+                        rto.observe(sent_at.elapsed());
+                    }
+                    last = None;
+                }
             }
             if o.truncated || o.terminated {
                 continue;
@@ -251,10 +290,12 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
                         action,
                         source: me.clone(),
                     };
-                    if let Err(e) = act_pub.publish(msg) {
+                    if let Err(e) = act_pub.publish(msg.clone()) {
                         tracing::warn!(error = %e, "sim/action");
                     } else {
                         g.stats.actions_published += 1;
+                        sent_at = Instant::now();
+                        last = Some((msg, sent_at, false));
                     }
                 }
                 Err(m) => {

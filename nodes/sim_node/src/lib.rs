@@ -7,8 +7,9 @@
 //!   `sim/ee_pose` (geometry_msgs/PoseStamped);
 //! - subscribes `sim/action` (crl_msgs/Action) and steps once per action that
 //!   comes from the engaged driver and answers the current (episode, step);
-//!   stale or duplicate actions, actions from other nodes, wrong lengths and
-//!   non-finite values are dropped and counted;
+//!   a repeat of the action just answered gets the same observation again
+//!   (its sender lost it: a lossy link); other stale actions, actions from
+//!   other nodes, wrong lengths and non-finite values are dropped and counted;
 //! - serves `sim/switch_task` (unknown task -> ok=false with the known
 //!   tasks), `sim/reset` (starts an episode, returns and publishes its first
 //!   observation) and `sim/engage` (chooses the one driver explicitly).
@@ -76,6 +77,9 @@ pub struct SimStats {
     pub batch_dropped: u64,
     /// Action batches answered again (a repeat of the last answered batch).
     pub batch_repeats: u64,
+    /// Actions answered again: a repeat of the action for the step just
+    /// taken (its sender did not get the observation) gets it again.
+    pub repeats: u64,
 }
 
 /// The most slots `sim/reset_batch` keeps.
@@ -483,7 +487,18 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 continue;
             }
             if a.episode != g.episode || a.step != g.step {
-                g.stats.stale += 1;
+                // The action for the step just taken, again: its observation was
+                // lost on the way (a lossy link); answer it again, step nothing.
+                let repeat = a.episode == g.episode && a.step.checked_add(1) == Some(g.step);
+                match g.last.clone().filter(|l| repeat && l.episode == a.episode && l.step == g.step) {
+                    Some(o) => {
+                        g.stats.repeats += 1;
+                        if let Err(e) = pubs.obs.publish(o) {
+                            tracing::warn!(error = %e, "publish failed");
+                        }
+                    }
+                    None => g.stats.stale += 1,
+                }
                 continue;
             }
             if !g.live {
