@@ -2,8 +2,8 @@
 # One-stop, idempotent set-up on Debian 12. Each step is skipped when already done.
 #   scripts/setup.sh            everything the main job needs (deps, assets)
 #   scripts/setup.sh all        that plus what the tests use: the Python reference
-#                               venv and Slurm + munge (for the cluster test)
-#   scripts/setup.sh deps|assets|ref|cluster   one step
+#                               venv, and iproute2, nftables, Slurm + munge (testbed)
+#   scripts/setup.sh deps|assets|ref|testbed   one step
 # Paths (override with environment variables):
 #   CRL_METAWORLD_ASSETS  Meta-World assets   (default ~/.cache/crl/metaworld-3.1.1/assets)
 #   CRL_REF_VENV          reference venv      (default ~/.cache/crl/ref-venv)
@@ -60,10 +60,12 @@ PY
   rm -rf "$tmp"
 }
 
-cluster() {
-  # A single-node Slurm cluster for the tests (nodes/crl/tests/slurm.rs starts
-  # its own munged, slurmctld and slurmd; nothing here starts a service).
-  local pkgs=(slurmctld slurmd slurm-client munge)
+testbed() {
+  # What the multi-host and cluster tests use (they need root): iproute2 for
+  # network namespaces, nftables for lossy links (nodes/crl/tests/multihost.rs,
+  # scripts/test-hosts.sh), a single-node Slurm cluster (nodes/crl/tests/slurm.rs
+  # starts its own munged, slurmctld and slurmd; nothing here starts a service).
+  local pkgs=(iproute2 nftables slurmctld slurmd slurm-client munge)
   local missing=()
   for p in "${pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p"); done
   if [ ${#missing[@]} -gt 0 ]; then
@@ -71,7 +73,7 @@ cluster() {
     need_root apt-get update -qq
     DEBIAN_FRONTEND=noninteractive need_root apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
   fi
-  log "cluster tools ok (slurm $(dpkg-query -W -f='${Version}' slurmctld))"
+  log "testbed ok (slurm $(dpkg-query -W -f='${Version}' slurmctld), nftables $(dpkg-query -W -f='${Version}' nftables))"
 }
 
 ref_venv() {
@@ -87,10 +89,10 @@ ref_venv() {
 
 case "${1:-main}" in
   main) deps; fetch_assets ;;
-  all) deps; fetch_assets; ref_venv; cluster ;;
+  all) deps; fetch_assets; ref_venv; testbed ;;
   deps) deps ;;
   assets) fetch_assets ;;
   ref) ref_venv ;;
-  cluster) cluster ;;
-  *) echo "usage: $0 [main|all|deps|assets|ref|cluster]" >&2; exit 2 ;;
+  testbed) testbed ;;
+  *) echo "usage: $0 [main|all|deps|assets|ref|testbed]" >&2; exit 2 ;;
 esac

@@ -35,7 +35,7 @@ pub enum Error {
     #[error("{path}: {what}")]
     Corrupt { path: PathBuf, what: String },
     #[error("rosbag2 metadata: {0}")]
-    Yaml(#[from] serde_yaml::Error),
+    Yaml(#[from] serde_yaml_ng::Error),
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),
     #[error("synthetic data for {type_name}: {what}")]

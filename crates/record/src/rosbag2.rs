@@ -102,7 +102,7 @@ pub fn metadata_yaml(file_name: &str, info: &Info) -> Result<String> {
             }],
         },
     };
-    Ok(serde_yaml::to_string(&m)?)
+    Ok(serde_yaml_ng::to_string(&m)?)
 }
 
 /// Writes `dir/metadata.yaml` for the recording `info` describes (which must lie in `dir`).

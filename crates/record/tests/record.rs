@@ -456,8 +456,8 @@ fn rosbag2_directory_has_metadata_and_named_file() {
     }
     rec.finish().expect("finish");
     assert!(bag.join("run1_0.mcap").exists());
-    let y: serde_yaml::Value =
-        serde_yaml::from_str(&std::fs::read_to_string(bag.join("metadata.yaml")).expect("yaml")).expect("parse");
+    let y: serde_yaml_ng::Value =
+        serde_yaml_ng::from_str(&std::fs::read_to_string(bag.join("metadata.yaml")).expect("yaml")).expect("parse");
     let b = &y["rosbag2_bagfile_information"];
     assert_eq!(b["storage_identifier"].as_str(), Some("mcap"));
     assert_eq!(b["message_count"].as_u64(), Some(5));

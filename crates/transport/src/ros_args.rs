@@ -49,13 +49,13 @@ impl ParamValue {
     /// Parses a command-line value as YAML, as `rcl` does (`1` is an integer,
     /// `1.0` a double, `true` a bool, `[a, b]` a string array, `'1'` a string).
     pub fn parse(text: &str) -> std::result::Result<Self, String> {
-        let v: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| format!("not YAML: {e}"))?;
+        let v: serde_yaml_ng::Value = serde_yaml_ng::from_str(text).map_err(|e| format!("not YAML: {e}"))?;
         Self::from_yaml(&v)
     }
 
     /// Converts a YAML scalar or homogeneous sequence.
-    pub fn from_yaml(v: &serde_yaml::Value) -> std::result::Result<Self, String> {
-        use serde_yaml::Value as Y;
+    pub fn from_yaml(v: &serde_yaml_ng::Value) -> std::result::Result<Self, String> {
+        use serde_yaml_ng::Value as Y;
         Ok(match v {
             Y::Bool(b) => Self::Bool(*b),
             Y::Number(n) => match n.as_i64() {
@@ -358,8 +358,8 @@ impl Params {
     fn load_file(&mut self, path: &Path, node_fqn: &str) -> Result<()> {
         let file_err = |reason: String| Error::ParamsFile { path: path.to_path_buf(), reason };
         let text = std::fs::read_to_string(path).map_err(|e| file_err(e.to_string()))?;
-        let doc: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| file_err(e.to_string()))?;
-        let serde_yaml::Value::Mapping(top) = doc else {
+        let doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).map_err(|e| file_err(e.to_string()))?;
+        let serde_yaml_ng::Value::Mapping(top) = doc else {
             return Err(file_err("top level must map node names to {ros__parameters: ...}".into()));
         };
         let mut entries = Vec::new();
@@ -380,13 +380,13 @@ impl Params {
 /// Walks `ns: {node: {ros__parameters: ...}}` (any depth), collecting
 /// (absolute node pattern, parameter map) in file order.
 fn collect_nodes<'a>(
-    map: &'a serde_yaml::Mapping,
+    map: &'a serde_yaml_ng::Mapping,
     prefix: &str,
-    out: &mut Vec<(String, &'a serde_yaml::Mapping)>,
+    out: &mut Vec<(String, &'a serde_yaml_ng::Mapping)>,
 ) -> std::result::Result<(), String> {
     for (k, v) in map {
         let key = k.as_str().ok_or_else(|| format!("node key {k:?} is not a string"))?;
-        let serde_yaml::Value::Mapping(inner) = v else {
+        let serde_yaml_ng::Value::Mapping(inner) = v else {
             return Err(format!("`{key}` must map to {{ros__parameters: ...}} or to nested node names"));
         };
         let path = if prefix.is_empty() {
@@ -395,7 +395,7 @@ fn collect_nodes<'a>(
             format!("{prefix}/{}", key.trim_start_matches('/'))
         };
         match inner.get("ros__parameters") {
-            Some(serde_yaml::Value::Mapping(params)) => out.push((path, params)),
+            Some(serde_yaml_ng::Value::Mapping(params)) => out.push((path, params)),
             Some(_) => return Err(format!("`{key}`: ros__parameters must be a mapping")),
             None => collect_nodes(inner, &path, out)?,
         }
@@ -405,18 +405,18 @@ fn collect_nodes<'a>(
 
 /// Flattens nested parameter maps into `a.b.c` names.
 fn flatten(
-    map: &serde_yaml::Mapping,
+    map: &serde_yaml_ng::Mapping,
     prefix: &str,
     out: &mut Vec<(String, ParamValue)>,
 ) -> std::result::Result<(), String> {
     for (k, v) in map {
         let key = match k {
-            serde_yaml::Value::String(s) => s.clone(),
-            other => serde_yaml::to_string(other).map_err(|e| e.to_string())?.trim().to_string(),
+            serde_yaml_ng::Value::String(s) => s.clone(),
+            other => serde_yaml_ng::to_string(other).map_err(|e| e.to_string())?.trim().to_string(),
         };
         let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
         match v {
-            serde_yaml::Value::Mapping(inner) => flatten(inner, &name, out)?,
+            serde_yaml_ng::Value::Mapping(inner) => flatten(inner, &name, out)?,
             other => {
                 let value = ParamValue::from_yaml(other).map_err(|e| format!("parameter `{name}`: {e}"))?;
                 out.push((name, value));

@@ -160,9 +160,9 @@ fn resolve_config(
 pub fn load(path: &Path, runs_dir: Option<&Path>, results_dir: Option<&Path>) -> Result<Loaded> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     // YAML merge keys (`<<: *base`) let entries share a config.
-    let mut v: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let mut v: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
     v.apply_merge().map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    let raw: RawSpec = serde_yaml::from_value(v).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let raw: RawSpec = serde_yaml_ng::from_value(v).map_err(|e| anyhow!("{}: {e}", path.display()))?;
     let spec_path = path.canonicalize().with_context(|| format!("{}", path.display()))?;
     let base = spec_path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let ctx = || format!("{}: invalid experiment spec", path.display());

@@ -143,7 +143,7 @@ pub struct NodeDecl {
 #[serde(deny_unknown_fields)]
 pub struct ParamDecl {
     pub name: String,
-    pub value: serde_yaml::Value,
+    pub value: serde_yaml_ng::Value,
 }
 
 /// `- from: A\n  to: B` of a node's `remap` list.
@@ -246,7 +246,7 @@ fn validate_nodes(
             if !known.contains(&p.name.as_str()) {
                 bail!("{at}.param[{k}]: {exec} has no parameter {:?}; it has {}", p.name, known.join(", "));
             }
-            let text = serde_yaml::to_string(&p.value)?.trim_end().to_string();
+            let text = serde_yaml_ng::to_string(&p.value)?.trim_end().to_string();
             params.push((p.name.clone(), text));
         }
         let host = match &d.host {
@@ -466,7 +466,7 @@ impl Overrides {
 /// Reads and validates a launch config file.
 pub fn load(path: &Path) -> Result<LaunchConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let raw: RawLaunchConfig = serde_yaml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let raw: RawLaunchConfig = serde_yaml_ng::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     raw.validate().with_context(|| format!("{}: invalid launch config", path.display()))
 }
 
@@ -495,7 +495,7 @@ pub(crate) mod tests {
 
     pub(crate) fn with_nodes(method: &str, nodes: &str) -> Result<LaunchConfig> {
         let text = format!("{}nodes:\n{nodes}", BASE.replace("method: rnd", &format!("method: {method}")));
-        let raw: RawLaunchConfig = serde_yaml::from_str(&text)?;
+        let raw: RawLaunchConfig = serde_yaml_ng::from_str(&text)?;
         raw.validate()
     }
 
@@ -554,7 +554,7 @@ pub(crate) mod tests {
 
     fn with_hosts(hosts: &str, nodes: &str) -> Result<LaunchConfig> {
         let text = format!("{BASE}hosts:\n{hosts}nodes:\n{nodes}");
-        let raw: RawLaunchConfig = serde_yaml::from_str(&text)?;
+        let raw: RawLaunchConfig = serde_yaml_ng::from_str(&text)?;
         raw.validate()
     }
 
@@ -590,7 +590,7 @@ pub(crate) mod tests {
             assert!(e.contains(want), "{h}{nodes}: {e}");
         }
         let raw: RawLaunchConfig =
-            serde_yaml::from_str(&format!("{BASE}hosts:\n  arm: {{exec_prefix: [ssh, arm]}}\n")).unwrap();
+            serde_yaml_ng::from_str(&format!("{BASE}hosts:\n  arm: {{exec_prefix: [ssh, arm]}}\n")).unwrap();
         let e = format!("{:#}", raw.validate().unwrap_err());
         assert!(e.contains("hosts: nodes are placed on hosts in the `nodes` section"), "{e}");
     }

@@ -43,8 +43,8 @@ struct CancelRequestFields {
 /// The goal id and time of a cancel request, read back through serde (the
 /// same serde impls both ways, so nothing is lost).
 fn cancel_request_info(req: &CancelGoalRequest) -> Option<GoalInfo> {
-    let value = serde_yaml::to_value(req).ok()?;
-    serde_yaml::from_value::<CancelRequestFields>(value).ok().map(|f| f.goal_info)
+    let value = serde_yaml_ng::to_value(req).ok()?;
+    serde_yaml_ng::from_value::<CancelRequestFields>(value).ok().map(|f| f.goal_info)
 }
 
 /// Where a goal is in its life on the server.
@@ -631,8 +631,8 @@ mod tests {
         struct Fields<'a> {
             goal_info: &'a GoalInfo,
         }
-        let v = serde_yaml::to_value(Fields { goal_info: &info }).unwrap();
-        let req: CancelGoalRequest = serde_yaml::from_value(v).unwrap();
+        let v = serde_yaml_ng::to_value(Fields { goal_info: &info }).unwrap();
+        let req: CancelGoalRequest = serde_yaml_ng::from_value(v).unwrap();
         let back = cancel_request_info(&req).unwrap();
         assert_eq!((back.goal_id, back.stamp), (id, info.stamp));
     }
