@@ -256,13 +256,17 @@ fn policy_node_drives_sim_node_and_the_python_driver_alike() -> Result<()> {
 
     let n = cases.len() as u64;
     let steps = n * u64::from(MAX_STEPS);
+    // Repeats (a late answer on a loaded machine makes the policy node send a
+    // step again; the driver answers it again) are allowed, drops are not.
     assert_eq!(
-        sim_stats,
+        sim_node::SimStats { repeats: 0, ..sim_stats.clone() },
         sim_node::SimStats { steps, resets: n, switches: n, ..Default::default() },
         "sim_node dropped nothing"
     );
+    let mut py = py_stats.clone();
+    py.as_object_mut().context("mw_driver counters")?.remove("repeats");
     assert_eq!(
-        py_stats,
+        py,
         serde_json::json!({"steps": steps, "resets": n, "stale": 0, "not_engaged": 0, "invalid": 0, "after_end": 0, "switches": n}),
         "mw_driver dropped nothing"
     );

@@ -1,7 +1,8 @@
 //! The driver contract of nodes/sim_node, probed by an independent ROS 2 peer:
 //! Python Cyclone DDS (`tests/python/driver_probe.py`, hand-written types in
 //! `tests/python/crl_idl.py`). The probe switches tasks (a known one, an
-//! unknown one), engages itself, resets, steps once, sends a stale, a short,
+//! unknown one), engages itself, resets, steps once, repeats that action (answered
+//! again), sends a stale, a short,
 //! a NaN and a foreign action (none may step), steps again, releases the
 //! driver; sim_node's own counters must then say exactly that.
 //!
@@ -79,6 +80,7 @@ fn sim_node_keeps_the_contract() -> Result<()> {
         steps: 2,
         resets: 1,
         stale: 1,
+        repeats: 1,     // the action for step 0 again: answered with step 1's observation again
         not_engaged: 2, // the foreign source, and the action after the release
         invalid: 2,     // 3 values; a NaN
         after_end: 0,
@@ -123,7 +125,7 @@ fn python_driver_keeps_the_same_contract() -> Result<()> {
     let stats = json_lines(&out)?.last().context("mw_driver printed nothing")?["stats"].clone();
     assert_eq!(
         stats,
-        serde_json::json!({"steps": 2, "resets": 1, "stale": 1, "not_engaged": 2, "invalid": 2, "after_end": 0, "switches": 1}),
+        serde_json::json!({"steps": 2, "resets": 1, "stale": 1, "repeats": 1, "not_engaged": 2, "invalid": 2, "after_end": 0, "switches": 1}),
         "mw_driver counters"
     );
     Ok(())

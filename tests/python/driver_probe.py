@@ -9,16 +9,18 @@ on stderr. The caller checks the driver's own counters afterwards:
   on rt/crl/sim/observation, and JointState samples on rt/joint_states;
   rosgraph_msgs/Clock samples on rt/clock, if the driver publishes them (reported);
   a valid action for (e, 0) -> observation (e, 1);
+  the same action for (e, 0) again (its sender lost the answer) -> the same
+  observation (e, 1) again, nothing stepped;
   then dropped, each with no observation in --quiet seconds:
-    stale    (e, 0) again (a duplicate),
+    stale    (e, 5) (neither the current step nor the one just answered),
     short    (e, 1) with 3 values,
     nan      (e, 1) with a NaN,
     other    (e, 1) from a source that is not engaged;
   a valid action for (e, 1) -> observation (e, 2) is the next one published;
   engage=false releases the driver; an action after that is not stepped.
 
-Counters the driver must end with: steps=2, resets=1, stale=1, invalid=2,
-not_engaged=2, switches=1.
+Counters the driver must end with: steps=2, resets=1, stale=1, repeats=1,
+invalid=2, not_engaged=2, switches=1.
 """
 
 import argparse
@@ -126,9 +128,16 @@ def main():
         check(o1.observation != first.observation, "the step did not move the simulation")
         out["step1"] = dict(episode=o1.episode, step=o1.step, reward=o1.reward, success=o1.success, obs=list(o1.observation))
 
+        act(e, 0, [0.5, -0.25, 0.1, 1.0])
+        o = next_obs(a.timeout)
+        check(o is not None, "a repeat of the action just answered got no observation")
+        check((o.episode, o.step, list(o.observation), o.reward) == (e, 1, list(o1.observation), o1.reward),
+              f"a repeat was answered with (episode {o.episode}, step {o.step}), not the same observation (e, 1)")
+        out["repeat"] = True
+
         dropped = {}
         for name, (ep, st, vals, src) in {
-            "stale": (e, 0, [0.5, -0.25, 0.1, 1.0], ME),
+            "stale": (e, 5, [0.5, -0.25, 0.1, 1.0], ME),
             "short": (e, 1, [0.0, 0.0, 0.0], ME),
             "nan": (e, 1, [0.0, float("nan"), 0.0, 0.0], ME),
             "other_source": (e, 1, [0.0, 0.0, 0.0, 0.0], "/someone_else"),

@@ -9,7 +9,8 @@ nodes/sim_node does, so the other nodes cannot tell the two apart:
   (geometry_msgs/PoseStamped, best-effort);
 - subscribes rt/crl/sim/action (crl_msgs/Action, reliable keep-last 10) and
   steps once per action whose source is the engaged driver and whose
-  (episode, step) is the current one; others are dropped and counted, in
+  (episode, step) is the current one; a repeat of the action just answered
+  gets the same observation again; others are dropped and counted, in
   sim_node's order: not_engaged, stale, after_end, invalid (length != 4 or
   NaN/inf);
 - serves /crl/sim/switch_task (unknown task -> ok=false with the 50 known
@@ -67,7 +68,8 @@ class Driver:
         self.step = 0
         self.live = False
         self.driver = ""
-        self.stats = dict(steps=0, resets=0, stale=0, not_engaged=0, invalid=0, after_end=0, switches=0)
+        self.last_obs = None  # the observation of the step just taken (answered again on a repeat)
+        self.stats = dict(steps=0, resets=0, stale=0, repeats=0, not_engaged=0, invalid=0, after_end=0, switches=0)
         self.make(task, goal)
         self.obs_w = DataWriter(dp, Topic(dp, idl.OBSERVATION, idl.Observation_), qos=idl.RELIABLE)
         self.joints_w = DataWriter(dp, Topic(dp, idl.JOINT_STATES, idl.JointState_), qos=idl.SENSOR)
@@ -156,6 +158,13 @@ class Driver:
             self.stats["not_engaged"] += 1
             return
         if a.episode != self.episode or a.step != self.step:
+            # A repeat of the action just answered (its sender lost the
+            # observation, a lossy link): the same observation again.
+            last = self.last_obs
+            if a.episode == self.episode and a.step + 1 == self.step and last is not None and last.step == self.step:
+                self.stats["repeats"] += 1
+                self.obs_w.write(last)
+                return
             self.stats["stale"] += 1
             return
         if not self.live:
@@ -170,7 +179,8 @@ class Driver:
         self.stats["steps"] += 1
         if truncated:
             self.live = False
-        self.publish(self.observation(obs, reward, bool(info["success"]), truncated))
+        self.last_obs = self.observation(obs, reward, bool(info["success"]), truncated)
+        self.publish(self.last_obs)
 
     def spin_once(self, timeout_s: float):
         self.waitset.wait(duration(seconds=timeout_s))

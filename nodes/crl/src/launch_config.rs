@@ -466,7 +466,8 @@ impl Overrides {
 /// Reads and validates a launch config file.
 pub fn load(path: &Path) -> Result<LaunchConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let raw: RawLaunchConfig = serde_yaml_ng::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let raw: RawLaunchConfig =
+        serde_yaml_ng::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     raw.validate().with_context(|| format!("{}: invalid launch config", path.display()))
 }
 
