@@ -13,12 +13,8 @@ cd "$root"
 config=${1:-launch_configs/quickstart.yaml}
 repeats=${2:-2}
 out=${3:-}
-crl=target/release/crl
-[ -x "$crl" ] || cargo build --release --locked -p crl >&2
-prefix=crlbench$$
-tmp=$(mktemp -d)
-trap 'scripts/test-hosts.sh down "$prefix"; rm -rf "$tmp"' EXIT
-scripts/test-hosts.sh up "$prefix" 4 76
+. scripts/bench/hosts-lib.sh
+hosts_up crlbench 4 76
 nodes='sim_node:h1 learner_node:h2 distiller_node:h3 policy_node:h3 coordinator_node:h4'
 method=$(sed -n 's/^method: *//p' "$config")
 write() { # $1: with hosts (1) or not (0)

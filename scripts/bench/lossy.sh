@@ -15,12 +15,8 @@ config=${1:-nodes/crl/tests/configs/valid-e2e-tiny.yaml}
 out=${2:-}
 shift $(( $# > 2 ? 2 : $# ))
 rates=("$@"); [ ${#rates[@]} -gt 0 ] || rates=(0 5 10 20 30)
-crl=target/release/crl
-[ -x "$crl" ] || cargo build --release --locked -p crl >&2
-prefix=crllossy$$
-tmp=$(mktemp -d)
-trap 'scripts/test-hosts.sh down "$prefix"; rm -rf "$tmp"' EXIT
-scripts/test-hosts.sh up "$prefix" 2 74
+. scripts/bench/hosts-lib.sh
+hosts_up crllossy 2 74
 f="$tmp/launch.yaml"
 sed '/^nodes:/,$d' "$config" > "$f"
 cat >> "$f" <<EOF

@@ -205,7 +205,8 @@ fn json(p: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
 }
 
-fn emit(spec: &Path, runs: &Path, results: &Path) -> PathBuf {
+/// `crl experiment SPEC` on these runs and results directories, with `extra`.
+fn experiment(spec: &Path, runs: &Path, results: &Path, extra: &[&str]) -> Output {
     let o = crl()
         .arg("experiment")
         .arg(spec)
@@ -213,27 +214,24 @@ fn emit(spec: &Path, runs: &Path, results: &Path) -> PathBuf {
         .arg(runs)
         .arg("--results-dir")
         .arg(results)
-        .args(["--emit", "slurm", "--jobs", "2"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("submit with:"), "{}", text(&o));
-    runs.join("slurm/submit.sh")
-}
-
-fn local(spec: &Path, runs: &Path, results: &Path) {
-    let o = crl()
-        .arg("experiment")
-        .arg(spec)
-        .arg("--runs-dir")
-        .arg(runs)
-        .arg("--results-dir")
-        .arg(results)
-        .args(["--jobs", "2"])
+        .args(extra)
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    o
+}
+
+/// The Slurm job scripts of SPEC; returns `submit.sh`.
+fn emit(spec: &Path, runs: &Path, results: &Path) -> PathBuf {
+    let o = experiment(spec, runs, results, &["--emit", "slurm", "--jobs", "2"]);
+    assert!(text(&o).contains("submit with:"), "{}", text(&o));
+    runs.join("slurm/submit.sh")
+}
+
+/// SPEC run here, 2 at a time.
+fn local(spec: &Path, runs: &Path, results: &Path) {
+    experiment(spec, runs, results, &["--jobs", "2"]);
 }
 
 fn logs(runs: &Path) -> String {
