@@ -158,22 +158,32 @@ fn metrics_line(
     serde_json::Value::Object(obj)
 }
 
+/// Whether `out` may hold a run of `cfg`: its stored `config.json`, if any,
+/// is `cfg` ([`Error::ResumeMismatch`] naming the fields that differ
+/// otherwise). Returns whether a config was stored.
+pub fn check_stored_config(cfg: &SequenceConfig, out: &std::path::Path) -> Result<bool> {
+    let cfg_path = out.join("config.json");
+    if !cfg_path.exists() {
+        return Ok(false);
+    }
+    let current = serde_json::to_value(cfg)?;
+    let stored: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&cfg_path).map_err(|e| Error::io(&cfg_path, e))?)?;
+    let diff = rl::checkpoint::config_diff(&stored, &current);
+    if !diff.is_empty() {
+        return Err(Error::ResumeMismatch { dir: out.to_path_buf(), diff: diff.join("; ") });
+    }
+    Ok(true)
+}
+
 /// Runs (or resumes) a sequence. See the module docs for what it writes.
 pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions) -> Result<RunReport> {
     cfg.validate(tasks)?;
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let cfg_path = out.join("config.json");
-    let current = serde_json::to_value(cfg)?;
-    if cfg_path.exists() {
-        let stored: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(&cfg_path).map_err(|e| Error::io(&cfg_path, e))?)?;
-        let diff = rl::checkpoint::config_diff(&stored, &current);
-        if !diff.is_empty() {
-            return Err(Error::ResumeMismatch { dir: out.clone(), diff: diff.join("; ") });
-        }
-    } else {
-        store::write_atomic(&cfg_path, serde_json::to_string_pretty(&current)?.as_bytes())?;
+    if !check_stored_config(cfg, out)? {
+        let current = serde_json::to_value(cfg)?;
+        store::write_atomic(&out.join("config.json"), serde_json::to_string_pretty(&current)?.as_bytes())?;
     }
     let run_json = serde_json::json!({
         "command": opts.command,

@@ -513,12 +513,6 @@ fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str, upgrade: bool) -> Result<(
     let Some(_lock) = experiment::lock(&dir)? else {
         bail!("run {id} is already running (another process holds {})", dir.join("run.lock").display());
     };
-    if experiment::progress(r, &dir)?.finished {
-        // Idempotent for schedulers that start every run again (a resubmitted
-        // Slurm array): nothing to do, nothing recorded.
-        println!("{id}: already finished");
-        return Ok(());
-    }
     if let Some(after) = &r.after {
         if experiment::final_success(&l.exp.run_dir(after))?.is_none() {
             bail!("run {id} needs {after} to finish first");
@@ -537,6 +531,14 @@ fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str, upgrade: bool) -> Result<(
         "config_upgraded": upgraded,
     }));
     std::fs::write(&prov, serde_json::to_string_pretty(&history)?)?;
+    if experiment::progress(r, &dir)?.finished {
+        // Idempotent for schedulers that start every run again (a resubmitted
+        // Slurm array): nothing to run, once the stored config is the spec's
+        // (the same check as a resume).
+        continual::runner::check_stored_config(&r.config, &dir).with_context(|| format!("run {id}"))?;
+        println!("{id}: already finished");
+        return Ok(());
+    }
     let mut opts = continual::RunOptions::new(&dir);
     // The reference run may run beside this one and have no results yet: the
     // run's own summary then has no R_single; the aggregation (which reads
