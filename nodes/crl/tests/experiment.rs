@@ -3,39 +3,13 @@
 //! after a SIGKILL of the whole experiment (runs included) to the same bits as
 //! an uninterrupted experiment, `--status`, and the aggregation over seeds.
 //! The two-task study's smoke run on two Meta-World groups is here too.
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn crl() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_crl"))
-}
-
-fn spec(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/experiments").join(name)
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn experiment(spec: &Path, runs: &Path, results: &Path, extra: &[&str]) -> Output {
-    crl()
-        .arg("experiment")
-        .arg(spec)
-        .arg("--runs-dir")
-        .arg(runs)
-        .arg("--results-dir")
-        .arg(results)
-        .args(extra)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("run crl")
-}
-
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
-}
+use common::{crl, experiment, json, spec, text};
 
 /// eval.jsonl and R.json of every run (what must not depend on interruptions).
 fn outcome(runs: &Path) -> Vec<(String, String, serde_json::Value)> {

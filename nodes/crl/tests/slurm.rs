@@ -6,20 +6,16 @@
 //! submission ends every finished run at once, and that a run cancelled
 //! mid-way (`scancel`) resumes from its checkpoint to the bits of an
 //! uninterrupted run.
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output};
 use std::time::{Duration, Instant};
 
-fn crl() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_crl"))
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
+use common::{json, text};
 
 fn toy_spec() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/experiments/toy.yaml")
+    common::spec("toy.yaml")
 }
 
 /// The programs the cluster needs, each on PATH or in /usr/sbin.
@@ -201,23 +197,9 @@ fn dump(d: &Path, f: &str) -> String {
     format!("--- {f}:\n{}", std::fs::read_to_string(d.join(f)).unwrap_or_default())
 }
 
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
-}
-
-/// `crl experiment SPEC` on these runs and results directories, with `extra`.
+/// `crl experiment SPEC ...`, which must succeed.
 fn experiment(spec: &Path, runs: &Path, results: &Path, extra: &[&str]) -> Output {
-    let o = crl()
-        .arg("experiment")
-        .arg(spec)
-        .arg("--runs-dir")
-        .arg(runs)
-        .arg("--results-dir")
-        .arg(results)
-        .args(extra)
-        .env("RUST_LOG", "warn")
-        .output()
-        .unwrap();
+    let o = common::experiment(spec, runs, results, extra);
     assert!(o.status.success(), "{}", text(&o));
     o
 }
