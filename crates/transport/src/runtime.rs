@@ -59,15 +59,73 @@ impl Drop for TriggerOnDrop {
 
 /// `tracing` to stderr, filtered by `RUST_LOG` (default info; RustDDS's
 /// sender warns about every datagram over 1500 bytes, which loopback peers
-/// get by the thousand in a bulk transfer, so only its errors).
+/// get by the thousand in a bulk transfer, so only its errors), less the
+/// known upstream messages of [`KnownUpstreamNoise`]. Every binary of the
+/// project (the nodes, `crl`, the benches) logs through this.
 pub fn init_logging() {
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,rustdds=warn,rustdds::network::udp_sender=error,ros2_client=warn".into()),
-        )
-        .with_writer(std::io::stderr)
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| "info,rustdds=warn,rustdds::network::udp_sender=error,ros2_client=warn".into());
+    let _ = tracing_subscriber::registry()
+        .with(KnownUpstreamNoise)
+        .with(tracing_subscriber::fmt::layer().with_writer(std::io::stderr))
+        .with(filter)
         .try_init();
+}
+
+/// Drops one ERROR that every graph with a simulator logs and that is not
+/// ours to fix: ros2-client 0.12's spinner subscribes to `/clock` as
+/// `builtin_interfaces/msg/Time` (its `Node::spinner`, `src/node.rs`: the
+/// type rclpy and rclnodejs also used before they moved to
+/// `rosgraph_msgs/msg/Clock`, ros2/rclpy#303, RobotWebTools/rclnodejs#927),
+/// so RustDDS's discovery reports "Inconsistent topic update ... Time_ ...
+/// Clock_" once the sim node's `/clock` writer (the standard type) appears.
+/// Only that message is dropped: any other inconsistent topic still shows.
+#[derive(Debug, Clone, Copy)]
+pub struct KnownUpstreamNoise;
+
+impl KnownUpstreamNoise {
+    /// True for the one message above.
+    pub fn is_known(target: &str, message: &str) -> bool {
+        target == "rustdds::discovery::discovery_db"
+            && message.contains("Inconsistent topic update")
+            && message.contains("\"builtin_interfaces::msg::dds_::Time_\"")
+            && message.contains("\"rosgraph_msgs::msg::dds_::Clock_\"")
+    }
+}
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for KnownUpstreamNoise {
+    fn event_enabled(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) -> bool {
+        // RustDDS logs through `log`: such an event's own target is "log", the
+        // crate's module is its `log.target` field.
+        let own = event.metadata().target();
+        if own != "log" && !own.starts_with("rustdds::discovery") {
+            return true;
+        }
+        #[derive(Default)]
+        struct Fields {
+            target: Option<String>,
+            message: String,
+        }
+        impl tracing::field::Visit for Fields {
+            fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+                if field.name() == "log.target" {
+                    self.target = Some(value.to_string());
+                }
+            }
+            fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+                match field.name() {
+                    "message" => self.message = format!("{value:?}"),
+                    "log.target" => self.target = Some(format!("{value:?}")),
+                    _ => {}
+                }
+            }
+        }
+        let mut f = Fields::default();
+        event.record(&mut f);
+        !Self::is_known(f.target.as_deref().unwrap_or(own), &f.message)
+    }
 }
 
 /// Wall-clock time as a ROS `builtin_interfaces/Time`.
@@ -95,5 +153,24 @@ where
             }
             Err(e) => tracing::warn!(error = %e, "service request"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The one upstream message is known (RustDDS's text, as logged); the
+    /// same clash with any other type, or another message, is not.
+    #[test]
+    fn only_the_clock_type_clash_is_known_noise() {
+        let t = "rustdds::discovery::discovery_db";
+        let m = "Inconsistent topic update from GUID {0112b7a7fd62fa7d8ad800c3 EntityId::PARTICIPANT}: \
+                 type was: \"builtin_interfaces::msg::dds_::Time_\" new type: \"rosgraph_msgs::msg::dds_::Clock_\"";
+        assert!(KnownUpstreamNoise::is_known(t, m));
+        assert!(!KnownUpstreamNoise::is_known("rustdds::dds::participant", m));
+        let other = m.replace("rosgraph_msgs::msg::dds_::Clock_", "crl_msgs::msg::dds_::Observation_");
+        assert!(!KnownUpstreamNoise::is_known(t, &other));
+        assert!(!KnownUpstreamNoise::is_known(t, "Cannot remove Writer"));
     }
 }

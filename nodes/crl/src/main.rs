@@ -74,13 +74,7 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    transport::runtime::init_logging();
     let cli = Cli::parse();
     match cli.command {
         Command::Env { command } => env_cmd::run(command),

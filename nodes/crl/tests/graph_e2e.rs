@@ -237,9 +237,10 @@ fn graph_equals_in_process() {
         let o = crl_with("run", cfg.to_str().unwrap(), &out, 186 + k as u16);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(o.status.success(), "crl run ({method}): {}\n{}", o.status, error_lines(&err));
-        // A clean run ends cleanly: no RustDDS teardown errors (transport::Node's drop order).
-        let teardown = plain(&err).lines().filter(|l| l.contains("Cannot remove")).count();
-        assert_eq!(teardown, 0, "{method}: teardown errors\n{}", error_lines(&err));
+        // A clean run ends cleanly: no RustDDS teardown errors (transport::Node's drop order),
+        // and not the upstream /clock type clash (transport::runtime::KnownUpstreamNoise).
+        let noise = plain(&err).lines().filter(|l| l.contains("Cannot remove") || l.contains("Inconsistent topic")).count();
+        assert_eq!(noise, 0, "{method}: teardown or topic-type errors\n{}", error_lines(&err));
         let seq = dir.path().join(format!("{method}-{k}-seq"));
         let s = Command::new(env!("CARGO_BIN_EXE_crl"))
             .args(["sequence", cfg.to_str().unwrap(), "--out"])
