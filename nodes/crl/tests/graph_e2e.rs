@@ -239,7 +239,8 @@ fn graph_equals_in_process() {
         assert!(o.status.success(), "crl run ({method}): {}\n{}", o.status, error_lines(&err));
         // A clean run ends cleanly: no RustDDS teardown errors (transport::Node's drop order),
         // and not the upstream /clock type clash (transport::runtime::KnownUpstreamNoise).
-        let noise = plain(&err).lines().filter(|l| l.contains("Cannot remove") || l.contains("Inconsistent topic")).count();
+        let noise =
+            plain(&err).lines().filter(|l| l.contains("Cannot remove") || l.contains("Inconsistent topic")).count();
         assert_eq!(noise, 0, "{method}: teardown or topic-type errors\n{}", error_lines(&err));
         let seq = dir.path().join(format!("{method}-{k}-seq"));
         let s = Command::new(env!("CARGO_BIN_EXE_crl"))
