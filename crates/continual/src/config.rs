@@ -66,6 +66,13 @@ impl Algo {
             Self::Ppo => "PPO",
         }
     }
+    /// The config's spelling, as figures print it: "sac", "ppo".
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sac => "sac",
+            Self::Ppo => "ppo",
+        }
+    }
 }
 
 /// Network options, combinable with any method.

@@ -146,6 +146,7 @@ impl Experiment {
                     all.insert(e.id.clone(), serde_json::to_value(&a)?);
                 }
                 plot_online_overlay(self, entries, seeds)?;
+                plot_tasks(self, entries, seeds)?;
                 let v = serde_json::Value::Object(all);
                 store::write_atomic(&out.join("aggregate.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
                 store::write_atomic(&out.join("summary.md"), sequences_md(self, entries, seeds, &v).as_bytes())?;
@@ -432,7 +433,7 @@ fn seed_evals(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<Vec<Eval
     seeds.iter().map(|&s| read_evals(&x.run_dir(&seq_run_id(entry, s)))).collect()
 }
 
-/// `<id>_deployable.png`: the deployable policy's success on every task over
+/// `<id>_deployable.png` (and `.svg`, as every figure): the deployable policy's success on every task over
 /// the sequence; `<id>_online.png`: the online learner on the task it trains
 /// (for R&D: each task learned from scratch); with min-max bands over seeds.
 /// `curves.csv` rows go to `<id>_curves.csv`.
@@ -454,7 +455,8 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
         }
         series.push(report::BandSeries { name: t.clone(), points: b });
     }
-    let title = format!("{}: {} / {}, deployable policy, {} seed(s)", x.name, e.id, e.config.algo.label(), seeds.len());
+    let title =
+        format!("{}: {} / {}, deployable policy, {}", x.name, e.id, e.config.algo.name(), over_seeds(seeds.len()));
     let png = x.results_dir.join(format!("{}_deployable.png", e.id));
     let marks = task_marks(&e.config);
     success_chart(&png, &title, &series, &marks)?;
@@ -462,24 +464,72 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
     for (gx, m, lo, hi) in &online {
         csv.push_str(&format!("online,,{gx},{m},{lo},{hi}\n"));
     }
-    let title = format!("{}: {}, online learner on the task it trains", x.name, e.id);
+    let title = format!("{}: {}, online learner on the task it trains, {}", x.name, e.id, over_seeds(seeds.len()));
     let png = x.results_dir.join(format!("{}_online.png", e.id));
     let s = [report::BandSeries { name: e.id.clone(), points: online }];
     success_chart(&png, &title, &s, &marks)?;
     store::write_atomic(&x.results_dir.join(format!("{}_curves.csv", e.id)), csv.as_bytes())
 }
 
+/// What a figure's lines and bands are: "mean, band min-max over 3 seeds".
+fn over_seeds(n: usize) -> String {
+    match n {
+        1 => "1 seed".into(),
+        n => format!("mean, band min-max over {n} seeds"),
+    }
+}
+
+/// The x axis of every sequence figure.
+const SEQUENCE_STEPS: &str = "env steps through the sequence";
+
 /// A success-rate chart over the sequence's env steps, with the tasks' starts marked.
 fn success_chart(png: &Path, title: &str, series: &[report::BandSeries], marks: &[(f64, String)]) -> Result<()> {
-    Ok(report::band_chart_marked(
-        png,
-        title,
-        "env steps (sequence)",
-        "success rate",
-        series,
-        Some((-0.02, 1.02)),
-        marks,
-    )?)
+    Ok(report::band_chart_marked(png, title, SEQUENCE_STEPS, "success rate", series, Some((-0.02, 1.02)), marks)?)
+}
+
+/// `tasks.png` (and `.svg`): the paper's layout for a sequence, one panel per
+/// task with every entry's deployable policy on that task through the whole
+/// sequence (mean line, min-max band over seeds), the tasks' starts marked.
+/// Entries on other task lists add their own panels; marks are drawn only
+/// when every entry runs the same tasks on the same budgets.
+fn plot_tasks(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64]) -> Result<()> {
+    let mut panels: Vec<report::Panel> = Vec::new();
+    for e in entries {
+        let evals = seed_evals(x, &e.id, seeds)?;
+        if evals.iter().all(|v| v.is_empty()) {
+            continue;
+        }
+        for (j, t) in e.config.tasks.iter().enumerate() {
+            let pts: Vec<Vec<(f64, f64)>> = evals
+                .iter()
+                .map(|v| v.iter().filter_map(|p| p.success.get(j).map(|s| (p.global_step as f64, *s))).collect())
+                .collect();
+            let s = report::BandSeries { name: e.id.clone(), points: band(&pts) };
+            match panels.iter_mut().find(|p| &p.title == t) {
+                Some(p) => p.series.push(s),
+                None => panels.push(report::Panel { title: t.clone(), series: vec![s] }),
+            }
+        }
+    }
+    if panels.is_empty() {
+        return Ok(());
+    }
+    let marks = match entries.split_first() {
+        Some((first, rest)) if rest.iter().all(|e| task_marks(&e.config) == task_marks(&first.config)) => {
+            task_marks(&first.config)
+        }
+        _ => Vec::new(),
+    };
+    let algos: Vec<&str> =
+        entries.iter().map(|e| e.config.algo.name()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let title = format!(
+        "{}: success on each task through the sequence ({}, deployable policy, {})",
+        x.name,
+        algos.join(", "),
+        over_seeds(seeds.len())
+    );
+    let png = x.results_dir.join("tasks.png");
+    Ok(report::panels(&png, &title, SEQUENCE_STEPS, "success rate", &panels, 3, Some((-0.02, 1.02)), &marks)?)
 }
 
 /// Where each task of the sequence starts (global env step) and its name.
@@ -515,7 +565,7 @@ fn plot_online_overlay(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64])
     if series.is_empty() {
         return Ok(());
     }
-    let title = format!("{}: online learner on the task being trained (mean, min-max over seeds)", x.name);
+    let title = format!("{}: online learner on the task being trained, {}", x.name, over_seeds(seeds.len()));
     let marks = entries.first().map(|e| task_marks(&e.config)).unwrap_or_default();
     success_chart(&x.results_dir.join("online.png"), &title, &series, &marks)?;
     Ok(())

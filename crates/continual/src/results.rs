@@ -193,8 +193,8 @@ pub fn write_results(
             .collect();
         report::line_chart(
             &out.join("success_curves.png"),
-            &format!("{}: {} / {} (deployable policy)", cfg.name, cfg.method.name(), cfg.algo.label()),
-            "env steps (sequence)",
+            &format!("{}: {} / {}, deployable policy", cfg.name, cfg.method.name(), cfg.algo.name()),
+            "env steps through the sequence",
             "success rate",
             &series,
             Some((-0.02, 1.02)),
@@ -207,7 +207,7 @@ pub fn write_results(
         let rows: Vec<String> = cfg.tasks.iter().map(|t| format!("after {t}")).collect();
         report::heatmap(
             &out.join("R.png"),
-            &format!("R: {} / {}", cfg.method.name(), cfg.algo.label()),
+            &format!("R: {} / {}", cfg.method.name(), cfg.algo.name()),
             &rows,
             &cfg.tasks,
             &vals,

@@ -334,7 +334,7 @@ pub fn aggregate(spec: &StudySpec, runs_dir: &Path, out: &Path) -> Result<StudyR
     rows.extend(groups.iter().map(|g| format!("after {g}")));
     report::heatmap(
         &out.join("two_task_matrix.png"),
-        &format!("{}: success on the 2nd task (cols) after the 1st (rows)", spec.base.algo.label()),
+        &format!("{}: success on the 2nd task (cols) after the 1st (rows)", spec.base.algo.name()),
         &rows,
         &groups,
         &values,

@@ -190,9 +190,17 @@ fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
     let ft_r = json(&runs_a.join("finetune_s1/R.json"))["R"].clone();
     let want = rnd_online[1].as_f64().unwrap() - ft_r[1][1].as_f64().unwrap();
     assert!((ft[1].as_f64().unwrap() - want).abs() < 1e-12, "{ft} vs {want}");
-    for f in
-        ["summary.md", "online.png", "rnd_deployable.png", "finetune_online.png", "rnd_curves.csv", "experiment.json"]
-    {
+    for f in [
+        "summary.md",
+        "online.png",
+        "online.svg",
+        "tasks.png",
+        "tasks.svg",
+        "rnd_deployable.png",
+        "finetune_online.png",
+        "rnd_curves.csv",
+        "experiment.json",
+    ] {
         assert!(res_a.join(f).exists(), "{f}");
     }
     assert!(res_a.join("runs/finetune_s2/R.json").exists() && res_a.join("runs/finetune_s2/provenance.json").exists());
