@@ -45,5 +45,5 @@ pub use expert_buffer::ExpertBuffer;
 pub use method::MethodState;
 pub use metrics::{SuccessMatrix, Summary};
 pub use results::RunReport;
-pub use runner::{run_sequence, RunOptions};
+pub use runner::{run_sequence, Progress, ProgressFn, RunOptions};
 pub use tasks::{MetaWorldEnv, MetaWorldTasks, TaskSet, ToyTasks};

@@ -60,6 +60,30 @@ pub struct RunOptions {
     /// even when they repeat (the results are the same; for timing the
     /// saving, issue 18).
     pub play_every_episode: bool,
+    /// Called as training moves on (after every env step of all slots, so
+    /// keep it cheap): e.g. a progress bar.
+    pub on_progress: Option<ProgressFn>,
+}
+
+/// Where a run stands, for [`RunOptions::on_progress`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress<'a> {
+    /// The task being trained (index into the sequence) and its name.
+    pub task: usize,
+    pub name: &'a str,
+    /// Env steps of the whole sequence done, and its total.
+    pub global_step: u64,
+    pub total_steps: u64,
+}
+
+/// See [`RunOptions::on_progress`].
+#[derive(Clone)]
+pub struct ProgressFn(pub std::sync::Arc<dyn Fn(Progress<'_>) + Send + Sync>);
+
+impl std::fmt::Debug for ProgressFn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressFn")
+    }
 }
 
 impl RunOptions {
@@ -73,6 +97,7 @@ impl RunOptions {
             stop_after_tasks: None,
             stop_after_checkpoints: None,
             play_every_episode: false,
+            on_progress: None,
         }
     }
 }
@@ -362,7 +387,8 @@ impl Run<'_> {
         self.extra_envs =
             (1..self.cfg.num_envs).map(|_| self.tasks.make(&name, self.cfg.seed)).collect::<Result<Vec<_>>>()?;
         loop {
-            let Run { cfg, envs, extra_envs, m, rng, state, logs, .. } = &mut *self;
+            let Run { cfg, envs, extra_envs, m, rng, state, logs, opts, .. } = &mut *self;
+            let total_steps = cfg.total_steps();
             let learner = m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
             let mut slots: Vec<&mut dyn Env> = vec![envs[i].as_mut()];
             slots.extend(extra_envs.iter_mut().map(|e| e.as_mut() as &mut dyn Env));
@@ -383,6 +409,9 @@ impl Run<'_> {
                 &mut |_, r| -> Result<Flow> {
                     let step = r.env_steps - task_start;
                     state.global_step = global_start + step;
+                    if let Some(f) = &opts.on_progress {
+                        f.0(Progress { task: i, name: &name, global_step: state.global_step, total_steps });
+                    }
                     let line = |m: Metrics| metrics_line(cfg, state.global_step, i, m, t0, step - first_step);
                     if let Some(m) = &r.metrics {
                         logs.line(false, &line(m.clone()))?;

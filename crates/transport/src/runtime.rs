@@ -63,13 +63,22 @@ impl Drop for TriggerOnDrop {
 /// known upstream messages of [`KnownUpstreamNoise`]. Every binary of the
 /// project (the nodes, `crl`, the benches) logs through this.
 pub fn init_logging() {
+    init_logging_with(std::io::stderr);
+}
+
+/// [`init_logging`] writing through `writer` (e.g. one that keeps a
+/// terminal's progress bars intact).
+pub fn init_logging_with<W>(writer: W)
+where
+    W: for<'w> tracing_subscriber::fmt::MakeWriter<'w> + Send + Sync + 'static,
+{
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| "info,rustdds=warn,rustdds::network::udp_sender=error,ros2_client=warn".into());
     let _ = tracing_subscriber::registry()
         .with(KnownUpstreamNoise)
-        .with(tracing_subscriber::fmt::layer().with_writer(std::io::stderr))
+        .with(tracing_subscriber::fmt::layer().with_writer(writer))
         .with(filter)
         .try_init();
 }

@@ -583,17 +583,33 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
         l.exp.runs_dir.display()
     );
     let mut last_report = Instant::now();
+    // One bar for the whole experiment: env steps of every run, from their checkpoints.
+    let total: u64 = plan.iter().map(|r| r.config.total_steps()).sum();
+    let bar = crate::progress::steps(total, &l.exp.name);
+    let mut last_bar: Option<Instant> = None;
     loop {
+        if last_bar.is_none_or(|t| t.elapsed() > Duration::from_secs(5)) {
+            last_bar = Some(Instant::now());
+            let mut at = 0;
+            for r in plan {
+                at += experiment::progress(r, &l.exp.run_dir(&r.id)).map_or(0, |p| p.global_step);
+            }
+            bar.set_position(at);
+            bar.set_message(format!("{} running, {}/{} runs done", running.len(), done.len(), plan.len()));
+        }
         // Reap.
         let mut i = 0;
         while i < running.len() {
             if let Some(st) = running[i].1.try_wait()? {
                 let (id, _) = running.remove(i);
                 if st.success() {
-                    eprintln!("{id}: finished");
+                    crate::progress::line(&format!("{id}: finished"));
                     done.insert(id);
                 } else {
-                    eprintln!("{id}: failed ({st}); log: {}", log_path(&l.exp.runs_dir, &id).display());
+                    crate::progress::line(&format!(
+                        "{id}: failed ({st}); log: {}",
+                        log_path(&l.exp.runs_dir, &id).display()
+                    ));
                     failed.insert(id);
                 }
             } else {
@@ -638,7 +654,7 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
             }
             cmd.stdin(Stdio::null()).stdout(out.try_clone()?).stderr(out);
             let child = cmd.spawn().with_context(|| format!("starting {}", bin.display()))?;
-            eprintln!("{}: started (pid {}), log {}", r.id, child.id(), log.display());
+            crate::progress::line(&format!("{}: started (pid {}), log {}", r.id, child.id(), log.display()));
             running.push((r.id.clone(), child));
             started_any = true;
         }
@@ -662,10 +678,11 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
         }
         if last_report.elapsed() > Duration::from_secs(600) {
             last_report = Instant::now();
-            print_status(l, plan, jobs)?;
+            crate::progress::suspend(|| print_status(l, plan, jobs))?;
         }
         std::thread::sleep(Duration::from_millis(500));
     }
+    bar.finish_and_clear();
     if !failed.is_empty() {
         eprintln!("failed: {}", failed.iter().cloned().collect::<Vec<_>>().join(", "));
     }

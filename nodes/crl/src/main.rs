@@ -8,6 +8,7 @@ mod experiment_cmd;
 mod graph_cmd;
 mod launch_config;
 mod plot_cmd;
+mod progress;
 mod sequence_cmd;
 mod slurm_cmd;
 mod train_cmd;
@@ -74,7 +75,7 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
-    transport::runtime::init_logging();
+    transport::runtime::init_logging_with(progress::LogWriter);
     let cli = Cli::parse();
     match cli.command {
         Command::Env { command } => env_cmd::run(command),

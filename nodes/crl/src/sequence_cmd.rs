@@ -58,8 +58,19 @@ pub fn run(a: SequenceArgs) -> Result<()> {
     if a.summarize_only {
         opts.stop_after_tasks = Some(0);
     }
+    let bar = crate::progress::steps(cfg.total_steps(), &cfg.name);
+    let b = bar.clone();
+    let tasks = cfg.tasks.len();
+    opts.on_progress = Some(continual::ProgressFn(std::sync::Arc::new(move |p: continual::Progress<'_>| {
+        if b.position() == 0 || p.global_step >= b.position() + 1000 || p.global_step == p.total_steps {
+            b.set_position(p.global_step);
+            b.set_message(format!("task {}/{tasks} {}", p.task + 1, p.name));
+        }
+    })));
     let report = continual::run_sequence(&cfg, &continual::MetaWorldTasks, &opts)
-        .with_context(|| format!("sequence {} -> {}", cfg.name, out.display()))?;
+        .with_context(|| format!("sequence {} -> {}", cfg.name, out.display()));
+    bar.finish_and_clear();
+    let report = report?;
     print!("{}", continual::results::table_row(&cfg, &report.summary, report.completed));
     println!("results: {}", out.display());
     Ok(())

@@ -250,3 +250,31 @@ fn study_smoke_on_two_metaworld_groups() {
     let from = r["task_reports"][0]["init_from"].as_str().unwrap().to_string();
     assert!(from.ends_with(&format!("scratch/{}_s0", pair["first"].as_str().unwrap())), "{from}");
 }
+
+/// Long commands draw a progress bar on a terminal (a pseudo-terminal from
+/// util-linux's `script`, Debian's bsdutils) and write nothing of it to a pipe.
+#[test]
+fn progress_bar_on_a_terminal_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/configs/valid-e2e-tiny.yaml");
+    let piped = crl().arg("sequence").arg(&cfg).arg("--out").arg(dir.path().join("pipe")).output().unwrap();
+    let err = String::from_utf8_lossy(&piped.stderr);
+    assert!(piped.status.success(), "{err}");
+    assert!(!err.contains("env steps,") && !err.contains('\r'), "a bar on a pipe:\n{err}");
+    let log = dir.path().join("tty.log");
+    let cmd =
+        format!("{} sequence {} --out {}", env!("CARGO_BIN_EXE_crl"), cfg.display(), dir.path().join("tty").display());
+    let s = Command::new("script")
+        .args(["-q", "-e", "-c", &cmd])
+        .arg(&log)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .expect("script (bsdutils)");
+    let tty = String::from_utf8_lossy(&std::fs::read(&log).unwrap()).to_string();
+    assert!(s.status.success(), "{}\n{tty}", text(&s));
+    // The whole sequence (2 tasks x 1200 steps), the task it was on at the end.
+    assert!(tty.contains("2,400/2,400 env steps") && tty.contains("task 2/2 button-press"), "{tty}");
+    // The results are the pipe's: the bar changes nothing else.
+    let r = |d: &str| json(&dir.path().join(d).join("R.json"))["R"].clone();
+    assert_eq!(r("pipe"), r("tty"));
+}

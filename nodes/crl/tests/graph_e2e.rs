@@ -249,6 +249,7 @@ fn graph_equals_in_process() {
             .output()
             .unwrap();
         assert!(s.status.success(), "crl sequence ({method}): {}", String::from_utf8_lossy(&s.stderr));
+        assert!(!String::from_utf8_lossy(&s.stderr).contains("env steps,"), "a progress bar on a pipe");
         let json = |d: &Path, f: &str| -> serde_json::Value {
             serde_json::from_str(&std::fs::read_to_string(d.join(f)).unwrap()).unwrap()
         };
