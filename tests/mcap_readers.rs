@@ -111,6 +111,28 @@ fn mcap_ros2_support_decodes_every_type_field_by_field() -> Result<()> {
 
 #[test]
 fn rosbags_reads_the_rosbag2_directory_with_counts_and_values() -> Result<()> {
+    assert_eq!(rosbags_reads(RecorderConfig::default(), 2)?, 1);
+    Ok(())
+}
+
+/// A bag split by size (rosbag2's `--max-bag-size`) reads as one bag in
+/// rosbags: every file from metadata.yaml, the counts summed, every value.
+#[test]
+fn rosbags_reads_a_split_rosbag2_directory() -> Result<()> {
+    let config = RecorderConfig {
+        chunk_size_bytes: 1024,
+        max_file_bytes: 6 * 1024,
+        compression: record::Compression::None,
+        ..Default::default()
+    };
+    let files = rosbags_reads(config, 6)?;
+    assert!(files >= 3, "{files} files");
+    Ok(())
+}
+
+/// Records every on-topic type `reps` times into a rosbag2 directory with
+/// `config`, reads it back with rosbags and compares; returns the file count.
+fn rosbags_reads(config: RecorderConfig, reps: usize) -> Result<usize> {
     let dir = tempfile::tempdir()?;
     let bag = dir.path().join("session");
     let clock = Arc::new(ManualClock::new(T0));
@@ -118,8 +140,11 @@ fn rosbags_reads_the_rosbag2_directory_with_counts_and_values() -> Result<()> {
     // `pkg/msg/T` or `pkg/action/T` and cannot register `pkg/srv/T` (they
     // never travel on topics; mcap-ros2-support decodes them above).
     let on_topics = |n: &str| !n.contains("/srv/");
-    let rec = Recorder::create_rosbag2(&bag, RecorderConfig::default(), clock.clone())?;
-    let expected = record_all_types(rec, &clock, 7, 2, on_topics)?;
+    let rec = Recorder::create_rosbag2(&bag, config, clock.clone())?;
+    let expected = record_all_types(rec, &clock, 7, reps, on_topics)?;
+    let files = std::fs::read_dir(&bag)?
+        .filter(|e| e.as_ref().is_ok_and(|e| e.path().extension().is_some_and(|x| x == "mcap")))
+        .count();
     let kept: Vec<&str> = ALL.iter().map(|(n, _)| *n).filter(|n| on_topics(n)).collect();
     assert_eq!(kept.len(), 21, "9 standard + 9 crl_msgs messages + 3 action parts");
     let lines = json_lines(&run_python("rosbags_read.py", &[bag.to_str().context("path")?])?)?;
@@ -131,7 +156,7 @@ fn rosbags_reads_the_rosbag2_directory_with_counts_and_values() -> Result<()> {
     for name in &kept {
         let t = &topics[&record::synth::topic_for(name)];
         assert_eq!(t["type"].as_str(), Some(*name));
-        assert_eq!(t["count"].as_u64(), Some(2), "{name}: metadata.yaml count");
+        assert_eq!(t["count"].as_u64(), Some(reps as u64), "{name}: metadata.yaml count");
         let q = &t["qos"][0];
         let want = qos_for(name)[0];
         assert_eq!(q["depth"].as_u64(), Some(want.depth.into()), "{name}");
@@ -147,8 +172,8 @@ fn rosbags_reads_the_rosbag2_directory_with_counts_and_values() -> Result<()> {
         compare_values(&what, &m["value"], &e.json)?;
         *counted.entry(e.topic.clone()).or_default() += 1;
     }
-    assert!(counted.values().all(|&n| n == 2));
-    Ok(())
+    assert!(counted.values().all(|&n| n == reps as u64));
+    Ok(files)
 }
 
 /// sha256 of every payload, in file order, as the Python reader sees them.

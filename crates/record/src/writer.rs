@@ -83,6 +83,13 @@ pub struct RecorderConfig {
     pub bulk_types: Vec<String>,
     /// Record bulk chunks whole or summarised.
     pub bulk: BulkMode,
+    /// A rosbag2 directory goes on in a new file (`<name>_1.mcap`, ...) once
+    /// the current one holds this many bytes on disk (0: never; rosbag2's
+    /// `--max-bag-size`). Checked as each chunk is written.
+    pub max_file_bytes: u64,
+    /// ... or once its messages span this much log time (0: never;
+    /// rosbag2's `--max-bag-duration`).
+    pub max_file_duration_nanos: u64,
 }
 
 impl Default for RecorderConfig {
@@ -95,7 +102,16 @@ impl Default for RecorderConfig {
             topics: TopicFilter::default(),
             bulk_types: vec![BulkChunk::TYPE_NAME.to_string()],
             bulk: BulkMode::Record,
+            max_file_bytes: 0,
+            max_file_duration_nanos: 0,
         }
+    }
+}
+
+impl RecorderConfig {
+    /// True when a recording goes on in several files.
+    pub fn splits(&self) -> bool {
+        self.max_file_bytes > 0 || self.max_file_duration_nanos > 0
     }
 }
 
@@ -160,6 +176,19 @@ pub struct Recorder<W: Write + Seek> {
     stats: RecordingStats,
     rosbag2_dir: Option<PathBuf>,
     mcap_path: Option<PathBuf>,
+    split: Option<Split<W>>,
+}
+
+/// A rosbag2 directory recorded into several files.
+struct Split<W> {
+    dir: PathBuf,
+    /// Every file of the recording so far, the one being written last.
+    files: Vec<PathBuf>,
+    /// Log time of the first message in the current file.
+    file_start: Option<u64>,
+    /// The current file reached its size when its last chunk was written.
+    full: bool,
+    open: Box<dyn FnMut(&Path) -> Result<W> + Send>,
 }
 
 impl<W: Write + Seek> std::fmt::Debug for Recorder<W> {
@@ -171,19 +200,36 @@ impl<W: Write + Seek> std::fmt::Debug for Recorder<W> {
 impl Recorder<BufWriter<File>> {
     /// Records into the MCAP file `path` (created or truncated).
     pub fn create(path: &Path, config: RecorderConfig, clock: Arc<dyn Clock>) -> Result<Self> {
-        let file = File::create(path).at(path)?;
-        let mut r = Self::new(BufWriter::with_capacity(1 << 20, file), config, clock)?;
+        if config.splits() {
+            return Err(Error::Config("splitting into several files needs a rosbag2 directory".into()));
+        }
+        Self::create_file(path, config, clock)
+    }
+
+    fn create_file(path: &Path, config: RecorderConfig, clock: Arc<dyn Clock>) -> Result<Self> {
+        let mut r = Self::new(open_file(path)?, config, clock)?;
         r.mcap_path = Some(path.into());
         Ok(r)
     }
 
-    /// Records a rosbag2 directory: `dir/<name>_0.mcap`, and `dir/metadata.yaml`
-    /// written by [`Recorder::finish`] (or by `repair` after a crash).
+    /// Records a rosbag2 directory: `dir/<name>_0.mcap` (then `_1`, `_2`, ...
+    /// when the config splits), and `dir/metadata.yaml` listing them, written
+    /// by [`Recorder::finish`] (or by `repair` after a crash).
     pub fn create_rosbag2(dir: &Path, config: RecorderConfig, clock: Arc<dyn Clock>) -> Result<Self> {
         std::fs::create_dir_all(dir).at(dir)?;
         let path = dir.join(rosbag2::mcap_file_name(dir));
-        let mut r = Self::create(&path, config, clock)?;
+        let splits = config.splits();
+        let mut r = Self::create_file(&path, config, clock)?;
         r.rosbag2_dir = Some(dir.into());
+        if splits {
+            r.split = Some(Split {
+                dir: dir.into(),
+                files: vec![path],
+                file_start: None,
+                full: false,
+                open: Box::new(|p: &Path| open_file(p)),
+            });
+        }
         Ok(r)
     }
 }
@@ -195,23 +241,7 @@ impl<W: Write + Seek> Recorder<W> {
         if config.chunk_size_bytes == 0 {
             return Err(Error::Config("chunk_size_bytes must be > 0".into()));
         }
-        let options = mcap::WriteOptions::new()
-            .profile(PROFILE)
-            .library(LIBRARY)
-            .compression(match config.compression {
-                Compression::Zstd => Some(mcap::Compression::Zstd),
-                Compression::None => None,
-            })
-            .compression_level(config.zstd_level)
-            // One thread: output must not depend on the machine, and the
-            // recorder shares its cores with the nodes it records.
-            .compression_threads(0)
-            // We decide where chunks end (size or time), see `maybe_flush`.
-            .chunk_size(None)
-            // Build each chunk in memory and write it whole: a crash never
-            // leaves a chunk header pointing at missing data.
-            .disable_seeking(true);
-        let mcap = options.create(w)?;
+        let mcap = mcap_writer(&config, w)?;
         let bulk_types = config.bulk_types.iter().cloned().collect();
         Ok(Self {
             mcap,
@@ -227,9 +257,37 @@ impl<W: Write + Seek> Recorder<W> {
             stats: RecordingStats::default(),
             rosbag2_dir: None,
             mcap_path: None,
+            split: None,
         })
     }
+}
 
+fn open_file(path: &Path) -> Result<BufWriter<File>> {
+    Ok(BufWriter::with_capacity(1 << 20, File::create(path).at(path)?))
+}
+
+/// The MCAP writer every file of a recording is written with.
+fn mcap_writer<W: Write + Seek>(config: &RecorderConfig, w: W) -> Result<mcap::Writer<W>> {
+    let options = mcap::WriteOptions::new()
+        .profile(PROFILE)
+        .library(LIBRARY)
+        .compression(match config.compression {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::None => None,
+        })
+        .compression_level(config.zstd_level)
+        // One thread: output must not depend on the machine, and the
+        // recorder shares its cores with the nodes it records.
+        .compression_threads(0)
+        // We decide where chunks end (size or time), see `maybe_flush`.
+        .chunk_size(None)
+        // Build each chunk in memory and write it whole: a crash never
+        // leaves a chunk header pointing at missing data.
+        .disable_seeking(true);
+    Ok(options.create(w)?)
+}
+
+impl<W: Write + Seek> Recorder<W> {
     /// A recorder with the wall clock.
     pub fn with_system_clock(w: W, config: RecorderConfig) -> Result<Self> {
         Self::new(w, config, Arc::new(SystemClock))
@@ -267,6 +325,18 @@ impl<W: Write + Seek> Recorder<W> {
             }
             return Ok(t.channel_id);
         }
+        let qos = to_rosbag2_yaml(offered_qos);
+        let channel_id = self.declare(topic, type_name, qos.clone())?;
+        self.topics.insert(topic.into(), Topic { channel_id, type_name: type_name.into(), sequence: 0 });
+        self.stats.topics.insert(
+            topic.into(),
+            TopicStats { type_name: type_name.into(), offered_qos_profiles: qos, ..Default::default() },
+        );
+        Ok(channel_id)
+    }
+
+    /// Adds `topic`'s channel (and its type's schema, once per file) to the current file.
+    fn declare(&mut self, topic: &str, type_name: &str, qos_yaml: String) -> Result<u16> {
         let schema_id = match self.schemas.get(type_name) {
             Some(&id) => id,
             None => {
@@ -276,15 +346,8 @@ impl<W: Write + Seek> Recorder<W> {
                 id
             }
         };
-        let qos = to_rosbag2_yaml(offered_qos);
-        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos.clone())]);
-        let channel_id = self.mcap.add_channel(schema_id, topic, MESSAGE_ENCODING, &metadata)?;
-        self.topics.insert(topic.into(), Topic { channel_id, type_name: type_name.into(), sequence: 0 });
-        self.stats.topics.insert(
-            topic.into(),
-            TopicStats { type_name: type_name.into(), offered_qos_profiles: qos, ..Default::default() },
-        );
-        Ok(channel_id)
+        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml)]);
+        Ok(self.mcap.add_channel(schema_id, topic, MESSAGE_ENCODING, &metadata)?)
     }
 
     /// Records one message received now (by the injected clock).
@@ -333,6 +396,16 @@ impl<W: Write + Seek> Recorder<W> {
             })?);
         }
         let payload = summarized.as_deref().unwrap_or(cdr);
+        if let Some(sp) = &self.split {
+            let max = self.config.max_file_duration_nanos;
+            let long = max > 0 && sp.file_start.is_some_and(|t0| log_nanos.saturating_sub(t0) >= max);
+            if sp.full || long {
+                self.next_file()?;
+            }
+        }
+        if let Some(sp) = &mut self.split {
+            sp.file_start.get_or_insert(log_nanos);
+        }
         let channel_id = self.channel(topic, type_name, &[])?;
         let t = self.topics.get_mut(topic).ok_or_else(|| Error::Config(format!("topic {topic} vanished")))?;
         let header =
@@ -367,6 +440,12 @@ impl<W: Write + Seek> Recorder<W> {
             self.mcap.flush()?;
             self.stats.chunks += 1;
             self.stats.messages_in_written_chunks += self.open_chunk_messages;
+            if let (Some(sp), max) = (&mut self.split, self.config.max_file_bytes) {
+                if max > 0 {
+                    let current = sp.files.last().map(|p| std::fs::metadata(p).at(p)).transpose()?;
+                    sp.full = current.is_some_and(|m| m.len() >= max);
+                }
+            }
         }
         self.open_chunk_bytes = 0;
         self.open_chunk_start = None;
@@ -374,17 +453,68 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(())
     }
 
+    /// Ends the current file of a split recording (its summary written) and
+    /// goes on in the next, `<name>_<k+1>.mcap`, declaring every topic again
+    /// (same channel order, QoS and type) so each file reads on its own;
+    /// per-topic sequence numbers carry on.
+    fn next_file(&mut self) -> Result<()> {
+        self.flush()?;
+        let Some(sp) = self.split.as_mut() else { return Ok(()) };
+        let path = sp.dir.join(rosbag2::mcap_file_name_at(&sp.dir, sp.files.len()));
+        let w = (sp.open)(&path)?;
+        let old = std::mem::replace(&mut self.mcap, mcap_writer(&self.config, w)?);
+        finish_writer(old)?;
+        sp.files.push(path.clone());
+        sp.file_start = None;
+        sp.full = false;
+        self.mcap_path = Some(path);
+        self.schemas.clear();
+        let mut topics: Vec<(u16, String)> = self.topics.iter().map(|(k, t)| (t.channel_id, k.clone())).collect();
+        topics.sort();
+        for (_, topic) in topics {
+            let type_name = self.topics[&topic].type_name.clone();
+            let qos = self.stats.topics.get(&topic).map(|t| t.offered_qos_profiles.clone()).unwrap_or_default();
+            let id = self.declare(&topic, &type_name, qos)?;
+            if let Some(t) = self.topics.get_mut(&topic) {
+                t.channel_id = id;
+            }
+        }
+        Ok(())
+    }
+
     /// Writes the last chunk and the summary (and `metadata.yaml` for a
     /// rosbag2 directory); returns the final counters.
     pub fn finish(mut self) -> Result<RecordingStats> {
         self.flush()?;
-        self.mcap.finish()?;
-        let mut w = self.mcap.into_inner();
-        w.flush()?;
-        drop(w);
-        if let (Some(dir), Some(path)) = (&self.rosbag2_dir, &self.mcap_path) {
-            rosbag2::write_metadata(dir, &crate::info(path)?)?;
+        finish_writer(self.mcap)?;
+        if let Some(dir) = &self.rosbag2_dir {
+            let files: Vec<PathBuf> = match &self.split {
+                Some(sp) => sp.files.clone(),
+                None => self.mcap_path.iter().cloned().collect(),
+            };
+            let infos: Vec<(String, crate::Info)> = files
+                .iter()
+                .map(|p| Ok((p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string(), crate::info(p)?)))
+                .collect::<Result<_>>()?;
+            let named: Vec<(String, &crate::Info)> = infos.iter().map(|(n, i)| (n.clone(), i)).collect();
+            rosbag2::write_metadata_files(dir, &named)?;
         }
         Ok(self.stats)
     }
+
+    /// Files of the recording so far (one unless a rosbag2 directory splits).
+    pub fn files(&self) -> Vec<PathBuf> {
+        match &self.split {
+            Some(sp) => sp.files.clone(),
+            None => self.mcap_path.iter().cloned().collect(),
+        }
+    }
+}
+
+/// Writes an MCAP file's summary and flushes it to the OS.
+fn finish_writer<W: Write + Seek>(mut mcap: mcap::Writer<W>) -> Result<()> {
+    mcap.finish()?;
+    let mut w = mcap.into_inner();
+    w.flush()?;
+    Ok(())
 }

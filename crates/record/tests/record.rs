@@ -471,3 +471,111 @@ fn rosbag2_directory_has_metadata_and_named_file() {
         .as_str()
         .is_some_and(|q| q.starts_with("- history: 1\n  depth: 10")));
 }
+
+/// The files of a rosbag2 directory, in index order.
+fn bag_files(bag: &Path) -> Vec<std::path::PathBuf> {
+    let name = bag.file_name().unwrap().to_str().unwrap().to_string();
+    (0..).map(|k| bag.join(format!("{name}_{k}.mcap"))).take_while(|p| p.exists()).collect()
+}
+
+/// Split by size (rosbag2's `--max-bag-size`): several complete files, each
+/// with its summary and every topic's channel; together the messages in
+/// order, sequences carrying on; metadata.yaml lists the files and sums.
+#[test]
+fn rosbag2_split_by_size_keeps_every_message_in_order() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let bag = dir.path().join("split");
+    let clock = Arc::new(ManualClock::new(T0));
+    let config = RecorderConfig {
+        chunk_size_bytes: 2048,
+        max_file_bytes: 8 * 1024,
+        compression: record::Compression::None,
+        ..Default::default()
+    };
+    let mut rec = Recorder::create_rosbag2(&bag, config, clock.clone()).expect("bag");
+    let mut stream = Stream::new(3, 6);
+    let mut written = Vec::new();
+    for _ in 0..600 {
+        let item = stream.next_item().expect("synth");
+        rec.write_now(&item.topic, item.sample.type_name, &item.sample.cdr).expect("write");
+        written.push((item.topic, item.sample.cdr));
+        clock.advance(1_000_000);
+    }
+    let stats = rec.finish().expect("finish");
+    let files = bag_files(&bag);
+    assert!(files.len() >= 3, "{} files", files.len());
+    let mut read = Vec::new();
+    let mut last_seq: BTreeMap<String, u32> = BTreeMap::new();
+    let mut topics_first: Option<BTreeSet<String>> = None;
+    for f in &files {
+        let i = info(f).expect("info");
+        assert_eq!(i.source, InfoSource::Summary, "{}: a complete file", f.display());
+        // Every file but the last reached the size (checked as its chunks were written).
+        if f != files.last().unwrap() {
+            assert!(i.file_bytes >= 8 * 1024, "{}: {} bytes", f.display(), i.file_bytes);
+        }
+        let names: BTreeSet<String> = i.topics.iter().map(|t| t.topic.clone()).collect();
+        match &topics_first {
+            // A later file declares every topic the earlier ones had.
+            Some(first) => assert!(first.is_subset(&names), "{}: topics {names:?}", f.display()),
+            None => topics_first = Some(names),
+        }
+        for (topic, data, _, seq) in read_all(f) {
+            if let Some(prev) = last_seq.insert(topic.clone(), seq) {
+                assert_eq!(seq, prev + 1, "{topic}: sequence carries on across files");
+            }
+            read.push((topic, data));
+        }
+    }
+    assert_eq!(read, written);
+    assert_eq!(stats.messages, 600);
+    let y: serde_yaml_ng::Value =
+        serde_yaml_ng::from_str(&std::fs::read_to_string(bag.join("metadata.yaml")).expect("yaml")).expect("parse");
+    let b = &y["rosbag2_bagfile_information"];
+    assert_eq!(b["message_count"].as_u64(), Some(600));
+    let listed: Vec<&str> =
+        b["relative_file_paths"].as_sequence().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    let names: Vec<String> = files.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
+    assert_eq!(listed, names);
+    let per_file: u64 = b["files"].as_sequence().unwrap().iter().map(|f| f["message_count"].as_u64().unwrap()).sum();
+    assert_eq!(per_file, 600);
+    let per_topic: u64 = b["topics_with_message_count"]
+        .as_sequence()
+        .unwrap()
+        .iter()
+        .map(|t| t["message_count"].as_u64().unwrap())
+        .sum();
+    assert_eq!(per_topic, 600);
+    assert_eq!(b["duration"]["nanoseconds"].as_u64(), Some(599 * 1_000_000));
+    // Repair's metadata (after a crash, from what is on disk) is the same file list.
+    let last = info(files.last().unwrap()).expect("info");
+    record::rosbag2::write_metadata(&bag, &last).expect("metadata");
+    let again: serde_yaml_ng::Value =
+        serde_yaml_ng::from_str(&std::fs::read_to_string(bag.join("metadata.yaml")).expect("yaml")).expect("parse");
+    assert_eq!(again, y);
+}
+
+/// Split by duration (rosbag2's `--max-bag-duration`): no file spans more
+/// than the limit; a plain MCAP file refuses to split.
+#[test]
+fn rosbag2_split_by_duration_and_a_single_file_refuses() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let bag = dir.path().join("timed");
+    let config = RecorderConfig { max_file_duration_nanos: 1_000_000_000, ..Default::default() };
+    let mut rec = Recorder::create_rosbag2(&bag, config.clone(), Arc::new(ManualClock::new(T0))).expect("bag");
+    let obs = crl_msgs::to_cdr(&crl_msgs::crl_msgs::msg::Observation::default()).expect("cdr");
+    // 3.5 s of messages 250 ms apart: files [0, 1), [1, 2), [2, 3), [3, 3.5].
+    for k in 0..15u64 {
+        rec.write("/crl/sim/observation", "crl_msgs/msg/Observation", &obs, T0 + k * 250_000_000).expect("w");
+    }
+    assert_eq!(rec.files().len(), 4);
+    rec.finish().expect("finish");
+    let files = bag_files(&bag);
+    let counts: Vec<u64> = files.iter().map(|f| info(f).expect("info").message_count).collect();
+    assert_eq!(counts, [4, 4, 4, 3]);
+    for f in &files {
+        assert!(info(f).unwrap().duration_nanos() < 1_000_000_000);
+    }
+    let e = Recorder::create(&dir.path().join("one.mcap"), config, Arc::new(ManualClock::new(T0))).unwrap_err();
+    assert!(e.to_string().contains("rosbag2 directory"), "{e}");
+}

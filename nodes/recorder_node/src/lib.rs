@@ -22,7 +22,12 @@
 //! - `chunk_max_ms` (integer, 1000): a chunk is also written once it is
 //!   this old, even if no more messages come;
 //! - `queue_depth` (integer, 1000): history depth of the subscriptions, so
-//!   bursts queue while a chunk is compressed instead of being evicted.
+//!   bursts queue while a chunk is compressed instead of being evicted;
+//! - `max_bag_size` (integer bytes, 0 = off) and `max_bag_duration` (integer
+//!   seconds, 0 = off), rosbag2's splitting, with `rosbag2:=true` only: the
+//!   directory goes on in `<dir>_1.mcap`, `<dir>_2.mcap`, ... once a file
+//!   holds that many bytes on disk or spans that long, each file complete,
+//!   `metadata.yaml` listing them all.
 //!
 //! Log time = receive time (wall clock when the sample is taken from DDS, or
 //! with `use_sim_time:=true` the latest /clock, as rosbag2's --use-sim-time);
@@ -63,6 +68,8 @@ pub const PARAMS: &[&str] = &[
     "chunk_bytes",
     "chunk_max_ms",
     "queue_depth",
+    "max_bag_size",
+    "max_bag_duration",
     transport::node::SERVICE_MAPPING_PARAM,
     transport::node::USE_SIM_TIME_PARAM,
 ];
@@ -86,6 +93,10 @@ pub struct RecorderNodeConfig {
     pub chunk_max_ms: u64,
     /// Subscription history depth.
     pub queue_depth: usize,
+    /// Split the rosbag2 directory at this many bytes per file (0: never).
+    pub max_bag_size: u64,
+    /// ... or at this many seconds per file (0: never).
+    pub max_bag_duration: u64,
 }
 
 impl RecorderNodeConfig {
@@ -126,7 +137,27 @@ impl RecorderNodeConfig {
         let chunk_max_ms = p.u64("chunk_max_ms", 1000)?;
         let queue_depth = usize::try_from(p.u64("queue_depth", 1000)?)
             .map_err(|e| Error::Param { name: "queue_depth".into(), reason: e.to_string() })?;
-        Ok(Self { output, rosbag2, topics, exclude, bulk, chunk_bytes, chunk_max_ms, queue_depth })
+        let max_bag_size = p.u64("max_bag_size", 0)?;
+        let max_bag_duration = p.u64("max_bag_duration", 0)?;
+        if !rosbag2 && (max_bag_size > 0 || max_bag_duration > 0) {
+            let name = if max_bag_size > 0 { "max_bag_size" } else { "max_bag_duration" };
+            return Err(Error::Param {
+                name: name.into(),
+                reason: "splitting needs a rosbag2 directory (rosbag2:=true)".into(),
+            });
+        }
+        Ok(Self {
+            output,
+            rosbag2,
+            topics,
+            exclude,
+            bulk,
+            chunk_bytes,
+            chunk_max_ms,
+            queue_depth,
+            max_bag_size,
+            max_bag_duration,
+        })
     }
 
     /// The record crate's configuration.
@@ -136,6 +167,8 @@ impl RecorderNodeConfig {
             max_chunk_duration_nanos: self.chunk_max_ms.saturating_mul(1_000_000),
             topics: self.filter(),
             bulk: self.bulk,
+            max_file_bytes: self.max_bag_size,
+            max_file_duration_nanos: self.max_bag_duration.saturating_mul(1_000_000_000),
             ..RecorderConfig::default()
         }
     }

@@ -317,6 +317,43 @@ mod in_process {
         Ok(())
     }
 
+    /// `max_bag_size` splits the rosbag2 directory (rosbag2's
+    /// `--max-bag-size`): several complete files, metadata.yaml listing them,
+    /// together every observation in order.
+    #[test]
+    fn rosbag2_directory_split_by_size() -> Result<()> {
+        let dir = tempfile::tempdir()?;
+        let bag = dir.path().join("split");
+        let (stats, sent) = record_mix(
+            199,
+            &[
+                format!("output:={}", bag.display()),
+                "rosbag2:=true".into(),
+                "chunk_bytes:=4096".into(),
+                "max_bag_size:=16384".into(),
+                "topics:=[sim/observation, /joint_states, learner/*]".into(),
+            ],
+        )?;
+        let files: Vec<std::path::PathBuf> =
+            (0..).map(|k| bag.join(format!("split_{k}.mcap"))).take_while(|p| p.exists()).collect();
+        assert!(files.len() >= 2, "{} files", files.len());
+        let meta = std::fs::read_to_string(bag.join("metadata.yaml"))?;
+        let mut obs = Vec::new();
+        for f in &files {
+            assert_eq!(record::info(f)?.source, record::InfoSource::Summary, "{}", f.display());
+            let name = f.file_name().and_then(|n| n.to_str()).context("name")?;
+            assert!(meta.contains(&format!("- {name}")), "{name} not listed:\n{meta}");
+            obs.extend(of_topic(&messages(f)?, OBS));
+        }
+        assert!(meta.contains(&format!("message_count: {}", stats.recording.messages)), "{meta}");
+        assert_eq!(without_warm_up(OBS, obs), sent.obs, "observations across the files, in order");
+        // Without rosbag2:=true it is refused, before anything is recorded.
+        let p = RosArgs::parse(["--ros-args", "-p", "max_bag_size:=100"])?.params_for("/crl/recorder")?;
+        let e = recorder_node::RecorderNodeConfig::from_params(&p, "/crl", 1).unwrap_err().to_string();
+        assert!(e.contains("max_bag_size") && e.contains("rosbag2"), "{e}");
+        Ok(())
+    }
+
     /// With `use_sim_time:=true` log times are the latest /clock (rosbag2's
     /// --use-sim-time), and /clock itself is recorded.
     #[test]
