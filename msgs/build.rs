@@ -141,6 +141,8 @@ fn parse_file(pkg: &str, path: &Path) -> Vec<Msg> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_else(|| panic!("bad file name {}", path.display()));
     let ext = path.extension().and_then(|s| s.to_str()).unwrap_or("");
+    // A part may be empty, the file then starting with its separator (rosbag2_interfaces/srv/Pause: "---").
+    let text = format!("\n{text}");
     let parts: Vec<&str> = text.split("\n---").map(|p| p.strip_prefix('\n').unwrap_or(p)).collect();
     let parts: Vec<String> =
         parts.iter().map(|p| p.lines().filter(|l| l.trim() != "---").collect::<Vec<_>>().join("\n")).collect();

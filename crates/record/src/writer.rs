@@ -218,18 +218,16 @@ impl Recorder<BufWriter<File>> {
     pub fn create_rosbag2(dir: &Path, config: RecorderConfig, clock: Arc<dyn Clock>) -> Result<Self> {
         std::fs::create_dir_all(dir).at(dir)?;
         let path = dir.join(rosbag2::mcap_file_name(dir));
-        let splits = config.splits();
         let mut r = Self::create_file(&path, config, clock)?;
         r.rosbag2_dir = Some(dir.into());
-        if splits {
-            r.split = Some(Split {
-                dir: dir.into(),
-                files: vec![path],
-                file_start: None,
-                full: false,
-                open: Box::new(|p: &Path| open_file(p)),
-            });
-        }
+        // Split by the config's limits, or on request (Recorder::split_now).
+        r.split = Some(Split {
+            dir: dir.into(),
+            files: vec![path],
+            file_start: None,
+            full: false,
+            open: Box::new(|p: &Path| open_file(p)),
+        });
         Ok(r)
     }
 }
@@ -451,6 +449,16 @@ impl<W: Write + Seek> Recorder<W> {
         self.open_chunk_start = None;
         self.open_chunk_messages = 0;
         Ok(())
+    }
+
+    /// Goes on in the next file now (rosbag2's `~/split_bagfile`): false, and
+    /// nothing done, for a plain MCAP file, which cannot split.
+    pub fn split_now(&mut self) -> Result<bool> {
+        if self.split.is_none() {
+            return Ok(false);
+        }
+        self.next_file()?;
+        Ok(true)
     }
 
     /// Ends the current file of a split recording (its summary written) and

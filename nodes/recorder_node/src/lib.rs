@@ -29,6 +29,13 @@
 //!   holds that many bytes on disk or spans that long, each file complete,
 //!   `metadata.yaml` listing them all.
 //!
+//! Services (rosbag2's recorder services and types, `rosbag2_interfaces/srv`,
+//! under the node's name, `/crl/recorder/...`): `~/pause`, `~/resume`,
+//! `~/toggle_paused`, `~/is_paused` (while paused, samples are taken from DDS
+//! and dropped, counted in `paused_dropped`), `~/split_bagfile` (a rosbag2
+//! directory goes on in its next file; a plain MCAP file cannot split and
+//! says so in the log).
+//!
 //! Log time = receive time (wall clock when the sample is taken from DDS, or
 //! with `use_sim_time:=true` the latest /clock, as rosbag2's --use-sim-time);
 //! publish time = the publisher's DDS source timestamp when it sent one. On
@@ -221,6 +228,10 @@ pub struct RecorderStats {
     pub malformed: u64,
     /// Receive errors other than malformed samples (logged and skipped).
     pub receive_errors: u64,
+    /// Samples dropped because the recording was paused (`~/pause`).
+    pub paused_dropped: u64,
+    /// Files begun on `~/split_bagfile`.
+    pub splits_requested: u64,
     /// The recorder's counters (messages, chunks, per topic).
     pub recording: RecordingStats,
 }
@@ -279,12 +290,29 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         malformed.push(sub.malformed);
     }
     let subscribed: Vec<String> = topics.iter().map(|(t, _)| t.clone()).collect();
+    let control = Control::serve(&mut node)?;
     tracing::info!(output = %config.output.display(), topics = subscribed.len(), bulk = ?config.bulk, "recording");
 
     // One timer for the loop's idle wake-ups (idle flush, shutdown), not one per message.
     let mut ticker = transport::Ticker::new(Duration::from_millis(100));
     let mut all = futures::stream::select_all(streams);
-    let (mut received, mut receive_errors) = (0u64, 0u64);
+    let (mut received, mut receive_errors, mut paused_dropped) = (0u64, 0u64, 0u64);
+    let paused = control.paused.clone();
+    // `~/split_bagfile`: taken before the next sample is written (so what is
+    // sent after the call's answer lands in the next file) and when idle.
+    let splits = std::cell::Cell::new(0u64);
+    let maybe_split = |rec: &mut Recorder<_>| -> Result<()> {
+        if control.split.swap(false, Ordering::SeqCst) {
+            if rec.split_now()? {
+                splits.set(splits.get() + 1);
+                let file = rec.files().last().map(|p| p.display().to_string()).unwrap_or_default();
+                tracing::info!(file, "split_bagfile: next file");
+            } else {
+                tracing::warn!("split_bagfile: a single MCAP file cannot split (record with rosbag2:=true)");
+            }
+        }
+        Ok(())
+    };
     let mut chunks_logged = 0u64;
     // Receive time of the first message of the open chunk, for the idle flush.
     let mut open_since: Option<u64> = None;
@@ -300,6 +328,11 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
                 if let Some(m) = &options.received_by_topic {
                     *m.lock().unwrap_or_else(|e| e.into_inner()).entry(topic.clone()).or_default() += 1;
                 }
+                if paused.load(Ordering::SeqCst) {
+                    paused_dropped += 1;
+                    return Ok(());
+                }
+                maybe_split(rec)?;
                 let now = clock.now_nanos();
                 rec.write_with_times(topic, type_name, &s.cdr, now, s.source_nanos.unwrap_or(now))?;
             }
@@ -312,6 +345,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         Ok(())
     };
     let mut after_write = |rec: &mut Recorder<_>, open_since: &mut Option<u64>| -> Result<()> {
+        maybe_split(rec)?;
         let now = clock.now_nanos();
         let pending = rec.stats().messages > rec.stats().messages_in_written_chunks;
         if pending && open_since.is_some_and(|t| chunk_max_nanos > 0 && now.saturating_sub(t) >= chunk_max_nanos) {
@@ -353,6 +387,8 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         write(item, &mut rec)?;
     }
     let malformed: u64 = malformed.iter().map(|m| m()).sum();
+    let splits_requested = splits.get();
+    control.stop();
     let recording = rec.finish()?;
     tracing::info!(
         messages = recording.messages,
@@ -362,7 +398,110 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         output = %config.output.display(),
         "recording finished"
     );
-    Ok(RecorderStats { mcap_path, subscribed, received, malformed, receive_errors, recording })
+    Ok(RecorderStats {
+        mcap_path,
+        subscribed,
+        received,
+        malformed,
+        receive_errors,
+        paused_dropped,
+        splits_requested,
+        recording,
+    })
+}
+
+/// rosbag2's recorder services, each answered on its own thread until the
+/// recording ends: the state they share with the recording loop.
+struct Control {
+    paused: Arc<std::sync::atomic::AtomicBool>,
+    split: Arc<std::sync::atomic::AtomicBool>,
+    stop: Shutdown,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Control {
+    fn serve(node: &mut Node) -> Result<Self> {
+        use crl_msgs::rosbag2_interfaces::srv::{
+            IsPaused_Request, IsPaused_Response, Pause_Request, Pause_Response, Resume_Request, Resume_Response,
+            SplitBagfile_Request, SplitBagfile_Response, TogglePaused_Request, TogglePaused_Response,
+        };
+        use std::sync::atomic::AtomicBool;
+        let paused = Arc::new(AtomicBool::new(false));
+        let split = Arc::new(AtomicBool::new(false));
+        let stop = Shutdown::new();
+        let mut threads = Vec::new();
+        fn spawn<Req, Resp>(
+            threads: &mut Vec<std::thread::JoinHandle<()>>,
+            server: transport::Server<Req, Resp>,
+            stop: &Shutdown,
+            mut f: impl FnMut(Req) -> Resp + Send + 'static,
+        ) where
+            Req: crl_msgs::RosMessage + Clone + Send + 'static,
+            Resp: crl_msgs::RosMessage + Send + 'static,
+            transport::Server<Req, Resp>: Send,
+        {
+            let stop = stop.clone();
+            threads.push(std::thread::spawn(move || transport::runtime::serve_until(&server, &stop, |r| f(r))));
+        }
+        let set = |to: bool, what: &'static str| {
+            let p = paused.clone();
+            move || {
+                if p.swap(to, Ordering::SeqCst) != to {
+                    tracing::info!("recording {what}");
+                }
+            }
+        };
+        let (pause, resume) = (set(true, "paused"), set(false, "resumed"));
+        spawn(&mut threads, node.server::<Pause_Request, Pause_Response>("~/pause")?, &stop, move |_| {
+            pause();
+            Pause_Response::default()
+        });
+        spawn(&mut threads, node.server::<Resume_Request, Resume_Response>("~/resume")?, &stop, move |_| {
+            resume();
+            Resume_Response::default()
+        });
+        let p = paused.clone();
+        spawn(
+            &mut threads,
+            node.server::<TogglePaused_Request, TogglePaused_Response>("~/toggle_paused")?,
+            &stop,
+            move |_| {
+                let was = p.fetch_xor(true, Ordering::SeqCst);
+                tracing::info!("recording {}", if was { "resumed" } else { "paused" });
+                TogglePaused_Response::default()
+            },
+        );
+        let p = paused.clone();
+        spawn(&mut threads, node.server::<IsPaused_Request, IsPaused_Response>("~/is_paused")?, &stop, move |_| {
+            IsPaused_Response { paused: p.load(Ordering::SeqCst) }
+        });
+        let sp = split.clone();
+        spawn(
+            &mut threads,
+            node.server::<SplitBagfile_Request, SplitBagfile_Response>("~/split_bagfile")?,
+            &stop,
+            move |_| {
+                sp.store(true, Ordering::SeqCst);
+                SplitBagfile_Response::default()
+            },
+        );
+        Ok(Self { paused, split, stop, threads })
+    }
+
+    /// Ends the services and waits for their threads.
+    fn stop(mut self) {
+        self.stop.trigger();
+        for t in std::mem::take(&mut self.threads) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Control {
+    /// A recording that ends on an error ends its services too.
+    fn drop(&mut self) {
+        self.stop.trigger();
+    }
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! recorder_node over real DDS (loopback), one DDS domain per test (91-95;
+//! recorder_node over real DDS (loopback), one DDS domain per test (91-96, 198, 199;
 //! transport uses 61-64 and 71, the interop tests 81-85, the DDS bench 97):
 //!
 //! - `in_process`: the node on a thread, fed by a publisher node; the file
@@ -352,6 +352,89 @@ mod in_process {
         let e = recorder_node::RecorderNodeConfig::from_params(&p, "/crl", 1).unwrap_err().to_string();
         assert!(e.contains("max_bag_size") && e.contains("rosbag2"), "{e}");
         Ok(())
+    }
+
+    /// rosbag2's recorder services (`rosbag2_interfaces/srv`, under the
+    /// node's name): pause drops what comes meanwhile, is_paused says so,
+    /// resume records again, split_bagfile goes on in the next file with
+    /// what is sent after its answer.
+    #[test]
+    fn pause_resume_and_split_bagfile_services() -> Result<()> {
+        use crl_msgs::rosbag2_interfaces::srv::*;
+        let domain = 198;
+        let dir = tempfile::tempdir()?;
+        let bag = dir.path().join("ctl");
+        let args = ros_args(&[
+            format!("output:={}", bag.display()),
+            "rosbag2:=true".into(),
+            "topics:=[sim/observation]".into(),
+        ])?;
+        let shutdown = Shutdown::new();
+        let counts = Counts::default();
+        let options = recorder_node::Options {
+            domain_id: Some(domain),
+            received_by_topic: Some(counts.clone()),
+            ..Default::default()
+        };
+        let tagged = |tag: &str, i: u32| Observation { task: format!("{tag}{i}"), ..observation(i) };
+        std::thread::scope(|s| -> Result<()> {
+            let sd = shutdown.clone();
+            let _stop = shutdown.trigger_on_drop();
+            let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
+            let mut node = Node::new("ctl_test", &RosArgs::default(), Some(domain))?;
+            let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+            let pause = node.client::<Pause_Request, Pause_Response>("/crl/recorder/pause")?;
+            let resume = node.client::<Resume_Request, Resume_Response>("/crl/recorder/resume")?;
+            let is_paused = node.client::<IsPaused_Request, IsPaused_Response>("/crl/recorder/is_paused")?;
+            let split = node.client::<SplitBagfile_Request, SplitBagfile_Response>("/crl/recorder/split_bagfile")?;
+            wait_matched(&obs, &node)?;
+            // Warm up until the recorder takes samples (its reader matched too).
+            let t0 = Instant::now();
+            while count(&counts, OBS) == 0 {
+                ensure!(t0.elapsed() < Duration::from_secs(30), "the recorder never received");
+                obs.publish(Observation { task: WARM_UP.into(), ..observation(0) })?;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            wait_for(&counts, &[(OBS, 1)])?;
+            let call = Duration::from_secs(5);
+            let mut taken = count(&counts, OBS);
+            let mut send = |tag: &str| -> Result<()> {
+                for i in 0..20 {
+                    obs.publish(tagged(tag, i))?;
+                }
+                taken += 20;
+                wait_for(&counts, &[(OBS, taken)])
+            };
+            send("a")?;
+            pause.call_idempotent(Pause_Request::default(), call, 3)?;
+            ensure!(is_paused.call_idempotent(IsPaused_Request::default(), call, 3)?.paused, "not paused");
+            send("p")?;
+            resume.call_idempotent(Resume_Request::default(), call, 3)?;
+            ensure!(!is_paused.call_idempotent(IsPaused_Request::default(), call, 3)?.paused, "still paused");
+            send("b")?;
+            split.call_idempotent(SplitBagfile_Request::default(), call, 3)?;
+            send("c")?;
+            shutdown.trigger();
+            let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
+            assert_eq!(stats.paused_dropped, 20, "{stats:?}");
+            assert_eq!(stats.splits_requested, 1);
+            let tags = |f: &str| -> Result<Vec<String>> {
+                let msgs = messages(&bag.join(f))?;
+                of_topic(&msgs, OBS)
+                    .iter()
+                    .map(|b| Ok(crl_msgs::from_cdr::<Observation>(b)?.task))
+                    .filter(|t: &Result<String>| t.as_ref().map_or(true, |t| t != WARM_UP))
+                    .collect()
+            };
+            let want = |tags: &[&str]| -> Vec<String> {
+                tags.iter().flat_map(|t| (0..20).map(move |i| format!("{t}{i}"))).collect()
+            };
+            assert_eq!(tags("ctl_0.mcap")?, want(&["a", "b"]), "nothing of the pause, then resumed");
+            assert_eq!(tags("ctl_1.mcap")?, want(&["c"]), "after split_bagfile, the next file");
+            let meta = std::fs::read_to_string(bag.join("metadata.yaml"))?;
+            assert!(meta.contains("- ctl_0.mcap") && meta.contains("- ctl_1.mcap"), "{meta}");
+            Ok(())
+        })
     }
 
     /// With `use_sim_time:=true` log times are the latest /clock (rosbag2's
