@@ -160,3 +160,16 @@ pub fn write_metadata_files(dir: &Path, files: &[(String, &Info)]) -> Result<()>
     let path = dir.join("metadata.yaml");
     std::fs::write(&path, metadata_yaml_files(files)?).at(&path)
 }
+
+/// The MCAP files of a rosbag2 directory, in order: those `metadata.yaml`
+/// lists, or without one (a recorder that was killed) `<name>_0.mcap`,
+/// `<name>_1.mcap`, ... as far as they go; empty when neither exists.
+pub fn files_of(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+    let meta = dir.join("metadata.yaml");
+    if meta.exists() {
+        let text = std::fs::read_to_string(&meta).at(&meta)?;
+        let m: MetadataFile = serde_yaml_ng::from_str(&text)?;
+        return Ok(m.rosbag2_bagfile_information.relative_file_paths.iter().map(|f| dir.join(f)).collect());
+    }
+    Ok((0..).map(|k| dir.join(mcap_file_name_at(dir, k))).take_while(|p| p.exists()).collect())
+}

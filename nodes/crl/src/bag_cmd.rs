@@ -60,8 +60,11 @@ enum BagCommand {
 
 #[derive(Debug, Args)]
 struct PlayArgs {
-    /// MCAP file, or rosbag2 directory holding one.
+    /// MCAP file, or rosbag2 directory (every file of a split bag, in order).
     file: PathBuf,
+    /// Play the recording again and again until interrupted (`ros2 bag play --loop`).
+    #[arg(long = "loop")]
+    repeat: bool,
     /// Play only topics matching these patterns (`*` wildcards; repeatable).
     #[arg(long = "topic")]
     topics: Vec<String>,
@@ -154,12 +157,44 @@ struct DemoArgs {
 /// Runs a `crl bag` subcommand.
 pub fn run(args: BagArgs) -> Result<()> {
     match args.command {
-        BagCommand::Info { file, json } => info(&mcap_in(&file)?, json),
+        BagCommand::Info { file, json } => info_all(&bag_files(&file)?, json),
         BagCommand::Repair { input, output, json } => repair(&input, output.as_deref(), json),
         BagCommand::Play(a) => play(a),
         BagCommand::Bench(a) => bench(a),
         BagCommand::RecordDemo(a) => demo(a),
     }
+}
+
+/// The MCAP files of `path`: itself; a rosbag2 directory's files in order
+/// (several when the recorder split it); else a directory's single `.mcap`.
+fn bag_files(path: &Path) -> Result<Vec<PathBuf>> {
+    if path.is_dir() {
+        let files = record::rosbag2::files_of(path).with_context(|| format!("reading {}", path.display()))?;
+        if !files.is_empty() {
+            return Ok(files);
+        }
+    }
+    Ok(vec![mcap_in(path)?])
+}
+
+/// [`info`] of every file of a bag (one JSON array for several).
+fn info_all(files: &[PathBuf], json: bool) -> Result<()> {
+    if let [one] = files {
+        return info(one, json);
+    }
+    if json {
+        let all = files
+            .iter()
+            .map(|f| record::info(f).with_context(|| format!("reading {}", f.display())))
+            .collect::<Result<Vec<_>>>()?;
+        println!("{}", serde_json::to_string_pretty(&all)?);
+        return Ok(());
+    }
+    for (k, f) in files.iter().enumerate() {
+        println!("== file {} of {} ==", k + 1, files.len());
+        info(f, false)?;
+    }
+    Ok(())
 }
 
 /// The MCAP file of `path`: itself, or the single `.mcap` of a rosbag2 directory.
@@ -211,7 +246,29 @@ fn info(file: &Path, json: bool) -> Result<()> {
 }
 
 fn repair(input: &Path, output: Option<&Path>, json: bool) -> Result<()> {
-    let file = mcap_in(input)?;
+    let files = bag_files(input)?;
+    // A split bag: the files that lack their summary (a killed recorder
+    // leaves only its last one so), each in place.
+    let file = match files.as_slice() {
+        [one] => one.clone(),
+        many => {
+            if output.is_some() {
+                bail!("{}: a bag of {} files is repaired in place (no --output)", input.display(), many.len());
+            }
+            let cut: Vec<&PathBuf> =
+                many.iter().filter(|f| record::info(f).map(|i| !i.has_summary).unwrap_or(true)).collect();
+            match cut.as_slice() {
+                [] => many[many.len() - 1].clone(),
+                [one] => (*one).clone(),
+                more => {
+                    for f in &more[..more.len() - 1] {
+                        record::repair(f, None).with_context(|| format!("repairing {}", f.display()))?;
+                    }
+                    more[more.len() - 1].clone()
+                }
+            }
+        }
+    };
     let rep = record::repair(&file, output).with_context(|| format!("repairing {}", file.display()))?;
     if input.is_dir() && output.is_none() {
         let i = record::info(&file)?;
@@ -238,7 +295,7 @@ fn repair(input: &Path, output: Option<&Path>, json: bool) -> Result<()> {
 }
 
 fn play(a: PlayArgs) -> Result<()> {
-    let file = mcap_in(&a.file)?;
+    let files = bag_files(&a.file)?;
     let options = PlayOptions {
         topics: TopicFilter { include: a.topics.clone(), exclude: a.exclude.clone() },
         timing: if a.fast { Timing::AsFastAsPossible } else { Timing::Original { rate: a.rate } },
@@ -259,9 +316,9 @@ fn play(a: PlayArgs) -> Result<()> {
             )?;
             Ok(())
         };
-        record::play(&file, &options, &SystemClock, &mut sink)?
+        play_files(&files, a.repeat, &mut |f| record::play(f, &options, &SystemClock, &mut sink))?
     } else {
-        play_dds(&a, &file, &options)?
+        play_dds(&a, &files, &options)?
     };
     eprintln!(
         "played {} messages ({} skipped by filter) spanning {:.3} s in {:.3} s",
@@ -273,7 +330,33 @@ fn play(a: PlayArgs) -> Result<()> {
     Ok(())
 }
 
-fn play_dds(a: &PlayArgs, file: &Path, options: &PlayOptions) -> Result<record::PlayReport> {
+/// Plays `files` one after the other with `play_one` (again from the first
+/// with `repeat`, until interrupted), adding up their reports.
+fn play_files(
+    files: &[PathBuf],
+    repeat: bool,
+    play_one: &mut dyn FnMut(&Path) -> record::Result<record::PlayReport>,
+) -> Result<record::PlayReport> {
+    let mut total = record::PlayReport::default();
+    loop {
+        for f in files {
+            let r = play_one(f).with_context(|| format!("playing {}", f.display()))?;
+            total.played += r.played;
+            total.skipped_by_filter += r.skipped_by_filter;
+            total.span_nanos += r.span_nanos;
+            total.elapsed_nanos += r.elapsed_nanos;
+            total.clock_ticks += r.clock_ticks;
+            for (t, n) in r.per_topic {
+                *total.per_topic.entry(t).or_default() += n;
+            }
+        }
+        if !repeat {
+            return Ok(total);
+        }
+    }
+}
+
+fn play_dds(a: &PlayArgs, files: &[PathBuf], options: &PlayOptions) -> Result<record::PlayReport> {
     let ros = transport::RosArgs::parse(a.ros_args.iter().cloned()).context("player --ros-args")?;
     if !ros.user_args.is_empty() {
         bail!("unexpected arguments after `--`: {:?} (only --ros-args ... belongs there)", ros.user_args);
@@ -281,15 +364,22 @@ fn play_dds(a: &PlayArgs, file: &Path, options: &PlayOptions) -> Result<record::
     let mut node = transport::Node::new("player", &ros, a.domain).context("starting the player node")?;
     let mut sink = transport::replay::DdsSink::new(&mut node, a.depth);
     if a.wait_subscribers_secs > 0.0 {
-        let info = record::info(file).with_context(|| format!("reading {}", file.display()))?;
-        let topics = info.topics.iter().filter(|t| options.topics.accepts(&t.topic));
-        sink.prepare(topics.map(|t| (t.topic.as_str(), t.type_name.as_str())))?;
+        let mut topics = Vec::new();
+        for f in files {
+            let info = record::info(f).with_context(|| format!("reading {}", f.display()))?;
+            for t in info.topics.into_iter().filter(|t| options.topics.accepts(&t.topic)) {
+                if !topics.iter().any(|(n, _): &(String, String)| *n == t.topic) {
+                    topics.push((t.topic, t.type_name));
+                }
+            }
+        }
+        sink.prepare(topics.iter().map(|(n, t)| (n.as_str(), t.as_str())))?;
         let missing = sink.wait_for_subscribers(std::time::Duration::from_secs_f64(a.wait_subscribers_secs));
         if !missing.is_empty() {
             tracing::warn!(?missing, "no subscriber yet; playing anyway");
         }
     }
-    let rep = record::play(file, options, &SystemClock, &mut sink)?;
+    let rep = play_files(files, a.repeat, &mut |f| record::play(f, options, &SystemClock, &mut sink))?;
     let stats = sink.stats().clone();
     drop(sink);
     for (topic, n) in &stats.unsupported {
