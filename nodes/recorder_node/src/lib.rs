@@ -27,14 +27,19 @@
 //!   seconds, 0 = off), rosbag2's splitting, with `rosbag2:=true` only: the
 //!   directory goes on in `<dir>_1.mcap`, `<dir>_2.mcap`, ... once a file
 //!   holds that many bytes on disk or spans that long, each file complete,
-//!   `metadata.yaml` listing them all.
+//!   `metadata.yaml` listing them all;
+//! - `snapshot_mode` (bool, false) with `max_cache_size` (integer bytes, > 0):
+//!   rosbag2's snapshot mode: samples go into an in-memory ring of at most
+//!   that many payload bytes (the oldest dropped first), written to the
+//!   recording only when `~/snapshot` is called.
 //!
 //! Services (rosbag2's recorder services and types, `rosbag2_interfaces/srv`,
 //! under the node's name, `/crl/recorder/...`): `~/pause`, `~/resume`,
 //! `~/toggle_paused`, `~/is_paused` (while paused, samples are taken from DDS
 //! and dropped, counted in `paused_dropped`), `~/split_bagfile` (a rosbag2
 //! directory goes on in its next file; a plain MCAP file cannot split and
-//! says so in the log).
+//! says so in the log), `~/snapshot` (in snapshot mode: writes the ring, then
+//! answers `success`; outside it answers false).
 //!
 //! Log time = receive time (wall clock when the sample is taken from DDS, or
 //! with `use_sim_time:=true` the latest /clock, as rosbag2's --use-sim-time);
@@ -77,6 +82,8 @@ pub const PARAMS: &[&str] = &[
     "queue_depth",
     "max_bag_size",
     "max_bag_duration",
+    "snapshot_mode",
+    "max_cache_size",
     transport::node::SERVICE_MAPPING_PARAM,
     transport::node::USE_SIM_TIME_PARAM,
 ];
@@ -104,6 +111,9 @@ pub struct RecorderNodeConfig {
     pub max_bag_size: u64,
     /// ... or at this many seconds per file (0: never).
     pub max_bag_duration: u64,
+    /// Snapshot mode: keep at most this many payload bytes in memory, write
+    /// them on `~/snapshot` (None: record as samples come).
+    pub snapshot_cache: Option<u64>,
 }
 
 impl RecorderNodeConfig {
@@ -153,7 +163,18 @@ impl RecorderNodeConfig {
                 reason: "splitting needs a rosbag2 directory (rosbag2:=true)".into(),
             });
         }
+        let snapshot_cache = match (p.bool("snapshot_mode", false)?, p.u64("max_cache_size", 0)?) {
+            (false, _) => None,
+            (true, 0) => {
+                return Err(Error::Param {
+                    name: "max_cache_size".into(),
+                    reason: "snapshot_mode needs a cache size in bytes > 0".into(),
+                })
+            }
+            (true, n) => Some(n),
+        };
         Ok(Self {
+            snapshot_cache,
             output,
             rosbag2,
             topics,
@@ -232,6 +253,9 @@ pub struct RecorderStats {
     pub paused_dropped: u64,
     /// Files begun on `~/split_bagfile`.
     pub splits_requested: u64,
+    /// Snapshots written (`~/snapshot`), and samples the ring dropped before any took them.
+    pub snapshots: u64,
+    pub snapshot_evicted: u64,
     /// The recorder's counters (messages, chunks, per topic).
     pub recording: RecordingStats,
 }
@@ -297,6 +321,8 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     let mut ticker = transport::Ticker::new(Duration::from_millis(100));
     let mut all = futures::stream::select_all(streams);
     let (mut received, mut receive_errors, mut paused_dropped) = (0u64, 0u64, 0u64);
+    // Snapshot mode: (topic index, payload, log time, publish time), oldest first.
+    let ring = std::cell::RefCell::new(Ring::default());
     let paused = control.paused.clone();
     // `~/split_bagfile`: taken before the next sample is written (so what is
     // sent after the call's answer lands in the next file) and when idle.
@@ -334,7 +360,12 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
                 }
                 maybe_split(rec)?;
                 let now = clock.now_nanos();
-                rec.write_with_times(topic, type_name, &s.cdr, now, s.source_nanos.unwrap_or(now))?;
+                match config.snapshot_cache {
+                    Some(max) => ring.borrow_mut().push((s.index, s.cdr, now, s.source_nanos.unwrap_or(now)), max),
+                    None => {
+                        rec.write_with_times(topic, type_name, &s.cdr, now, s.source_nanos.unwrap_or(now))?;
+                    }
+                }
             }
             Some(Err(e)) => {
                 receive_errors += 1;
@@ -346,6 +377,22 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     };
     let mut after_write = |rec: &mut Recorder<_>, open_since: &mut Option<u64>| -> Result<()> {
         maybe_split(rec)?;
+        while let Ok(reply) = control.snapshot.try_recv() {
+            let ok = config.snapshot_cache.is_some();
+            if ok {
+                let mut r = ring.borrow_mut();
+                let n = r.items.len();
+                for (i, cdr, log, publish) in r.items.drain(..) {
+                    let (topic, type_name) = &topics[i];
+                    rec.write_with_times(topic, type_name, &cdr, log, publish)?;
+                }
+                r.bytes = 0;
+                r.snapshots += 1;
+                rec.flush()?;
+                tracing::info!(messages = n, "snapshot written");
+            }
+            let _ = reply.send(ok);
+        }
         let now = clock.now_nanos();
         let pending = rec.stats().messages > rec.stats().messages_in_written_chunks;
         if pending && open_since.is_some_and(|t| chunk_max_nanos > 0 && now.saturating_sub(t) >= chunk_max_nanos) {
@@ -388,6 +435,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     }
     let malformed: u64 = malformed.iter().map(|m| m()).sum();
     let splits_requested = splits.get();
+    let (snapshots, snapshot_evicted) = (ring.borrow().snapshots, ring.borrow().evicted);
     control.stop();
     let recording = rec.finish()?;
     tracing::info!(
@@ -406,8 +454,32 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         receive_errors,
         paused_dropped,
         splits_requested,
+        snapshots,
+        snapshot_evicted,
         recording,
     })
+}
+
+/// Snapshot mode's in-memory ring.
+#[derive(Default)]
+struct Ring {
+    items: std::collections::VecDeque<(usize, Vec<u8>, u64, u64)>,
+    bytes: u64,
+    evicted: u64,
+    snapshots: u64,
+}
+
+impl Ring {
+    /// Keeps `item`, dropping the oldest until at most `max` payload bytes are held.
+    fn push(&mut self, item: (usize, Vec<u8>, u64, u64), max: u64) {
+        self.bytes += item.1.len() as u64;
+        self.items.push_back(item);
+        while self.bytes > max {
+            let Some(old) = self.items.pop_front() else { break };
+            self.bytes -= old.1.len() as u64;
+            self.evicted += 1;
+        }
+    }
 }
 
 /// rosbag2's recorder services, each answered on its own thread until the
@@ -415,6 +487,8 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
 struct Control {
     paused: Arc<std::sync::atomic::AtomicBool>,
     split: Arc<std::sync::atomic::AtomicBool>,
+    /// `~/snapshot` calls, each waiting for the loop's answer.
+    snapshot: std::sync::mpsc::Receiver<std::sync::mpsc::SyncSender<bool>>,
     stop: Shutdown,
     threads: Vec<std::thread::JoinHandle<()>>,
 }
@@ -423,7 +497,8 @@ impl Control {
     fn serve(node: &mut Node) -> Result<Self> {
         use crl_msgs::rosbag2_interfaces::srv::{
             IsPaused_Request, IsPaused_Response, Pause_Request, Pause_Response, Resume_Request, Resume_Response,
-            SplitBagfile_Request, SplitBagfile_Response, TogglePaused_Request, TogglePaused_Response,
+            Snapshot_Request, Snapshot_Response, SplitBagfile_Request, SplitBagfile_Response, TogglePaused_Request,
+            TogglePaused_Response,
         };
         use std::sync::atomic::AtomicBool;
         let paused = Arc::new(AtomicBool::new(false));
@@ -485,7 +560,13 @@ impl Control {
                 SplitBagfile_Response::default()
             },
         );
-        Ok(Self { paused, split, stop, threads })
+        let (asks, snapshot) = std::sync::mpsc::channel::<std::sync::mpsc::SyncSender<bool>>();
+        spawn(&mut threads, node.server::<Snapshot_Request, Snapshot_Response>("~/snapshot")?, &stop, move |_| {
+            let (tx, rx) = std::sync::mpsc::sync_channel(1);
+            let success = asks.send(tx).is_ok() && rx.recv_timeout(Duration::from_secs(10)).unwrap_or(false);
+            Snapshot_Response { success }
+        });
+        Ok(Self { paused, split, snapshot, stop, threads })
     }
 
     /// Ends the services and waits for their threads.

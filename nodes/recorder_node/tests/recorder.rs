@@ -1,4 +1,4 @@
-//! recorder_node over real DDS (loopback), one DDS domain per test (91-96, 198, 199;
+//! recorder_node over real DDS (loopback), one DDS domain per test (91-96, 197-199;
 //! transport uses 61-64 and 71, the interop tests 81-85, the DDS bench 97):
 //!
 //! - `in_process`: the node on a thread, fed by a publisher node; the file
@@ -414,6 +414,8 @@ mod in_process {
             send("b")?;
             split.call_idempotent(SplitBagfile_Request::default(), call, 3)?;
             send("c")?;
+            let snap = node.client::<Snapshot_Request, Snapshot_Response>("/crl/recorder/snapshot")?;
+            ensure!(!snap.call_idempotent(Snapshot_Request::default(), call, 3)?.success, "not in snapshot mode");
             shutdown.trigger();
             let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
             assert_eq!(stats.paused_dropped, 20, "{stats:?}");
@@ -433,6 +435,70 @@ mod in_process {
             assert_eq!(tags("ctl_1.mcap")?, want(&["c"]), "after split_bagfile, the next file");
             let meta = std::fs::read_to_string(bag.join("metadata.yaml"))?;
             assert!(meta.contains("- ctl_0.mcap") && meta.contains("- ctl_1.mcap"), "{meta}");
+            Ok(())
+        })
+    }
+
+    /// Snapshot mode (rosbag2's `--snapshot-mode --max-cache-size`): nothing
+    /// is written until `~/snapshot`, which writes the ring (the newest
+    /// samples within the cache size) and answers success; later samples
+    /// wait for the next snapshot.
+    #[test]
+    fn snapshot_mode_writes_the_ring_on_request() -> Result<()> {
+        use crl_msgs::rosbag2_interfaces::srv::{Snapshot_Request, Snapshot_Response};
+        let domain = 197;
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("snap.mcap");
+        let tagged = |tag: &str, i: u32| Observation { task: format!("{tag}{i}"), ..observation(i) };
+        // Room for exactly the last ten of thirty.
+        let cache: usize = (20..30).map(|i| cdr(&tagged("a", i)).len()).sum();
+        let args = ros_args(&[
+            format!("output:={}", path.display()),
+            "topics:=[sim/observation]".into(),
+            "snapshot_mode:=true".into(),
+            format!("max_cache_size:={cache}"),
+        ])?;
+        let shutdown = Shutdown::new();
+        let counts = Counts::default();
+        let options = recorder_node::Options {
+            domain_id: Some(domain),
+            received_by_topic: Some(counts.clone()),
+            ..Default::default()
+        };
+        std::thread::scope(|s| -> Result<()> {
+            let sd = shutdown.clone();
+            let _stop = shutdown.trigger_on_drop();
+            let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
+            let mut node = Node::new("snap_test", &RosArgs::default(), Some(domain))?;
+            let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+            let snap = node.client::<Snapshot_Request, Snapshot_Response>("/crl/recorder/snapshot")?;
+            wait_matched(&obs, &node)?;
+            let t0 = Instant::now();
+            while count(&counts, OBS) == 0 {
+                ensure!(t0.elapsed() < Duration::from_secs(30), "the recorder never received");
+                obs.publish(Observation { task: WARM_UP.into(), ..observation(0) })?;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            wait_for(&counts, &[(OBS, 1)])?;
+            let taken = count(&counts, OBS);
+            for i in 0..30 {
+                obs.publish(tagged("a", i))?;
+            }
+            wait_for(&counts, &[(OBS, taken + 30)])?;
+            ensure!(snap.call_idempotent(Snapshot_Request::default(), Duration::from_secs(5), 1)?.success, "snapshot");
+            for i in 0..5 {
+                obs.publish(tagged("b", i))?;
+            }
+            wait_for(&counts, &[(OBS, taken + 35)])?;
+            shutdown.trigger();
+            let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
+            assert_eq!(stats.snapshots, 1, "{stats:?}");
+            let tags: Vec<String> = of_topic(&messages(&path)?, OBS)
+                .iter()
+                .map(|b| crl_msgs::from_cdr::<Observation>(b).map(|o| o.task))
+                .collect::<Result<_, _>>()?;
+            let want: Vec<String> = (20..30).map(|i| format!("a{i}")).collect();
+            assert_eq!(tags, want, "the newest within the cache, nothing after the snapshot");
             Ok(())
         })
     }
