@@ -188,8 +188,11 @@ struct Split<W> {
     file_start: Option<u64>,
     /// The current file reached its size when its last chunk was written.
     full: bool,
-    open: Box<dyn FnMut(&Path) -> Result<W> + Send>,
+    open: Opener<W>,
 }
+
+/// Opens the next file of a split recording.
+type Opener<W> = Box<dyn FnMut(&Path) -> Result<W> + Send>;
 
 impl<W: Write + Seek> std::fmt::Debug for Recorder<W> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

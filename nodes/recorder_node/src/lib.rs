@@ -516,7 +516,7 @@ impl Control {
             transport::Server<Req, Resp>: Send,
         {
             let stop = stop.clone();
-            threads.push(std::thread::spawn(move || transport::runtime::serve_until(&server, &stop, |r| f(r))));
+            threads.push(std::thread::spawn(move || transport::runtime::serve_until(&server, &stop, f)));
         }
         let set = |to: bool, what: &'static str| {
             let p = paused.clone();

@@ -354,21 +354,31 @@ mod in_process {
         Ok(())
     }
 
-    /// rosbag2's recorder services (`rosbag2_interfaces/srv`, under the
-    /// node's name): pause drops what comes meanwhile, is_paused says so,
-    /// resume records again, split_bagfile goes on in the next file with
-    /// what is sent after its answer.
-    #[test]
-    fn pause_resume_and_split_bagfile_services() -> Result<()> {
-        use crl_msgs::rosbag2_interfaces::srv::*;
-        let domain = 198;
-        let dir = tempfile::tempdir()?;
-        let bag = dir.path().join("ctl");
-        let args = ros_args(&[
-            format!("output:={}", bag.display()),
-            "rosbag2:=true".into(),
-            "topics:=[sim/observation]".into(),
-        ])?;
+    /// An observation whose `task` names it (`a7`).
+    fn tagged(tag: &str, i: u32) -> Observation {
+        Observation { task: format!("{tag}{i}"), ..observation(i) }
+    }
+
+    /// The `task` tags of the observations in `file`, warm-ups left out.
+    fn tags(file: &Path) -> Result<Vec<String>> {
+        let all: Vec<String> = of_topic(&messages(file)?, OBS)
+            .iter()
+            .map(|b| crl_msgs::from_cdr::<Observation>(b).map(|o| o.task))
+            .collect::<Result<_, _>>()?;
+        Ok(all.into_iter().filter(|t| t != WARM_UP).collect())
+    }
+
+    /// Runs the recorder in-process (domain `domain`, `params`) with a test
+    /// node publishing observations: once the recorder takes them, `body`
+    /// gets the node and a `send(tag, n)` that publishes `n` tagged
+    /// observations and waits until the recorder has taken them. Then the
+    /// recorder is stopped and its stats returned.
+    fn with_recorder(
+        domain: u16,
+        params: &[String],
+        body: impl FnOnce(&mut Node, &mut dyn FnMut(&str, u32) -> Result<()>) -> Result<()>,
+    ) -> Result<recorder_node::RecorderStats> {
+        let args = ros_args(params)?;
         let shutdown = Shutdown::new();
         let counts = Counts::default();
         let options = recorder_node::Options {
@@ -376,17 +386,12 @@ mod in_process {
             received_by_topic: Some(counts.clone()),
             ..Default::default()
         };
-        let tagged = |tag: &str, i: u32| Observation { task: format!("{tag}{i}"), ..observation(i) };
-        std::thread::scope(|s| -> Result<()> {
+        std::thread::scope(|s| {
             let sd = shutdown.clone();
             let _stop = shutdown.trigger_on_drop();
             let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
-            let mut node = Node::new("ctl_test", &RosArgs::default(), Some(domain))?;
+            let mut node = Node::new("control_test", &RosArgs::default(), Some(domain))?;
             let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
-            let pause = node.client::<Pause_Request, Pause_Response>("/crl/recorder/pause")?;
-            let resume = node.client::<Resume_Request, Resume_Response>("/crl/recorder/resume")?;
-            let is_paused = node.client::<IsPaused_Request, IsPaused_Response>("/crl/recorder/is_paused")?;
-            let split = node.client::<SplitBagfile_Request, SplitBagfile_Response>("/crl/recorder/split_bagfile")?;
             wait_matched(&obs, &node)?;
             // Warm up until the recorder takes samples (its reader matched too).
             let t0 = Instant::now();
@@ -396,47 +401,59 @@ mod in_process {
                 std::thread::sleep(Duration::from_millis(50));
             }
             wait_for(&counts, &[(OBS, 1)])?;
-            let call = Duration::from_secs(5);
             let mut taken = count(&counts, OBS);
-            let mut send = |tag: &str| -> Result<()> {
-                for i in 0..20 {
+            let mut send = |tag: &str, n: u32| -> Result<()> {
+                for i in 0..n {
                     obs.publish(tagged(tag, i))?;
                 }
-                taken += 20;
+                taken += u64::from(n);
                 wait_for(&counts, &[(OBS, taken)])
             };
-            send("a")?;
+            body(&mut node, &mut send)?;
+            shutdown.trigger();
+            recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))?.map_err(Into::into)
+        })
+    }
+
+    /// rosbag2's recorder services (`rosbag2_interfaces/srv`, under the
+    /// node's name): pause drops what comes meanwhile, is_paused says so,
+    /// resume records again, split_bagfile goes on in the next file with
+    /// what is sent after its answer; snapshot outside snapshot mode fails.
+    #[test]
+    fn pause_resume_and_split_bagfile_services() -> Result<()> {
+        use crl_msgs::rosbag2_interfaces::srv::*;
+        let dir = tempfile::tempdir()?;
+        let bag = dir.path().join("ctl");
+        let params = [format!("output:={}", bag.display()), "rosbag2:=true".into(), "topics:=[sim/observation]".into()];
+        let stats = with_recorder(198, &params, |node, send| {
+            let pause = node.client::<Pause_Request, Pause_Response>("/crl/recorder/pause")?;
+            let resume = node.client::<Resume_Request, Resume_Response>("/crl/recorder/resume")?;
+            let is_paused = node.client::<IsPaused_Request, IsPaused_Response>("/crl/recorder/is_paused")?;
+            let split = node.client::<SplitBagfile_Request, SplitBagfile_Response>("/crl/recorder/split_bagfile")?;
+            let snap = node.client::<Snapshot_Request, Snapshot_Response>("/crl/recorder/snapshot")?;
+            let call = Duration::from_secs(5);
+            send("a", 20)?;
             pause.call_idempotent(Pause_Request::default(), call, 3)?;
             ensure!(is_paused.call_idempotent(IsPaused_Request::default(), call, 3)?.paused, "not paused");
-            send("p")?;
+            send("p", 20)?;
             resume.call_idempotent(Resume_Request::default(), call, 3)?;
             ensure!(!is_paused.call_idempotent(IsPaused_Request::default(), call, 3)?.paused, "still paused");
-            send("b")?;
+            send("b", 20)?;
             split.call_idempotent(SplitBagfile_Request::default(), call, 3)?;
-            send("c")?;
-            let snap = node.client::<Snapshot_Request, Snapshot_Response>("/crl/recorder/snapshot")?;
+            send("c", 20)?;
             ensure!(!snap.call_idempotent(Snapshot_Request::default(), call, 3)?.success, "not in snapshot mode");
-            shutdown.trigger();
-            let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
-            assert_eq!(stats.paused_dropped, 20, "{stats:?}");
-            assert_eq!(stats.splits_requested, 1);
-            let tags = |f: &str| -> Result<Vec<String>> {
-                let msgs = messages(&bag.join(f))?;
-                of_topic(&msgs, OBS)
-                    .iter()
-                    .map(|b| Ok(crl_msgs::from_cdr::<Observation>(b)?.task))
-                    .filter(|t: &Result<String>| t.as_ref().map_or(true, |t| t != WARM_UP))
-                    .collect()
-            };
-            let want = |tags: &[&str]| -> Vec<String> {
-                tags.iter().flat_map(|t| (0..20).map(move |i| format!("{t}{i}"))).collect()
-            };
-            assert_eq!(tags("ctl_0.mcap")?, want(&["a", "b"]), "nothing of the pause, then resumed");
-            assert_eq!(tags("ctl_1.mcap")?, want(&["c"]), "after split_bagfile, the next file");
-            let meta = std::fs::read_to_string(bag.join("metadata.yaml"))?;
-            assert!(meta.contains("- ctl_0.mcap") && meta.contains("- ctl_1.mcap"), "{meta}");
             Ok(())
-        })
+        })?;
+        assert_eq!(stats.paused_dropped, 20, "{stats:?}");
+        assert_eq!(stats.splits_requested, 1);
+        let want = |tags: &[&str]| -> Vec<String> {
+            tags.iter().flat_map(|t| (0..20).map(move |i| format!("{t}{i}"))).collect()
+        };
+        assert_eq!(tags(&bag.join("ctl_0.mcap"))?, want(&["a", "b"]), "nothing of the pause, then resumed");
+        assert_eq!(tags(&bag.join("ctl_1.mcap"))?, want(&["c"]), "after split_bagfile, the next file");
+        let meta = std::fs::read_to_string(bag.join("metadata.yaml"))?;
+        assert!(meta.contains("- ctl_0.mcap") && meta.contains("- ctl_1.mcap"), "{meta}");
+        Ok(())
     }
 
     /// Snapshot mode (rosbag2's `--snapshot-mode --max-cache-size`): nothing
@@ -446,61 +463,26 @@ mod in_process {
     #[test]
     fn snapshot_mode_writes_the_ring_on_request() -> Result<()> {
         use crl_msgs::rosbag2_interfaces::srv::{Snapshot_Request, Snapshot_Response};
-        let domain = 197;
         let dir = tempfile::tempdir()?;
         let path = dir.path().join("snap.mcap");
-        let tagged = |tag: &str, i: u32| Observation { task: format!("{tag}{i}"), ..observation(i) };
         // Room for exactly the last ten of thirty.
         let cache: usize = (20..30).map(|i| cdr(&tagged("a", i)).len()).sum();
-        let args = ros_args(&[
+        let params = [
             format!("output:={}", path.display()),
             "topics:=[sim/observation]".into(),
             "snapshot_mode:=true".into(),
             format!("max_cache_size:={cache}"),
-        ])?;
-        let shutdown = Shutdown::new();
-        let counts = Counts::default();
-        let options = recorder_node::Options {
-            domain_id: Some(domain),
-            received_by_topic: Some(counts.clone()),
-            ..Default::default()
-        };
-        std::thread::scope(|s| -> Result<()> {
-            let sd = shutdown.clone();
-            let _stop = shutdown.trigger_on_drop();
-            let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
-            let mut node = Node::new("snap_test", &RosArgs::default(), Some(domain))?;
-            let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+        ];
+        let stats = with_recorder(197, &params, |node, send| {
             let snap = node.client::<Snapshot_Request, Snapshot_Response>("/crl/recorder/snapshot")?;
-            wait_matched(&obs, &node)?;
-            let t0 = Instant::now();
-            while count(&counts, OBS) == 0 {
-                ensure!(t0.elapsed() < Duration::from_secs(30), "the recorder never received");
-                obs.publish(Observation { task: WARM_UP.into(), ..observation(0) })?;
-                std::thread::sleep(Duration::from_millis(50));
-            }
-            wait_for(&counts, &[(OBS, 1)])?;
-            let taken = count(&counts, OBS);
-            for i in 0..30 {
-                obs.publish(tagged("a", i))?;
-            }
-            wait_for(&counts, &[(OBS, taken + 30)])?;
+            send("a", 30)?;
             ensure!(snap.call_idempotent(Snapshot_Request::default(), Duration::from_secs(5), 1)?.success, "snapshot");
-            for i in 0..5 {
-                obs.publish(tagged("b", i))?;
-            }
-            wait_for(&counts, &[(OBS, taken + 35)])?;
-            shutdown.trigger();
-            let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
-            assert_eq!(stats.snapshots, 1, "{stats:?}");
-            let tags: Vec<String> = of_topic(&messages(&path)?, OBS)
-                .iter()
-                .map(|b| crl_msgs::from_cdr::<Observation>(b).map(|o| o.task))
-                .collect::<Result<_, _>>()?;
-            let want: Vec<String> = (20..30).map(|i| format!("a{i}")).collect();
-            assert_eq!(tags, want, "the newest within the cache, nothing after the snapshot");
-            Ok(())
-        })
+            send("b", 5)
+        })?;
+        assert_eq!(stats.snapshots, 1, "{stats:?}");
+        let want: Vec<String> = (20..30).map(|i| format!("a{i}")).collect();
+        assert_eq!(tags(&path)?, want, "the newest within the cache, nothing after the snapshot");
+        Ok(())
     }
 
     /// With `use_sim_time:=true` log times are the latest /clock (rosbag2's
