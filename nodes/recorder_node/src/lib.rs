@@ -509,7 +509,7 @@ impl Control {
             threads: &mut Vec<std::thread::JoinHandle<()>>,
             server: transport::Server<Req, Resp>,
             stop: &Shutdown,
-            mut f: impl FnMut(Req) -> Resp + Send + 'static,
+            f: impl FnMut(Req) -> Resp + Send + 'static,
         ) where
             Req: crl_msgs::RosMessage + Clone + Send + 'static,
             Resp: crl_msgs::RosMessage + Send + 'static,
