@@ -137,6 +137,44 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for KnownUpstreamNoise
     }
 }
 
+/// How every binary of the project ends: on an error, `error: <what failed>:
+/// <why>: ...` (the whole chain on one line, a cause left out where the
+/// message before already says it) on stderr and exit status 1, without the
+/// backtrace a set `RUST_BACKTRACE` would add (a user reads that as a
+/// crash); `RUST_LIB_BACKTRACE=1` prints the full report with it.
+pub fn exit_code<E>(r: std::result::Result<(), E>) -> std::process::ExitCode
+where
+    E: AsRef<dyn std::error::Error + Send + Sync + 'static> + std::fmt::Debug,
+{
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            if std::env::var("RUST_LIB_BACKTRACE").is_ok_and(|v| v == "1") {
+                eprintln!("error: {e:?}");
+            } else {
+                eprintln!("error: {}", error_chain(e.as_ref()));
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// `e` and its causes as one line, `: ` between, a cause whose text the line
+/// already holds left out (errors that print their source themselves).
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = e.to_string();
+    let mut next = e.source();
+    while let Some(c) = next {
+        let text = c.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+        next = c.source();
+    }
+    line
+}
+
 /// Wall-clock time as a ROS `builtin_interfaces/Time`.
 pub fn stamp() -> Time {
     let d = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
@@ -168,6 +206,29 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A cause printed once, whether or not its parent's message has it.
+    #[test]
+    fn error_chains_say_each_cause_once() {
+        #[derive(Debug)]
+        struct E(String, Option<Box<E>>);
+        impl std::fmt::Display for E {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(&self.0)
+            }
+        }
+        impl std::error::Error for E {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                self.1.as_deref().map(|e| e as _)
+            }
+        }
+        let io = E("No such file".into(), None);
+        let rec = E("/x.mcap: No such file".into(), Some(Box::new(io)));
+        let top = E("playing /x.mcap".into(), Some(Box::new(rec)));
+        assert_eq!(error_chain(&top), "playing /x.mcap: /x.mcap: No such file");
+        let plain = E("reading a: denied".into(), Some(Box::new(E("timeout".into(), None))));
+        assert_eq!(error_chain(&plain), "reading a: denied: timeout");
+    }
 
     /// The one upstream message is known (RustDDS's text, as logged); the
     /// same clash with any other type, or another message, is not.

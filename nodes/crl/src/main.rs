@@ -74,9 +74,13 @@ enum Command {
     },
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     transport::runtime::init_logging_with(progress::LogWriter);
     let cli = Cli::parse();
+    transport::runtime::exit_code(run(cli))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Env { command } => env_cmd::run(command),
         Command::Train(args) => train_cmd::run(args),

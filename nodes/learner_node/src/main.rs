@@ -1,6 +1,10 @@
 //! `learner_node`: sets up logging and the ROS arguments, then runs the node.
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
+    transport::runtime::exit_code(run())
+}
+
+fn run() -> anyhow::Result<()> {
     transport::runtime::init_logging();
     let args = transport::RosArgs::from_env()?;
     let shutdown = transport::runtime::Shutdown::on_signals()?;
