@@ -80,6 +80,11 @@ pub struct Progress<'a> {
 #[derive(Clone)]
 pub struct ProgressFn(pub std::sync::Arc<dyn Fn(Progress<'_>) + Send + Sync>);
 
+// A progress callback holds no state of the run: a panic that unwinds
+// through a call leaves nothing of the runner half-changed.
+impl std::panic::UnwindSafe for ProgressFn {}
+impl std::panic::RefUnwindSafe for ProgressFn {}
+
 impl std::fmt::Debug for ProgressFn {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str("ProgressFn")
