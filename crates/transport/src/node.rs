@@ -37,6 +37,9 @@ pub use ros2_client::{MessageInfo, RmwRequestId, ServiceMapping};
 /// rclpy/rclcpp on rmw_cyclonedds speak) or `enhanced` (Fast DDS, RPC over DDS).
 pub const SERVICE_MAPPING_PARAM: &str = "service_mapping";
 
+/// Tries at creating a node's DDS participant before [`Node::new`] fails.
+const CREATE_ATTEMPTS: u32 = 3;
+
 /// Reads [`SERVICE_MAPPING_PARAM`].
 pub fn service_mapping(params: &Params) -> Result<ServiceMapping> {
     match params.string(SERVICE_MAPPING_PARAM, "cyclone")?.as_str() {
@@ -223,16 +226,33 @@ impl Node {
             None => env_domain_id()?,
         };
         let range = env_discovery_range()?;
-        let context = match range {
-            DiscoveryRange::Subnet => {
-                Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(create_err("DDS context"))?
+        let make = || -> Result<Context> {
+            match range {
+                DiscoveryRange::Subnet => {
+                    Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(create_err("DDS context"))
+                }
+                DiscoveryRange::Localhost => {
+                    let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id)
+                        .with_only_networks([std::net::Ipv4Addr::LOCALHOST])
+                        .build()
+                        .map_err(|e| Error::Create { what: "DDS participant".into(), reason: e.to_string() })?;
+                    Context::from_domain_participant(participant).map_err(create_err("DDS context"))
+                }
             }
-            DiscoveryRange::Localhost => {
-                let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id)
-                    .with_only_networks([std::net::Ipv4Addr::LOCALHOST])
-                    .build()
-                    .map_err(|e| Error::Create { what: "DDS participant".into(), reason: e.to_string() })?;
-                Context::from_domain_participant(participant).map_err(create_err("DDS context"))?
+        };
+        // RustDDS gives its discovery thread 10 s to start; on a machine busy
+        // with a whole graph starting at once that can pass (seen in CI: a
+        // recorder of a second graph). Two more tries before the node gives up.
+        let mut attempt = 1;
+        let context = loop {
+            match make() {
+                Ok(c) => break c,
+                Err(e) if attempt < CREATE_ATTEMPTS => {
+                    tracing::warn!(error = %e, attempt, "DDS participant did not start; trying again");
+                    std::thread::sleep(Duration::from_millis(500));
+                    attempt += 1;
+                }
+                Err(e) => return Err(e),
             }
         };
         let node_name = NodeName::new(resolver.namespace(), resolver.node_name())
