@@ -72,8 +72,26 @@ fn record_all_types(
 }
 
 fn compare_values(what: &str, got: &Value, want: &Value) -> Result<()> {
-    ensure!(got == want, "{what}: decoded value differs\n  python: {got}\n  rust:   {want}");
+    let want = without_placeholder(want);
+    ensure!(*got == want, "{what}: decoded value differs\n  python: {got}\n  rust:   {want}");
     Ok(())
+}
+
+/// `v` without the one-byte member rosidl gives an empty message on the
+/// wire (`structure_needs_at_least_one_member`, e.g. rosbag2_interfaces/srv/
+/// Pause_Request): not part of the interface, so the Python readers, like
+/// rclpy, show such a message as `{}`.
+fn without_placeholder(v: &Value) -> Value {
+    match v {
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .filter(|(k, _)| *k != "structure_needs_at_least_one_member")
+                .map(|(k, x)| (k.clone(), without_placeholder(x)))
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(without_placeholder).collect()),
+        x => x.clone(),
+    }
 }
 
 #[test]

@@ -230,6 +230,18 @@ all_types!(
     crl_msgs::crl_msgs::action::TrainTask_Goal,
     crl_msgs::crl_msgs::action::TrainTask_Result,
     crl_msgs::crl_msgs::action::TrainTask_Feedback,
+    crl_msgs::rosbag2_interfaces::srv::IsPaused_Request,
+    crl_msgs::rosbag2_interfaces::srv::IsPaused_Response,
+    crl_msgs::rosbag2_interfaces::srv::Pause_Request,
+    crl_msgs::rosbag2_interfaces::srv::Pause_Response,
+    crl_msgs::rosbag2_interfaces::srv::Resume_Request,
+    crl_msgs::rosbag2_interfaces::srv::Resume_Response,
+    crl_msgs::rosbag2_interfaces::srv::Snapshot_Request,
+    crl_msgs::rosbag2_interfaces::srv::Snapshot_Response,
+    crl_msgs::rosbag2_interfaces::srv::SplitBagfile_Request,
+    crl_msgs::rosbag2_interfaces::srv::SplitBagfile_Response,
+    crl_msgs::rosbag2_interfaces::srv::TogglePaused_Request,
+    crl_msgs::rosbag2_interfaces::srv::TogglePaused_Response,
 );
 
 /// The topic the synthetic stream uses for a type: `/crl/synth/<pkg>/<kind>/<Type>`.
