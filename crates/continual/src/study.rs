@@ -349,8 +349,13 @@ fn summary_md(spec: &StudySpec, r: &StudyResult) -> String {
         None => "-".into(),
     };
     let mut s = format!(
-        "# Two-task study: {:?}, {} env steps per task, seeds {:?}, pair seed {}\n\n{} of {} runs finished.\n\n",
-        spec.base.algo, spec.base.steps_per_task, spec.seeds, spec.pair_seed, r.finished_runs, r.planned_runs
+        "# Two-task study: {}, {} env steps per task, seeds {:?}, pair seed {}\n\n{} of {} runs finished.\n\n",
+        spec.base.algo.name(),
+        spec.base.steps_per_task,
+        spec.seeds,
+        spec.pair_seed,
+        r.finished_runs,
+        r.planned_runs
     );
     s.push_str(&format!("| first \\ second | {} |\n|---|{}\n", r.groups.join(" | "), "---|".repeat(r.groups.len())));
     s.push_str(&format!(
