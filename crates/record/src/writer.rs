@@ -497,12 +497,9 @@ impl<W: Write + Seek> Recorder<W> {
     /// rosbag2 directory); returns the final counters.
     pub fn finish(mut self) -> Result<RecordingStats> {
         self.flush()?;
+        let files = self.files();
         finish_writer(self.mcap)?;
         if let Some(dir) = &self.rosbag2_dir {
-            let files: Vec<PathBuf> = match &self.split {
-                Some(sp) => sp.files.clone(),
-                None => self.mcap_path.iter().cloned().collect(),
-            };
             let infos: Vec<(String, crate::Info)> = files
                 .iter()
                 .map(|p| Ok((p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string(), crate::info(p)?)))

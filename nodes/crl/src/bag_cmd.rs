@@ -257,16 +257,12 @@ fn repair(input: &Path, output: Option<&Path>, json: bool) -> Result<()> {
             }
             let cut: Vec<&PathBuf> =
                 many.iter().filter(|f| record::info(f).map(|i| !i.has_summary).unwrap_or(true)).collect();
-            match cut.as_slice() {
-                [] => many[many.len() - 1].clone(),
-                [one] => (*one).clone(),
-                more => {
-                    for f in &more[..more.len() - 1] {
-                        record::repair(f, None).with_context(|| format!("repairing {}", f.display()))?;
-                    }
-                    more[more.len() - 1].clone()
-                }
+            // All but the last cut file here; the last (or, none cut, the bag's last) below.
+            let (last, rest) = cut.split_last().map_or((&many[many.len() - 1], &[][..]), |(l, r)| (*l, r));
+            for f in rest {
+                record::repair(f, None).with_context(|| format!("repairing {}", f.display()))?;
             }
+            last.clone()
         }
     };
     let rep = record::repair(&file, output).with_context(|| format!("repairing {}", file.display()))?;
