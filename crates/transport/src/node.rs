@@ -210,6 +210,11 @@ impl std::fmt::Debug for Node {
     }
 }
 
+/// How long [`Node::linger`] keeps a finishing node up: ten of RustDDS's fast
+/// heartbeat periods (100 ms, while a reader lags), so a sample survives ten
+/// lost repair rounds.
+pub const LINGER: Duration = Duration::from_secs(1);
+
 impl Node {
     /// Starts node `default_name` in [`names::NAMESPACE`] (both overridable by
     /// `-r __node:=` / `-r __ns:=`), on `domain_id` if given, else on
@@ -278,6 +283,16 @@ impl Node {
             node.listen_to_clock()?;
         }
         Ok(node)
+    }
+
+    /// Keeps the node's participant up for [`LINGER`] before it is dropped,
+    /// so reliable writers still repair the last samples a reader lost (a
+    /// node that publishes and exits at once takes those samples with it: seen
+    /// over a lossy link, a recorder missing the coordinator's last result).
+    /// ros2-client's publishers have no `wait_for_acknowledgments`, so this is
+    /// a fixed time, like Cyclone DDS's `WriterLingerDuration` (1 s).
+    pub fn linger(&self) {
+        std::thread::sleep(LINGER);
     }
 
     /// Names resolved for this node.

@@ -248,6 +248,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
         done.trigger();
         r
     })
+    .inspect(|_| node.linger())
 }
 
 /// Writes the deployable policy of `version` (waiting up to 120 s for its transfer).

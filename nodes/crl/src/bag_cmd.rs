@@ -93,7 +93,7 @@ struct PlayArgs {
     #[arg(long, default_value_t = 0.0)]
     wait_subscribers_secs: f64,
     /// Keep the node up this long after the last message, so reliable readers get the tail.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = transport::node::LINGER.as_millis() as u64)]
     linger_ms: u64,
     /// History depth of the publishers (a fast replay queues this many unacknowledged samples).
     #[arg(long, default_value_t = transport::replay::DEFAULT_DEPTH)]
@@ -376,12 +376,14 @@ fn play_dds(a: &PlayArgs, files: &[PathBuf], options: &PlayOptions) -> Result<re
         }
     }
     let rep = play_files(files, a.repeat, &mut |f| record::play(f, options, &SystemClock, &mut sink))?;
+    // The publishers stay up while lingering (dropped, their writers could
+    // repair nothing).
+    std::thread::sleep(std::time::Duration::from_millis(a.linger_ms));
     let stats = sink.stats().clone();
     drop(sink);
     for (topic, n) in &stats.unsupported {
         eprintln!("skipped {n} messages on {topic}: not a topic type");
     }
-    std::thread::sleep(std::time::Duration::from_millis(a.linger_ms));
     Ok(rep)
 }
 
