@@ -164,7 +164,7 @@ fn rosbags_reads(config: RecorderConfig, reps: usize) -> Result<usize> {
         .filter(|e| e.as_ref().is_ok_and(|e| e.path().extension().is_some_and(|x| x == "mcap")))
         .count();
     let kept: Vec<&str> = ALL.iter().map(|(n, _)| *n).filter(|n| on_topics(n)).collect();
-    assert_eq!(kept.len(), 21, "9 standard + 9 crl_msgs messages + 3 action parts");
+    assert_eq!(kept.len(), 25, "9 standard + 4 lifecycle_msgs + 9 crl_msgs messages + 3 action parts");
     let lines = json_lines(&run_python("rosbags_read.py", &[bag.to_str().context("path")?])?)?;
     let (meta, msgs) = lines.split_first().context("no output")?;
     assert_eq!(meta["message_count"].as_u64(), Some(expected.len() as u64), "{meta}");

@@ -212,8 +212,8 @@ class ServiceClient:
 
     _next_guid = 0x5EED_0000_0000_0001
 
-    def __init__(self, dp, service: str):
-        req_t, resp_t = SERVICES[service]
+    def __init__(self, dp, service: str, types=None):
+        req_t, resp_t = types or SERVICES[service]
         self.service = service
         self.req_t = req_t
         self.writer = DataWriter(dp, Topic(dp, request_topic(service), req_t), qos=RELIABLE)

@@ -29,8 +29,10 @@ def plain(value):
     if isinstance(value, (list, tuple)):
         return [plain(v) for v in value]
     if dataclasses.is_dataclass(value):
+        # rosbags keeps a type's constants as dataclass fields too; rosidl
+        # names fields in lower case and constants in upper case.
         return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if f.name != "__msgtype__"}
+                if f.name != "__msgtype__" and not f.name.isupper()}
     return value
 
 

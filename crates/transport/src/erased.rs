@@ -28,6 +28,7 @@ macro_rules! dispatch {
         use crl_msgs::builtin_interfaces::msg as bi;
         use crl_msgs::crl_msgs::msg as crl;
         use crl_msgs::geometry_msgs::msg as geo;
+        use crl_msgs::lifecycle_msgs::msg as lc;
         use crl_msgs::rosgraph_msgs::msg as rosgraph;
         use crl_msgs::sensor_msgs::msg as sensor;
         use crl_msgs::std_msgs::msg as std_msgs;
@@ -51,6 +52,10 @@ macro_rules! dispatch {
         else if t == std_msgs::Header::TYPE_NAME { Some($f::<std_msgs::Header>($($arg),*)) }
         else if t == bi::Time::TYPE_NAME { Some($f::<bi::Time>($($arg),*)) }
         else if t == bi::Duration::TYPE_NAME { Some($f::<bi::Duration>($($arg),*)) }
+        else if t == lc::TransitionEvent::TYPE_NAME { Some($f::<lc::TransitionEvent>($($arg),*)) }
+        else if t == lc::TransitionDescription::TYPE_NAME { Some($f::<lc::TransitionDescription>($($arg),*)) }
+        else if t == lc::Transition::TYPE_NAME { Some($f::<lc::Transition>($($arg),*)) }
+        else if t == lc::State::TYPE_NAME { Some($f::<lc::State>($($arg),*)) }
         else { None }
     }};
 }

@@ -13,6 +13,7 @@
 //!   verification, re-requests and pacing;
 //! - [`erased`]: endpoints chosen by type name that take and give CDR bytes
 //!   (the recorder node's subscriptions, the replay publishers);
+//! - [`lifecycle`]: managed nodes (REP-2006): states, transitions, their services and events;
 //! - [`replay`]: a `record::Sink` that publishes a recording over DDS (`crl bag play`);
 //! - [`clock`]: node time, wall or simulated (`use_sim_time`, `/clock`);
 //! - [`timer`] and [`runtime`]: deadlines and wake-ups; what node binaries share at run time.
@@ -25,6 +26,7 @@ pub mod contract;
 pub mod ddsperf;
 pub mod erased;
 pub mod error;
+pub mod lifecycle;
 pub mod names;
 pub mod node;
 pub mod qos;

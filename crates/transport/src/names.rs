@@ -61,6 +61,11 @@ pub const POLICY_ACT: &str = "policy/act";
 pub const POLICY_ENGAGE: &str = "policy/engage";
 /// Service `crl_msgs/Engage` of the driver: which node's actions it accepts.
 pub const SIM_ENGAGE: &str = "sim/engage";
+/// `lifecycle_msgs/TransitionEvent` of the managed driver (its `~/transition_event`
+/// under the default node name; `transport::lifecycle`).
+pub const SIM_TRANSITION_EVENT: &str = "sim/transition_event";
+/// `lifecycle_msgs/TransitionEvent` of the managed policy node (default node name).
+pub const POLICY_TRANSITION_EVENT: &str = "policy/transition_event";
 /// `crl_msgs/Results` of the coordinator.
 pub const COORDINATOR_RESULTS: &str = "coordinator/results";
 
@@ -138,6 +143,8 @@ pub const ALL: &[(&str, Kind, &str)] = &[
     (POLICY_ENGAGE, Kind::Service, "crl_msgs/srv/Engage"),
     (SIM_ENGAGE, Kind::Service, "crl_msgs/srv/Engage"),
     (COORDINATOR_RESULTS, Kind::Topic, "crl_msgs/msg/Results"),
+    (SIM_TRANSITION_EVENT, Kind::Topic, "lifecycle_msgs/msg/TransitionEvent"),
+    (POLICY_TRANSITION_EVENT, Kind::Topic, "lifecycle_msgs/msg/TransitionEvent"),
 ];
 
 /// The request topic of a bulk topic: `learner/online_actor` -> `learner/online_actor/request`.
@@ -386,6 +393,6 @@ mod tests {
                 r.resolve(&bulk_request_topic(name)).unwrap();
             }
         }
-        assert_eq!(seen.len(), 22);
+        assert_eq!(seen.len(), 24);
     }
 }

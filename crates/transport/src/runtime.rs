@@ -15,9 +15,9 @@ use crate::node::Server;
 use crate::timer::with_timeout;
 use crate::{Error, Result};
 
-/// A shared stop flag.
+/// A shared stop flag; a [`Shutdown::child`] is also set by its parent.
 #[derive(Clone, Debug, Default)]
-pub struct Shutdown(Arc<AtomicBool>);
+pub struct Shutdown(Arc<AtomicBool>, Option<Arc<Shutdown>>);
 
 impl Shutdown {
     /// A flag nobody has set.
@@ -32,13 +32,20 @@ impl Shutdown {
             .map_err(|e| Error::Create { what: "signal handler".into(), reason: e.to_string() })?;
         Ok(s)
     }
-    /// Asks everything holding the flag to stop.
+    /// A flag set when this one is, or by its own [`Shutdown::trigger`]
+    /// (which leaves this one alone): one node of an in-process graph
+    /// stopping itself (a lifecycle `shutdown`) while the launcher's flag
+    /// still stops them all.
+    pub fn child(&self) -> Self {
+        Self(Arc::default(), Some(Arc::new(self.clone())))
+    }
+    /// Asks everything holding the flag (and its children) to stop.
     pub fn trigger(&self) {
         self.0.store(true, Ordering::SeqCst);
     }
-    /// True once stopped.
+    /// True once stopped, or once the parent is.
     pub fn is_set(&self) -> bool {
-        self.0.load(Ordering::SeqCst)
+        self.0.load(Ordering::SeqCst) || self.1.as_ref().is_some_and(|p| p.is_set())
     }
     /// A guard that sets the flag when dropped, so a scope that panics (a
     /// test's assertion) still stops the threads waiting on the flag.
@@ -206,6 +213,18 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A child stops with its parent, and stops alone without touching it.
+    #[test]
+    fn a_child_flag_stops_with_its_parent_and_alone() {
+        let parent = Shutdown::new();
+        let (a, b) = (parent.child(), parent.child());
+        a.trigger();
+        assert!(a.is_set() && !parent.is_set() && !b.is_set());
+        let grandchild = b.child();
+        parent.trigger();
+        assert!(b.is_set() && grandchild.is_set());
+    }
 
     /// A cause printed once, whether or not its parent's message has it.
     #[test]

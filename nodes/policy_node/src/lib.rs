@@ -15,6 +15,12 @@
 //! - Hot swap: a new offline actor replaces the served one only after the
 //!   transfer's SHA-256 verified (transport) and the weights parsed with the
 //!   right shapes and head count (rl); otherwise the old one keeps serving.
+//! - Lifecycle (REP-2006, `transport::lifecycle`): only `active` acts: in
+//!   `unconfigured` and `inactive` `policy/act` and `policy/engage` refuse and
+//!   observations go unanswered (counted as `inactive`); weights still install
+//!   in any state; `deactivate` stops answering observations at once (the
+//!   driver keeps this node engaged and waits); `shutdown` stops the node.
+//!   `autostart:=true` (default) configures and activates at start.
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -24,6 +30,7 @@ use crl_msgs::crl_msgs::msg::{Action, Observation};
 use crl_msgs::crl_msgs::srv::{Act_Request, Act_Response, Engage_Request, Engage_Response};
 use rl::GaussianPolicy;
 use transport::contract::WeightsMeta;
+use transport::lifecycle::{self, Lifecycle, Managed};
 use transport::runtime::{serve_until, Shutdown};
 use transport::{names, qos, BulkEvent, BulkReceiver, BulkReceiverConfig, Node, RosArgs};
 
@@ -46,6 +53,8 @@ pub struct PolicyStats {
     pub swaps: u64,
     /// Weight sets refused (hash, shapes, metadata); the old policy kept serving.
     pub rejected_weights: u64,
+    /// Observations and `policy/act` calls not answered because the node was not `active`.
+    pub inactive: u64,
 }
 
 enum Served {
@@ -129,11 +138,32 @@ pub const PARAMS: &[&str] = &[
     "tasks",
     "obs_dim",
     "weights_topic",
+    transport::lifecycle::AUTOSTART_PARAM,
     transport::node::SERVICE_MAPPING_PARAM,
     transport::node::USE_SIM_TIME_PARAM,
 ];
 
-/// Runs the node until `shutdown`.
+/// The policy node's lifecycle callbacks.
+struct Hooks(Arc<Mutex<State>>);
+
+impl Managed for Hooks {
+    /// Stops answering observations (the driver is not told: it waits).
+    fn on_deactivate(&mut self) -> lifecycle::Outcome {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).engaged = false;
+        Ok(())
+    }
+
+    fn on_shutdown(&mut self, _from: lifecycle::Primary) -> lifecycle::Outcome {
+        self.on_deactivate()
+    }
+}
+
+/// Why a service that needs `active` refuses in `state`.
+fn not_active(what: &str, state: lifecycle::Primary) -> String {
+    format!("{what}: the policy node is {} (lifecycle): activate it first", state.label())
+}
+
+/// Runs the node until `shutdown` (or a lifecycle shutdown).
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
     let mut node = Node::new("policy", args, None)?;
     let clock = node.clock();
@@ -165,13 +195,24 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
     let obs_sub = node.subscription::<Observation>(names::SIM_OBSERVATION, qos::control())?;
     let act_pub = node.publisher::<Action>(names::SIM_ACTION, qos::control())?;
     let weights = BulkReceiver::new(&mut node, &weights_topic, BulkReceiverConfig::default())?;
-    tracing::info!(policy = %kind, "policy ready");
+    let lc = Lifecycle::new(&mut node, Box::new(Hooks(state.clone())), shutdown)?;
+    let lstate = lc.state();
+    lc.autostart(&node)?;
+    // The loops stop on finalized too, which leaves the launcher's flag alone.
+    let shutdown = lc.finalized();
+    tracing::info!(policy = %kind, state = lstate.get().label(), "policy ready");
 
     std::thread::scope(|s| -> Result<()> {
-        let (st, sd) = (state.clone(), shutdown.clone());
+        lc.serve(s);
+        let (st, sd, ls) = (state.clone(), shutdown.clone(), lstate.clone());
         s.spawn(move || {
             serve_until(&act_srv, &sd, |req| {
                 let mut g = st.lock().unwrap_or_else(|e| e.into_inner());
+                if !ls.is_active() {
+                    g.stats.inactive += 1;
+                    let message = not_active("act", ls.get());
+                    return Act_Response { ok: false, message, action: Vec::new(), policy_version: g.version() };
+                }
                 match g.act(&req.task, &req.observation) {
                     Ok(action) => {
                         g.stats.act_ok += 1;
@@ -184,9 +225,16 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
                 }
             })
         });
-        let (st, sd, me2) = (state.clone(), shutdown.clone(), me.clone());
+        let (st, sd, me2, ls) = (state.clone(), shutdown.clone(), me.clone(), lstate.clone());
         s.spawn(move || {
             serve_until(&engage_srv, &sd, |req| {
+                if req.engage && !ls.is_active() {
+                    return Engage_Response {
+                        ok: false,
+                        message: not_active("engage", ls.get()),
+                        driver: String::new(),
+                    };
+                }
                 // Ask the driver first; only then start answering observations.
                 let r = futures::executor::block_on(
                     sim_engage.call(Engage_Request { driver: me2.clone(), engage: req.engage }, Duration::from_secs(5)),
@@ -261,6 +309,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
             if !g.engaged {
                 continue;
             }
+            if !lstate.is_active() {
+                g.stats.inactive += 1;
+                continue;
+            }
             if let Some((a, _, _)) = &last {
                 if a.episode == o.episode && o.step <= a.step {
                     // An observation answered already, again (the driver
@@ -306,6 +358,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
         }
         Ok(())
     })?;
+    if lstate.get() == lifecycle::Primary::Finalized {
+        // The answer to the shutdown call is still on its way.
+        node.linger();
+    }
     let st = state.lock().unwrap_or_else(|e| e.into_inner()).stats.clone();
     Ok(st)
 }

@@ -623,7 +623,8 @@ mod tests {
         assert_eq!(c.bulk, BulkMode::Summarize);
         let got: Vec<String> = c.select(&graph()).unwrap().into_iter().map(|(t, _)| t).collect();
         let batched = ["/crl/sim/observation_batch", "/crl/sim/action_batch"];
-        assert_eq!(got, ["/crl/sim/observation", "/joint_states", "/crl/sim/ee_pose", batched[0], batched[1]]);
+        let events = "/crl/sim/transition_event";
+        assert_eq!(got, ["/crl/sim/observation", "/joint_states", "/crl/sim/ee_pose", batched[0], batched[1], events]);
         let p = params("--ros-args -p topics:=[sim/obsrvation]");
         let e = RecorderNodeConfig::from_params(&p, "/crl", 0).unwrap().select(&graph()).unwrap_err();
         assert!(e.to_string().contains("/crl/sim/obsrvation"), "{e}");

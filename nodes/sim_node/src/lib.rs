@@ -32,8 +32,19 @@
 //! the batched slots counts once), from 0 at start and never back. Stamps are
 //! wall time, or this simulated time with `use_sim_time:=true`.
 //!
+//! Lifecycle (REP-2006, `transport::lifecycle`): a managed node, as a real
+//! arm's driver is. Only `active` steps and publishes: in `unconfigured` and
+//! `inactive` every action is dropped (counted as `inactive`), `sim/reset` and
+//! `sim/reset_batch` refuse, and `sim/switch_task` and `sim/engage` still
+//! answer once configured; `deactivate` ends the running episodes (an arm
+//! stops; the next episode starts with a reset); `shutdown` stops the node.
+//! The model is loaded at start from the parameters, so a bad `task` fails
+//! the process before any manager sees it. `autostart:=true` (default)
+//! configures and activates at start.
+//!
 //! Parameters: `task` (initial task, default `reach`), `seed` (goal seed, 0: a task's goal
-//! without an explicit one is its first train task in Meta-World's MT50(seed), the paper's).
+//! without an explicit one is its first train task in Meta-World's MT50(seed), the paper's),
+//! `autostart` (default true).
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -47,6 +58,7 @@ use crl_msgs::crl_msgs::srv::{
 use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion};
 use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
 use crl_msgs::sensor_msgs::msg::JointState;
+use transport::lifecycle::{self, Lifecycle, Managed};
 use transport::runtime::Shutdown;
 use transport::{names, qos, Node, RosArgs};
 
@@ -80,6 +92,8 @@ pub struct SimStats {
     /// Actions answered again: a repeat of the action for the step just
     /// taken (its sender did not get the observation) gets it again.
     pub repeats: u64,
+    /// Actions and action batches dropped because the node was not `active`.
+    pub inactive: u64,
 }
 
 /// The most slots `sim/reset_batch` keeps.
@@ -334,8 +348,55 @@ impl Pubs {
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] =
-    &["task", "seed", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
+pub const PARAMS: &[&str] = &[
+    "task",
+    "seed",
+    transport::lifecycle::AUTOSTART_PARAM,
+    transport::node::SERVICE_MAPPING_PARAM,
+    transport::node::USE_SIM_TIME_PARAM,
+];
+
+/// The simulator's lifecycle callbacks.
+struct Hooks(Arc<Mutex<Sim>>);
+
+impl Hooks {
+    fn sim(&self) -> std::sync::MutexGuard<'_, Sim> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Managed for Hooks {
+    /// Episodes end: the next one starts with a reset once active again.
+    fn on_deactivate(&mut self) -> lifecycle::Outcome {
+        let mut g = self.sim();
+        g.live = false;
+        for slot in &mut g.batch.slots {
+            slot.live = false;
+        }
+        g.batch.last = None;
+        Ok(())
+    }
+
+    /// The driver is released and the batched slots dropped.
+    fn on_cleanup(&mut self) -> lifecycle::Outcome {
+        let mut g = self.sim();
+        g.driver.clear();
+        g.batch.slots.clear();
+        Ok(())
+    }
+
+    fn on_shutdown(&mut self, from: lifecycle::Primary) -> lifecycle::Outcome {
+        if from == lifecycle::Primary::Active {
+            self.on_deactivate()?;
+        }
+        self.on_cleanup()
+    }
+}
+
+/// Why a service that needs `active` refuses in `state`.
+fn not_active(what: &str, state: lifecycle::Primary) -> String {
+    format!("{what}: the sim is {} (lifecycle): activate it first", state.label())
+}
 
 /// Runs the node until `shutdown`; returns its counters.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
@@ -370,25 +431,41 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         clock: node.publisher(names::CLOCK, qos::clock())?,
     });
     let obs_batch = Arc::new(node.publisher::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control())?);
+    let lc = Lifecycle::new(&mut node, Box::new(Hooks(sim.clone())), shutdown)?;
+    let state = lc.state();
+    // The node's loops stop on finalized too (a lifecycle shutdown), which
+    // leaves the launcher's flag alone.
+    let shutdown = lc.finalized();
     let actions = node.subscription::<Action>(names::SIM_ACTION, qos::control())?;
     let action_batches = node.subscription::<ActionBatch>(names::SIM_ACTION_BATCH, qos::control())?;
     let reset_batch = node.server::<ResetBatch_Request, ResetBatch_Response>(names::SIM_RESET_BATCH)?;
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::SIM_SWITCH_TASK)?;
     let reset = node.server::<Reset_Request, Reset_Response>(names::SIM_RESET)?;
     let engage = node.server::<Engage_Request, Engage_Response>(names::SIM_ENGAGE)?;
-    tracing::info!(task = %task, "sim ready");
+    lc.autostart(&node)?;
+    tracing::info!(task = %task, state = state.get().label(), "sim ready");
 
     std::thread::scope(|s| -> Result<()> {
-        let (sim1, sd) = (sim.clone(), shutdown.clone());
+        lc.serve(s);
+        let (sim1, sd, st) = (sim.clone(), shutdown.clone(), state.clone());
         s.spawn(move || {
             transport::runtime::serve_until(&switch, &sd, |req| {
+                if st.get() == lifecycle::Primary::Unconfigured {
+                    let message =
+                        format!("switch_task: the sim is {} (lifecycle): configure it first", st.get().label());
+                    return SwitchTask_Response { ok: false, message, known_tasks: Vec::new() };
+                }
                 let mut g = sim1.lock().unwrap_or_else(|e| e.into_inner());
                 switch_task(&mut g, req)
             })
         });
-        let (sim2, sd, pubs2) = (sim.clone(), shutdown.clone(), pubs.clone());
+        let (sim2, sd, pubs2, st) = (sim.clone(), shutdown.clone(), pubs.clone(), state.clone());
         s.spawn(move || {
             transport::runtime::serve_until(&reset, &sd, |_req| {
+                if !st.is_active() {
+                    let message = not_active("reset", st.get());
+                    return Reset_Response { ok: false, message, observation: Default::default() };
+                }
                 let mut g = sim2.lock().unwrap_or_else(|e| e.into_inner());
                 match g.env.reset() {
                     Ok(obs) => {
@@ -409,9 +486,12 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 }
             })
         });
-        let (sim4, sd, ob) = (sim.clone(), shutdown.clone(), obs_batch.clone());
+        let (sim4, sd, ob, st) = (sim.clone(), shutdown.clone(), obs_batch.clone(), state.clone());
         s.spawn(move || {
             transport::runtime::serve_until(&reset_batch, &sd, |req| {
+                if !st.is_active() {
+                    return ResetBatch_Response { ok: false, message: not_active("reset_batch", st.get()), batch: 0 };
+                }
                 let mut g = sim4.lock().unwrap_or_else(|e| e.into_inner());
                 match g.reset_batch(&req) {
                     Ok(o) => {
@@ -461,6 +541,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                     match r {
                         Ok((a, _)) => {
                             let mut g = sim.lock().unwrap_or_else(|e| e.into_inner());
+                            if !state.is_active() {
+                                g.stats.inactive += 1;
+                                continue;
+                            }
                             if let Some(o) = g.step_batch(&a) {
                                 if let Err(e) = obs_batch.publish(o) {
                                     tracing::warn!(error = %e, "publish failed");
@@ -482,6 +566,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
             };
             let mut g = sim.lock().unwrap_or_else(|e| e.into_inner());
             g.stats.malformed = actions.malformed() + action_batches.malformed();
+            if !state.is_active() {
+                g.stats.inactive += 1;
+                continue;
+            }
             if a.source != g.driver || g.driver.is_empty() {
                 g.stats.not_engaged += 1;
                 continue;
@@ -531,6 +619,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         }
         Ok(())
     })?;
+    if state.get() == lifecycle::Primary::Finalized {
+        // The answer to the shutdown call is still on its way.
+        node.linger();
+    }
     let mut st = sim.lock().unwrap_or_else(|e| e.into_inner()).stats.clone();
     st.malformed = actions.malformed() + action_batches.malformed();
     Ok(st)
