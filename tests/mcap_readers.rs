@@ -72,15 +72,16 @@ fn record_all_types(
 }
 
 fn compare_values(what: &str, got: &Value, want: &Value) -> Result<()> {
-    let want = without_placeholder(want);
-    ensure!(*got == want, "{what}: decoded value differs\n  python: {got}\n  rust:   {want}");
+    let (got, want) = (without_placeholder(got), without_placeholder(want));
+    ensure!(got == want, "{what}: decoded value differs\n  python: {got}\n  rust:   {want}");
     Ok(())
 }
 
 /// `v` without the one-byte member rosidl gives an empty message on the
 /// wire (`structure_needs_at_least_one_member`, e.g. rosbag2_interfaces/srv/
-/// Pause_Request): not part of the interface, so the Python readers, like
-/// rclpy, show such a message as `{}`.
+/// Pause_Request): not part of the interface, so mcap-ros2-support, like
+/// rclpy, shows such a message as `{}` (rosbags shows the byte; it is left
+/// out of both sides).
 fn without_placeholder(v: &Value) -> Value {
     match v {
         Value::Object(m) => Value::Object(
@@ -164,7 +165,11 @@ fn rosbags_reads(config: RecorderConfig, reps: usize) -> Result<usize> {
         .filter(|e| e.as_ref().is_ok_and(|e| e.path().extension().is_some_and(|x| x == "mcap")))
         .count();
     let kept: Vec<&str> = ALL.iter().map(|(n, _)| *n).filter(|n| on_topics(n)).collect();
-    assert_eq!(kept.len(), 25, "9 standard + 4 lifecycle_msgs + 9 crl_msgs messages + 3 action parts");
+    assert_eq!(
+        kept.len(),
+        34,
+        "9 standard + 4 lifecycle_msgs + 9 rcl_interfaces + 9 crl_msgs messages + 3 action parts"
+    );
     let lines = json_lines(&run_python("rosbags_read.py", &[bag.to_str().context("path")?])?)?;
     let (meta, msgs) = lines.split_first().context("no output")?;
     assert_eq!(meta["message_count"].as_u64(), Some(expected.len() as u64), "{meta}");

@@ -20,8 +20,10 @@ from rosbags.typesys import Stores, get_typestore
 
 
 def plain(value):
+    # rosbags decodes ROS 2's `byte` (an octet, 0..255) as int8, ROS 1's
+    # meaning; the graph's types have no int8 field, so an int8 is a byte.
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return (value.astype(np.uint8) if value.dtype == np.int8 else value).tolist()
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, (bytes, bytearray)):

@@ -64,6 +64,20 @@ pub trait GaussianPolicy: std::fmt::Debug + Send {
             };
         }
     }
+    /// An action drawn from the Gaussian for one observation on `head` (the
+    /// policy's exploration), squashed as the deterministic action is.
+    fn act_sampled(&mut self, obs: &[f32], head: usize, rng: &mut ChaCha8Rng, out: &mut [f32]) {
+        use rand::Rng as _;
+        let squash = self.squash();
+        let (mean, log_std) = self.gaussian(obs, 1, head);
+        for ((a, m), l) in out.iter_mut().zip(mean).zip(log_std) {
+            let x = m + crate::math::exp(*l) * rng.sample::<f32, _>(crate::math::StandardNormal);
+            *a = match squash {
+                Squash::Tanh => crate::math::tanh(x),
+                Squash::Clip => x.clamp(-1.0, 1.0),
+            };
+        }
+    }
     /// Copies head `from`'s parameters onto head `to`.
     fn copy_head(&mut self, from: usize, to: usize);
     /// A boxed copy.

@@ -29,6 +29,7 @@ macro_rules! dispatch {
         use crl_msgs::crl_msgs::msg as crl;
         use crl_msgs::geometry_msgs::msg as geo;
         use crl_msgs::lifecycle_msgs::msg as lc;
+        use crl_msgs::rcl_interfaces::msg as rcl;
         use crl_msgs::rosgraph_msgs::msg as rosgraph;
         use crl_msgs::sensor_msgs::msg as sensor;
         use crl_msgs::std_msgs::msg as std_msgs;
@@ -56,6 +57,15 @@ macro_rules! dispatch {
         else if t == lc::TransitionDescription::TYPE_NAME { Some($f::<lc::TransitionDescription>($($arg),*)) }
         else if t == lc::Transition::TYPE_NAME { Some($f::<lc::Transition>($($arg),*)) }
         else if t == lc::State::TYPE_NAME { Some($f::<lc::State>($($arg),*)) }
+        else if t == rcl::FloatingPointRange::TYPE_NAME { Some($f::<rcl::FloatingPointRange>($($arg),*)) }
+        else if t == rcl::IntegerRange::TYPE_NAME { Some($f::<rcl::IntegerRange>($($arg),*)) }
+        else if t == rcl::ListParametersResult::TYPE_NAME { Some($f::<rcl::ListParametersResult>($($arg),*)) }
+        else if t == rcl::Parameter::TYPE_NAME { Some($f::<rcl::Parameter>($($arg),*)) }
+        else if t == rcl::ParameterDescriptor::TYPE_NAME { Some($f::<rcl::ParameterDescriptor>($($arg),*)) }
+        else if t == rcl::ParameterEvent::TYPE_NAME { Some($f::<rcl::ParameterEvent>($($arg),*)) }
+        else if t == rcl::ParameterType::TYPE_NAME { Some($f::<rcl::ParameterType>($($arg),*)) }
+        else if t == rcl::ParameterValue::TYPE_NAME { Some($f::<rcl::ParameterValue>($($arg),*)) }
+        else if t == rcl::SetParametersResult::TYPE_NAME { Some($f::<rcl::SetParametersResult>($($arg),*)) }
         else { None }
     }};
 }

@@ -14,6 +14,7 @@
 //! - [`erased`]: endpoints chosen by type name that take and give CDR bytes
 //!   (the recorder node's subscriptions, the replay publishers);
 //! - [`lifecycle`]: managed nodes (REP-2006): states, transitions, their services and events;
+//! - [`param_services`]: the rcl_interfaces parameter services of every node, on its mapping;
 //! - [`replay`]: a `record::Sink` that publishes a recording over DDS (`crl bag play`);
 //! - [`clock`]: node time, wall or simulated (`use_sim_time`, `/clock`);
 //! - [`timer`] and [`runtime`]: deadlines and wake-ups; what node binaries share at run time.
@@ -29,6 +30,7 @@ pub mod error;
 pub mod lifecycle;
 pub mod names;
 pub mod node;
+pub mod param_services;
 pub mod qos;
 pub mod replay;
 pub mod ros_args;

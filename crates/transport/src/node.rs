@@ -18,15 +18,16 @@ use crate::clock::Clock;
 pub use crate::clock::USE_SIM_TIME_PARAM;
 use crate::error::{Error, Result};
 use crate::names::{self, Resolver};
+use crate::param_services;
 use crate::qos;
-use crate::ros_args::{Params, RosArgs};
+use crate::ros_args::{ParamValue, Params, RosArgs};
 use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
 use crl_msgs::RosMessage;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceTypeName,
 };
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// Re-exported: the waits every receive loop uses (defined in [`crate::timer`]).
@@ -155,6 +156,8 @@ pub struct Node {
     inner: ros2_client::Node,
     resolver: Resolver,
     params: Params,
+    /// The parameters as the parameter services see them (`crate::param_services`).
+    param_store: Arc<Mutex<param_services::Store>>,
     mapping: ServiceMapping,
     range: DiscoveryRange,
     clock: Clock,
@@ -174,6 +177,7 @@ pub struct Node {
 struct Teardown {
     spinner: Option<std::thread::JoinHandle<()>>,
     clock_listener: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
+    param_services: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
     _context: Context,
 }
 
@@ -190,7 +194,7 @@ fn join_briefly(h: std::thread::JoinHandle<()>) {
 
 impl Drop for Teardown {
     fn drop(&mut self) {
-        if let Some((stop, h)) = self.clock_listener.take() {
+        for (stop, h) in [self.clock_listener.take(), self.param_services.take()].into_iter().flatten() {
             stop.store(true, Ordering::Release);
             join_briefly(h);
         }
@@ -263,7 +267,8 @@ impl Node {
         let node_name = NodeName::new(resolver.namespace(), resolver.node_name())
             .map_err(|e| Error::Name { name: resolver.fully_qualified_node_name(), reason: format!("{e:?}") })?;
         let mut inner = context
-            .new_node(node_name, NodeOptions::new().enable_rosout(true))
+            // This crate serves the parameter services, on the node's mapping.
+            .new_node(node_name, NodeOptions::new().enable_rosout(true).start_parameter_services(false))
             .map_err(|e| Error::Create { what: "node".into(), reason: e.to_string() })?;
         let spinner = inner.spinner().map_err(create_err("node spinner"))?;
         let fqn = resolver.fully_qualified_node_name();
@@ -277,12 +282,51 @@ impl Node {
             .map_err(|e| Error::Create { what: "spinner thread".into(), reason: e.to_string() })?;
         tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, "node started");
         let use_sim_time = params.bool(USE_SIM_TIME_PARAM, false)?;
-        let _teardown = Teardown { spinner: Some(spin_thread), clock_listener: None, _context: context };
-        let mut node = Self { inner, resolver, params, mapping, range, clock: Clock::wall(), _teardown };
+        let _teardown =
+            Teardown { spinner: Some(spin_thread), clock_listener: None, param_services: None, _context: context };
+        let param_store = Arc::new(Mutex::new(param_services::Store::new(params.clone())));
+        let mut node = Self { inner, resolver, params, param_store, mapping, range, clock: Clock::wall(), _teardown };
         if use_sim_time {
             node.listen_to_clock()?;
         }
+        node.serve_parameters()?;
         Ok(node)
+    }
+
+    /// The rcl_interfaces parameter services, on a thread of their own.
+    fn serve_parameters(&mut self) -> Result<()> {
+        let services = param_services::ParamServices {
+            list: self.server("~/list_parameters")?,
+            get: self.server("~/get_parameters")?,
+            types: self.server("~/get_parameter_types")?,
+            set: self.server("~/set_parameters")?,
+            atomic: self.server("~/set_parameters_atomically")?,
+            describe: self.server("~/describe_parameters")?,
+            events: self.publisher(param_services::PARAMETER_EVENTS, param_services::events_qos())?,
+            store: self.param_store.clone(),
+            node: self.fully_qualified_name(),
+            clock: self.clock.clone(),
+        };
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop2 = stop.clone();
+        let h = std::thread::Builder::new()
+            .name(format!("params {}", self.fully_qualified_name()))
+            .spawn(move || services.run(&stop2))
+            .map_err(|e| Error::Create { what: "parameter services thread".into(), reason: e.to_string() })?;
+        self._teardown.param_services = Some((stop, h));
+        Ok(())
+    }
+
+    /// Makes parameter `name` settable at run time (`ros2 param set`): `setter`
+    /// gets each new value of the parameter's type and takes it (`Ok`) or
+    /// refuses it with a reason. The node must read the parameter (declare
+    /// it) through [`Node::params`] first.
+    pub fn settable(
+        &self,
+        name: &str,
+        setter: impl FnMut(&ParamValue) -> std::result::Result<(), String> + Send + 'static,
+    ) {
+        self.param_store.lock().unwrap_or_else(|e| e.into_inner()).make_settable(name, Box::new(setter));
     }
 
     /// Keeps the node's participant up for [`LINGER`] before it is dropped,

@@ -16,6 +16,7 @@ use crate::error::{Error, Result};
 use crate::names::Remap;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 /// A ROS 2 parameter value (the types `rcl_interfaces/ParameterValue` carries,
 /// except byte arrays).
@@ -243,19 +244,34 @@ impl RosArgs {
 
 /// Typed parameter values of one node. The getters take a default (a parameter
 /// that is not set) and fail, naming the parameter, on a value of the wrong type.
-#[derive(Debug, Clone, Default, PartialEq)]
+///
+/// What a getter reads is the node's declaration of that parameter (as
+/// rclcpp's `declare_parameter(name, default)`): [`Params::declared`] lists
+/// each name read with the value the node got, shared by every clone, which
+/// is what the node's parameter services report.
+#[derive(Debug, Clone, Default)]
 pub struct Params {
     values: BTreeMap<String, ParamValue>,
+    declared: Arc<Mutex<BTreeMap<String, ParamValue>>>,
+}
+
+impl PartialEq for Params {
+    /// The values given; what was read of them is not compared.
+    fn eq(&self, other: &Self) -> bool {
+        self.values == other.values
+    }
 }
 
 macro_rules! getter {
-    ($(#[$doc:meta])* $fn:ident, $ty:ty, $want:literal, |$v:ident| $conv:expr) => {
+    ($(#[$doc:meta])* $fn:ident, $ty:ty, $want:literal, |$v:ident| $conv:expr, $to:expr) => {
         $(#[$doc])*
         pub fn $fn(&self, name: &str, default: $ty) -> Result<$ty> {
-            match self.values.get(name) {
-                None => Ok(default),
-                Some($v) => ($conv).ok_or_else(|| self.wrong(name, $want, $v)),
-            }
+            let got = match self.values.get(name) {
+                None => default,
+                Some($v) => ($conv).ok_or_else(|| self.wrong(name, $want, $v))?,
+            };
+            self.note(name, $to(got.clone()));
+            Ok(got)
         }
     };
 }
@@ -269,6 +285,26 @@ impl Params {
     /// A value, if set.
     pub fn get(&self, name: &str) -> Option<&ParamValue> {
         self.values.get(name)
+    }
+
+    /// Every parameter the node read, with the value it got (the default
+    /// where unset), and every parameter given but not read, sorted by name.
+    pub fn declared(&self) -> BTreeMap<String, ParamValue> {
+        let mut out = self.values.clone();
+        out.extend(self.declared.lock().unwrap_or_else(|e| e.into_inner()).iter().map(|(k, v)| (k.clone(), v.clone())));
+        out
+    }
+
+    /// Records what the node read of `name`.
+    fn note(&self, name: &str, value: ParamValue) {
+        self.declared.lock().unwrap_or_else(|e| e.into_inner()).insert(name.to_string(), value);
+    }
+
+    /// Replaces a value at run time (a parameter service's `set`): the value
+    /// given and the one declared.
+    pub fn update(&mut self, name: &str, value: ParamValue) {
+        self.note(name, value.clone());
+        self.values.insert(name.to_string(), value);
     }
 
     /// Every (name, value), sorted by name.
@@ -293,17 +329,17 @@ impl Params {
 
     getter!(
         /// A bool.
-        bool, bool, "bool", |v| match v { ParamValue::Bool(b) => Some(*b), _ => None });
+        bool, bool, "bool", |v| match v { ParamValue::Bool(b) => Some(*b), _ => None }, ParamValue::Bool);
     getter!(
         /// An integer.
-        i64, i64, "integer", |v| match v { ParamValue::Integer(i) => Some(*i), _ => None });
+        i64, i64, "integer", |v| match v { ParamValue::Integer(i) => Some(*i), _ => None }, ParamValue::Integer);
     getter!(
     /// A double; an integer value is accepted (`lr:=1` means 1.0).
     f64, f64, "double", |v| match v {
         ParamValue::Double(d) => Some(*d),
         ParamValue::Integer(i) => Some(*i as f64),
         _ => None
-    });
+    }, ParamValue::Double);
     getter!(
     /// A double array; integers are accepted.
     f64_array, Vec<f64>, "double array", |v| match v {
@@ -311,39 +347,43 @@ impl Params {
         ParamValue::IntegerArray(i) => Some(i.iter().map(|x| *x as f64).collect()),
         e if e.is_empty_array() => Some(Vec::new()),
         _ => None
-    });
+    }, ParamValue::DoubleArray);
     getter!(
     /// An integer array.
     i64_array, Vec<i64>, "integer array", |v| match v {
         ParamValue::IntegerArray(i) => Some(i.clone()),
         e if e.is_empty_array() => Some(Vec::new()),
         _ => None
-    });
+    }, ParamValue::IntegerArray);
     getter!(
     /// A string array.
     string_array, Vec<String>, "string array", |v| match v {
         ParamValue::StringArray(s) => Some(s.clone()),
         e if e.is_empty_array() => Some(Vec::new()),
         _ => None
-    });
+    }, ParamValue::StringArray);
 
     /// A non-negative integer that fits `u64`.
     pub fn u64(&self, name: &str, default: u64) -> Result<u64> {
-        match self.values.get(name) {
-            None => Ok(default),
+        let got = match self.values.get(name) {
+            None => default,
             Some(ParamValue::Integer(i)) => u64::try_from(*i)
-                .map_err(|_| Error::Param { name: name.to_string(), reason: format!("must be >= 0, got {i}") }),
-            Some(v) => Err(self.wrong(name, "non-negative integer", v)),
-        }
+                .map_err(|_| Error::Param { name: name.to_string(), reason: format!("must be >= 0, got {i}") })?,
+            Some(v) => return Err(self.wrong(name, "non-negative integer", v)),
+        };
+        self.note(name, ParamValue::Integer(got.min(i64::MAX as u64) as i64));
+        Ok(got)
     }
 
     /// A string.
     pub fn string(&self, name: &str, default: &str) -> Result<String> {
-        match self.values.get(name) {
-            None => Ok(default.to_string()),
-            Some(ParamValue::String(s)) => Ok(s.clone()),
-            Some(v) => Err(self.wrong(name, "string", v)),
-        }
+        let got = match self.values.get(name) {
+            None => default.to_string(),
+            Some(ParamValue::String(s)) => s.clone(),
+            Some(v) => return Err(self.wrong(name, "string", v)),
+        };
+        self.note(name, ParamValue::String(got.clone()));
+        Ok(got)
     }
 
     /// A string that must be set.

@@ -15,6 +15,10 @@
 //! - Hot swap: a new offline actor replaces the served one only after the
 //!   transfer's SHA-256 verified (transport) and the weights parsed with the
 //!   right shapes and head count (rl); otherwise the old one keeps serving.
+//! - `deterministic` (default true; settable at run time, `ros2 param set
+//!   /crl/policy deterministic false`): the offline actor's mean action, or
+//!   a draw from its Gaussian (squashed the same way; one ChaCha8 stream
+//!   seeded 0 per node start). The scripted experts are deterministic either way.
 //! - Lifecycle (REP-2006, `transport::lifecycle`): only `active` acts: in
 //!   `unconfigured` and `inactive` `policy/act` and `policy/engage` refuse and
 //!   observations go unanswered (counted as `inactive`); weights still install
@@ -68,6 +72,9 @@ struct State {
     engaged: bool,
     stats: PolicyStats,
     obs_dim: usize,
+    /// The Gaussian's mean (true), or a draw from it with `rng` (false).
+    deterministic: bool,
+    rng: rand_chacha::ChaCha8Rng,
 }
 
 impl State {
@@ -97,7 +104,11 @@ impl State {
                     .ok_or_else(|| format!("task {task:?} has no head; the policy knows {}", meta.tasks.join(", ")))?;
                 let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
                 let mut a = vec![0.0f32; actor.act_dim()];
-                actor.act_deterministic(&o, head, &mut a);
+                if self.deterministic {
+                    actor.act_deterministic(&o, head, &mut a);
+                } else {
+                    actor.act_sampled(&o, head, &mut self.rng, &mut a);
+                }
                 Ok(a.iter().map(|&v| f64::from(v)).collect())
             }
         }
@@ -138,6 +149,7 @@ pub const PARAMS: &[&str] = &[
     "tasks",
     "obs_dim",
     "weights_topic",
+    "deterministic",
     transport::lifecycle::AUTOSTART_PARAM,
     transport::node::SERVICE_MAPPING_PARAM,
     transport::node::USE_SIM_TIME_PARAM,
@@ -188,7 +200,23 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
         other => anyhow::bail!("parameter policy: {other:?} is not offline or scripted"),
     };
     let me = node.fully_qualified_name();
-    let state = Arc::new(Mutex::new(State { served, engaged: false, stats: PolicyStats::default(), obs_dim }));
+    let deterministic = p.bool("deterministic", true)?;
+    let state = Arc::new(Mutex::new(State {
+        served,
+        engaged: false,
+        stats: PolicyStats::default(),
+        obs_dim,
+        deterministic,
+        rng: rand::SeedableRng::seed_from_u64(0),
+    }));
+    let st = state.clone();
+    node.settable("deterministic", move |v| match v {
+        transport::ros_args::ParamValue::Bool(b) => {
+            st.lock().unwrap_or_else(|e| e.into_inner()).deterministic = *b;
+            Ok(())
+        }
+        other => Err(format!("deterministic: expected a bool, got {other:?}")),
+    });
     let act_srv = node.server::<Act_Request, Act_Response>(names::POLICY_ACT)?;
     let engage_srv = node.server::<Engage_Request, Engage_Response>(names::POLICY_ENGAGE)?;
     let sim_engage = node.client::<Engage_Request, Engage_Response>(names::SIM_ENGAGE)?;

@@ -1,0 +1,4 @@
+# The range of a double parameter.
+float64 from_value
+float64 to_value
+float64 step

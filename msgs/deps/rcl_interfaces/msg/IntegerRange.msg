@@ -1,0 +1,4 @@
+# The range of an integer parameter.
+int64 from_value
+int64 to_value
+uint64 step

@@ -1,0 +1,3 @@
+# Parameter names, and the prefixes they have.
+string[] names
+string[] prefixes

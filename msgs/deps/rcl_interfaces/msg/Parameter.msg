@@ -1,0 +1,3 @@
+# A parameter's name and value.
+string name
+ParameterValue value

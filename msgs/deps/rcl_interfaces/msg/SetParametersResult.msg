@@ -1,0 +1,3 @@
+# Whether setting a parameter succeeded, and why not.
+bool successful
+string reason
