@@ -4,7 +4,8 @@
 //!
 //! Each message becomes a serde struct (CDR-compatible field order) with its ROS 2
 //! type name, its DDS type name (`pkg::msg::dds_::Type_`) and its full `ros2msg`
-//! definition (nested definitions appended, as MCAP and rosbag2 expect).
+//! definition (nested definitions appended, as MCAP and rosbag2 expect), and
+//! its REP-2011 type hash (`RIHS01_...`, [`type_hash`]).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -14,6 +15,9 @@ use std::path::{Path, PathBuf};
 enum Len {
     Scalar,
     Unbounded,
+    /// `T[<=N]`: a sequence on the wire (a Vec here, the bound not enforced),
+    /// kept for the type hash. Only the standard interfaces in `deps/` use it.
+    Bounded(usize),
     Fixed(usize),
 }
 
@@ -108,10 +112,14 @@ fn parse_part(pkg: &str, kind: &'static str, name: &str, text: &str, file: &Path
                 let inner = &ty_full[i + 1..ty_full.len() - 1];
                 let len = if inner.is_empty() {
                     Len::Unbounded
-                } else if inner.starts_with("<=") {
-                    // The generated Vec could not hold the bound, so a decoded
-                    // message could exceed it unnoticed: refuse the definition.
-                    fail("bounded sequences (T[<=N]) are not supported; use T[] and check the length in the node")
+                } else if let Some(bound) = inner.strip_prefix("<=") {
+                    // The generated Vec does not hold the bound, so a decoded
+                    // message could exceed it unnoticed: our own interfaces do
+                    // not use them; standard ones are mirrored as written.
+                    if pkg == "crl_msgs" {
+                        fail("bounded sequences (T[<=N]) are not supported; use T[] and check the length in the node")
+                    }
+                    Len::Bounded(bound.parse().unwrap_or_else(|_| fail("bad sequence bound")))
                 } else {
                     Len::Fixed(inner.parse().unwrap_or_else(|_| fail("bad array size")))
                 };
@@ -188,7 +196,7 @@ fn field_type(f: &Field, msgs: &BTreeMap<String, Msg>) -> String {
     let t = rust_path(&f.ty, msgs);
     match f.len {
         Len::Scalar => t,
-        Len::Unbounded => format!("Vec<{t}>"),
+        Len::Unbounded | Len::Bounded(_) => format!("Vec<{t}>"),
         Len::Fixed(n) => format!("[{t}; {n}]"),
     }
 }
@@ -196,7 +204,7 @@ fn field_type(f: &Field, msgs: &BTreeMap<String, Msg>) -> String {
 /// `uint8[]` / `byte[]` (a `Vec<u8>`): serialised as one byte string
 /// (`crate::octets`), the same CDR bytes as element by element.
 fn is_octet_sequence(f: &Field) -> bool {
-    matches!(f.len, Len::Unbounded) && primitive(&f.ty) == Some("u8")
+    matches!(f.len, Len::Unbounded | Len::Bounded(_)) && primitive(&f.ty) == Some("u8")
 }
 
 fn literal(ty: &str, value: &str) -> String {
@@ -241,6 +249,87 @@ fn key(m: &Msg) -> String {
     } else {
         format!("{}/{}/{}", m.pkg, m.kind, m.name)
     }
+}
+
+/// `pkg/kind/Name` of the message a field type key names.
+fn ros_name(key: &str, msgs: &BTreeMap<String, Msg>) -> String {
+    let m = &msgs[key];
+    format!("{}/{}/{}", m.pkg, m.kind, m.name)
+}
+
+/// One type's description as REP-2011 hashes it
+/// (type_description_interfaces/msg/IndividualTypeDescription without default
+/// values), in rosidl's JSON form: keys in field order, `", "` and `": "`.
+fn individual_description(m: &Msg, msgs: &BTreeMap<String, Msg>) -> String {
+    // type_description_interfaces/msg/FieldType ids.
+    let base_id = |ty: &str| -> u8 {
+        match ty {
+            "int8" => 2,
+            "uint8" => 3,
+            "int16" => 4,
+            "uint16" => 5,
+            "int32" => 6,
+            "uint32" => 7,
+            "int64" => 8,
+            "uint64" => 9,
+            "float32" => 10,
+            "float64" => 11,
+            "char" => 13,
+            "wchar" => 14,
+            "bool" => 15,
+            "byte" => 16,
+            "string" => 17,
+            "wstring" => 18,
+            _ => 1, // a nested type
+        }
+    };
+    let field = |name: &str, ty: &str, len: &Len| -> String {
+        let (offset, capacity) = match len {
+            Len::Scalar => (0, 0),
+            Len::Fixed(n) => (48, *n),
+            Len::Bounded(n) => (96, *n),
+            Len::Unbounded => (144, 0),
+        };
+        let id = base_id(ty);
+        let nested = if id == 1 { ros_name(ty, msgs) } else { String::new() };
+        format!(
+            "{{\"name\": \"{name}\", \"type\": {{\"type_id\": {}, \"capacity\": {capacity}, \"string_capacity\": 0, \"nested_type_name\": \"{nested}\"}}}}",
+            id + offset
+        )
+    };
+    let fields: Vec<String> = if m.fields.is_empty() {
+        // rosidl's placeholder of an empty message is part of its description.
+        vec![field("structure_needs_at_least_one_member", "uint8", &Len::Scalar)]
+    } else {
+        m.fields.iter().map(|f| field(&f.name, &f.ty, &f.len)).collect()
+    };
+    format!("{{\"type_name\": \"{}/{}/{}\", \"fields\": [{}]}}", m.pkg, m.kind, m.name, fields.join(", "))
+}
+
+/// The REP-2011 type hash: `RIHS01_` and the SHA-256 of the JSON of the
+/// type's description with every type it refers to (transitively, sorted by
+/// name), as rosidl_generator_type_description computes it.
+fn type_hash(m: &Msg, msgs: &BTreeMap<String, Msg>) -> String {
+    use sha2::Digest as _;
+    let mut referenced = BTreeMap::new();
+    let mut stack: Vec<String> = m.fields.iter().filter(|f| primitive(&f.ty).is_none()).map(|f| f.ty.clone()).collect();
+    while let Some(dep) = stack.pop() {
+        let name = ros_name(&dep, msgs);
+        if referenced.contains_key(&name) {
+            continue;
+        }
+        let d = &msgs[&dep];
+        stack.extend(d.fields.iter().filter(|f| primitive(&f.ty).is_none()).map(|f| f.ty.clone()));
+        referenced.insert(name, individual_description(d, msgs));
+    }
+    let json = format!(
+        "{{\"type_description\": {}, \"referenced_type_descriptions\": [{}]}}",
+        individual_description(m, msgs),
+        referenced.into_values().collect::<Vec<_>>().join(", ")
+    );
+    let digest = sha2::Sha256::digest(json.as_bytes());
+    let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+    format!("RIHS01_{hex}")
 }
 
 fn full_definition(m: &Msg, msgs: &BTreeMap<String, Msg>) -> String {
@@ -362,9 +451,10 @@ fn main() {
             code.push_str("}\n");
             let _ = writeln!(
                 code,
-                "impl crate::RosMessage for {} {{\n    const TYPE_NAME: &'static str = {ty_name:?};\n    const DDS_TYPE_NAME: &'static str = {dds:?};\n    const DEFINITION: &'static str = {:?};\n}}",
+                "impl crate::RosMessage for {} {{\n    const TYPE_NAME: &'static str = {ty_name:?};\n    const DDS_TYPE_NAME: &'static str = {dds:?};\n    const DEFINITION: &'static str = {:?};\n    const TYPE_HASH: &'static str = {:?};\n}}",
                 m.name,
-                full_definition(m, &msgs)
+                full_definition(m, &msgs),
+                type_hash(m, &msgs)
             );
         }
         code.push_str("}\n");
@@ -380,6 +470,13 @@ fn main() {
             code,
             "    (<{path} as crate::RosMessage>::TYPE_NAME, <{path} as crate::RosMessage>::DDS_TYPE_NAME, <{path} as crate::RosMessage>::DEFINITION),"
         );
+    }
+    code.push_str("];\n");
+    code.push_str("/// Every generated type's (ROS 2 type name, REP-2011 type hash).\npub static ALL_TYPE_HASHES: &[(&str, &str)] = &[\n");
+    for m in &all {
+        let path = format!("crate::{}::{}::{}", m.pkg, m.kind, m.name);
+        let _ =
+            writeln!(code, "    (<{path} as crate::RosMessage>::TYPE_NAME, <{path} as crate::RosMessage>::TYPE_HASH),");
     }
     code.push_str("];\n");
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR")).join("generated.rs");

@@ -66,6 +66,14 @@ pub trait RosMessage: serde::Serialize + serde::de::DeserializeOwned {
     const DDS_TYPE_NAME: &'static str;
     /// The `ros2msg` definition with every nested definition appended.
     const DEFINITION: &'static str;
+    /// The REP-2011 type hash (`RIHS01_` + 64 hex digits) of the definition,
+    /// as rosidl computes it (what Jazzy's endpoints and bags carry).
+    const TYPE_HASH: &'static str;
+}
+
+/// The type hash of a generated type, by its ROS 2 name (`pkg/msg/Type`).
+pub fn type_hash(type_name: &str) -> Option<&'static str> {
+    ALL_TYPE_HASHES.iter().find(|(n, _)| *n == type_name).map(|(_, h)| *h)
 }
 
 /// Errors of CDR encoding and decoding.

@@ -21,6 +21,8 @@ pub struct TopicInfo {
     pub message_count: u64,
     /// The `offered_qos_profiles` channel metadata (rosbag2 YAML), empty if none.
     pub offered_qos_profiles: String,
+    /// The `topic_type_hash` channel metadata (REP-2011), empty if none.
+    pub type_hash: String,
 }
 
 /// Where [`Info`]'s numbers came from.
@@ -97,6 +99,7 @@ impl Channels {
                     schema_encoding,
                     message_count: counts.get(&c.id).copied().unwrap_or(0),
                     offered_qos_profiles: c.metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
+                    type_hash: c.metadata.get(crate::writer::TYPE_HASH_KEY).cloned().unwrap_or_default(),
                 }
             })
             .collect();

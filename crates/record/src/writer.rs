@@ -40,6 +40,8 @@ pub const SCHEMA_ENCODING: &str = "ros2msg";
 pub const MESSAGE_ENCODING: &str = "cdr";
 /// The library string written into the MCAP header.
 pub const LIBRARY: &str = concat!("crl-record ", env!("CARGO_PKG_VERSION"));
+/// The channel metadata key of a topic's REP-2011 type hash (rosbag2's MCAP storage, Jazzy).
+pub const TYPE_HASH_KEY: &str = "topic_type_hash";
 
 /// What to do with bulk topics (types in [`RecorderConfig::bulk_types`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -347,7 +349,12 @@ impl<W: Write + Seek> Recorder<W> {
                 id
             }
         };
-        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml)]);
+        // rosbag2 (Jazzy and later) keeps each topic's REP-2011 type hash here too.
+        let hash = crl_msgs::type_hash(type_name).ok_or_else(|| Error::UnknownType(type_name.into()))?;
+        let metadata = BTreeMap::from([
+            ("offered_qos_profiles".to_string(), qos_yaml),
+            (TYPE_HASH_KEY.to_string(), hash.to_string()),
+        ]);
         Ok(self.mcap.add_channel(schema_id, topic, MESSAGE_ENCODING, &metadata)?)
     }
 

@@ -76,6 +76,8 @@ fn round_trip_keeps_payloads_order_and_sequences() {
         assert_eq!(t.schema_encoding, "ros2msg");
         assert_eq!(t.message_encoding, "cdr");
         assert_eq!(t.message_count, seq[&t.topic] as u64, "{}", t.topic);
+        // Each channel carries its type's REP-2011 hash, as rosbag2 (Jazzy) writes it.
+        assert_eq!(Some(t.type_hash.as_str()), crl_msgs::type_hash(&t.type_name), "{}", t.topic);
     }
 }
 
