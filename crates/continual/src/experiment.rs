@@ -9,6 +9,13 @@
 //! `<dir>/run.lock` while it runs (released by the kernel when the process
 //! dies), which is how a status query tells running from stopped and how
 //! two invocations are kept from running the same run.
+//!
+//! The results directory (committed) is the durable record of every finished
+//! run; the runs directory holds checkpoints and may be lost (a new machine).
+//! [`Experiment::restore_recorded`] brings a recorded run back as finished
+//! when its checkpoint is gone, unless another run starts from its networks
+//! (then it runs again, and [`check_reproduction`] compares the new results
+//! with the record: the same seed must give the same bits on any machine).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -129,6 +136,50 @@ impl Experiment {
         self.runs_dir.join(id)
     }
 
+    /// Where the results directory keeps run `id`'s small files.
+    pub fn recorded_dir(&self, id: &str) -> PathBuf {
+        self.results_dir.join("runs").join(id)
+    }
+
+    /// Brings back as finished, from the results directory, every run whose
+    /// run directory has no state (its checkpoints are gone: another machine,
+    /// a cleaned cache) and that the record holds finished with exactly the
+    /// planned config. Runs another run starts from (a study's first tasks)
+    /// are never restored: their networks are not recorded, so they run
+    /// again. Writes `restored.json` in each restored run's directory and
+    /// returns their ids.
+    pub fn restore_recorded(&self, runs: &[PlannedRun]) -> Result<Vec<String>> {
+        let mut out = Vec::new();
+        for r in runs {
+            let dir = self.run_dir(&r.id);
+            let rec = self.recorded_dir(&r.id);
+            let needed = runs.iter().any(|x| x.after.as_deref() == Some(r.id.as_str()));
+            if needed
+                || dir.join(STATE).exists()
+                || dir.join(RESTORED).exists()
+                || final_success(&rec)?.is_none()
+                || is_locked(&dir)?
+                || !same_config(&rec, &r.config)?
+            {
+                continue;
+            }
+            std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+            for f in RECORD_FILES {
+                let src = rec.join(f);
+                if src.exists() {
+                    std::fs::copy(&src, dir.join(f)).map_err(|e| Error::io(&src, e))?;
+                }
+            }
+            let note = serde_json::json!({
+                "restored_from": rec,
+                "why": "finished in the results directory, no checkpoint in the runs directory; not rerun",
+            });
+            store::write_atomic(&dir.join(RESTORED), serde_json::to_string_pretty(&note)?.as_bytes())?;
+            out.push(r.id.clone());
+        }
+        Ok(out)
+    }
+
     /// Aggregates what has finished (and, for sequences, what is partly
     /// done) into `results_dir`; returns the aggregate as JSON.
     pub fn aggregate(&self, tasks: &dyn TaskSet) -> Result<serde_json::Value> {
@@ -219,18 +270,93 @@ pub struct RunProgress {
     pub finished: bool,
     /// A process holds its lock now.
     pub running: bool,
+    /// Finished on another machine: brought back from the results directory
+    /// ([`Experiment::restore_recorded`]), with no checkpoint here.
+    #[serde(default)]
+    pub restored: bool,
 }
 
 impl RunProgress {
-    /// "done", "running", "partial" or "pending".
+    /// "done", "restored" (done elsewhere, recorded), "running", "partial" or "pending".
     pub fn state(&self) -> &'static str {
         match (self.finished, self.running, self.global_step > 0) {
+            (true, _, _) if self.restored => "restored",
             (true, _, _) => "done",
             (false, true, _) => "running",
             (false, false, true) => "partial",
             _ => "pending",
         }
     }
+}
+
+/// A run's checkpointed state, relative to its directory.
+const STATE: &str = "checkpoint/runner.json";
+/// Marks a run brought back from the results directory.
+pub const RESTORED: &str = "restored.json";
+/// A rerun's comparison with its record.
+pub const REPRODUCED: &str = "reproduced.json";
+/// The small files of a run that the results directory keeps (never checkpoints).
+pub const RECORD_FILES: [&str; 7] =
+    ["R.json", "summary.json", "eval.jsonl", "config.json", "run.json", "provenance.json", REPRODUCED];
+
+/// Whether the config recorded in `dir` is `planned`, up to the directory a
+/// pair starts from (an absolute path under the runs directory, which differs
+/// between machines; the run it names is fixed by the plan).
+fn same_config(dir: &Path, planned: &SequenceConfig) -> Result<bool> {
+    let p = dir.join("config.json");
+    if !p.exists() {
+        return Ok(false);
+    }
+    let mut stored: serde_json::Value = read_json(&p)?;
+    let mut want = serde_json::to_value(planned)?;
+    for v in [&mut stored, &mut want] {
+        if let Some(o) = v.as_object_mut() {
+            let from = o.get("init_from").map(|f| !f.is_null()).unwrap_or(false);
+            o.insert("init_from".into(), serde_json::Value::Bool(from));
+        }
+    }
+    Ok(stored == want)
+}
+
+/// What a rerun of a recorded run must give again: R, the online curves and
+/// every evaluation (wall-clock fields left out).
+fn outcome(dir: &Path) -> Result<serde_json::Value> {
+    let r = read_json(&dir.join("R.json"))?;
+    let evals: Vec<serde_json::Value> = String::from_utf8_lossy(&store::read(&dir.join("eval.jsonl"))?)
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(serde_json::from_str)
+        .collect::<std::result::Result<_, _>>()?;
+    Ok(serde_json::json!({
+        "R": r["R"], "online_curves": r["online_curves"], "online_final": r["online_final"], "evals": evals,
+    }))
+}
+
+/// After a finished rerun of a run the results directory already holds
+/// finished (`recorded`), compares the two and writes `reproduced.json` in
+/// `dir`: `identical`, and both outcomes where they differ. `None` when
+/// there is no finished record to compare with.
+pub fn check_reproduction(dir: &Path, recorded: &Path) -> Result<Option<bool>> {
+    if final_success(recorded)?.is_none() || final_success(dir)?.is_none() {
+        return Ok(None);
+    }
+    let (now, then) = (outcome(dir)?, outcome(recorded)?);
+    let identical = now == then;
+    let machine = |d: &Path| -> serde_json::Value {
+        read_json(&d.join("provenance.json")).ok().and_then(|p| p.as_array()?.last().cloned()).unwrap_or_default()
+    };
+    let mut v = serde_json::json!({
+        "identical": identical,
+        "compared": "R, online_curves, online_final and every line of eval.jsonl",
+        "recorded_run": machine(recorded),
+        "this_run": machine(dir),
+    });
+    if !identical {
+        v["recorded"] = then;
+        v["now"] = now;
+    }
+    store::write_atomic(&dir.join(REPRODUCED), serde_json::to_string_pretty(&v)?.as_bytes())?;
+    Ok(Some(identical))
 }
 
 /// The state of `run` in `dir`.
@@ -245,14 +371,21 @@ pub fn progress(run: &PlannedRun, dir: &Path) -> Result<RunProgress> {
         elapsed_secs: 0.0,
         finished: false,
         running: is_locked(dir)?,
+        restored: false,
     };
-    let state = dir.join("checkpoint").join("runner.json");
+    let state = dir.join(STATE);
     if state.exists() {
         let s: RunnerState = serde_json::from_slice(&store::read(&state)?)?;
         p.completed = s.completed;
         p.global_step = s.global_step;
         p.elapsed_secs = s.elapsed_secs;
         p.finished = s.completed >= n;
+    } else if dir.join(RESTORED).exists() && final_success(dir)?.is_some() {
+        p.completed = n;
+        p.global_step = p.total_steps;
+        p.elapsed_secs = read_json(&dir.join("summary.json"))?["elapsed_secs"].as_f64().unwrap_or(0.0);
+        p.finished = true;
+        p.restored = true;
     }
     Ok(p)
 }

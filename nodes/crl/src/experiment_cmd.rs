@@ -278,6 +278,11 @@ pub struct ExperimentArgs {
     /// Override the spec's results directory.
     #[arg(long)]
     results_dir: Option<PathBuf>,
+    /// Run again the runs the results directory records as finished when
+    /// their checkpoints are gone (default: bring them back as they are
+    /// recorded; see `restored` in `--status`).
+    #[arg(long)]
+    rerun_recorded: bool,
     /// Resume runs whose stored config lacks only fields added to the code
     /// since they started: those take their defaults. Applied only where that
     /// gives exactly the run's current config; the old file is kept as
@@ -337,6 +342,17 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         return Ok(());
     }
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    if !a.plan && !a.rerun_recorded {
+        let back = l.exp.restore_recorded(&plan)?;
+        if !back.is_empty() {
+            eprintln!(
+                "{}: {} finished run(s) brought back from {} (no checkpoint here; --rerun-recorded runs them again)",
+                l.exp.name,
+                back.len(),
+                l.exp.results_dir.join("runs").display()
+            );
+        }
+    }
     if a.plan {
         for r in &plan {
             let after = r.after.as_deref().map(|x| format!(" (after {x})")).unwrap_or_default();
@@ -418,6 +434,29 @@ fn print_status(l: &Loaded, plan: &[PlannedRun], jobs: usize) -> Result<()> {
         )
     };
     let parts: Vec<String> = count.iter().map(|(k, v)| format!("{v} {k}")).collect();
+    // Reruns of recorded runs, and whether they gave the same bits.
+    let (mut same, mut differ) = (Vec::new(), Vec::new());
+    for r in plan {
+        let p = l.exp.run_dir(&r.id).join(experiment::REPRODUCED);
+        if let Ok(v) = std::fs::read(&p)
+            .map_err(anyhow::Error::from)
+            .and_then(|b| Ok(serde_json::from_slice::<serde_json::Value>(&b)?))
+        {
+            if v["identical"] == true {
+                same.push(r.id.clone())
+            } else {
+                differ.push(r.id.clone())
+            }
+        }
+    }
+    if !same.is_empty() || !differ.is_empty() {
+        println!(
+            "reruns of recorded runs: {} identical to their record, {} differ{}",
+            same.len(),
+            differ.len(),
+            if differ.is_empty() { String::new() } else { format!(": {}", differ.join(", ")) }
+        );
+    }
     println!(
         "{}: {} runs: {}; {:.1} core-hours spent; ETA {eta}",
         l.exp.name,
@@ -466,12 +505,12 @@ fn write_provenance(l: &Loaded, plan: &[PlannedRun]) -> Result<()> {
     // The small files of every run (never checkpoints), with the machine they ran on.
     for r in plan {
         let src = l.exp.run_dir(&r.id);
-        if !src.join("R.json").exists() {
+        if !src.join("R.json").exists() || src.join(experiment::RESTORED).exists() {
             continue;
         }
-        let dst = l.exp.results_dir.join("runs").join(&r.id);
+        let dst = l.exp.recorded_dir(&r.id);
         std::fs::create_dir_all(&dst)?;
-        for f in ["R.json", "summary.json", "eval.jsonl", "config.json", "run.json", "provenance.json"] {
+        for f in experiment::RECORD_FILES {
             if src.join(f).exists() {
                 std::fs::copy(src.join(f), dst.join(f))?;
             }
@@ -546,6 +585,17 @@ fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str, upgrade: bool) -> Result<(
     opts.reference = r.reference.as_ref().map(|x| l.exp.run_dir(x)).filter(|d| d.join("R.json").exists());
     let rep = continual::run_sequence(&r.config, l.tasks, &opts).with_context(|| format!("run {id}"))?;
     println!("{id}: {} of {} tasks, R = {:?}", rep.completed, rep.tasks.len(), rep.r);
+    // A run the results directory already recorded (from another machine, or
+    // before its checkpoints were lost) must have come out the same.
+    match experiment::check_reproduction(&dir, &l.exp.recorded_dir(id))? {
+        Some(true) => println!("{id}: reproduces its record bit for bit ({})", experiment::REPRODUCED),
+        Some(false) => eprintln!(
+            "{id}: DIFFERS from its record in {}: see {}",
+            l.exp.results_dir.display(),
+            dir.join(experiment::REPRODUCED).display()
+        ),
+        None => {}
+    }
     Ok(())
 }
 
@@ -582,6 +632,7 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
         done.len(),
         l.exp.runs_dir.display()
     );
+    let order = start_order(plan);
     let mut last_report = Instant::now();
     // One bar for the whole experiment: env steps of every run, from their checkpoints.
     let total: u64 = plan.iter().map(|r| r.config.total_steps()).sum();
@@ -616,14 +667,19 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
                 i += 1;
             }
         }
-        // Start what is ready.
+        // Start what is ready, in `start_order`.
         let busy: BTreeSet<String> = running.iter().map(|(id, _)| id.clone()).collect();
-        let ready = plan.iter().filter(|r| {
-            !done.contains(&r.id)
-                && !failed.contains(&r.id)
-                && !busy.contains(&r.id)
-                && r.after.as_ref().is_none_or(|x| done.contains(x))
-        });
+        let mut ready: Vec<&PlannedRun> = plan
+            .iter()
+            .filter(|r| {
+                !done.contains(&r.id)
+                    && !failed.contains(&r.id)
+                    && !busy.contains(&r.id)
+                    && r.after.as_ref().is_none_or(|x| done.contains(x))
+            })
+            .collect();
+        ready.sort_by_key(|r| order.get(&r.id).copied().unwrap_or(usize::MAX));
+        let ready = ready.into_iter();
         // Runs of this experiment held by another invocation count against `jobs` too.
         let elsewhere = plan
             .iter()
@@ -687,6 +743,41 @@ fn schedule(l: &Loaded, a: &ExperimentArgs, plan: &[PlannedRun], jobs: usize) ->
         eprintln!("failed: {}", failed.iter().cloned().collect::<Vec<_>>().join(", "));
     }
     Ok(())
+}
+
+/// The order runs start in (position of each id): seed by seed; within a
+/// seed, each first task of a study's pairs (the one most pairs wait on
+/// first), then for each of its pairs the second task from scratch and the
+/// pair itself, so an experiment cut short leaves whole pairs (both numbers
+/// of their negative transfer) and its first tasks' networks are used while
+/// they are on this machine; every other run after, in plan order.
+fn start_order(plan: &[PlannedRun]) -> BTreeMap<String, usize> {
+    let mut seeds: Vec<u64> = plan.iter().map(|r| r.config.seed).collect();
+    seeds.dedup();
+    let mut list: Vec<&str> = Vec::new();
+    for &seed in &seeds {
+        let of_seed: Vec<&PlannedRun> = plan.iter().filter(|r| r.config.seed == seed).collect();
+        let pairs_of =
+            |id: &str| of_seed.iter().filter(|r| r.after.as_deref() == Some(id)).copied().collect::<Vec<_>>();
+        let mut firsts: Vec<&PlannedRun> = of_seed.iter().filter(|r| !pairs_of(&r.id).is_empty()).copied().collect();
+        firsts.sort_by_key(|r| std::cmp::Reverse(pairs_of(&r.id).len()));
+        for f in firsts {
+            list.push(&f.id);
+            for p in pairs_of(&f.id) {
+                if let Some(scratch) = of_seed.iter().find(|x| x.after.is_none() && x.config.tasks == p.config.tasks) {
+                    list.push(&scratch.id);
+                }
+                list.push(&p.id);
+            }
+        }
+        list.extend(of_seed.iter().map(|r| r.id.as_str()));
+    }
+    let mut order = BTreeMap::new();
+    for id in list {
+        let n = order.len();
+        order.entry(id.to_string()).or_insert(n);
+    }
+    order
 }
 
 fn log_path(runs_dir: &Path, id: &str) -> PathBuf {
@@ -771,9 +862,47 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         aggregate: false,
         runs_dir: None,
         results_dir: None,
+        rerun_recorded: false,
         upgrade_configs: false,
         emit: None,
         emit_dir: None,
         run: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(id: &str, task: &str, seed: u64, after: Option<&str>) -> PlannedRun {
+        let mut c =
+            continual::SequenceConfig::new(id, &[task], continual::Method::Finetune, continual::Algo::Ppo, 1000);
+        c.seed = seed;
+        let mut r = PlannedRun::new(id.to_string(), c);
+        r.after = after.map(str::to_string);
+        r
+    }
+
+    #[test]
+    fn start_order_completes_pairs_seed_by_seed() {
+        // Plan order as a study writes it: every scratch run, then the pairs.
+        let plan = [
+            run("s/a0", "a", 0, None),
+            run("s/b0", "b", 0, None),
+            run("s/c0", "c", 0, None),
+            run("s/d0", "d", 0, None),
+            run("p/a-b0", "b", 0, Some("s/a0")),
+            run("p/c-a0", "a", 0, Some("s/c0")),
+            run("p/c-b0", "b", 0, Some("s/c0")),
+            run("s/a1", "a", 1, None),
+            run("p/a-b1", "b", 1, Some("s/a1")),
+        ];
+        let o = start_order(&plan);
+        let mut ids: Vec<&String> = o.keys().collect();
+        ids.sort_by_key(|id| o[*id]);
+        // c has the most pairs; its pairs' second tasks come with them; d,
+        // which nothing needs, after every pair of seed 0; seed 1 last.
+        assert_eq!(ids, ["s/c0", "s/a0", "p/c-a0", "s/b0", "p/c-b0", "p/a-b0", "s/d0", "s/a1", "p/a-b1"]);
+        assert_eq!(o.len(), plan.len());
+    }
 }

@@ -249,6 +249,69 @@ fn study_smoke_on_two_metaworld_groups() {
     let r = json(&dir.path().join("runs/smoke").join(&id).join("R.json"));
     let from = r["task_reports"][0]["init_from"].as_str().unwrap().to_string();
     assert!(from.ends_with(&format!("scratch/{}_s0", pair["first"].as_str().unwrap())), "{from}");
+
+    // A new machine: the results directory (committed) is all that is left.
+    // Runs it records come back as they are, except the first tasks, whose
+    // networks the pairs would need: those run again and must give the
+    // recorded bits; the matrix is unchanged.
+    let firsts: std::collections::BTreeSet<String> =
+        s["pairs"].as_array().unwrap().iter().map(|p| format!("scratch/{}_s0", p["first"].as_str().unwrap())).collect();
+    let o = crl()
+        .args(["experiment", "smoke.yaml", "--jobs", "2"])
+        .env("CRL_RUNS", dir.path().join("runs-new-machine"))
+        .env("RUST_LOG", "warn")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains(&format!("{} finished run(s) brought back", 8 - firsts.len())), "{t}");
+    for f in &firsts {
+        let log = std::fs::read_to_string(dir.path().join("runs-new-machine/smoke").join(format!("{f}.log"))).unwrap();
+        assert!(log.contains(&format!("{f}: reproduces its record bit for bit")), "{f}: {log}");
+        let rep = json(&dir.path().join("results/smoke/runs").join(f).join("reproduced.json"));
+        assert_eq!(rep["identical"], true, "{rep}");
+    }
+    assert!(t.contains(&format!("{} identical to their record, 0 differ", firsts.len())), "{t}");
+    assert!(t.contains(&format!("{} restored", 8 - firsts.len())), "{t}");
+    let again = json(&dir.path().join("results/smoke/study.json"));
+    assert_eq!(again["matrix"], s["matrix"]);
+    assert_eq!(again["scratch"], s["scratch"]);
+    // A recorded run that differs from the plan is not brought back.
+    let o = crl()
+        .args(["experiment", "smoke.yaml", "--status"])
+        .env("CRL_RUNS", dir.path().join("runs-third"))
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(text(&o).contains(&format!("{} restored", 8 - firsts.len())), "{}", text(&o));
+    let y = std::fs::read_to_string(dir.path().join("smoke.yaml")).unwrap();
+    std::fs::write(dir.path().join("other.yaml"), y.replace("eval_episodes: 2", "eval_episodes: 3")).unwrap();
+    let o = crl()
+        .args(["experiment", "other.yaml", "--status"])
+        .env("CRL_RUNS", dir.path().join("runs-fourth"))
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(o.status.success() && !t.contains("restored") && t.contains("8 pending"), "{t}");
+    // A rerun that does not give its record's bits is reported by name.
+    let f = firsts.iter().next().unwrap();
+    let rec = dir.path().join("results/smoke/runs").join(f).join("eval.jsonl");
+    let evals = std::fs::read_to_string(&rec).unwrap();
+    std::fs::write(&rec, evals.replacen("\"task_step\":", "\"task_step\":1", 1)).unwrap();
+    let o = crl()
+        .args(["experiment", "smoke.yaml", "--jobs", "2"])
+        .env("CRL_RUNS", dir.path().join("runs-fifth"))
+        .env("RUST_LOG", "warn")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(o.status.success() && t.contains(&format!("1 differ: {f}")), "{t}");
+    let rep = json(&dir.path().join("runs-fifth/smoke").join(f).join("reproduced.json"));
+    assert_eq!(rep["identical"], false, "{rep}");
+    assert!(rep["recorded"]["evals"][0]["task_step"] != rep["now"]["evals"][0]["task_step"], "{rep}");
 }
 
 /// Long commands draw a progress bar on a terminal (a pseudo-terminal from
