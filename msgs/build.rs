@@ -86,8 +86,22 @@ fn strip_comment(line: &str) -> &str {
 fn parse_part(pkg: &str, kind: &'static str, name: &str, text: &str, file: &Path) -> Msg {
     let mut fields = Vec::new();
     let mut constants = Vec::new();
+    // The definition text as stored (MCAP schemas, the type-hash oracle's
+    // input): in an action's parts a same-package message is written
+    // `pkg/Type`, since readers resolve a bare name against `pkg/action/`.
+    let mut stored = String::new();
     for (n, raw) in text.lines().enumerate() {
         let line = strip_comment(raw).trim();
+        let first = line.split_whitespace().next().unwrap_or("");
+        let base = first.split('[').next().unwrap_or(first);
+        if kind == "action" && !base.is_empty() && primitive(base).is_none() && !base.contains('/') && base != "Header"
+        {
+            let at = raw.find(first).unwrap_or(0);
+            stored.push_str(&format!("{}{pkg}/{}\n", &raw[..at], &raw[at..]));
+        } else {
+            stored.push_str(raw);
+            stored.push('\n');
+        }
         if line.is_empty() {
             continue;
         }
@@ -142,7 +156,7 @@ fn parse_part(pkg: &str, kind: &'static str, name: &str, text: &str, file: &Path
         }
         fields.push(Field { ty, len, name: fname.to_string(), default });
     }
-    Msg { pkg: pkg.into(), kind, name: name.into(), fields, constants, text: text.trim_end().to_string() + "\n" }
+    Msg { pkg: pkg.into(), kind, name: name.into(), fields, constants, text: stored.trim_end().to_string() + "\n" }
 }
 
 fn parse_file(pkg: &str, path: &Path) -> Vec<Msg> {

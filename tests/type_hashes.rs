@@ -49,6 +49,8 @@ fn type_hashes_match_ros2_jazzy_and_an_independent_implementation() -> Result<()
         "rcl_interfaces/msg/ParameterEvent",
         "rcl_interfaces/msg/ParameterDescriptor",
         "rcl_interfaces/msg/ParameterType",
+        "geometry_msgs/msg/TwistStamped",
+        "tf2_msgs/msg/TFMessage",
     ] {
         assert!(jazzy.contains(&t), "{t} was not checked against Jazzy: {jazzy:?}");
     }

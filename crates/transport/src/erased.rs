@@ -27,12 +27,14 @@ macro_rules! dispatch {
     ($type_name:expr, $f:ident ( $($arg:expr),* $(,)? )) => {{
         use crl_msgs::builtin_interfaces::msg as bi;
         use crl_msgs::crl_msgs::msg as crl;
+        use crl_msgs::control_msgs::msg as control;
         use crl_msgs::geometry_msgs::msg as geo;
         use crl_msgs::lifecycle_msgs::msg as lc;
         use crl_msgs::rcl_interfaces::msg as rcl;
         use crl_msgs::rosgraph_msgs::msg as rosgraph;
         use crl_msgs::sensor_msgs::msg as sensor;
         use crl_msgs::std_msgs::msg as std_msgs;
+        use crl_msgs::tf2_msgs::msg as tf2;
         use crl_msgs::RosMessage as _;
         let t: &str = $type_name;
         if t == crl::Observation::TYPE_NAME { Some($f::<crl::Observation>($($arg),*)) }
@@ -50,6 +52,13 @@ macro_rules! dispatch {
         else if t == geo::Pose::TYPE_NAME { Some($f::<geo::Pose>($($arg),*)) }
         else if t == geo::Point::TYPE_NAME { Some($f::<geo::Point>($($arg),*)) }
         else if t == geo::Quaternion::TYPE_NAME { Some($f::<geo::Quaternion>($($arg),*)) }
+        else if t == geo::Vector3::TYPE_NAME { Some($f::<geo::Vector3>($($arg),*)) }
+        else if t == geo::Twist::TYPE_NAME { Some($f::<geo::Twist>($($arg),*)) }
+        else if t == geo::TwistStamped::TYPE_NAME { Some($f::<geo::TwistStamped>($($arg),*)) }
+        else if t == geo::Transform::TYPE_NAME { Some($f::<geo::Transform>($($arg),*)) }
+        else if t == geo::TransformStamped::TYPE_NAME { Some($f::<geo::TransformStamped>($($arg),*)) }
+        else if t == tf2::TFMessage::TYPE_NAME { Some($f::<tf2::TFMessage>($($arg),*)) }
+        else if t == control::GripperCommand::TYPE_NAME { Some($f::<control::GripperCommand>($($arg),*)) }
         else if t == std_msgs::Header::TYPE_NAME { Some($f::<std_msgs::Header>($($arg),*)) }
         else if t == bi::Time::TYPE_NAME { Some($f::<bi::Time>($($arg),*)) }
         else if t == bi::Duration::TYPE_NAME { Some($f::<bi::Duration>($($arg),*)) }

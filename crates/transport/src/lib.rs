@@ -25,6 +25,7 @@ pub mod bulk_dds;
 pub mod clock;
 pub mod contract;
 pub mod ddsperf;
+pub mod driver;
 pub mod erased;
 pub mod error;
 pub mod lifecycle;

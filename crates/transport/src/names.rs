@@ -18,6 +18,10 @@ pub const JOINT_STATES: &str = "/joint_states";
 pub const CLOCK: &str = "/clock";
 /// `geometry_msgs/PoseStamped` of the end effector.
 pub const SIM_EE_POSE: &str = "sim/ee_pose";
+/// `tf2_msgs/TFMessage`: a robot's transforms (read by the real-arm adapter, `nodes/arm_node`).
+pub const TF: &str = "/tf";
+/// `tf2_msgs/TFMessage`: a robot's static transforms (transient-local).
+pub const TF_STATIC: &str = "/tf_static";
 /// Service `crl_msgs/SwitchTask` of the driver.
 pub const SIM_SWITCH_TASK: &str = "sim/switch_task";
 /// Service `crl_msgs/Reset` of the driver.

@@ -50,6 +50,17 @@ pub const fn clock() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// `/tf`: reliable, volatile, keep-last 100, as tf2_ros' `DynamicListenerQoS`.
+pub const fn tf() -> QosProfile {
+    reliable(100)
+}
+
+/// `/tf_static`: reliable, transient-local, keep-last 100, as tf2_ros'
+/// `StaticListenerQoS` (a late subscriber gets the static transforms).
+pub const fn tf_static() -> QosProfile {
+    reliable(100).durability(Durability::TransientLocal)
+}
+
 /// Latched state (`distiller/policy_info`): reliable, transient-local,
 /// keep-last 1, so a late subscriber gets the latest sample.
 pub const fn latched() -> QosProfile {

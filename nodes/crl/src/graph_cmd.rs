@@ -143,6 +143,7 @@ pub fn plan_config(
     let launcher_params = |exec: &str| -> Vec<(String, String)> {
         match exec {
             "sim_node" => vec![p("task", &cfg.tasks[0]), p("seed", &cfg.seed.to_string())],
+            "arm_node" => vec![p("task", &cfg.tasks[0])],
             "learner_node" => with_drivers(vec![p("config", &c)]),
             "distiller_node" => vec![p("config", &c)],
             "policy_node" => vec![p("weights_topic", weights_topic)],
@@ -202,6 +203,7 @@ pub fn plan_config(
 fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
     Ok(match name {
         "sim_node" => format!("{:?}", sim_node::run(args, shutdown)?),
+        "arm_node" => format!("{:?}", arm_node::run(args, shutdown)?),
         "learner_node" => format!("{:?}", learner_node::run(args, shutdown)?),
         "distiller_node" => format!("{:?}", distiller_node::run(args, shutdown)?),
         "policy_node" => format!("{:?}", policy_node::run(args, shutdown)?),

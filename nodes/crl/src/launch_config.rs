@@ -187,9 +187,10 @@ impl DeclaredNode {
     }
 }
 
-/// The graph's nodes (their executable names).
-pub const NODES: [&str; 6] =
-    ["sim_node", "learner_node", "distiller_node", "policy_node", "recorder_node", "coordinator_node"];
+/// The graph's nodes (their executable names). `arm_node`, the real-arm
+/// adapter, is a driver in `sim_node`'s place (declare one or the other).
+pub const NODES: [&str; 7] =
+    ["sim_node", "arm_node", "learner_node", "distiller_node", "policy_node", "recorder_node", "coordinator_node"];
 
 /// A node's executable name from its full or short name (`sim` = `sim_node`).
 pub fn node_name(name: &str) -> Result<&'static str> {
@@ -206,6 +207,7 @@ pub fn node_name(name: &str) -> Result<&'static str> {
 fn node_params(exec: &str) -> &'static [&'static str] {
     match exec {
         "sim_node" => sim_node::PARAMS,
+        "arm_node" => arm_node::PARAMS,
         "learner_node" => learner_node::PARAMS,
         "distiller_node" => distiller_node::PARAMS,
         "policy_node" => policy_node::PARAMS,

@@ -36,7 +36,7 @@ enum Command {
     Run(graph_cmd::GraphArgs),
     /// Launch the node graph as supervised processes (Ctrl-C stops it cleanly).
     Launch(graph_cmd::GraphArgs),
-    /// Run one node of the graph (sim_node, learner_node, distiller_node, policy_node,
+    /// Run one node of the graph (sim_node, arm_node, learner_node, distiller_node, policy_node,
     /// coordinator_node, recorder_node, or their short names: sim, learner, ...) with
     /// its ROS arguments.
     Node {

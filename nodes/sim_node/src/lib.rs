@@ -58,6 +58,7 @@ use crl_msgs::crl_msgs::srv::{
 use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion};
 use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
 use crl_msgs::sensor_msgs::msg::JointState;
+use transport::driver::{Lockstep, Verdict};
 use transport::lifecycle::{self, Lifecycle, Managed};
 use transport::runtime::Shutdown;
 use transport::{names, qos, Node, RosArgs};
@@ -124,12 +125,8 @@ struct Sim {
     env: metaworld::SawyerEnv,
     seed: u64,
     goal: Vec<f64>,
-    episode: u32,
-    step: u32,
-    /// The episode is running (reset done, not truncated).
-    live: bool,
-    driver: String,
-    last: Option<Observation>,
+    /// The single-env contract's episode, step, engaged driver and last answer.
+    ls: Lockstep,
     stats: SimStats,
     joints: Vec<(String, usize)>,
     batch: Batch,
@@ -169,8 +166,8 @@ impl Sim {
         Observation {
             header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: "world".into() },
             task: self.env.name().to_string(),
-            episode: self.episode,
-            step: self.step,
+            episode: self.ls.episode,
+            step: self.ls.step,
             observation: obs.to_vec(),
             reward,
             success,
@@ -240,7 +237,7 @@ impl Sim {
 
     /// `sim/action_batch`: the answer to send, if any (drops are counted).
     fn step_batch(&mut self, a: &ActionBatch) -> Option<ObservationBatch> {
-        if a.source != self.driver || self.driver.is_empty() {
+        if a.source != self.ls.driver() || self.ls.driver().is_empty() {
             self.stats.not_engaged += 1;
             return None;
         }
@@ -369,7 +366,7 @@ impl Managed for Hooks {
     /// Episodes end: the next one starts with a reset once active again.
     fn on_deactivate(&mut self) -> lifecycle::Outcome {
         let mut g = self.sim();
-        g.live = false;
+        g.ls.end_episode();
         for slot in &mut g.batch.slots {
             slot.live = false;
         }
@@ -380,7 +377,7 @@ impl Managed for Hooks {
     /// The driver is released and the batched slots dropped.
     fn on_cleanup(&mut self) -> lifecycle::Outcome {
         let mut g = self.sim();
-        g.driver.clear();
+        g.ls.release();
         g.batch.slots.clear();
         Ok(())
     }
@@ -412,11 +409,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         env,
         seed,
         goal,
-        episode: 0,
-        step: 0,
-        live: false,
-        driver: String::new(),
-        last: None,
+        ls: Lockstep::default(),
         stats: SimStats::default(),
         joints,
         batch: Batch::default(),
@@ -469,12 +462,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 let mut g = sim2.lock().unwrap_or_else(|e| e.into_inner());
                 match g.env.reset() {
                     Ok(obs) => {
-                        g.episode += 1;
-                        g.step = 0;
-                        g.live = true;
+                        g.ls.begin_episode();
                         g.stats.resets += 1;
                         let o = g.observation(&obs, 0.0, false, false);
-                        g.last = Some(o.clone());
+                        g.ls.answered(&o);
                         pubs2.publish(&g, &o);
                         Reset_Response { ok: true, message: String::new(), observation: o }
                     }
@@ -509,23 +500,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         let (sim3, sd) = (sim.clone(), shutdown.clone());
         s.spawn(move || {
             transport::runtime::serve_until(&engage, &sd, |req| {
-                let mut g = sim3.lock().unwrap_or_else(|e| e.into_inner());
-                if req.engage {
-                    if req.driver.is_empty() {
-                        return Engage_Response {
-                            ok: false,
-                            message: "engage: driver name is empty".into(),
-                            driver: g.driver.clone(),
-                        };
-                    }
-                    if req.driver != g.driver {
-                        tracing::info!(from = %g.driver, to = %req.driver, "driver engaged");
-                    }
-                    g.driver = req.driver;
-                } else if req.driver.is_empty() || req.driver == g.driver {
-                    g.driver.clear();
-                }
-                Engage_Response { ok: true, message: String::new(), driver: g.driver.clone() }
+                sim3.lock().unwrap_or_else(|e| e.into_inner()).ls.engage(req)
             })
         });
         // The action loop: lockstep stepping (one timer for the idle wake-ups, not one per action).
@@ -570,44 +545,40 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 g.stats.inactive += 1;
                 continue;
             }
-            if a.source != g.driver || g.driver.is_empty() {
-                g.stats.not_engaged += 1;
-                continue;
-            }
-            if a.episode != g.episode || a.step != g.step {
-                // The action for the step just taken, again: its observation was
-                // lost on the way (a lossy link); answer it again, step nothing.
-                let repeat = a.episode == g.episode && a.step.checked_add(1) == Some(g.step);
-                match g.last.clone().filter(|l| repeat && l.episode == a.episode && l.step == g.step) {
-                    Some(o) => {
-                        g.stats.repeats += 1;
-                        if let Err(e) = pubs.obs.publish(o) {
-                            tracing::warn!(error = %e, "publish failed");
-                        }
+            match g.ls.judge(&a, metaworld::ACT_DIM) {
+                Verdict::Step => {}
+                Verdict::Repeat(o) => {
+                    g.stats.repeats += 1;
+                    if let Err(e) = pubs.obs.publish(o) {
+                        tracing::warn!(error = %e, "publish failed");
                     }
-                    None => g.stats.stale += 1,
+                    continue;
                 }
-                continue;
-            }
-            if !g.live {
-                g.stats.after_end += 1;
-                continue;
-            }
-            if a.action.len() != metaworld::ACT_DIM || a.action.iter().any(|v| !v.is_finite()) {
-                g.stats.invalid += 1;
-                tracing::warn!(len = a.action.len(), "invalid action dropped");
-                continue;
+                Verdict::NotEngaged => {
+                    g.stats.not_engaged += 1;
+                    continue;
+                }
+                Verdict::Stale => {
+                    g.stats.stale += 1;
+                    continue;
+                }
+                Verdict::AfterEnd => {
+                    g.stats.after_end += 1;
+                    continue;
+                }
+                Verdict::Invalid => {
+                    g.stats.invalid += 1;
+                    tracing::warn!(len = a.action.len(), "invalid action dropped");
+                    continue;
+                }
             }
             match g.env.step(&a.action) {
                 Ok(st) => {
-                    g.step += 1;
+                    g.ls.stepped(st.truncated);
                     g.stats.steps += 1;
                     g.tick();
-                    if st.truncated {
-                        g.live = false;
-                    }
                     let o = g.observation(&st.obs, st.reward, st.info.success, st.truncated);
-                    g.last = Some(o.clone());
+                    g.ls.answered(&o);
                     pubs.publish(&g, &o);
                     pubs.clock(&g);
                 }
@@ -638,7 +609,7 @@ fn switch_task(g: &mut Sim, req: SwitchTask_Request) -> SwitchTask_Response {
             g.joints = Sim::joint_ids(&env);
             g.env = env;
             g.goal = goal;
-            g.live = false;
+            g.ls.end_episode();
             // The batched slots are remade for the new task at the next reset_batch.
             g.batch.slots.clear();
             g.batch.last = None;

@@ -1,0 +1,3 @@
+# The transform between two coordinate frames in free space.
+Vector3 translation
+Quaternion rotation
