@@ -214,7 +214,7 @@ fn policy_node_drives_a_fake_arm_through_the_adapter() -> Result<()> {
     ensure!(stats.steps >= (reach.len() + edge.len() - 2) as u64, "{stats:?}");
     // (The policy's resends of a step whose observation was late are dropped
     // as stale, an action in flight at the release as not engaged: neither moves the arm.)
-    ensure!(stats.invalid == 0 && stats.inactive == 0, "{stats:?}");
+    ensure!(stats.actions.invalid == 0 && stats.inactive == 0, "{stats:?}");
     ensure!(stats.limited > 0, "the box edge must have limited some steps: {stats:?}");
     Ok(())
 }

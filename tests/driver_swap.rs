@@ -259,7 +259,10 @@ fn policy_node_drives_sim_node_and_the_python_driver_alike() -> Result<()> {
     // Repeats (a late answer on a loaded machine makes the policy node send a
     // step again; the driver answers it again) are allowed, drops are not.
     assert_eq!(
-        sim_node::SimStats { repeats: 0, ..sim_stats.clone() },
+        sim_node::SimStats {
+            actions: transport::driver::Unstepped { repeats: 0, ..sim_stats.actions.clone() },
+            ..sim_stats.clone()
+        },
         sim_node::SimStats { steps, resets: n, switches: n, ..Default::default() },
         "sim_node dropped nothing"
     );

@@ -79,11 +79,13 @@ fn sim_node_keeps_the_contract() -> Result<()> {
     let want = sim_node::SimStats {
         steps: 2,
         resets: 1,
-        stale: 1,
-        repeats: 1,     // the action for step 0 again: answered with step 1's observation again
-        not_engaged: 2, // the foreign source, and the action after the release
-        invalid: 2,     // 3 values; a NaN
-        after_end: 0,
+        actions: transport::driver::Unstepped {
+            stale: 1,
+            repeats: 1,     // the action for step 0 again: answered with step 1's observation again
+            not_engaged: 2, // the foreign source, and the action after the release
+            invalid: 2,     // 3 values; a NaN
+            after_end: 0,
+        },
         malformed: 0,
         switches: 1,
         ..Default::default()

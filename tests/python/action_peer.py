@@ -39,33 +39,11 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from crl_idl import RELIABLE, Time_, take
+from crl_idl import RELIABLE, GoalInfo_, GoalStatus_, GoalStatusArray_, Time_, UUID_, take
 
 ACTION = "/crl/learner/train_task"
 STATUS_QOS = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
 SUCCEEDED = 4
-
-
-@dataclass
-class UUID_(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
-    uuid: array[uint8, 16]
-
-
-@dataclass
-class GoalInfo_(IdlStruct, typename="action_msgs::msg::dds_::GoalInfo_"):
-    goal_id: UUID_
-    stamp: Time_
-
-
-@dataclass
-class GoalStatus_(IdlStruct, typename="action_msgs::msg::dds_::GoalStatus_"):
-    goal_info: GoalInfo_
-    status: int8
-
-
-@dataclass
-class GoalStatusArray_(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArray_"):
-    status_list: sequence[GoalStatus_]
 
 
 @dataclass

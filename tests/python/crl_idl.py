@@ -16,7 +16,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.internal import InvalidSample
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.idl.types import float64, int32, int64, sequence, uint32, uint64
+from cyclonedds.idl.types import array, float64, int8, int32, int64, sequence, uint8, uint32, uint64
 from cyclonedds.util import duration
 
 
@@ -35,6 +35,29 @@ class Clock_(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
 class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
     stamp: Time_
     frame_id: str
+
+
+# ROS 2 actions' own types (action_msgs, unique_identifier_msgs), shared by the action peers.
+@dataclass
+class UUID_(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
+    uuid: array[uint8, 16]
+
+
+@dataclass
+class GoalInfo_(IdlStruct, typename="action_msgs::msg::dds_::GoalInfo_"):
+    goal_id: UUID_
+    stamp: Time_
+
+
+@dataclass
+class GoalStatus_(IdlStruct, typename="action_msgs::msg::dds_::GoalStatus_"):
+    goal_info: GoalInfo_
+    status: int8
+
+
+@dataclass
+class GoalStatusArray_(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArray_"):
+    status_list: sequence[GoalStatus_]
 
 
 @dataclass

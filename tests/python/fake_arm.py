@@ -40,7 +40,10 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from crl_idl import RELIABLE, SENSOR, Header_, JointState_, Quaternion_, Time_, now_stamp, take
+from crl_idl import (
+    RELIABLE, SENSOR, GoalInfo_, GoalStatus_, GoalStatusArray_, Header_, JointState_, Quaternion_, Time_, UUID_,
+    now_stamp, take,
+)
 
 TOOL_OFFSET = 0.1  # flange -> tool0 along z (m)
 COMMAND_TIMEOUT = 0.1  # MoveIt Servo's incoming_command_timeout (s)
@@ -86,28 +89,6 @@ class TransformStamped_(IdlStruct, typename="geometry_msgs::msg::dds_::Transform
 @dataclass
 class TFMessage_(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
     transforms: sequence[TransformStamped_]
-
-
-@dataclass
-class UUID_(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
-    uuid: array[uint8, 16]
-
-
-@dataclass
-class GoalInfo_(IdlStruct, typename="action_msgs::msg::dds_::GoalInfo_"):
-    goal_id: UUID_
-    stamp: Time_
-
-
-@dataclass
-class GoalStatus_(IdlStruct, typename="action_msgs::msg::dds_::GoalStatus_"):
-    goal_info: GoalInfo_
-    status: int8
-
-
-@dataclass
-class GoalStatusArray_(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArray_"):
-    status_list: sequence[GoalStatus_]
 
 
 @dataclass

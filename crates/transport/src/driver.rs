@@ -28,6 +28,33 @@ pub enum Verdict {
     Invalid,
 }
 
+/// The actions a driver did not carry out, by reason (a repeat is answered
+/// again, not carried out). Both drivers report these counters.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Unstepped {
+    /// For another (episode, step) than the current one.
+    pub stale: u64,
+    /// The action just answered, again: its observation went out again.
+    pub repeats: u64,
+    /// From a node that is not the engaged driver.
+    pub not_engaged: u64,
+    /// After the episode ended (before the next reset).
+    pub after_end: u64,
+    /// Of the wrong length or with NaN/inf.
+    pub invalid: u64,
+}
+
+/// What a driver does with an action, its counters updated ([`Lockstep::admit`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Admit {
+    /// Carry it out.
+    Step,
+    /// Publish this observation again.
+    Repeat(Observation),
+    /// Nothing (counted).
+    Drop,
+}
+
 /// One driver's lockstep state: the episode and step it is at, whether the
 /// episode runs, the engaged driver and the last observation it answered with.
 #[derive(Clone, Debug, Default)]
@@ -67,6 +94,25 @@ impl Lockstep {
             return Verdict::Invalid;
         }
         Verdict::Step
+    }
+
+    /// [`judge`](Self::judge), with what is not carried out counted in `c`.
+    pub fn admit(&self, a: &Action, act_dim: usize, c: &mut Unstepped) -> Admit {
+        match self.judge(a, act_dim) {
+            Verdict::Step => return Admit::Step,
+            Verdict::Repeat(o) => {
+                c.repeats += 1;
+                return Admit::Repeat(o);
+            }
+            Verdict::NotEngaged => c.not_engaged += 1,
+            Verdict::Stale => c.stale += 1,
+            Verdict::AfterEnd => c.after_end += 1,
+            Verdict::Invalid => {
+                c.invalid += 1;
+                tracing::warn!(len = a.action.len(), "invalid action dropped");
+            }
+        }
+        Admit::Drop
     }
 
     /// A new episode starts (after a reset): step 0, running.
@@ -159,5 +205,8 @@ mod tests {
         assert_eq!(l.driver(), "p", "releasing another name leaves the engaged driver");
         assert!(l.engage(Engage_Request { engage: false, driver: String::new() }).ok);
         assert_eq!(l.driver(), "");
+        let mut c = Unstepped::default();
+        assert_eq!(l.admit(&a(2, 0), 4, &mut c), Admit::Drop);
+        assert_eq!(c, Unstepped { not_engaged: 1, ..Default::default() });
     }
 }

@@ -66,7 +66,7 @@ use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion, Transfo
 use crl_msgs::sensor_msgs::msg::JointState;
 use crl_msgs::std_msgs::msg::Header;
 use crl_msgs::tf2_msgs::msg::TFMessage;
-use transport::driver::{Lockstep, Verdict};
+use transport::driver::{Admit, Lockstep, Unstepped};
 use transport::lifecycle::{self, Lifecycle, Managed};
 use transport::runtime::Shutdown;
 use transport::{names, qos, Node, Publisher, RosArgs, Subscription};
@@ -344,16 +344,8 @@ pub struct ArmStats {
     pub resets: u64,
     /// Resets that failed (timeout, no transform).
     pub failed_resets: u64,
-    /// Actions for another (episode, step).
-    pub stale: u64,
-    /// Actions answered again (their observation was lost).
-    pub repeats: u64,
-    /// Actions from a node that is not the engaged driver.
-    pub not_engaged: u64,
-    /// Actions of the wrong length or with NaN/inf.
-    pub invalid: u64,
-    /// Actions after the episode ended.
-    pub after_end: u64,
+    /// `sim/action`s not carried out, by reason.
+    pub actions: Unstepped,
     /// Actions while not `active`.
     pub inactive: u64,
     /// Task switches.
@@ -766,32 +758,19 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<ArmStats> {
                 g.stats.inactive += 1;
                 continue;
             }
-            match g.ls.judge(&a, metaworld::ACT_DIM) {
-                Verdict::Step => {}
-                Verdict::Repeat(o) => {
-                    g.stats.repeats += 1;
+            let admit = {
+                let s = &mut *g;
+                s.ls.admit(&a, metaworld::ACT_DIM, &mut s.stats.actions)
+            };
+            match admit {
+                Admit::Step => {}
+                Admit::Repeat(o) => {
                     if let Err(e) = io.obs.publish(o) {
                         tracing::warn!(error = %e, "publish failed");
                     }
                     continue;
                 }
-                Verdict::NotEngaged => {
-                    g.stats.not_engaged += 1;
-                    continue;
-                }
-                Verdict::Stale => {
-                    g.stats.stale += 1;
-                    continue;
-                }
-                Verdict::AfterEnd => {
-                    g.stats.after_end += 1;
-                    continue;
-                }
-                Verdict::Invalid => {
-                    g.stats.invalid += 1;
-                    tracing::warn!(len = a.action.len(), "invalid action dropped");
-                    continue;
-                }
+                Admit::Drop => continue,
             }
             match g.step(&io, &a) {
                 Ok(o) => {

@@ -375,7 +375,29 @@ fn play_dds(a: &PlayArgs, files: &[PathBuf], options: &PlayOptions) -> Result<re
             tracing::warn!(?missing, "no subscriber yet; playing anyway");
         }
     }
-    let rep = play_files(files, a.repeat, &mut |f| record::play(f, options, &SystemClock, &mut sink))?;
+    // A bar of the messages one pass plays (on a terminal only); each pass of
+    // --loop adds as many again.
+    let mut pass = 0u64;
+    for f in files {
+        // A file info cannot summarise (cut by a killed recorder) plays all the
+        // same (record::play reads what is there); its messages go uncounted.
+        if let Ok(info) = record::info(f) {
+            pass +=
+                info.topics.iter().filter(|t| options.topics.accepts(&t.topic)).map(|t| t.message_count).sum::<u64>();
+        }
+    }
+    let bar = crate::progress::messages(0, "play");
+    let mut counted = Counted { inner: &mut sink, bar: &bar };
+    let first = files.first().cloned();
+    let rep = play_files(files, a.repeat, &mut |f| {
+        if Some(f) == first.as_deref() {
+            counted.bar.inc_length(pass);
+        }
+        counted.bar.set_message(f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+        record::play(f, options, &SystemClock, &mut counted)
+    })?;
+    // Left drawn (what was played), as `ros2 bag play` leaves its last line.
+    bar.finish();
     // The publishers stay up while lingering (dropped, their writers could
     // repair nothing).
     std::thread::sleep(std::time::Duration::from_millis(a.linger_ms));
@@ -385,6 +407,24 @@ fn play_dds(a: &PlayArgs, files: &[PathBuf], options: &PlayOptions) -> Result<re
         eprintln!("skipped {n} messages on {topic}: not a topic type");
     }
     Ok(rep)
+}
+
+/// A sink that counts what it forwards on a progress bar.
+struct Counted<'s, S: record::Sink> {
+    inner: &'s mut S,
+    bar: &'s indicatif::ProgressBar,
+}
+
+impl<S: record::Sink> record::Sink for Counted<'_, S> {
+    fn send(&mut self, msg: &Played<'_>) -> std::result::Result<(), SinkError> {
+        let r = self.inner.send(msg);
+        self.bar.inc(1);
+        r
+    }
+
+    fn clock(&mut self, log_time: u64) -> std::result::Result<(), SinkError> {
+        self.inner.clock(log_time)
+    }
 }
 
 fn bench(a: BenchArgs) -> Result<()> {

@@ -1,4 +1,4 @@
-//! Progress bars for the long commands (`crl sequence`, `crl experiment`),
+//! Progress bars for the long commands (`crl sequence`, `crl experiment`, `crl bag play`),
 //! drawn with indicatif on stderr only when stderr is a terminal (piped into
 //! a file, a CI log or a Slurm output nothing of them is written). Log lines
 //! go through [`LogWriter`], which lifts the bars, writes the line and draws
@@ -16,10 +16,19 @@ fn multi() -> &'static MultiProgress {
 
 /// A bar of `total` env steps, `what` before it.
 pub fn steps(total: u64, what: &str) -> ProgressBar {
+    counted(total, "env steps", what)
+}
+
+/// A bar of `total` messages (`crl bag play`), `what` before it.
+pub fn messages(total: u64, what: &str) -> ProgressBar {
+    counted(total, "messages", what)
+}
+
+fn counted(total: u64, unit: &str, what: &str) -> ProgressBar {
     let bar = multi().add(ProgressBar::new(total));
-    let style = ProgressStyle::with_template(
-        "{prefix} [{bar:32.cyan/blue}] {human_pos}/{human_len} env steps, {per_sec}, eta {eta} {msg}",
-    )
+    let style = ProgressStyle::with_template(&format!(
+        "{{prefix}} [{{bar:32.cyan/blue}}] {{human_pos}}/{{human_len}} {unit}, {{per_sec}}, eta {{eta}} {{msg}}"
+    ))
     .unwrap_or_else(|_| ProgressStyle::default_bar())
     .progress_chars("=> ");
     bar.set_style(style);

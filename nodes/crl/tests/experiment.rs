@@ -340,4 +340,29 @@ fn progress_bar_on_a_terminal_only() {
     // The results are the pipe's: the bar changes nothing else.
     let r = |d: &str| json(&dir.path().join(d).join("R.json"))["R"].clone();
     assert_eq!(r("pipe"), r("tty"));
+
+    // `crl bag play` counts messages (a synthetic recording, over DDS domain 227).
+    let bag = dir.path().join("synth.mcap");
+    let n = 200;
+    let o = crl().args(["bag", "record-demo", "--count", &n.to_string(), "--out"]).arg(&bag).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let log = dir.path().join("play.log");
+    let cmd = format!(
+        "{} bag play {} --fast --domain 227 --wait-subscribers-secs 0 --linger-ms 0",
+        env!("CARGO_BIN_EXE_crl"),
+        bag.display()
+    );
+    let s = Command::new("script")
+        .args(["-q", "-e", "-c", &cmd])
+        .arg(&log)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let tty = String::from_utf8_lossy(&std::fs::read(&log).unwrap()).to_string();
+    assert!(s.status.success(), "{}\n{tty}", text(&s));
+    assert!(tty.contains(&format!("/{n} messages")), "no bar of {n} messages:\n{tty}");
+    let piped =
+        crl().args(["bag", "play", "--fast", "--domain", "227", "--linger-ms", "0"]).arg(&bag).output().unwrap();
+    let err = String::from_utf8_lossy(&piped.stderr);
+    assert!(piped.status.success() && !err.contains(" messages,") && !err.contains('\r'), "a bar on a pipe:\n{err}");
 }

@@ -58,7 +58,7 @@ use crl_msgs::crl_msgs::srv::{
 use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion};
 use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
 use crl_msgs::sensor_msgs::msg::JointState;
-use transport::driver::{Lockstep, Verdict};
+use transport::driver::{Admit, Lockstep, Unstepped};
 use transport::lifecycle::{self, Lifecycle, Managed};
 use transport::runtime::Shutdown;
 use transport::{names, qos, Node, RosArgs};
@@ -70,14 +70,9 @@ pub struct SimStats {
     pub steps: u64,
     /// Episodes started.
     pub resets: u64,
-    /// Actions for another (episode, step) than the current one.
-    pub stale: u64,
-    /// Actions from a node that is not the engaged driver.
-    pub not_engaged: u64,
-    /// Actions of the wrong length or with NaN/inf.
-    pub invalid: u64,
-    /// Actions after the episode ended (before the next reset).
-    pub after_end: u64,
+    /// `sim/action`s not carried out, by reason (and action batches from a
+    /// node that is not the engaged driver, as `not_engaged`).
+    pub actions: Unstepped,
     /// Samples on sim/action that did not decode.
     pub malformed: u64,
     /// Task switches.
@@ -90,9 +85,6 @@ pub struct SimStats {
     pub batch_dropped: u64,
     /// Action batches answered again (a repeat of the last answered batch).
     pub batch_repeats: u64,
-    /// Actions answered again: a repeat of the action for the step just
-    /// taken (its sender did not get the observation) gets it again.
-    pub repeats: u64,
     /// Actions and action batches dropped because the node was not `active`.
     pub inactive: u64,
 }
@@ -238,7 +230,7 @@ impl Sim {
     /// `sim/action_batch`: the answer to send, if any (drops are counted).
     fn step_batch(&mut self, a: &ActionBatch) -> Option<ObservationBatch> {
         if a.source != self.ls.driver() || self.ls.driver().is_empty() {
-            self.stats.not_engaged += 1;
+            self.stats.actions.not_engaged += 1;
             return None;
         }
         if a.batch != self.batch.counter {
@@ -545,32 +537,19 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                 g.stats.inactive += 1;
                 continue;
             }
-            match g.ls.judge(&a, metaworld::ACT_DIM) {
-                Verdict::Step => {}
-                Verdict::Repeat(o) => {
-                    g.stats.repeats += 1;
+            let admit = {
+                let s = &mut *g;
+                s.ls.admit(&a, metaworld::ACT_DIM, &mut s.stats.actions)
+            };
+            match admit {
+                Admit::Step => {}
+                Admit::Repeat(o) => {
                     if let Err(e) = pubs.obs.publish(o) {
                         tracing::warn!(error = %e, "publish failed");
                     }
                     continue;
                 }
-                Verdict::NotEngaged => {
-                    g.stats.not_engaged += 1;
-                    continue;
-                }
-                Verdict::Stale => {
-                    g.stats.stale += 1;
-                    continue;
-                }
-                Verdict::AfterEnd => {
-                    g.stats.after_end += 1;
-                    continue;
-                }
-                Verdict::Invalid => {
-                    g.stats.invalid += 1;
-                    tracing::warn!(len = a.action.len(), "invalid action dropped");
-                    continue;
-                }
+                Admit::Drop => continue,
             }
             match g.env.step(&a.action) {
                 Ok(st) => {
@@ -583,7 +562,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                     pubs.clock(&g);
                 }
                 Err(e) => {
-                    g.stats.invalid += 1;
+                    g.stats.actions.invalid += 1;
                     tracing::warn!(error = %e, "step refused");
                 }
             }

@@ -110,5 +110,5 @@ fn batched_slots_step_together_and_bad_batches_are_dropped() {
     assert_eq!(stats.batch_steps, 5);
     assert_eq!(stats.batch_repeats, 1);
     assert_eq!(stats.batch_dropped, 4, "{stats:?}");
-    assert_eq!(stats.not_engaged, 1, "{stats:?}");
+    assert_eq!(stats.actions.not_engaged, 1, "{stats:?}");
 }
