@@ -60,18 +60,9 @@ impl Orchestrator {
         self.switch.call_idempotent(req, CALL, 3).map_err(Into::into)
     }
 
+    /// Engages the policy node as the driver of whatever driver is up.
     fn engage_policy(&self) -> Result<()> {
-        block_on(self.engage.wait_for_service(&self.node, CALL))?;
-        let mut last = String::new();
-        for _ in 0..10 {
-            match block_on(self.engage.call(Engage_Request { driver: String::new(), engage: true }, CALL)) {
-                Ok(r) if r.ok => return Ok(()),
-                Ok(r) => last = r.message,
-                Err(e) => last = e.to_string(),
-            }
-            std::thread::sleep(Duration::from_millis(500));
-        }
-        bail!("policy/engage: {last}")
+        crl_tests::engage_policy(&self.node, &self.engage)
     }
 
     /// One episode toward `goal`: returns every observation until `done` says

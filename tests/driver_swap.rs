@@ -66,22 +66,7 @@ impl Orchestrator {
 
     /// Engages the policy node as the driver of whatever driver is up.
     fn engage_policy(&self) -> Result<()> {
-        block_on(self.engage.wait_for_service(&self.node, CALL))?;
-        let mut last = String::new();
-        for _ in 0..5 {
-            // policy/engage calls sim/engage; the policy's client may not have
-            // matched a just-started driver yet (then it answers ok=false).
-            match block_on(self.engage.call(Engage_Request { driver: String::new(), engage: true }, CALL)) {
-                Ok(r) if r.ok => {
-                    ensure!(r.driver == "/crl/policy", "engaged driver {:?}", r.driver);
-                    return Ok(());
-                }
-                Ok(r) => last = r.message,
-                Err(e) => last = e.to_string(),
-            }
-            std::thread::sleep(Duration::from_millis(500));
-        }
-        bail!("policy/engage: {last}")
+        crl_tests::engage_policy(&self.node, &self.engage)
     }
 
     fn episode(&self, task: &str, goal: &[f64]) -> Result<Episode> {

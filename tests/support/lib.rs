@@ -141,3 +141,28 @@ macro_rules! for_each_task {
         }
     };
 }
+
+/// Engages the policy node (`policy/engage` on `client`) as the driver of
+/// whatever driver is up, retrying: the policy's own `sim/engage` client may
+/// not have matched a just-started driver yet (then it answers ok=false).
+pub fn engage_policy(
+    node: &transport::Node,
+    client: &transport::Client<crl_msgs::crl_msgs::srv::Engage_Request, crl_msgs::crl_msgs::srv::Engage_Response>,
+) -> Result<()> {
+    use crl_msgs::crl_msgs::srv::Engage_Request;
+    let call = std::time::Duration::from_secs(10);
+    futures::executor::block_on(client.wait_for_service(node, call))?;
+    let mut last = String::new();
+    for _ in 0..10 {
+        match futures::executor::block_on(client.call(Engage_Request { driver: String::new(), engage: true }, call)) {
+            Ok(r) if r.ok => {
+                anyhow::ensure!(r.driver == "/crl/policy", "engaged driver {:?}", r.driver);
+                return Ok(());
+            }
+            Ok(r) => last = r.message,
+            Err(e) => last = e.to_string(),
+        }
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    }
+    bail!("policy/engage: {last}")
+}

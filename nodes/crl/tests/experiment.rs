@@ -256,13 +256,19 @@ fn study_smoke_on_two_metaworld_groups() {
     // recorded bits; the matrix is unchanged.
     let firsts: std::collections::BTreeSet<String> =
         s["pairs"].as_array().unwrap().iter().map(|p| format!("scratch/{}_s0", p["first"].as_str().unwrap())).collect();
-    let o = crl()
-        .args(["experiment", "smoke.yaml", "--jobs", "2"])
-        .env("CRL_RUNS", dir.path().join("runs-new-machine"))
-        .env("RUST_LOG", "warn")
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+    // `crl experiment SPEC ARGS` in the test's directory with its own runs directory (a machine).
+    let on_machine = |spec: &str, runs: &str, args: &[&str]| {
+        crl()
+            .arg("experiment")
+            .arg(spec)
+            .args(args)
+            .env("CRL_RUNS", dir.path().join(runs))
+            .env("RUST_LOG", "warn")
+            .current_dir(dir.path())
+            .output()
+            .unwrap()
+    };
+    let o = on_machine("smoke.yaml", "runs-new-machine", &["--jobs", "2"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(t.contains(&format!("{} finished run(s) brought back", 8 - firsts.len())), "{t}");
@@ -278,21 +284,11 @@ fn study_smoke_on_two_metaworld_groups() {
     assert_eq!(again["matrix"], s["matrix"]);
     assert_eq!(again["scratch"], s["scratch"]);
     // A recorded run that differs from the plan is not brought back.
-    let o = crl()
-        .args(["experiment", "smoke.yaml", "--status"])
-        .env("CRL_RUNS", dir.path().join("runs-third"))
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+    let o = on_machine("smoke.yaml", "runs-third", &["--status"]);
     assert!(text(&o).contains(&format!("{} restored", 8 - firsts.len())), "{}", text(&o));
     let y = std::fs::read_to_string(dir.path().join("smoke.yaml")).unwrap();
     std::fs::write(dir.path().join("other.yaml"), y.replace("eval_episodes: 2", "eval_episodes: 3")).unwrap();
-    let o = crl()
-        .args(["experiment", "other.yaml", "--status"])
-        .env("CRL_RUNS", dir.path().join("runs-fourth"))
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+    let o = on_machine("other.yaml", "runs-fourth", &["--status"]);
     let t = text(&o);
     assert!(o.status.success() && !t.contains("restored") && t.contains("8 pending"), "{t}");
     // A rerun that does not give its record's bits is reported by name.
@@ -300,13 +296,7 @@ fn study_smoke_on_two_metaworld_groups() {
     let rec = dir.path().join("results/smoke/runs").join(f).join("eval.jsonl");
     let evals = std::fs::read_to_string(&rec).unwrap();
     std::fs::write(&rec, evals.replacen("\"task_step\":", "\"task_step\":1", 1)).unwrap();
-    let o = crl()
-        .args(["experiment", "smoke.yaml", "--jobs", "2"])
-        .env("CRL_RUNS", dir.path().join("runs-fifth"))
-        .env("RUST_LOG", "warn")
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+    let o = on_machine("smoke.yaml", "runs-fifth", &["--jobs", "2"]);
     let t = text(&o);
     assert!(o.status.success() && t.contains(&format!("1 differ: {f}")), "{t}");
     let rep = json(&dir.path().join("runs-fifth/smoke").join(f).join("reproduced.json"));
