@@ -189,7 +189,20 @@ impl Experiment {
         let status: Vec<RunProgress> = runs.iter().map(|r| progress(r, &self.run_dir(&r.id))).collect::<Result<_>>()?;
         store::write_atomic(&out.join("status.json"), serde_json::to_string_pretty(&status)?.as_bytes())?;
         match &self.design {
-            Design::Study(s) => Ok(serde_json::to_value(crate::study::aggregate(s, &self.runs_dir, out)?)?),
+            Design::Study(s) => {
+                // A run finished here, else its record in the results directory
+                // (a first task not rerun yet on this machine), else nothing.
+                let mut dirs = BTreeMap::new();
+                for r in &runs {
+                    let (here, rec) = (self.run_dir(&r.id), self.recorded_dir(&r.id));
+                    let recorded = final_success(&here)?.is_none()
+                        && final_success(&rec)?.is_some()
+                        && same_config(&rec, &r.config)?;
+                    dirs.insert(r.id.clone(), if recorded { rec } else { here });
+                }
+                let dir_of = |id: &str| dirs.get(id).cloned().unwrap_or_else(|| self.run_dir(id));
+                Ok(serde_json::to_value(crate::study::aggregate(s, &dir_of, out)?)?)
+            }
             Design::Sequences { entries, seeds } => {
                 let mut all = serde_json::Map::new();
                 for e in entries {

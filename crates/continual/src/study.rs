@@ -20,7 +20,7 @@
 //! matrix plus the from-scratch row.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use rand::seq::IndexedRandom;
 use rand::SeedableRng;
@@ -262,16 +262,16 @@ pub struct StudyResult {
     pub planned_runs: usize,
 }
 
-/// Aggregates the finished runs under `runs_dir` into the matrix and writes
+/// Aggregates the finished runs (run `id`'s files in `dir_of(id)`) into the matrix and writes
 /// `study.json`, `two_task_matrix.png` and `summary.md` to `out`.
-pub fn aggregate(spec: &StudySpec, runs_dir: &Path, out: &Path) -> Result<StudyResult> {
+pub fn aggregate(spec: &StudySpec, dir_of: &dyn Fn(&str) -> PathBuf, out: &Path) -> Result<StudyResult> {
     let pairs = spec.pairs()?;
     let n = spec.groups.len();
     let mut finished_runs = 0usize;
     let mut planned_runs = 0usize;
     let mut read = |id: &str| -> Result<Option<f64>> {
         planned_runs += 1;
-        let v = final_success(&runs_dir.join(id))?;
+        let v = final_success(&dir_of(id))?;
         finished_runs += v.is_some() as usize;
         Ok(v)
     };

@@ -426,7 +426,7 @@ fn two_task_study_runs_the_official_design() {
     for r in &plan {
         run_sequence(&r.config, &ToyTasks, &RunOptions::new(exp.run_dir(&r.id))).unwrap();
     }
-    let res = continual::study::aggregate(&spec, &exp.runs_dir, &exp.results_dir).unwrap();
+    let res = continual::study::aggregate(&spec, &|id: &str| exp.runs_dir.join(id), &exp.results_dir).unwrap();
     assert_eq!((res.finished_runs, res.planned_runs), (8, 8));
     for (a, row) in res.matrix.iter().enumerate() {
         for (b, c) in row.iter().enumerate() {

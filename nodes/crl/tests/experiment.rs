@@ -286,6 +286,13 @@ fn study_smoke_on_two_metaworld_groups() {
     // A recorded run that differs from the plan is not brought back.
     let o = on_machine("smoke.yaml", "runs-third", &["--status"]);
     assert!(text(&o).contains(&format!("{} restored", 8 - firsts.len())), "{}", text(&o));
+    // Aggregating where nothing has been rerun yet takes every run from the
+    // record, the first tasks included: the same matrix and top row.
+    let o = on_machine("smoke.yaml", "runs-sixth", &["--aggregate"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let agg = json(&dir.path().join("results/smoke/study.json"));
+    assert_eq!((&agg["matrix"], &agg["scratch"]), (&s["matrix"], &s["scratch"]));
+    assert_eq!(agg["finished_runs"], 8, "{agg}");
     let y = std::fs::read_to_string(dir.path().join("smoke.yaml")).unwrap();
     std::fs::write(dir.path().join("other.yaml"), y.replace("eval_episodes: 2", "eval_episodes: 3")).unwrap();
     let o = on_machine("other.yaml", "runs-fourth", &["--status"]);
