@@ -13,15 +13,13 @@
 //! refused; the gripper got GripperCommand goals (open at reset, the expert's
 //! half-open for reach). Domain 226.
 
-use anyhow::{bail, ensure, Context, Result};
+use anyhow::{ensure, Context, Result};
 use crl_msgs::crl_msgs::msg::Observation;
 use crl_msgs::crl_msgs::srv::{
     Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
-use crl_tests::{floats, json_lines, ref_venv, repo_root, Reap, Stop};
+use crl_tests::{floats, json_lines, Reap, Stop};
 use futures::executor::block_on;
-use std::io::BufRead;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 use transport::node::with_timeout;
 use transport::runtime::Shutdown;
@@ -98,24 +96,9 @@ impl Orchestrator {
 }
 
 fn spawn_fake_arm() -> Result<(Reap, std::io::BufReader<std::process::ChildStdout>)> {
-    let python = ref_venv().join("bin/python");
-    if !python.exists() {
-        bail!("{} not found: run `scripts/setup.sh ref` to create the reference venv", python.display());
-    }
-    let mut child = Reap(
-        Command::new(&python)
-            .arg(repo_root().join("tests/python/fake_arm.py"))
-            .args(["--domain", &DOMAIN.to_string(), "--start", "0.1", "0.5", "0.25", "--timeout", "150"])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .context("starting fake_arm.py")?,
-    );
-    let mut out = std::io::BufReader::new(child.0.stdout.take().context("stdout")?);
-    let mut line = String::new();
-    out.read_line(&mut line)?;
-    ensure!(line.contains("\"ready\": true"), "fake_arm: {line:?}");
+    let domain = DOMAIN.to_string();
+    let args = ["--domain", &domain, "--start", "0.1", "0.5", "0.25", "--timeout", "150"];
+    let (child, out, _) = crl_tests::spawn_peer("fake_arm.py", &args)?;
     Ok((child, out))
 }
 

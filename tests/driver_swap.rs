@@ -15,15 +15,13 @@
 //! Domain 152; nodes here take it from `ROS_DOMAIN_ID`, set once before any
 //! node starts.
 
-use anyhow::{bail, ensure, Context, Result};
+use anyhow::{ensure, Context, Result};
 use crl_msgs::crl_msgs::msg::Observation;
 use crl_msgs::crl_msgs::srv::{
     Engage_Request, Engage_Response, Reset_Request, Reset_Response, SwitchTask_Request, SwitchTask_Response,
 };
-use crl_tests::{floats, json_lines, max_abs_diff, ref_venv, repo_root, run_python, Reap, Stop};
+use crl_tests::{floats, json_lines, max_abs_diff, run_python, Reap, Stop};
 use futures::executor::block_on;
-use std::io::BufRead;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use transport::node::with_timeout;
 use transport::runtime::Shutdown;
@@ -139,26 +137,9 @@ fn step(s: Option<impl std::fmt::Display>) -> String {
 }
 
 fn spawn_mw_driver(task: &str, goal: &[f64]) -> Result<(Reap, std::io::BufReader<std::process::ChildStdout>)> {
-    let python = ref_venv().join("bin/python");
-    if !python.exists() {
-        bail!("{} not found: run `scripts/setup.sh ref` to create the reference venv", python.display());
-    }
-    let goal = serde_json::to_string(goal)?;
-    let mut child = Reap(
-        Command::new(&python)
-            .arg(repo_root().join("tests/python/mw_driver.py"))
-            .args(["--domain", &DOMAIN.to_string(), "--task", task, "--goal", &goal, "--timeout", "80"])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .context("starting mw_driver.py")?,
-    );
-    let mut out = std::io::BufReader::new(child.0.stdout.take().context("stdout")?);
-    let mut line = String::new();
-    out.read_line(&mut line)?;
-    let ready: serde_json::Value = serde_json::from_str(line.trim()).with_context(|| format!("mw_driver: {line:?}"))?;
-    ensure!(ready["ready"] == true, "mw_driver: {line}");
+    let (goal, domain) = (serde_json::to_string(goal)?, DOMAIN.to_string());
+    let args = ["--domain", &domain, "--task", task, "--goal", &goal, "--timeout", "80"];
+    let (child, out, _) = crl_tests::spawn_peer("mw_driver.py", &args)?;
     // Its endpoints exist now; give discovery (loopback, well under 1 s) time
     // to match them with ours, so no service reply goes to an unmatched reader.
     std::thread::sleep(Duration::from_secs(1));

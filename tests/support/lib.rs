@@ -166,3 +166,34 @@ pub fn engage_policy(
     }
     bail!("policy/engage: {last}")
 }
+
+/// Starts the Python peer `tests/python/<script>` with `args` (stdin and
+/// stdout piped: closing stdin asks it to stop), waits for its first line,
+/// which must be a JSON object with `"ready": true`, and returns the child,
+/// the rest of its stdout and that line.
+pub fn spawn_peer(
+    script: &str,
+    args: &[&str],
+) -> Result<(Reap, std::io::BufReader<std::process::ChildStdout>, serde_json::Value)> {
+    use std::io::BufRead;
+    let python = ref_venv().join("bin/python");
+    if !python.exists() {
+        bail!("{} not found: run `scripts/setup.sh ref` to create the reference venv", python.display());
+    }
+    let mut child = Reap(
+        Command::new(&python)
+            .arg(repo_root().join("tests/python").join(script))
+            .args(args)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("starting {script}"))?,
+    );
+    let mut out = std::io::BufReader::new(child.0.stdout.take().context("stdout")?);
+    let mut line = String::new();
+    out.read_line(&mut line)?;
+    let ready: serde_json::Value = serde_json::from_str(line.trim()).with_context(|| format!("{script}: {line:?}"))?;
+    anyhow::ensure!(ready["ready"] == true, "{script}: {line}");
+    Ok((child, out, ready))
+}
