@@ -64,8 +64,10 @@ testbed() {
   # What the multi-host and cluster tests use (they need root): iproute2 for
   # network namespaces, nftables for lossy links (nodes/crl/tests/multihost.rs,
   # scripts/test-hosts.sh), a single-node Slurm cluster (nodes/crl/tests/slurm.rs
-  # starts its own munged, slurmctld and slurmd; nothing here starts a service).
-  local pkgs=(iproute2 nftables slurmctld slurmd slurm-client munge)
+  # starts its own munged, slurmctld and slurmd; nothing here starts a service),
+  # openssl + libssl-dev for DDS Security (the `security` feature's build and
+  # the keystores `crl security` makes).
+  local pkgs=(iproute2 nftables slurmctld slurmd slurm-client munge openssl libssl-dev)
   local missing=()
   for p in "${pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p"); done
   if [ ${#missing[@]} -gt 0 ]; then

@@ -17,6 +17,7 @@
 //! | `runner` | [`run_sequence`]: results directory, checkpoints per task, resume |
 //! | `study` | the two-task study (the paper's Figure 2) |
 
+pub mod checkpoint;
 pub mod config;
 pub mod distill;
 pub mod error;

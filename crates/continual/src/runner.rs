@@ -28,15 +28,15 @@ use rand_chacha::ChaCha8Rng;
 use rl::rollout::{Flow, ResetSeeds, Stopped, SuccessWindow, TrainLoop, SUCCESS_WINDOW};
 use rl::{Env, Envs, Metrics, RngState, VecEnv};
 
+use crate::checkpoint;
 use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
 use crate::learner::Learner;
 use crate::method::MethodState;
 use crate::pandc::{LateralEnv, LateralVecEnv};
-use crate::regularizers::Ewc;
 use crate::results::{write_results, EvalPoint, RunReport};
 pub use crate::results::{InTask, RunnerState};
-use crate::store::{self, TensorFile};
+use crate::store;
 use crate::tasks::TaskSet;
 
 /// Options of one invocation (not part of the config's identity).
@@ -232,7 +232,7 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
     let resumed = ckpt.join("runner.json").exists();
     let state: RunnerState = if resumed {
         let path = ckpt.join("runner.json");
-        serde_json::from_slice(&store::read(&path)?).map_err(corrupt(&path))?
+        serde_json::from_slice(&store::read(&path)?).map_err(checkpoint::corrupt(&path))?
     } else {
         RunnerState::default()
     };
@@ -278,12 +278,6 @@ pub fn run_sequence(cfg: &SequenceConfig, tasks: &dyn TaskSet, opts: &RunOptions
         run.write_results()?;
     }
     run.write_results()
-}
-
-/// A checkpoint file that does not parse: the error names it (the file is
-/// left as it is; the run does not resume from it).
-fn corrupt<E: std::fmt::Display>(path: &Path) -> impl FnOnce(E) -> Error + '_ {
-    move |e| Error::State(format!("checkpoint file {} is damaged: {e}", path.display()))
 }
 
 impl Run<'_> {
@@ -520,129 +514,18 @@ impl Run<'_> {
     }
 
     fn save_checkpoint(&mut self, dir: &Path) -> Result<()> {
-        let tmp = dir.with_extension("partial");
-        let _ = std::fs::remove_dir_all(&tmp);
-        std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        if let Some(l) = self.m.learner.as_ref() {
-            let (bytes, json) = l.agent_ref().save_state()?;
-            store::write_atomic(&tmp.join("learner.safetensors"), &bytes)?;
-            store::write_atomic(&tmp.join("learner.json"), serde_json::to_string(&json)?.as_bytes())?;
-        }
-        let mut extra = TensorFile::default();
-        if let Some(d) = &self.m.distiller {
-            store::write_atomic(&tmp.join("offline.safetensors"), &d.offline.to_safetensors()?)?;
-            store::add_buffer(&mut extra, "expert", &d.expert);
-            extra.add("distill_opt.m", vec![d.opt.m.len()], &d.opt.m);
-            extra.add("distill_opt.v", vec![d.opt.v.len()], &d.opt.v);
-            extra.meta.insert("distill_opt.t".into(), d.opt.t.to_string());
-        }
-        if let Some(kb) = &self.m.kb {
-            store::write_atomic(&tmp.join("kb.safetensors"), &kb.kb.to_safetensors()?)?;
-            if let Some(e) = &kb.ewc {
-                extra.add("kb_ewc.fisher", vec![e.fisher.len()], &e.fisher);
-                extra.add("kb_ewc.anchor", vec![e.anchor.len()], &e.anchor);
-            }
-            let (vectors, counters) = kb.checkpoint_state()?;
-            for (name, v) in vectors {
-                extra.add(name, vec![v.len()], &v);
-            }
-            extra.meta.extend(counters.into_iter().map(|(name, c)| (name, c.to_string())));
-        }
-        if let Some(b) = &self.m.bc {
-            store::add_buffer(&mut extra, "bc", b);
-        }
-        if let Some((e, k)) = &self.m.ewc {
-            extra.add("ewc.fisher", vec![e.fisher.len()], &e.fisher);
-            extra.add("ewc.anchor", vec![e.anchor.len()], &e.anchor);
-            extra.meta.insert("ewc.tasks".into(), k.to_string());
-        }
-        // A tensor-less safetensors file does not parse back; always store a marker.
-        extra.add("format", vec![1], &[1.0]);
-        extra.write(&tmp.join("extra.safetensors"))?;
+        let tmp = checkpoint::partial(dir)?;
+        checkpoint::save_method(&self.m, &tmp)?;
         self.state.rng = Some(RngState::capture(&self.rng));
         self.state.log_bytes = self.logs.lens()?;
         self.state.elapsed_secs += self.start.elapsed().as_secs_f64();
         self.start = Instant::now();
         store::write_atomic(&tmp.join("runner.json"), serde_json::to_string(&self.state)?.as_bytes())?;
-        // Swap directories so a crash never leaves a mixed checkpoint.
-        let old = dir.with_extension("old");
-        let _ = std::fs::remove_dir_all(&old);
-        if dir.exists() {
-            std::fs::rename(dir, &old).map_err(|e| Error::io(dir, e))?;
-        }
-        std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
-        let _ = std::fs::remove_dir_all(&old);
-        Ok(())
+        checkpoint::swap_in(&tmp, dir)
     }
 
     fn load_checkpoint(&mut self, dir: &Path) -> Result<()> {
-        let cfg = self.cfg;
-        let extra_path = dir.join("extra.safetensors");
-        let extra_bytes = store::read(&extra_path)?;
-        if cfg.method == Method::Finetune {
-            // Nothing but the learner to restore (older checkpoints hold an empty, unparsable file).
-            return self.load_learner(dir);
-        }
-        let extra = rl::weights::Loaded::parse(&extra_bytes).map_err(corrupt(&extra_path))?;
-        if let Some(d) = self.m.distiller.as_mut() {
-            let path = dir.join("offline.safetensors");
-            d.offline.load_safetensors(&store::read(&path)?).map_err(corrupt(&path))?;
-            d.expert = store::load_buffer(&extra, "expert")?;
-            d.heads_done = (0..self.state.completed).collect();
-            // Checkpoints from before the distiller kept its Adam have none: start it fresh.
-            if let (Ok(m), Ok(v), Ok(t)) = (
-                store::vector(&extra, "distill_opt.m"),
-                store::vector(&extra, "distill_opt.v"),
-                extra.meta("distill_opt.t"),
-            ) {
-                if m.len() != d.opt.m.len() || v.len() != d.opt.v.len() {
-                    return Err(Error::State("checkpoint: distiller optimiser has the wrong size".into()));
-                }
-                d.opt.m = m;
-                d.opt.v = v;
-                d.opt.t = t.parse().map_err(|_| Error::State("distill_opt.t".into()))?;
-            }
-        }
-        if let Some(kb) = self.m.kb.as_mut() {
-            let path = dir.join("kb.safetensors");
-            kb.kb.load_safetensors(&store::read(&path)?).map_err(corrupt(&path))?;
-            if self.state.completed > 0 {
-                kb.ewc = Some(Ewc {
-                    fisher: store::vector(&extra, "kb_ewc.fisher")?,
-                    anchor: store::vector(&extra, "kb_ewc.anchor")?,
-                    coefficient: cfg.pandc.ewc_coefficient,
-                });
-            }
-            kb.restore_state(|n| store::vector(&extra, n).ok(), |n| extra.meta(n).ok().and_then(|s| s.parse().ok()))?;
-        }
-        if self.m.bc.is_some() {
-            self.m.bc = Some(store::load_buffer(&extra, "bc")?);
-        }
-        if cfg.method == Method::Ewc && self.state.completed > 0 {
-            let k: usize = extra.meta("ewc.tasks")?.parse().map_err(|_| Error::State("ewc.tasks".into()))?;
-            self.m.ewc = Some((
-                Ewc {
-                    fisher: store::vector(&extra, "ewc.fisher")?,
-                    anchor: store::vector(&extra, "ewc.anchor")?,
-                    coefficient: cfg.ewc.coefficient,
-                },
-                k,
-            ));
-        }
-        self.load_learner(dir)
-    }
-
-    fn load_learner(&mut self, dir: &Path) -> Result<()> {
-        let cfg = self.cfg;
-        // R&D's learner lives only inside a task: it is in a checkpoint only mid-task.
         let mid_task = self.state.in_task.as_ref().map(|t| t.index);
-        if dir.join("learner.safetensors").exists() && (cfg.method != Method::Rnd || mid_task.is_some()) {
-            let mut l = self.m.fresh_learner(mid_task.unwrap_or(self.state.completed))?;
-            let (jp, wp) = (dir.join("learner.json"), dir.join("learner.safetensors"));
-            let json: serde_json::Value = serde_json::from_slice(&store::read(&jp)?).map_err(corrupt(&jp))?;
-            l.agent().load_state(&store::read(&wp)?, &json).map_err(corrupt(&wp))?;
-            self.m.learner = Some(l);
-        }
-        Ok(())
+        checkpoint::load_method(&mut self.m, dir, self.state.completed, mid_task)
     }
 }

@@ -225,6 +225,7 @@ all_types!(
     crl_msgs::crl_msgs::msg::PolicyInfo,
     crl_msgs::crl_msgs::msg::Progress,
     crl_msgs::crl_msgs::msg::Results,
+    crl_msgs::crl_msgs::msg::NodeEvent,
     crl_msgs::crl_msgs::srv::Act_Request,
     crl_msgs::crl_msgs::srv::Act_Response,
     crl_msgs::crl_msgs::srv::Distill_Request,

@@ -34,6 +34,10 @@ pub const KIND_WEIGHTS: &str = "weights/safetensors";
 /// `kind` of a transfer of distillation data (`continual::distill::DistillSet` tensor file).
 pub const KIND_DISTILL_BUFFER: &str = "distill/buffer";
 
+/// `learner/switch_task`'s message while a train_task goal runs (the state
+/// is in use): the caller waits and asks again.
+pub const LEARNER_BUSY: &str = "busy: a train_task goal is running";
+
 /// A task of the run's sequence: its name and its index in the sequence.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TaskRef {

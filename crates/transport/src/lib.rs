@@ -36,6 +36,7 @@ pub mod qos;
 pub mod replay;
 pub mod ros_args;
 pub mod runtime;
+pub mod security;
 pub mod timer;
 
 pub use action::{

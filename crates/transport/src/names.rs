@@ -72,6 +72,9 @@ pub const SIM_TRANSITION_EVENT: &str = "sim/transition_event";
 pub const POLICY_TRANSITION_EVENT: &str = "policy/transition_event";
 /// `crl_msgs/Results` of the coordinator.
 pub const COORDINATOR_RESULTS: &str = "coordinator/results";
+/// crl_msgs/NodeEvent: `crl launch`'s supervisor reports (started, exited,
+/// restarted, gave_up) for every node it runs.
+pub const LAUNCH_EVENTS: &str = "launch/events";
 
 /// Parameter of the learner and the coordinator: the number of drivers the
 /// learner collects from at once (default 1). Driver 0 has the graph's own
@@ -147,6 +150,7 @@ pub const ALL: &[(&str, Kind, &str)] = &[
     (POLICY_ENGAGE, Kind::Service, "crl_msgs/srv/Engage"),
     (SIM_ENGAGE, Kind::Service, "crl_msgs/srv/Engage"),
     (COORDINATOR_RESULTS, Kind::Topic, "crl_msgs/msg/Results"),
+    (LAUNCH_EVENTS, Kind::Topic, "crl_msgs/msg/NodeEvent"),
     (SIM_TRANSITION_EVENT, Kind::Topic, "lifecycle_msgs/msg/TransitionEvent"),
     (POLICY_TRANSITION_EVENT, Kind::Topic, "lifecycle_msgs/msg/TransitionEvent"),
 ];
@@ -397,6 +401,6 @@ mod tests {
                 r.resolve(&bulk_request_topic(name)).unwrap();
             }
         }
-        assert_eq!(seen.len(), 24);
+        assert_eq!(seen.len(), 25);
     }
 }

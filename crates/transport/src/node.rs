@@ -23,9 +23,8 @@ use crate::qos;
 use crate::ros_args::{ParamValue, Params, RosArgs};
 use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
 use crl_msgs::RosMessage;
-use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceTypeName,
-};
+use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ReadError, ServiceTypeName};
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -224,10 +223,29 @@ impl Node {
     /// `-r __node:=` / `-r __ns:=`), on `domain_id` if given, else on
     /// `$ROS_DOMAIN_ID`, else 0, reaching the peers [`DiscoveryRange`] says
     /// (from the environment).
+    ///
+    /// Secured (DDS Security) when the environment says so
+    /// ([`crate::security::enclave_from_env`]).
     pub fn new(default_name: &str, args: &RosArgs, domain_id: Option<u16>) -> Result<Self> {
         let name = args.node_name.as_deref().unwrap_or(default_name);
         let namespace = args.namespace.as_deref().unwrap_or(names::NAMESPACE);
         let resolver = Resolver::new(namespace, name, &args.remaps)?;
+        let enclave =
+            crate::security::enclave_from_env(args.enclave.as_deref(), &resolver.fully_qualified_node_name())?;
+        Self::create(resolver, args, domain_id, enclave)
+    }
+
+    /// [`Node::new`] secured with the enclave in `enclave_dir` whatever the
+    /// environment says (tests, tools that hold several identities).
+    pub fn new_secured(default_name: &str, args: &RosArgs, domain_id: Option<u16>, enclave_dir: &Path) -> Result<Self> {
+        crate::security::check_enclave(enclave_dir)?;
+        let name = args.node_name.as_deref().unwrap_or(default_name);
+        let namespace = args.namespace.as_deref().unwrap_or(names::NAMESPACE);
+        let resolver = Resolver::new(namespace, name, &args.remaps)?;
+        Self::create(resolver, args, domain_id, Some(enclave_dir.to_path_buf()))
+    }
+
+    fn create(resolver: Resolver, args: &RosArgs, domain_id: Option<u16>, enclave: Option<PathBuf>) -> Result<Self> {
         let params = args.params_for(&resolver.fully_qualified_node_name())?;
         let mapping = service_mapping(&params)?;
         let domain_id = match domain_id {
@@ -236,18 +254,31 @@ impl Node {
         };
         let range = env_discovery_range()?;
         let make = || -> Result<Context> {
-            match range {
-                DiscoveryRange::Subnet => {
-                    Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(create_err("DDS context"))
-                }
-                DiscoveryRange::Localhost => {
-                    let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id)
-                        .with_only_networks([std::net::Ipv4Addr::LOCALHOST])
-                        .build()
-                        .map_err(|e| Error::Create { what: "DDS participant".into(), reason: e.to_string() })?;
-                    Context::from_domain_participant(participant).map_err(create_err("DDS context"))
-                }
+            #[allow(unused_mut)]
+            let mut builder = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id);
+            if range == DiscoveryRange::Localhost {
+                builder = builder.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
             }
+            if let Some(dir) = &enclave {
+                #[cfg(feature = "security")]
+                {
+                    // The private key is not password-protected (SROS2's keystores are not).
+                    builder = builder.builtin_security(
+                        ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                            dir,
+                            String::new(),
+                        ),
+                    );
+                }
+                #[cfg(not(feature = "security"))]
+                return Err(Error::Create {
+                    what: "DDS security".into(),
+                    reason: format!("enclave {}: this build has no security (feature `security`)", dir.display()),
+                });
+            }
+            let participant =
+                builder.build().map_err(|e| Error::Create { what: "DDS participant".into(), reason: e.to_string() })?;
+            Context::from_domain_participant(participant).map_err(create_err("DDS context"))
         };
         // RustDDS gives its discovery thread 10 s to start; on a machine busy
         // with a whole graph starting at once that can pass (seen in CI: a
@@ -280,7 +311,8 @@ impl Node {
                 }
             })
             .map_err(|e| Error::Create { what: "spinner thread".into(), reason: e.to_string() })?;
-        tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, "node started");
+        let secured = enclave.as_ref().map(|d| d.display().to_string());
+        tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, ?secured, "node started");
         let use_sim_time = params.bool(USE_SIM_TIME_PARAM, false)?;
         let _teardown =
             Teardown { spinner: Some(spin_thread), clock_listener: None, param_services: None, _context: context };

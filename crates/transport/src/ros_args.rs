@@ -139,6 +139,9 @@ pub struct RosArgs {
     pub node_name: Option<String>,
     /// `--log-level LEVEL`.
     pub log_level: Option<String>,
+    /// `-e/--enclave NAME`: the node's security enclave (SROS2), used when
+    /// `ROS_SECURITY_ENABLE=true` ([`crate::security`]).
+    pub enclave: Option<String>,
 }
 
 fn err(msg: impl Into<String>) -> Error {
@@ -210,9 +213,10 @@ impl RosArgs {
                     }
                 }
                 "--log-level" => out.log_level = Some(value_of(&arg)?),
+                "-e" | "--enclave" => out.enclave = Some(value_of(&arg)?),
                 other => {
                     return Err(err(format!(
-                        "unknown ROS argument `{other}` (supported: -p/--param, --params-file, -r/--remap, --log-level, --)"
+                        "unknown ROS argument `{other}` (supported: -p/--param, --params-file, -r/--remap, -e/--enclave, --log-level, --)"
                     )))
                 }
             }

@@ -10,6 +10,19 @@
 //! the graph is stopped). Exactly one node drives the simulator at a time:
 //! the learner while it trains, the policy node while the coordinator
 //! evaluates, each engaged explicitly through `sim/engage`.
+//!
+//! Faults: the learner, the distiller and the coordinator keep their state
+//! after every task in `<out>/state/` (parameter `state_dir`). `crl launch`
+//! restarts a node that fails (exits with an error or a signal) up to
+//! `--max-restarts` times with a backoff of 1 s, 2 s, 4 s, ... (at most
+//! 30 s), and reports each start, exit, restart and give-up on
+//! `/crl/launch/events` (crl_msgs/NodeEvent) and in its log; a restarted
+//! node resumes from its state, the coordinator redoes the step that the
+//! fault interrupted (from the state before the task), and the sequence
+//! goes on. A restarted recorder writes a new file (`<name>.restart<k>.mcap`).
+//! `--resume` continues a graph that was stopped or killed as a whole, from
+//! `<out>/state/`; without it a run starts fresh (its old state removed).
+//! At most the task in progress is redone.
 
 use std::path::PathBuf;
 use std::process::{Child, Command};
@@ -38,6 +51,13 @@ pub struct GraphArgs {
     /// Also record every graph topic into this MCAP file.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Continue the run in the results directory from its kept state (after
+    /// the whole graph was stopped or killed): its config must be this one.
+    #[arg(long)]
+    resume: bool,
+    /// `crl launch`: restarts of a failed node before the graph is stopped.
+    #[arg(long, default_value_t = 3)]
+    max_restarts: u32,
 }
 
 /// One node of the graph: its executable, parameters and the rest of its
@@ -52,8 +72,17 @@ pub struct NodeSpec {
 }
 
 /// The launcher's ROS 2 environment, passed explicitly to nodes on other hosts.
-const ROS_ENV: [&str; 5] =
-    ["ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_DISTRO", "RUST_LOG"];
+const ROS_ENV: [&str; 9] = [
+    "ROS_DOMAIN_ID",
+    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+    "ROS_LOCALHOST_ONLY",
+    "ROS_DISTRO",
+    "RUST_LOG",
+    transport::security::ENABLE_ENV,
+    transport::security::KEYSTORE_ENV,
+    transport::security::STRATEGY_ENV,
+    transport::security::ENCLAVE_OVERRIDE_ENV,
+];
 
 impl NodeSpec {
     fn new(name: &'static str, params: Vec<(String, String)>) -> Self {
@@ -95,6 +124,9 @@ impl NodeSpec {
     }
 }
 
+/// The folder under the results directory where the nodes keep their state.
+pub const STATE_DIR: &str = "state";
+
 /// Resolves the config, writes `<out>/config.json`, returns the node list.
 pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<NodeSpec>)> {
     let path = a.config.clone().unwrap_or_else(|| PathBuf::from("launch_configs/quickstart.yaml"));
@@ -105,6 +137,14 @@ pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<No
         cfg.steps_per_task = s;
     }
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&lc.out));
+    let state = out.join(STATE_DIR);
+    if a.resume {
+        // The kept state belongs to the config stored beside it, and only to that.
+        let stored = continual::runner::check_stored_config(&cfg, &out).context("--resume")?;
+        anyhow::ensure!(stored && state.exists(), "--resume: {} holds no run to continue", out.display());
+    } else if state.exists() {
+        std::fs::remove_dir_all(&state).with_context(|| format!("removing the old state {}", state.display()))?;
+    }
     let nodes = plan_config(&cfg, &out, a.record.as_deref(), lc.nodes.as_deref(), lc.drivers)
         .with_context(|| path.display().to_string())?;
     Ok((cfg, out, nodes))
@@ -129,7 +169,8 @@ pub fn plan_config(
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let cfg_path = out.join("config.json");
-    std::fs::write(&cfg_path, serde_json::to_string_pretty(cfg)?)?;
+    // Through a JSON value, as `crl sequence` writes it, so `--resume` compares like with like.
+    std::fs::write(&cfg_path, serde_json::to_string_pretty(&serde_json::to_value(cfg)?)?)?;
     let c = cfg_path.display().to_string();
     let p = |k: &str, v: &str| (k.to_string(), v.to_string());
     let weights_topic = transport::names::deployable_weights(cfg.method == continual::Method::Rnd);
@@ -140,15 +181,18 @@ pub fn plan_config(
         }
         v
     };
+    let state = |node: &str| p("state_dir", &out.join(STATE_DIR).join(node).display().to_string());
     let launcher_params = |exec: &str| -> Vec<(String, String)> {
         match exec {
             "sim_node" => vec![p("task", &cfg.tasks[0]), p("seed", &cfg.seed.to_string())],
             "arm_node" => vec![p("task", &cfg.tasks[0])],
-            "learner_node" => with_drivers(vec![p("config", &c)]),
-            "distiller_node" => vec![p("config", &c)],
+            "learner_node" => with_drivers(vec![p("config", &c), state("learner")]),
+            "distiller_node" => vec![p("config", &c), state("distiller")],
             "policy_node" => vec![p("weights_topic", weights_topic)],
             "recorder_node" => record.map(|r| vec![p("output", &r.display().to_string())]).unwrap_or_default(),
-            "coordinator_node" => with_drivers(vec![p("config", &c), p("out", &out.display().to_string())]),
+            "coordinator_node" => {
+                with_drivers(vec![p("config", &c), p("out", &out.display().to_string()), state("coordinator")])
+            }
             _ => Vec::new(),
         }
     };
@@ -290,13 +334,14 @@ pub fn run_one(name: &str, ros_args: Vec<String>) -> Result<()> {
     Ok(())
 }
 
-fn terminate(children: &mut [(&'static str, Child)]) {
-    for (_, c) in children.iter() {
+fn terminate(children: &mut [Supervised]) {
+    for s in children.iter() {
         // SIGTERM: each node's signal handler stops it cleanly (the recorder finishes its file).
-        sigterm(c.id());
+        sigterm(s.child.id());
     }
     let t0 = Instant::now();
-    for (name, c) in children.iter_mut() {
+    for Supervised { spec, child: c, .. } in children.iter_mut() {
+        let name = &spec.name;
         loop {
             match c.try_wait() {
                 Ok(Some(st)) => {
@@ -319,49 +364,144 @@ fn sigterm(pid: u32) {
     let _ = Command::new("kill").arg("-TERM").arg(pid.to_string()).status();
 }
 
+/// The supervisor's reports on `/crl/launch/events`.
+struct Events {
+    // Fields drop in this order: the publisher before its node (RustDDS
+    // logs an error for a writer removed after its participant).
+    publisher: transport::Publisher<crl_msgs::crl_msgs::msg::NodeEvent>,
+    clock: transport::Clock,
+    _node: transport::Node,
+}
+
+impl Events {
+    fn new(domain: Option<u16>) -> Result<Self> {
+        let mut node = transport::Node::new("launch", &RosArgs::default(), domain)?;
+        let publisher = node.publisher(transport::names::LAUNCH_EVENTS, transport::qos::latched())?;
+        let clock = node.clock();
+        Ok(Self { publisher, clock, _node: node })
+    }
+
+    fn send(&self, node: &str, event: &str, pid: u32, status: &str, restarts: u32, message: String) {
+        let e = crl_msgs::crl_msgs::msg::NodeEvent {
+            header: crl_msgs::std_msgs::msg::Header { stamp: self.clock.now(), frame_id: String::new() },
+            node: node.into(),
+            event: event.into(),
+            pid: i32::try_from(pid).unwrap_or(-1),
+            status: status.into(),
+            restarts,
+            message,
+        };
+        if let Err(e) = self.publisher.publish(e) {
+            tracing::warn!(error = %e, "publishing a supervisor event");
+        }
+    }
+}
+
+/// One node process under supervision.
+struct Supervised {
+    spec: NodeSpec,
+    child: Child,
+    restarts: u32,
+}
+
+/// The spec of a node's `k`-th restart: the same, but a recorder writes a
+/// new file (`x.mcap` -> `x.restart<k>.mcap`) and leaves what it wrote.
+fn restart_spec(spec: &NodeSpec, k: u32) -> NodeSpec {
+    let mut s = spec.clone();
+    if s.name == "recorder_node" {
+        for (key, v) in s.params.iter_mut().filter(|(key, _)| key == "output") {
+            let path = PathBuf::from(&*v);
+            let renamed = match (path.file_stem(), path.extension()) {
+                (Some(stem), Some(ext)) => {
+                    path.with_file_name(format!("{}.restart{k}.{}", stem.to_string_lossy(), ext.to_string_lossy()))
+                }
+                _ => PathBuf::from(format!("{v}.restart{k}")),
+            };
+            tracing::info!(node = %key, from = %v, to = %renamed.display(), "the restarted recorder writes a new file");
+            *v = renamed.display().to_string();
+        }
+    }
+    s
+}
+
 /// `crl launch`: the graph as supervised processes.
 pub fn launch(a: GraphArgs) -> Result<()> {
     let (cfg, out, nodes) = plan(&a)?;
     let exe = std::env::current_exe()?;
     let shutdown = Shutdown::on_signals()?;
-    let mut children: Vec<(&'static str, Child)> = Vec::new();
+    let events = Events::new(a.domain)?;
+    let mut sup: Vec<Supervised> = Vec::new();
     for spec in &nodes {
         let mut cmd = spec.command(&exe, a.domain);
-        let child = cmd.spawn().with_context(|| format!("starting {} ({cmd:?})", spec.name));
-        match child {
+        match cmd.spawn().with_context(|| format!("starting {} ({cmd:?})", spec.name)) {
             Ok(c) => {
                 let host = spec.host.as_ref().map_or("local", |h| h.name.as_str());
                 tracing::info!(node = spec.name, pid = c.id(), host, "started");
-                children.push((spec.name, c));
+                events.send(spec.name, "started", c.id(), "", 0, format!("on {host}"));
+                sup.push(Supervised { spec: spec.clone(), child: c, restarts: 0 });
             }
             Err(e) => {
-                terminate(&mut children);
+                terminate(&mut sup);
                 return Err(e);
             }
         }
     }
-    tracing::info!(name = %cfg.name, out = %out.display(), "graph launched; Ctrl-C stops it");
-    let outcome = loop {
-        if shutdown.is_set() {
-            break Err(anyhow::anyhow!("interrupted"));
-        }
-        let mut ended = None;
-        for (name, c) in children.iter_mut() {
-            if let Ok(Some(st)) = c.try_wait() {
-                ended = Some((*name, st));
-                break;
-            }
-        }
-        match ended {
-            Some(("coordinator_node", st)) if st.success() => break Ok(()),
-            Some((name, st)) => break Err(anyhow::anyhow!("node {name} exited with {st}")),
-            None => std::thread::sleep(Duration::from_millis(200)),
-        }
-    };
-    terminate(&mut children);
+    tracing::info!(name = %cfg.name, out = %out.display(), resume = a.resume, "graph launched; Ctrl-C stops it");
+    let outcome = supervise(&mut sup, &exe, &a, &events, &shutdown);
+    terminate(&mut sup);
     outcome?;
     println!("results: {}", out.display());
     Ok(())
+}
+
+/// Waits for the coordinator to finish, restarting failed nodes.
+fn supervise(
+    sup: &mut [Supervised],
+    exe: &std::path::Path,
+    a: &GraphArgs,
+    events: &Events,
+    shutdown: &Shutdown,
+) -> Result<()> {
+    loop {
+        if shutdown.is_set() {
+            bail!("interrupted");
+        }
+        let ended = sup.iter_mut().enumerate().find_map(|(k, s)| s.child.try_wait().ok().flatten().map(|st| (k, st)));
+        let Some((k, st)) = ended else {
+            std::thread::sleep(Duration::from_millis(200));
+            continue;
+        };
+        let s = &mut sup[k];
+        let name = s.spec.name;
+        if st.success() {
+            if name == "coordinator_node" {
+                return Ok(());
+            }
+            // A node that stopped cleanly was stopped on purpose (a lifecycle shutdown, a signal).
+            events.send(name, "exited", s.child.id(), &st.to_string(), s.restarts, "stopped cleanly".into());
+            bail!("node {name} exited with {st}");
+        }
+        events.send(name, "exited", s.child.id(), &st.to_string(), s.restarts, String::new());
+        if s.restarts >= a.max_restarts {
+            let why = format!("{} restart(s) allowed (--max-restarts)", a.max_restarts);
+            events.send(name, "gave_up", s.child.id(), &st.to_string(), s.restarts, why.clone());
+            bail!("node {name} exited with {st}; {why}, the graph stops");
+        }
+        let backoff = Duration::from_secs((1u64 << s.restarts.min(5)).min(30));
+        tracing::warn!(node = name, status = %st, restarts = s.restarts, backoff_s = backoff.as_secs(), "node failed; restarting it from its state");
+        let t = Instant::now();
+        while t.elapsed() < backoff && !shutdown.is_set() {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        s.restarts += 1;
+        let spec = restart_spec(&s.spec, s.restarts);
+        let mut cmd = spec.command(exe, a.domain);
+        let c = cmd.spawn().with_context(|| format!("restarting {name} ({cmd:?})"))?;
+        tracing::info!(node = name, pid = c.id(), restarts = s.restarts, "restarted");
+        events.send(name, "restarted", c.id(), "", s.restarts, format!("after {st}"));
+        s.child = c;
+        s.spec = spec;
+    }
 }
 
 #[cfg(test)]

@@ -136,6 +136,10 @@ pub struct NodeDecl {
     /// default: this machine.
     #[serde(default)]
     pub host: Option<String>,
+    /// Its DDS Security enclave (`--enclave`, used with
+    /// ROS_SECURITY_ENABLE=true); default: the node's full name.
+    #[serde(default)]
+    pub enclave: Option<String>,
 }
 
 /// `- name: N\n  value: V` of a node's `param` list.
@@ -169,12 +173,17 @@ pub struct DeclaredNode {
     pub remaps: Vec<(String, String)>,
     /// Where `crl launch` starts it (None: this machine).
     pub host: Option<Host>,
+    /// `--enclave` (DDS Security).
+    pub enclave: Option<String>,
 }
 
 impl DeclaredNode {
-    /// The `-r` arguments: node name, namespace, remappings.
+    /// The `-r` arguments: node name, namespace, remappings; and `--enclave`.
     pub fn remap_args(&self) -> Vec<String> {
         let mut v = Vec::new();
+        if let Some(e) = &self.enclave {
+            v.extend(["--enclave".to_string(), e.clone()]);
+        }
         for (flag, val) in [("__node", &self.name), ("__ns", &self.namespace)] {
             if let Some(x) = val {
                 v.extend(["-r".to_string(), format!("{flag}:={x}")]);
@@ -271,6 +280,7 @@ fn validate_nodes(
             params,
             remaps: d.remap.iter().map(|r| (r.from.clone(), r.to.clone())).collect(),
             host,
+            enclave: d.enclave.clone(),
         };
         let mut args = vec!["--ros-args".to_string()];
         args.extend(decl.remap_args());

@@ -9,6 +9,7 @@ mod graph_cmd;
 mod launch_config;
 mod plot_cmd;
 mod progress;
+mod security_cmd;
 mod sequence_cmd;
 mod slurm_cmd;
 mod train_cmd;
@@ -66,6 +67,12 @@ enum Command {
         #[command(subcommand)]
         command: bench_cmd::BenchCommand,
     },
+    /// DDS Security keystores and enclaves (SROS2's layout; nodes are secured
+    /// with ROS_SECURITY_ENABLE=true and ROS_SECURITY_KEYSTORE).
+    Security {
+        #[command(subcommand)]
+        command: security_cmd::SecurityCommand,
+    },
     /// Validate launch configs (launch_configs/*.yaml) and print the resolved run.
     CheckConfig {
         /// Files to check.
@@ -87,6 +94,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Plot(args) => plot_cmd::run(args),
         Command::Bag(args) => bag_cmd::run(args),
         Command::Bench { command } => bench_cmd::run(command),
+        Command::Security { command } => security_cmd::run(command),
         Command::Sequence(args) => sequence_cmd::run(args),
         Command::Run(args) => graph_cmd::run_in_process(args),
         Command::Launch(args) => graph_cmd::launch(args),

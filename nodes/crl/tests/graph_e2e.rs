@@ -7,6 +7,9 @@ use std::path::Path;
 use std::process::Command;
 use std::sync::{Mutex, MutexGuard};
 
+mod common;
+use common::plain;
+
 /// One graph at a time: each is six DDS nodes with their own timeouts, and on
 /// a 2-core machine several at once (with the rest of the suite) can starve a
 /// node past them. Serialising costs little and keeps the tests about the graph.
@@ -179,24 +182,6 @@ fn benchmarks_print_their_ratios() {
 /// in it: the distiller node draws its minibatches from its own stream, the
 /// in-process runner from the run-level one (FIDELITY.md, "Graph and
 /// in-process").
-/// `text` without ANSI colour sequences (the nodes' log lines are coloured).
-fn plain(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut chars = text.chars();
-    while let Some(c) = chars.next() {
-        if c == '\u{1b}' {
-            for d in chars.by_ref() {
-                if d.is_ascii_alphabetic() {
-                    break;
-                }
-            }
-        } else {
-            out.push(c);
-        }
-    }
-    out
-}
-
 #[test]
 fn graph_equals_in_process() {
     let _graph = one_graph();

@@ -12,7 +12,15 @@
 //!   `transport::contract::WeightsMeta`, head tasks and version) and `distiller/policy_info` (latched).
 //!
 //! Parameters: `config` (the run's `config.json`), `wait_secs` (how long a
-//! distill call waits for its data and online actor, default 120).
+//! distill call waits for its data and online actor, default 120; a
+//! transfer not here after 2 s is asked for again, as a late joiner does:
+//! a restarted distiller gets the learner's latest data and actor),
+//! `state_dir` (optional: the distiller's state after every task,
+//! `after_<k>/` with `continual::checkpoint`'s layout and
+//! `distiller_node.json` (its RNG); a restarted distiller resumes from the
+//! newest, and a distill call for a task it has already distilled first goes
+//! back to the state before that task, so a task redone after a fault
+//! distils exactly what it distilled the first time).
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -44,7 +52,7 @@ fn parse_data(p: &Payload) -> Result<DistillSet> {
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
 pub const PARAMS: &[&str] =
-    &["config", "wait_secs", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
+    &["config", "wait_secs", "state_dir", transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
 
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
@@ -60,17 +68,20 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
         bail!("distiller_node is R&D's; the config's method is {}", cfg.method.name());
     }
     let wait = Duration::from_secs(node.params().u64("wait_secs", 120)?);
-    let distiller = Mutex::new(Distiller::for_sequence(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?);
+    let state_dir =
+        Some(node.params().string("state_dir", "")?).filter(|s| !s.is_empty()).map(std::path::PathBuf::from);
+    let mut kept = Kept::fresh(&cfg)?;
+    if let Some(k) = state_dir.as_deref().and_then(Kept::newest) {
+        kept = Kept::load(&cfg, state_dir.as_deref(), k)?;
+        tracing::info!(completed = k, "resumed from the state after task {k}");
+    }
+    let kept = Mutex::new(kept);
     let online_rx = BulkReceiver::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkReceiverConfig::default())?;
     let data_rx = BulkReceiver::new(&mut node, names::LEARNER_DISTILL_DATA, BulkReceiverConfig::default())?;
     let offline_tx = BulkSender::new(&mut node, names::DISTILLER_OFFLINE_ACTOR, BulkSenderConfig::default())?;
     let info = node.publisher::<PolicyInfo>(names::DISTILLER_POLICY_INFO, qos::latched())?;
     let srv = node.server::<Distill_Request, Distill_Response>(names::DISTILLER_DISTILL)?;
     let stats = Arc::new(Mutex::new(DistillerStats::default()));
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(continual::seeds::stream(
-        cfg.seed,
-        continual::seeds::DISTILLER_NODE_STREAM,
-    ));
     tracing::info!(tasks = ?cfg.tasks, "distiller ready");
     std::thread::scope(|s| {
         for rx in [&online_rx, &data_rx] {
@@ -99,13 +110,25 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                 let i =
                     cfg.task_index(&req.task).with_context(|| format!("task {:?} is not in the sequence", req.task))?;
                 let t0 = Instant::now();
+                let mut asked = Instant::now();
+                // Not here after 2 s (this distiller restarted, or the transfer
+                // was lost): ask the learner for its latest again.
+                let ask_again = |asked: &mut Instant, rx: &BulkReceiver| {
+                    if asked.elapsed() > Duration::from_secs(2) {
+                        *asked = Instant::now();
+                        let _ = futures::executor::block_on(rx.request_latest());
+                    }
+                };
                 let data = loop {
                     match data_rx.latest() {
                         Some(p) if p.transfer_id == req.data_transfer_id => break p,
                         _ if t0.elapsed() > wait => {
                             bail!("distill data {} did not arrive in {wait:?}", req.data_transfer_id)
                         }
-                        _ => std::thread::sleep(Duration::from_millis(50)),
+                        _ => {
+                            ask_again(&mut asked, &data_rx);
+                            std::thread::sleep(Duration::from_millis(50))
+                        }
                     }
                 };
                 let meta = DistillDataMeta::from_metadata(&data.metadata)?;
@@ -123,16 +146,30 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                         _ if t0.elapsed() > wait => {
                             bail!("online actor for task {i} (version {}) did not arrive in {wait:?}", meta.version)
                         }
-                        _ => std::thread::sleep(Duration::from_millis(50)),
+                        _ => {
+                            ask_again(&mut asked, &online_rx);
+                            std::thread::sleep(Duration::from_millis(50))
+                        }
                     }
                 };
                 // SAC's actor or PPO's policy, by the weights' format.
                 let mut online = rl::policy_from_safetensors(&online_p.data).context("online actor")?;
                 let set = parse_data(&data)?;
-                let mut d = distiller.lock().unwrap_or_else(|e| e.into_inner());
-                let st = d.distill(online.as_mut(), 0, i, cfg.head(i), &set, &mut rng)?;
+                let mut k = kept.lock().unwrap_or_else(|e| e.into_inner());
+                if state_dir.is_some() && k.d.heads_done.len() != i {
+                    // A task redone after a fault: from the state before it, as the first time.
+                    tracing::info!(task = %req.task, index = i, completed = k.d.heads_done.len(), "going back to the state before it");
+                    *k = Kept::load(&cfg, state_dir.as_deref(), i)?;
+                }
+                let Kept { d, rng } = &mut *k;
+                let st = d.distill(online.as_mut(), 0, i, cfg.head(i), &set, rng)?;
                 let version = d.heads_done.len() as u32;
                 tracing::info!(task = %req.task, ?st, version, "distilled");
+                if let Some(root) = state_dir.as_deref() {
+                    // Kept before the answer: a distiller that dies now comes back with this task.
+                    k.save(root)?;
+                }
+                let d = &k.d;
                 let bytes = d.offline.to_safetensors()?;
                 let m = WeightsMeta { tasks: cfg.tasks.clone(), version, trained: None }.to_metadata();
                 let sent = futures::executor::block_on(offline_tx.send(KIND_WEIGHTS, &m, bytes))?;
@@ -157,4 +194,79 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
     });
     let st = stats.lock().unwrap_or_else(|e| e.into_inner()).clone();
     Ok(st)
+}
+
+/// The distiller's state: the offline actor with its expert buffer and
+/// Adam, and the node's RNG stream; `after_<k>/` in `state_dir` after k tasks.
+struct Kept {
+    d: Distiller,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+/// What `distiller_node.json` holds beside the distiller's state.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct NodeState {
+    completed: usize,
+    rng: rl::RngState,
+}
+
+impl Kept {
+    fn fresh(cfg: &SequenceConfig) -> Result<Self> {
+        Ok(Self {
+            d: Distiller::for_sequence(cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(continual::seeds::stream(
+                cfg.seed,
+                continual::seeds::DISTILLER_NODE_STREAM,
+            )),
+        })
+    }
+
+    fn after(root: &std::path::Path, k: usize) -> std::path::PathBuf {
+        root.join(format!("after_{k}"))
+    }
+
+    /// The largest k with a whole `after_<k>/`.
+    fn newest(root: &std::path::Path) -> Option<usize> {
+        std::fs::read_dir(root)
+            .ok()?
+            .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("after_")?.parse().ok())
+            .filter(|&k| Self::after(root, k).join("distiller_node.json").exists())
+            .max()
+    }
+
+    /// The state after `k` tasks: fresh for k = 0, else what [`Kept::save`] kept.
+    fn load(cfg: &SequenceConfig, root: Option<&std::path::Path>, k: usize) -> Result<Self> {
+        let mut s = Self::fresh(cfg)?;
+        if k == 0 {
+            return Ok(s);
+        }
+        let root = root.context("no state_dir: the state before this task was not kept")?;
+        let dir = Self::after(root, k);
+        let p = dir.join("distiller_node.json");
+        let bytes = std::fs::read(&p)
+            .with_context(|| format!("the state after task {} ({}) is not kept here", k - 1, dir.display()))?;
+        let ns: NodeState = serde_json::from_slice(&bytes).with_context(|| format!("{} is damaged", p.display()))?;
+        if ns.completed != k {
+            bail!("{}: holds the state after {} tasks, not {k}", p.display(), ns.completed);
+        }
+        continual::checkpoint::load_distiller_state(&mut s.d, &dir, k)?;
+        s.rng = ns.rng.restore()?;
+        Ok(s)
+    }
+
+    /// Writes the state after its tasks; keeps that and the one before.
+    fn save(&self, root: &std::path::Path) -> Result<()> {
+        std::fs::create_dir_all(root).with_context(|| format!("parameter state_dir: {}", root.display()))?;
+        let k = self.d.heads_done.len();
+        let dir = Self::after(root, k);
+        let tmp = continual::checkpoint::partial(&dir)?;
+        continual::checkpoint::save_distiller_state(&self.d, &tmp)?;
+        let ns = NodeState { completed: k, rng: rl::RngState::capture(&self.rng) };
+        continual::store::write_atomic(&tmp.join("distiller_node.json"), serde_json::to_string(&ns)?.as_bytes())?;
+        continual::checkpoint::swap_in(&tmp, &dir)?;
+        for j in 0..k.saturating_sub(1) {
+            let _ = std::fs::remove_dir_all(Self::after(root, j));
+        }
+        Ok(())
+    }
 }

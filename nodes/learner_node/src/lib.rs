@@ -28,7 +28,16 @@
 //!   at the next step; the goal ends CANCELED with nothing published.
 //!
 //! Parameters: `config` (path of the run's `config.json`, a
-//! `continual::SequenceConfig`).
+//! `continual::SequenceConfig`); `state_dir` (optional: where the learner
+//! keeps its state after every task, `after_<k>/` for k tasks trained,
+//! [`continual::checkpoint`]'s layout plus `learner_node.json` with the run
+//! RNG and counters; a restarted learner resumes from the newest one, and a
+//! switch to a task it has already trained, or one whose training failed
+//! halfway, first goes back to the state before it, so a task redone after
+//! a fault trains exactly what it trained the first time);
+//! `driver_timeout_secs` (default 30: a driver that does not answer a step
+//! for that long fails the goal, e.g. a simulator that died, so the
+//! coordinator can redo the task).
 
 use std::cell::Cell;
 use std::sync::Mutex;
@@ -104,6 +113,8 @@ struct Io<'a> {
     rto: std::cell::RefCell<transport::Rto>,
     /// Stamps (wall, or `/clock` with `use_sim_time`).
     clock: transport::Clock,
+    /// A driver that does not answer a step for this long has stopped (parameter `driver_timeout_secs`).
+    driver_timeout: Duration,
 }
 
 const CALL: Duration = Duration::from_secs(8);
@@ -151,6 +162,15 @@ impl Io<'_> {
                     return Ok(n);
                 }
                 Some(_) => {}
+                None if sent.elapsed() > self.driver_timeout => {
+                    bail!(
+                        "{}: no observation for step {} of episode {} in {:?} (the driver stopped answering)",
+                        names::SIM_OBSERVATION,
+                        o.step + 1,
+                        o.episode,
+                        self.driver_timeout
+                    )
+                }
                 None if waited.elapsed() > self.rto.borrow().timeout() => {
                     repeated = true;
                     // Lost on a lossy link (reliable QoS repairs it too, but later):
@@ -206,6 +226,13 @@ impl Io<'_> {
                 }
                 Some(_) => {}
                 None => {
+                    if t0.elapsed() > self.driver_timeout {
+                        bail!(
+                            "{}: no batch {want} in {:?} (the driver stopped answering)",
+                            names::driver(j, names::SIM_OBSERVATION_BATCH),
+                            self.driver_timeout
+                        );
+                    }
                     let Some(msg) = resend else {
                         if t0.elapsed() > CALL {
                             bail!(
@@ -461,6 +488,14 @@ impl rl::Env for DriverEnv<'_, '_> {
 
 struct LearnerState {
     cfg: SequenceConfig,
+    /// Tasks trained (the sequence position the state is at).
+    completed: usize,
+    /// A goal was accepted and did not succeed: the state is halfway through a task.
+    dirty: bool,
+    /// Where the state after every task is kept (parameter `state_dir`).
+    state_dir: Option<std::path::PathBuf>,
+    /// The current task's mid-task state, when the learner came back from one.
+    resume: Option<kept::InTask>,
     /// The method's state across tasks (online learner, EWC, BC data, P&C
     /// knowledge base), the same code as the in-process runner's.
     m: MethodState,
@@ -472,8 +507,14 @@ struct LearnerState {
 
 /// The node's parameters (anything else is refused at start; `crl` checks a
 /// launch file's `nodes` section against them before starting anything).
-pub const PARAMS: &[&str] =
-    &["config", names::DRIVERS_PARAM, transport::node::SERVICE_MAPPING_PARAM, transport::node::USE_SIM_TIME_PARAM];
+pub const PARAMS: &[&str] = &[
+    "config",
+    "state_dir",
+    "driver_timeout_secs",
+    names::DRIVERS_PARAM,
+    transport::node::SERVICE_MAPPING_PARAM,
+    transport::node::USE_SIM_TIME_PARAM,
+];
 
 /// Runs the node until `shutdown`.
 pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
@@ -509,19 +550,32 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
         resent: Cell::new(0),
         rto: std::cell::RefCell::new(transport::Rto::lockstep()),
         clock: node.clock(),
+        driver_timeout: Duration::from_secs(node.params().u64("driver_timeout_secs", 30)?.max(1)),
     };
     let online_pub = BulkSender::new(&mut node, names::LEARNER_ONLINE_ACTOR, BulkSenderConfig::default())?;
     let data_pub = BulkSender::new(&mut node, names::LEARNER_DISTILL_DATA, BulkSenderConfig::default())?;
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::LEARNER_SWITCH_TASK)?;
     let train =
         node.action_server::<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>(names::LEARNER_TRAIN_TASK)?;
-    let state = Mutex::new(LearnerState {
+    let state_dir =
+        Some(node.params().string("state_dir", "")?).filter(|s| !s.is_empty()).map(std::path::PathBuf::from);
+    let mut st = LearnerState {
         m: MethodState::new(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?,
         cfg: cfg.clone(),
+        completed: 0,
+        dirty: false,
+        state_dir,
+        resume: None,
         task: None,
         stats: LearnerStats::default(),
         rng: continual::runner::run_rng(&cfg),
-    });
+    };
+    if let Some(k) = st.state_dir.as_deref().and_then(kept::newest) {
+        kept::restore(&mut st, k)?;
+        let mid = st.resume.as_ref().map_or(String::new(), |t| format!(", task {k} at step {}", t.steps));
+        tracing::info!(completed = k, "resumed from the state after task {k}{mid}");
+    }
+    let state = Mutex::new(st);
     tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, drivers = n_drivers, "learner ready");
     std::thread::scope(|s| {
         s.spawn(|| {
@@ -533,7 +587,17 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
         });
         s.spawn(|| {
             serve_until(&switch, shutdown, |req| {
-                let mut g = state.lock().unwrap_or_else(|e| e.into_inner());
+                let mut g = match state.try_lock() {
+                    Ok(g) => g,
+                    Err(std::sync::TryLockError::Poisoned(e)) => e.into_inner(),
+                    Err(std::sync::TryLockError::WouldBlock) => {
+                        return SwitchTask_Response {
+                            ok: false,
+                            message: transport::contract::LEARNER_BUSY.into(),
+                            known_tasks: Vec::new(),
+                        }
+                    }
+                };
                 match switch_task(&mut g, &req) {
                     Ok(m) => SwitchTask_Response { ok: true, message: m, known_tasks: Vec::new() },
                     Err(e) => {
@@ -573,6 +637,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
                     continue;
                 }
             };
+            g.dirty = true;
             let r = train_task(&mut g, &goal, &io, &active, &online_pub, &data_pub);
             if let Err(e) = io.engage(false) {
                 tracing::warn!(error = %format!("{e:#}"), "releasing the driver");
@@ -597,6 +662,20 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
 fn switch_task(g: &mut LearnerState, req: &SwitchTask_Request) -> Result<String> {
     let i =
         g.cfg.task_index(&req.task).with_context(|| format!("task {:?} is not in this run's sequence", req.task))?;
+    if g.state_dir.is_some() && (g.completed != i || g.dirty) {
+        // A task redone (after a fault somewhere in the graph) starts from
+        // the state before it, or its last mid-task state, as the first time.
+        let why = if g.dirty { "its training did not finish" } else { "the learner is elsewhere in the sequence" };
+        tracing::info!(task = %req.task, index = i, completed = g.completed, why, "going back to the state before it");
+        kept::restore(g, i)?;
+    }
+    if let Some(t) = g.resume.as_ref().filter(|t| t.index == i) {
+        // The learner is as it was at that step: only the method's term goes back on.
+        g.m.install_term(i)?;
+        g.task = Some(i);
+        return Ok(format!("task {} (index {i}) resumes at step {}", req.task, t.steps));
+    }
+    g.resume = None;
     if req.reset_networks {
         // A fresh online actor and critic (R&D always gets one).
         g.m.learner = None;
@@ -652,67 +731,95 @@ fn train_task(
     // (ClonEx's exploration, reset seeds, the method's step), so a graph run
     // and `crl sequence` of one config train the same learner.
     let rng = &mut g.rng;
-    // ClonEx's exploration steps count in the task's budget (the official code).
-    let task_start = m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
-    if cfg.method == Method::Clonex {
-        let x = m.explore_best_head(i, &mut env, rng)?;
-        tracing::info!(task = %req.task, exploration = %x, "clonex exploration");
-    }
+    // A task resumed from a mid-task state (switch_task kept it for this task).
+    let resume = g.resume.take().filter(|t| t.index == i);
+    let (task_start, recent, mut next_ckpt) = match &resume {
+        Some(t) => (t.task_start, t.recent.clone(), t.next_ckpt),
+        None => {
+            // ClonEx's exploration steps count in the task's budget (the official code).
+            let task_start = m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
+            if cfg.method == Method::Clonex {
+                let x = m.explore_best_head(i, &mut env, rng)?;
+                tracing::info!(task = %req.task, exploration = %x, "clonex exploration");
+            }
+            (task_start, Vec::new(), cfg.eval_every_steps)
+        }
+    };
+    // Mid-task states at the in-process runner's checkpoint points: the first
+    // episode boundary at or after every `eval_every_steps` (with state_dir).
+    let ckpt_every = if g.state_dir.is_some() { cfg.eval_every_steps } else { 0 };
+    let first_step = m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0) - task_start;
     let t0 = Instant::now();
     let (sps, final_success) = {
-        let learner = m.learner.as_mut().context("no learner")?;
-        let mut next_progress = 1000u64;
+        let mut next_progress = (first_step / 1000 + 1) * 1000;
         let mut canceled = None;
-        with_slots(io, cfg.num_envs, &mut env, m.kb.as_mut(), |e| -> Result<()> {
-            let mut lp = rl::rollout::TrainLoop::default();
-            let mut seeds = rl::rollout::ResetSeeds::Rng(&mut *rng);
-            lp.run(e, learner.agent(), task_start + budget, &mut seeds, &mut |_, r| -> Result<Flow> {
-                let steps = r.env_steps - task_start;
-                if steps % 100 == 0 && active.cancel_requested() {
-                    canceled = Some(steps);
-                    return Ok(Flow::Stop);
-                }
-                if steps >= next_progress {
-                    next_progress += 1000;
-                    let elapsed = t0.elapsed();
-                    let sps = steps as f64 / elapsed.as_secs_f64().max(1e-9);
-                    let sr = r.window.rate();
-                    let ret = r.running_return;
-                    let wait = env_wait.get();
-                    let _ = active.publish_feedback(TrainTask_Feedback {
-                        steps,
-                        steps_per_sec: sps,
-                        success_rate: sr,
-                        episodic_return: ret,
-                    });
-                    let _ = io.progress.publish(Progress {
-                        header: crl_msgs::std_msgs::msg::Header { stamp: io.clock.now(), frame_id: String::new() },
-                        node: io.me.clone(),
-                        task: req.task.clone(),
-                        steps,
-                        budget_steps: budget,
-                        steps_per_sec: sps,
-                        success_rate: sr,
-                        episodic_return: ret,
-                        metric_names: vec!["time/driver_wait_s".into(), "time/learner_s".into()],
-                        metric_values: vec![wait.as_secs_f64(), (elapsed - wait.min(elapsed)).as_secs_f64()],
-                    });
-                    if steps % 10_000 == 0 {
-                        tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+        let mut lp =
+            rl::rollout::TrainLoop::new(rl::rollout::SuccessWindow::from_recent(rl::rollout::SUCCESS_WINDOW, &recent));
+        loop {
+            let learner = m.learner.as_mut().context("no learner")?;
+            let stopped = with_slots(io, cfg.num_envs, &mut env, m.kb.as_mut(), |e| -> Result<rl::rollout::Stopped> {
+                let mut seeds = rl::rollout::ResetSeeds::Rng(&mut *rng);
+                lp.run(e, learner.agent(), task_start + budget, &mut seeds, &mut |_, r| -> Result<Flow> {
+                    let steps = r.env_steps - task_start;
+                    if steps % 100 == 0 && active.cancel_requested() {
+                        canceled = Some(steps);
+                        return Ok(Flow::Stop);
                     }
-                }
-                Ok(Flow::Continue)
+                    if steps >= next_progress {
+                        next_progress += 1000;
+                        let elapsed = t0.elapsed();
+                        let sps = (steps - first_step) as f64 / elapsed.as_secs_f64().max(1e-9);
+                        let sr = r.window.rate();
+                        let ret = r.running_return;
+                        let wait = env_wait.get();
+                        let _ = active.publish_feedback(TrainTask_Feedback {
+                            steps,
+                            steps_per_sec: sps,
+                            success_rate: sr,
+                            episodic_return: ret,
+                        });
+                        let _ = io.progress.publish(Progress {
+                            header: crl_msgs::std_msgs::msg::Header { stamp: io.clock.now(), frame_id: String::new() },
+                            node: io.me.clone(),
+                            task: req.task.clone(),
+                            steps,
+                            budget_steps: budget,
+                            steps_per_sec: sps,
+                            success_rate: sr,
+                            episodic_return: ret,
+                            metric_names: vec!["time/driver_wait_s".into(), "time/learner_s".into()],
+                            metric_values: vec![wait.as_secs_f64(), (elapsed - wait.min(elapsed)).as_secs_f64()],
+                        });
+                        if steps % 10_000 == 0 {
+                            tracing::info!(task = %req.task, steps, of = budget, sps = format!("{sps:.0}"), train_success = format!("{sr:.2}"), "progress");
+                        }
+                    }
+                    // A mid-task state is due at this episode boundary (no episode open).
+                    let due = ckpt_every > 0 && steps >= next_ckpt && steps < budget && r.batch_end && r.open_episodes == 0;
+                    Ok(if due { Flow::Stop } else { Flow::Continue })
+                })
             })?;
-            Ok(())
-        })?;
+            if canceled.is_some() || stopped == rl::rollout::Stopped::Budget {
+                break;
+            }
+            let steps = m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0) - task_start;
+            while next_ckpt <= steps {
+                next_ckpt += ckpt_every;
+            }
+            let t = kept::InTask { index: i, task_start, next_ckpt, recent: lp.window().recent(), steps };
+            if let Some(root) = g.state_dir.as_deref() {
+                kept::save_in_task(root, m, rng, env.stats.tasks, i, &t)?;
+            }
+        }
         if let Some(steps) = canceled {
             tracing::info!(task = %req.task, steps, "train_task canceled");
             let message = format!("canceled after {steps} of {budget} steps");
             return Ok((TrainTask_Result { ok: false, message, steps, ..Default::default() }, true));
         }
+        let learner = m.learner.as_mut().context("no learner")?;
         let wait = env_wait.get();
         let train_secs = t0.elapsed().as_secs_f64();
-        let sps = budget as f64 / train_secs.max(1e-9);
+        let sps = (budget - first_step) as f64 / train_secs.max(1e-9);
         let w = wait.as_secs_f64();
         tracing::info!(
             task = %req.task,
@@ -773,6 +880,11 @@ fn train_task(
         s.buffer.clear();
     }
     g.stats.tasks += 1;
+    g.completed = i + 1;
+    g.dirty = false;
+    // Kept before the result goes out: a learner that dies now comes back
+    // with this task trained.
+    kept::save(g)?;
     tracing::info!(task = %req.task, steps = budget, sps = format!("{sps:.0}"), final_success, "task trained");
     let result = TrainTask_Result {
         ok: true,
@@ -784,4 +896,140 @@ fn train_task(
         distill_transfer_id: dist,
     };
     Ok((result, false))
+}
+
+/// The learner's state after each task, in `state_dir/after_<k>/`.
+mod kept {
+    use super::LearnerState;
+    use anyhow::{bail, Context, Result};
+    use continual::{checkpoint, MethodState};
+    use std::path::{Path, PathBuf};
+
+    /// What `learner_node.json` holds beside the method's state.
+    #[derive(serde::Serialize, serde::Deserialize)]
+    struct NodeState {
+        completed: usize,
+        stats_tasks: u64,
+        rng: rl::RngState,
+        /// In `in_task/`: where the task stood.
+        #[serde(default)]
+        in_task: Option<InTask>,
+    }
+
+    /// A task's training loop at a mid-task state (an episode boundary).
+    #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+    pub struct InTask {
+        pub index: usize,
+        /// The agent's env-step counter when the task started.
+        pub task_start: u64,
+        /// Task step of the next mid-task state.
+        pub next_ckpt: u64,
+        /// Success of the last training episodes.
+        pub recent: Vec<bool>,
+        /// Task steps done.
+        pub steps: u64,
+    }
+
+    const IN_TASK: &str = "in_task";
+
+    /// Writes the state in the middle of task `i` (`state_dir/in_task/`).
+    pub fn save_in_task(
+        root: &Path,
+        m: &MethodState,
+        rng: &rand_chacha::ChaCha8Rng,
+        stats_tasks: u64,
+        i: usize,
+        t: &InTask,
+    ) -> Result<()> {
+        std::fs::create_dir_all(root).with_context(|| format!("parameter state_dir: {}", root.display()))?;
+        let dir = root.join(IN_TASK);
+        let tmp = checkpoint::partial(&dir)?;
+        checkpoint::save_method(m, &tmp)?;
+        let ns = NodeState { completed: i, stats_tasks, rng: rl::RngState::capture(rng), in_task: Some(t.clone()) };
+        continual::store::write_atomic(&tmp.join("learner_node.json"), serde_json::to_string(&ns)?.as_bytes())?;
+        checkpoint::swap_in(&tmp, &dir)?;
+        tracing::info!(task = i, steps = t.steps, "mid-task state kept");
+        Ok(())
+    }
+
+    fn after(root: &Path, k: usize) -> PathBuf {
+        root.join(format!("after_{k}"))
+    }
+
+    /// The largest k with a whole `after_<k>/` (one with its `learner_node.json`).
+    pub fn newest(root: &Path) -> Option<usize> {
+        std::fs::read_dir(root)
+            .ok()?
+            .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("after_")?.parse().ok())
+            .filter(|&k| after(root, k).join("learner_node.json").exists())
+            .max()
+    }
+
+    /// Writes the state after `g.completed` tasks; keeps that and the one before.
+    pub fn save(g: &LearnerState) -> Result<()> {
+        let Some(root) = g.state_dir.as_deref() else { return Ok(()) };
+        std::fs::create_dir_all(root).with_context(|| format!("parameter state_dir: {}", root.display()))?;
+        let dir = after(root, g.completed);
+        let tmp = checkpoint::partial(&dir)?;
+        checkpoint::save_method(&g.m, &tmp)?;
+        let ns = NodeState {
+            completed: g.completed,
+            stats_tasks: g.stats.tasks,
+            rng: rl::RngState::capture(&g.rng),
+            in_task: None,
+        };
+        continual::store::write_atomic(&tmp.join("learner_node.json"), serde_json::to_string(&ns)?.as_bytes())?;
+        checkpoint::swap_in(&tmp, &dir)?;
+        // The finished task's mid-task state is of no use any more.
+        let _ = std::fs::remove_dir_all(root.join(IN_TASK));
+        for k in 0..g.completed.saturating_sub(1) {
+            let _ = std::fs::remove_dir_all(after(root, k));
+        }
+        Ok(())
+    }
+
+    /// Puts `g` in the state after `k` tasks: a fresh one for k = 0, else
+    /// what [`save`] kept.
+    pub fn restore(g: &mut LearnerState, k: usize) -> Result<()> {
+        let mut m = MethodState::new(&g.cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?;
+        let (mut tasks, mut rng) = (0, continual::runner::run_rng(&g.cfg));
+        if k > 0 {
+            let Some(root) = g.state_dir.as_deref() else {
+                bail!("the state after task {} was not kept (parameter state_dir)", k - 1)
+            };
+            let dir = after(root, k);
+            let p = dir.join("learner_node.json");
+            let bytes = std::fs::read(&p)
+                .with_context(|| format!("the state after task {} ({}) is not kept here", k - 1, dir.display()))?;
+            let ns: NodeState =
+                serde_json::from_slice(&bytes).with_context(|| format!("{} is damaged", p.display()))?;
+            if ns.completed != k {
+                bail!("{}: holds the state after {} tasks, not {k}", p.display(), ns.completed);
+            }
+            checkpoint::load_method(&mut m, &dir, k, None)?;
+            tasks = ns.stats_tasks;
+            rng = ns.rng.restore()?;
+        }
+        g.m = m;
+        g.rng = rng;
+        g.stats.tasks = tasks;
+        g.completed = k;
+        g.dirty = false;
+        g.task = None;
+        g.resume = None;
+        // Task k's mid-task state, if one was kept after that task began.
+        let Some(dir) = g.state_dir.as_deref().map(|r| r.join(IN_TASK)) else { return Ok(()) };
+        let p = dir.join("learner_node.json");
+        let Ok(bytes) = std::fs::read(&p) else { return Ok(()) };
+        let ns: NodeState = serde_json::from_slice(&bytes).with_context(|| format!("{} is damaged", p.display()))?;
+        let Some(t) = ns.in_task.filter(|t| t.index == k && ns.completed == k) else { return Ok(()) };
+        let mut m = MethodState::new(&g.cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?;
+        checkpoint::load_method(&mut m, &dir, k, Some(k))?;
+        g.m = m;
+        g.rng = ns.rng.restore()?;
+        g.stats.tasks = ns.stats_tasks;
+        tracing::info!(task = k, steps = t.steps, "task {k} resumes from its mid-task state at step {}", t.steps);
+        g.resume = Some(t);
+        Ok(())
+    }
 }

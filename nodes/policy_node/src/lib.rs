@@ -281,7 +281,16 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<PolicyStats> {
         let (st, sd) = (state.clone(), shutdown.clone());
         let weights = &weights;
         s.spawn(move || {
+            let mut asked: Option<Instant> = None;
             while !sd.is_set() {
+                // Serving nothing yet (a restarted policy node, or one started
+                // after the weights went out): ask for the latest transfer, as
+                // a late joiner does, every 2 s until one comes.
+                let idle = matches!(st.lock().unwrap_or_else(|e| e.into_inner()).served, Served::None);
+                if idle && asked.is_none_or(|t| t.elapsed() > Duration::from_secs(2)) {
+                    asked = Some(Instant::now());
+                    let _ = futures::executor::block_on(weights.request_latest());
+                }
                 let ev = futures::executor::block_on(transport::node::with_timeout(
                     Duration::from_millis(300),
                     weights.next_event(),

@@ -289,4 +289,20 @@ impl<G: ActionMessage, R: ActionMessage, F: ActionMessage> ActionClient<G, R, F>
             Some(Ok(resp)) => Ok(resp.goals_canceling.iter().any(|g| g.goal_id == goal.id)),
         }
     }
+
+    /// Asks the server to cancel every goal it runs, whoever sent it (the
+    /// ROS 2 cancel request with a zero goal id and a zero stamp); returns
+    /// how many it is now canceling. A restarted client uses it to stop what
+    /// its previous incarnation left running.
+    pub async fn cancel_all(&self, timeout: Duration) -> Result<usize> {
+        let call = async {
+            let _one = self.cancel_call.lock().await;
+            self.inner.async_cancel_goal(GoalId::ZERO, Time::ZERO).await
+        };
+        match with_timeout(timeout, call).await {
+            None => Err(self.timeout("cancel_goal", timeout)),
+            Some(Err(e)) => Err(Error::Read { topic: self.part("cancel_goal"), reason: e.to_string() }),
+            Some(Ok(resp)) => Ok(resp.goals_canceling.len()),
+        }
+    }
 }
