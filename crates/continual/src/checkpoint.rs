@@ -51,6 +51,30 @@ pub fn swap_in(tmp: &Path, dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// `<root>/after_<k>`: a node's state after k tasks (the graph's learner
+/// and distiller keep theirs so).
+pub fn after_dir(root: &Path, k: usize) -> std::path::PathBuf {
+    root.join(format!("after_{k}"))
+}
+
+/// The largest k with a whole `after_<k>/` in `root` (one that holds `marker`,
+/// the file its node writes last).
+pub fn newest_after(root: &Path, marker: &str) -> Option<usize> {
+    std::fs::read_dir(root)
+        .ok()?
+        .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("after_")?.parse().ok())
+        .filter(|&k| after_dir(root, k).join(marker).exists())
+        .max()
+}
+
+/// Removes the `after_<j>/` older than `after_<k-1>/` (a task is redone at
+/// most from the state before the one in progress).
+pub fn prune_after(root: &Path, k: usize) {
+    for j in 0..k.saturating_sub(1) {
+        let _ = std::fs::remove_dir_all(after_dir(root, j));
+    }
+}
+
 /// Adds R&D's distiller (offline actor file, expert buffer, Adam) to a state folder.
 pub fn save_distiller(d: &Distiller, dir: &Path, extra: &mut TensorFile) -> Result<()> {
     store::write_atomic(&dir.join("offline.safetensors"), &d.offline.to_safetensors()?)?;

@@ -145,6 +145,17 @@ fn config(dir: &Path, base: &str, extra: &str) -> PathBuf {
     p
 }
 
+/// Every one of `nodes` was restarted by the supervisor (its log line).
+fn assert_restarted(log: &str, nodes: &[&str], report: &str, seed: u64) {
+    for node in nodes {
+        let restarted = format!("node=\"{node}\"");
+        assert!(
+            log.lines().any(|x| x.contains(" restarted ") && x.contains(&restarted)),
+            "{node} was not restarted (FAULT_SEED={seed})\n{report}"
+        );
+    }
+}
+
 fn digest(d: &Path) -> String {
     let b = std::fs::read(d.join("policy.safetensors")).unwrap();
     transport::bulk::hex(&transport::bulk::sha256(&b))
@@ -196,13 +207,7 @@ fn every_node_kind_killed_once_and_the_results_unchanged() {
     l.kill("learner_node");
     let (ok, log, report) = l.finish();
     assert!(ok, "crl launch with faults failed (FAULT_SEED={seed})\n{report}");
-    for node in ["sim_node", "policy_node", "coordinator_node", "learner_node"] {
-        let restarted = format!("node=\"{node}\"");
-        assert!(
-            log.lines().any(|x| x.contains(" restarted ") && x.contains(&restarted)),
-            "{node} was not restarted (FAULT_SEED={seed})\n{report}"
-        );
-    }
+    assert_restarted(&log, &["sim_node", "policy_node", "coordinator_node", "learner_node"], &report, seed);
     assert!(
         log.contains("task 1 resumes from its mid-task state"),
         "the restarted learner went on from its mid-task state (FAULT_SEED={seed})\n{report}"
@@ -262,13 +267,7 @@ fn distiller_recorder_and_whole_graph_killed() {
         log.lines().any(|x| x.contains("trying again") && x.contains("distilling button-press")),
         "the distillation was interrupted and redone (FAULT_SEED={seed})\n{report}"
     );
-    for node in ["recorder_node", "distiller_node"] {
-        let restarted = format!("node=\"{node}\"");
-        assert!(
-            log.lines().any(|x| x.contains(" restarted ") && x.contains(&restarted)),
-            "{node} was not restarted (FAULT_SEED={seed})\n{report}"
-        );
-    }
+    assert_restarted(&log, &["recorder_node", "distiller_node"], &report, seed);
     let (r, rc) = (json(&out.join("R.json")), json(&clean.join("R.json")));
     assert_eq!(r["completed"], 2, "{r}");
     assert_eq!((&r["R"], &r["online_final"]), (&rc["R"], &rc["online_final"]), "FAULT_SEED={seed}\n{report}");

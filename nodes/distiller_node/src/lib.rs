@@ -221,17 +221,15 @@ impl Kept {
         })
     }
 
+    const MARKER: &'static str = "distiller_node.json";
+
     fn after(root: &std::path::Path, k: usize) -> std::path::PathBuf {
-        root.join(format!("after_{k}"))
+        continual::checkpoint::after_dir(root, k)
     }
 
     /// The largest k with a whole `after_<k>/`.
     fn newest(root: &std::path::Path) -> Option<usize> {
-        std::fs::read_dir(root)
-            .ok()?
-            .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("after_")?.parse().ok())
-            .filter(|&k| Self::after(root, k).join("distiller_node.json").exists())
-            .max()
+        continual::checkpoint::newest_after(root, Self::MARKER)
     }
 
     /// The state after `k` tasks: fresh for k = 0, else what [`Kept::save`] kept.
@@ -242,7 +240,7 @@ impl Kept {
         }
         let root = root.context("no state_dir: the state before this task was not kept")?;
         let dir = Self::after(root, k);
-        let p = dir.join("distiller_node.json");
+        let p = dir.join(Self::MARKER);
         let bytes = std::fs::read(&p)
             .with_context(|| format!("the state after task {} ({}) is not kept here", k - 1, dir.display()))?;
         let ns: NodeState = serde_json::from_slice(&bytes).with_context(|| format!("{} is damaged", p.display()))?;
@@ -262,11 +260,9 @@ impl Kept {
         let tmp = continual::checkpoint::partial(&dir)?;
         continual::checkpoint::save_distiller_state(&self.d, &tmp)?;
         let ns = NodeState { completed: k, rng: rl::RngState::capture(&self.rng) };
-        continual::store::write_atomic(&tmp.join("distiller_node.json"), serde_json::to_string(&ns)?.as_bytes())?;
+        continual::store::write_atomic(&tmp.join(Self::MARKER), serde_json::to_string(&ns)?.as_bytes())?;
         continual::checkpoint::swap_in(&tmp, &dir)?;
-        for j in 0..k.saturating_sub(1) {
-            let _ = std::fs::remove_dir_all(Self::after(root, j));
-        }
+        continual::checkpoint::prune_after(root, k);
         Ok(())
     }
 }

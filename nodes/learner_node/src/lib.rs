@@ -946,23 +946,21 @@ mod kept {
         let tmp = checkpoint::partial(&dir)?;
         checkpoint::save_method(m, &tmp)?;
         let ns = NodeState { completed: i, stats_tasks, rng: rl::RngState::capture(rng), in_task: Some(t.clone()) };
-        continual::store::write_atomic(&tmp.join("learner_node.json"), serde_json::to_string(&ns)?.as_bytes())?;
+        continual::store::write_atomic(&tmp.join(MARKER), serde_json::to_string(&ns)?.as_bytes())?;
         checkpoint::swap_in(&tmp, &dir)?;
         tracing::info!(task = i, steps = t.steps, "mid-task state kept");
         Ok(())
     }
 
+    const MARKER: &str = "learner_node.json";
+
     fn after(root: &Path, k: usize) -> PathBuf {
-        root.join(format!("after_{k}"))
+        checkpoint::after_dir(root, k)
     }
 
-    /// The largest k with a whole `after_<k>/` (one with its `learner_node.json`).
+    /// The largest k with a whole `after_<k>/`.
     pub fn newest(root: &Path) -> Option<usize> {
-        std::fs::read_dir(root)
-            .ok()?
-            .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("after_")?.parse().ok())
-            .filter(|&k| after(root, k).join("learner_node.json").exists())
-            .max()
+        checkpoint::newest_after(root, MARKER)
     }
 
     /// Writes the state after `g.completed` tasks; keeps that and the one before.
@@ -978,13 +976,11 @@ mod kept {
             rng: rl::RngState::capture(&g.rng),
             in_task: None,
         };
-        continual::store::write_atomic(&tmp.join("learner_node.json"), serde_json::to_string(&ns)?.as_bytes())?;
+        continual::store::write_atomic(&tmp.join(MARKER), serde_json::to_string(&ns)?.as_bytes())?;
         checkpoint::swap_in(&tmp, &dir)?;
         // The finished task's mid-task state is of no use any more.
         let _ = std::fs::remove_dir_all(root.join(IN_TASK));
-        for k in 0..g.completed.saturating_sub(1) {
-            let _ = std::fs::remove_dir_all(after(root, k));
-        }
+        checkpoint::prune_after(root, g.completed);
         Ok(())
     }
 
@@ -998,7 +994,7 @@ mod kept {
                 bail!("the state after task {} was not kept (parameter state_dir)", k - 1)
             };
             let dir = after(root, k);
-            let p = dir.join("learner_node.json");
+            let p = dir.join(MARKER);
             let bytes = std::fs::read(&p)
                 .with_context(|| format!("the state after task {} ({}) is not kept here", k - 1, dir.display()))?;
             let ns: NodeState =
@@ -1019,7 +1015,7 @@ mod kept {
         g.resume = None;
         // Task k's mid-task state, if one was kept after that task began.
         let Some(dir) = g.state_dir.as_deref().map(|r| r.join(IN_TASK)) else { return Ok(()) };
-        let p = dir.join("learner_node.json");
+        let p = dir.join(MARKER);
         let Ok(bytes) = std::fs::read(&p) else { return Ok(()) };
         let ns: NodeState = serde_json::from_slice(&bytes).with_context(|| format!("{} is damaged", p.display()))?;
         let Some(t) = ns.in_task.filter(|t| t.index == k && ns.completed == k) else { return Ok(()) };
