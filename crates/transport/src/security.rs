@@ -172,10 +172,19 @@ pub fn governance_xml() -> String {
     )
 }
 
+/// The common name of an enclave's certificate (`/crl/learner` -> `crl.learner`).
+fn common_name(enclave: &str) -> String {
+    enclave.trim_start_matches('/').replace('/', ".")
+}
+
 /// The subject name of an enclave's certificate (`/crl/learner` -> `CN=crl.learner,O=crl`).
 pub fn subject(enclave: &str) -> String {
-    format!("CN={},O=crl", enclave.trim_start_matches('/').replace('/', "."))
+    format!("CN={},O=crl", common_name(enclave))
 }
+
+/// `openssl req` arguments for a new EC P-256 key, not password-protected
+/// (as SROS2's keys; RustDDS reads no encrypted identity key).
+const NEW_EC_KEY: [&str; 5] = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"];
 
 /// The protected topics `enclave` may not publish.
 pub fn denied_topics(enclave: &str) -> Vec<String> {
@@ -218,26 +227,8 @@ pub fn create_keystore(keystore: &Path) -> Result<()> {
     for d in [&public, &private, &enclaves] {
         mkdir(d)?;
     }
-    openssl(
-        &[
-            "req",
-            "-x509",
-            "-newkey",
-            "ec",
-            "-pkeyopt",
-            "ec_paramgen_curve:prime256v1",
-            "-nodes",
-            "-keyout",
-            "private/ca.key.pem",
-            "-out",
-            "public/ca.cert.pem",
-            "-days",
-            "36500",
-            "-subj",
-            "/O=crl/CN=crl keystore CA",
-        ],
-        keystore,
-    )?;
+    let ca = ["-keyout", "private/ca.key.pem", "-out", "public/ca.cert.pem", "-days", "36500"];
+    openssl(&[&["req", "-x509"][..], &NEW_EC_KEY, &ca, &["-subj", "/O=crl/CN=crl keystore CA"]].concat(), keystore)?;
     for name in ["identity_ca.cert.pem", "permissions_ca.cert.pem"] {
         std::fs::copy(public.join("ca.cert.pem"), public.join(name)).map_err(|e| cfg_err(e.to_string()))?;
     }
@@ -277,24 +268,9 @@ pub fn create_enclave(keystore: &Path, enclave: &str, denied: &[String]) -> Resu
     let dir = enclave_dir(keystore, enclave);
     mkdir(&dir)?;
     let rel = |f: &str| dir.strip_prefix(keystore).expect("inside the keystore").join(f).display().to_string();
-    let subj = format!("/O=crl/CN={}", enclave.trim_start_matches('/').replace('/', "."));
-    openssl(
-        &[
-            "req",
-            "-newkey",
-            "ec",
-            "-pkeyopt",
-            "ec_paramgen_curve:prime256v1",
-            "-nodes",
-            "-keyout",
-            &rel("key.pem"),
-            "-out",
-            &rel("req.pem"),
-            "-subj",
-            &subj,
-        ],
-        keystore,
-    )?;
+    let subj = format!("/O=crl/CN={}", common_name(enclave));
+    let (key, req) = (rel("key.pem"), rel("req.pem"));
+    openssl(&[&["req"][..], &NEW_EC_KEY, &["-keyout", &key, "-out", &req, "-subj", &subj]].concat(), keystore)?;
     let serial = format!("{}", rand_serial());
     openssl(
         &[
