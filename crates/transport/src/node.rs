@@ -271,15 +271,18 @@ impl Node {
                     );
                 }
                 #[cfg(not(feature = "security"))]
-                return Err(Error::Create {
-                    what: "DDS security".into(),
-                    reason: format!("enclave {}: this build has no security (feature `security`)", dir.display()),
-                });
+                let _ = dir; // refused before the first attempt, below
             }
             let participant =
                 builder.build().map_err(|e| Error::Create { what: "DDS participant".into(), reason: e.to_string() })?;
             Context::from_domain_participant(participant).map_err(create_err("DDS context"))
         };
+        if let (Some(dir), false) = (&enclave, cfg!(feature = "security")) {
+            return Err(Error::Create {
+                what: "DDS security".into(),
+                reason: format!("enclave {}: this build has no security (feature `security`)", dir.display()),
+            });
+        }
         // RustDDS gives its discovery thread 10 s to start; on a machine busy
         // with a whole graph starting at once that can pass (seen in CI: a
         // recorder of a second graph). Two more tries before the node gives up.
