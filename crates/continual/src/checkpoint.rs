@@ -67,6 +67,26 @@ pub fn newest_after(root: &Path, marker: &str) -> Option<usize> {
         .max()
 }
 
+/// Reads `<root>/after_<k>/<marker>`, the node's own record of that state
+/// (`completed`: the tasks it says it holds, which must be `k`).
+pub fn read_after<T: serde::de::DeserializeOwned>(
+    root: &Path,
+    k: usize,
+    marker: &str,
+    completed: impl Fn(&T) -> usize,
+) -> Result<T> {
+    let dir = after_dir(root, k);
+    let p = dir.join(marker);
+    let bytes = std::fs::read(&p).map_err(|e| {
+        Error::State(format!("the state after task {} ({}) is not kept here: {e}", k.saturating_sub(1), dir.display()))
+    })?;
+    let t: T = serde_json::from_slice(&bytes).map_err(corrupt(&p))?;
+    if completed(&t) != k {
+        return Err(Error::State(format!("{}: holds the state after {} tasks, not {k}", p.display(), completed(&t))));
+    }
+    Ok(t)
+}
+
 /// Removes the `after_<j>/` older than `after_<k-1>/` (a task is redone at
 /// most from the state before the one in progress).
 pub fn prune_after(root: &Path, k: usize) {

@@ -239,15 +239,8 @@ impl Kept {
             return Ok(s);
         }
         let root = root.context("no state_dir: the state before this task was not kept")?;
-        let dir = Self::after(root, k);
-        let p = dir.join(Self::MARKER);
-        let bytes = std::fs::read(&p)
-            .with_context(|| format!("the state after task {} ({}) is not kept here", k - 1, dir.display()))?;
-        let ns: NodeState = serde_json::from_slice(&bytes).with_context(|| format!("{} is damaged", p.display()))?;
-        if ns.completed != k {
-            bail!("{}: holds the state after {} tasks, not {k}", p.display(), ns.completed);
-        }
-        continual::checkpoint::load_distiller_state(&mut s.d, &dir, k)?;
+        let ns: NodeState = continual::checkpoint::read_after(root, k, Self::MARKER, |n: &NodeState| n.completed)?;
+        continual::checkpoint::load_distiller_state(&mut s.d, &Self::after(root, k), k)?;
         s.rng = ns.rng.restore()?;
         Ok(s)
     }

@@ -993,16 +993,8 @@ mod kept {
             let Some(root) = g.state_dir.as_deref() else {
                 bail!("the state after task {} was not kept (parameter state_dir)", k - 1)
             };
-            let dir = after(root, k);
-            let p = dir.join(MARKER);
-            let bytes = std::fs::read(&p)
-                .with_context(|| format!("the state after task {} ({}) is not kept here", k - 1, dir.display()))?;
-            let ns: NodeState =
-                serde_json::from_slice(&bytes).with_context(|| format!("{} is damaged", p.display()))?;
-            if ns.completed != k {
-                bail!("{}: holds the state after {} tasks, not {k}", p.display(), ns.completed);
-            }
-            checkpoint::load_method(&mut m, &dir, k, None)?;
+            let ns: NodeState = checkpoint::read_after(root, k, MARKER, |n: &NodeState| n.completed)?;
+            checkpoint::load_method(&mut m, &after(root, k), k, None)?;
             tasks = ns.stats_tasks;
             rng = ns.rng.restore()?;
         }
