@@ -492,11 +492,27 @@ impl rl::VecEnv for LateralVecEnv<'_> {
         Ok(first.into_iter().map(|o| widen(self.kb, o, &mut self.feat)).collect())
     }
     fn step(&mut self, slots: &[usize], actions: &[f32]) -> std::result::Result<Vec<rl::Step>, rl::EnvError> {
-        let mut steps = self.inner.step(slots, actions)?;
+        let steps = self.inner.step(slots, actions)?;
+        Ok(self.widen_steps(steps))
+    }
+    fn overlaps(&self) -> bool {
+        self.inner.overlaps()
+    }
+    fn send(&mut self, slots: &[usize], actions: &[f32]) -> std::result::Result<(), rl::EnvError> {
+        self.inner.send(slots, actions)
+    }
+    fn receive(&mut self, slots: &[usize]) -> std::result::Result<Vec<rl::Step>, rl::EnvError> {
+        let steps = self.inner.receive(slots)?;
+        Ok(self.widen_steps(steps))
+    }
+}
+
+impl LateralVecEnv<'_> {
+    fn widen_steps(&mut self, mut steps: Vec<rl::Step>) -> Vec<rl::Step> {
         for s in &mut steps {
             s.obs = widen(self.kb, std::mem::take(&mut s.obs), &mut self.feat);
         }
-        Ok(steps)
+        steps
     }
 }
 

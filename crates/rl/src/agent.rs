@@ -81,6 +81,25 @@ pub trait Agent {
         }
         Ok(out)
     }
+    /// [`Agent::act_batch`] for the `n` slots `first..first + n` only: row j
+    /// of `obs` is slot `first + j`'s. What the agent keeps for other slots'
+    /// coming [`Agent::observe_slot`] stays (the overlapped training loop
+    /// acts for one group of slots while the other group's step is out). The
+    /// default is [`Agent::act_batch`], right for an agent that keeps nothing
+    /// between `act` and `observe`; one that does (PPO) overrides it.
+    fn act_slots(&mut self, obs: &[f32], first: usize, n: usize) -> Result<Vec<f32>> {
+        let _ = first;
+        self.act_batch(obs, n)
+    }
+    /// How many of the next [`Agent::observe_slot`] calls are sure to change
+    /// neither the policy, nor the agent's RNG, nor what `act` does (no update
+    /// is due, no schedule boundary is crossed): the overlapped training loop
+    /// acts that far ahead of the transitions it has not observed yet, and
+    /// does only what the one-step-at-a-time loop would do. The default, 0,
+    /// never lets it.
+    fn quiet_steps(&self) -> u64 {
+        0
+    }
     /// Records env slot `slot`'s transition (following [`Agent::act_batch`]
     /// on its observation), training when an update is due. The default is
     /// [`Agent::observe`].

@@ -54,6 +54,25 @@ pub trait VecEnv {
     /// Applies `actions` (row j, `act_dim` wide, for slot `slots[j]`) to the
     /// running episodes of those slots; returns their steps in the same order.
     fn step(&mut self, slots: &[usize], actions: &[f32]) -> Result<Vec<Step>, EnvError>;
+    /// Whether [`VecEnv::send`] returns while the step runs elsewhere (the
+    /// node graph's driver, in another process): the training loop then acts
+    /// for one group of slots while the other group steps
+    /// ([`crate::rollout::TrainLoop`], with the same result). Default: no.
+    fn overlaps(&self) -> bool {
+        false
+    }
+    /// Starts [`VecEnv::step`] of `slots` with `actions` and returns; its
+    /// steps come from [`VecEnv::receive`] of the same slots, sends being
+    /// answered in the order they went out. Only where [`VecEnv::overlaps`].
+    fn send(&mut self, slots: &[usize], actions: &[f32]) -> Result<(), EnvError> {
+        let _ = (slots, actions);
+        Err("this env steps only with `step` (it does not overlap)".into())
+    }
+    /// The steps of the oldest [`VecEnv::send`], which was for `slots`.
+    fn receive(&mut self, slots: &[usize]) -> Result<Vec<Step>, EnvError> {
+        let _ = slots;
+        Err("this env steps only with `step` (it does not overlap)".into())
+    }
 }
 
 /// [`VecEnv`] over single environments of the same task, stepped one after

@@ -733,6 +733,24 @@ impl Agent for Ppo {
         }
         Ok(out)
     }
+    fn act_slots(&mut self, obs: &[f32], first: usize, n: usize) -> Result<Vec<f32>> {
+        check_len(if n == 1 { "observation" } else { "observations" }, obs, n * self.obs_dim)?;
+        check_finite("observation", obs, self.env_steps + 1)?;
+        if self.pending.len() < first + n {
+            self.pending.resize_with(first + n, || None);
+        }
+        let mut out = Vec::with_capacity(n * self.act_dim);
+        for (j, row) in obs.chunks(self.obs_dim.max(1)).take(n).enumerate() {
+            let (action, p) = self.sample(row);
+            out.extend(action);
+            self.pending[first + j] = Some(p);
+        }
+        Ok(out)
+    }
+    fn quiet_steps(&self) -> u64 {
+        // Observes before the one that fills the rollout (and updates).
+        (self.cfg.steps_per_iteration.saturating_sub(self.rollout.len() + 1)) as u64
+    }
     fn act_deterministic(&mut self, obs: &[f32], action: &mut [f32]) {
         let nn = self.n_net();
         self.pi_net.forward(&self.pi[..nn], obs, 1, self.task, &mut self.tp);

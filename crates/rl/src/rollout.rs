@@ -16,14 +16,17 @@
 //! leaves nothing behind, and [`TrainLoop::run`] called again (after the
 //! caller evaluated or checkpointed) continues exactly where it stopped.
 //! The last step before the budget steps only as many slots as the budget
-//! has steps left (slots from 0).
+//! has steps left (slots from 0). On an env whose steps run elsewhere (the
+//! node graph's driver, [`VecEnv::overlaps`]) the loop overlaps two groups
+//! of slots, acting for one while the other steps, with the same calls to
+//! the agent in an order that changes nothing ([`TrainLoop::run`]).
 
 use std::collections::VecDeque;
 
 use rand::RngCore;
 
 use crate::agent::{Agent, Metrics, Transition};
-use crate::env::VecEnv;
+use crate::env::{Step, VecEnv};
 use crate::RlError;
 
 /// Training episodes in the success window (the progress lines' and the
@@ -169,6 +172,18 @@ pub struct TrainLoop {
     obs: Vec<Option<Vec<f32>>>,
     episodes: Vec<Episode>,
     window: SuccessWindow,
+    /// The overlapped schedule's step of the first group, sent ahead.
+    ahead: Option<Ahead>,
+}
+
+/// A step of slots `0..n` sent to an overlapping env before the rest of the
+/// previous step was observed, not observed yet.
+#[derive(Clone, Debug)]
+struct Ahead {
+    n: usize,
+    actions: Vec<f32>,
+    /// Its steps once received (a loop stopped with the step out keeps them).
+    steps: Option<Vec<Step>>,
 }
 
 impl Default for TrainLoop {
@@ -180,7 +195,7 @@ impl Default for TrainLoop {
 impl TrainLoop {
     /// A loop with no episode running.
     pub fn new(window: SuccessWindow) -> Self {
-        Self { obs: Vec::new(), episodes: Vec::new(), window }
+        Self { obs: Vec::new(), episodes: Vec::new(), window, ahead: None }
     }
 
     /// The training episodes' success window.
@@ -196,6 +211,19 @@ impl TrainLoop {
     /// Steps `agent` on `envs` until its env-step counter reaches `until` or
     /// the hook, called after every transition with the learner, says stop
     /// (the loop then returns at the end of that step, every slot observed).
+    ///
+    /// On an env that [`VecEnv::overlaps`] (the node graph's driver) with
+    /// two or more slots and the caller's reset seeds, the loop overlaps: the
+    /// slots form two groups (`0..h`, `h..k`, `h` = ⌈k/2⌉), each sent as
+    /// its own step, and while the second group steps the loop observes the
+    /// first and sends the first group's next step. The agent sees the same
+    /// calls with the same arguments, in an order that changes nothing: the
+    /// first group is sent ahead only when the next step is a whole one, none
+    /// of its episodes ended (resets come first, with nothing out) and the
+    /// agent is [`Agent::quiet_steps`] over the second group's transitions
+    /// (no update comes between). A stop with a step out keeps that step's
+    /// answer in the loop for the next call, which must pass the same env
+    /// and `until`; where no episode is open nothing is ever out.
     pub fn run<E: From<RlError>>(
         &mut self,
         envs: &mut dyn VecEnv,
@@ -217,81 +245,182 @@ impl TrainLoop {
             self.obs = vec![None; k];
             self.episodes = vec![Episode::default(); k];
         }
-        let bad = |what: String| RlError::Env(what.into());
+        let overlap = envs.overlaps() && k >= 2 && matches!(seeds, ResetSeeds::Rng(_));
+        if self.ahead.is_some() && !overlap {
+            let msg = "training loop: a step is out on an overlapping env; continue on that env";
+            return Err(RlError::Config(msg.into()).into());
+        }
+        let h = k.div_ceil(2);
+        let all: Vec<usize> = (0..k).collect();
         let mut stop = false;
-        let mut flat = Vec::with_capacity(k * od);
-        let all_slots: Vec<usize> = (0..k).collect();
         while !stop && agent.env_steps() < until {
             let n = usize::try_from(until - agent.env_steps()).map_or(k, |left| left.min(k));
-            let need: Vec<usize> = (0..n).filter(|&j| self.obs[j].is_none()).collect();
-            if !need.is_empty() {
-                let s: Vec<u64> = need
-                    .iter()
-                    .map(|_| match seeds {
-                        ResetSeeds::Agent => agent.rng().next_u64(),
-                        ResetSeeds::Rng(r) => r.next_u64(),
-                    })
-                    .collect();
-                let first = envs.reset(&need, &s).map_err(RlError::Env)?;
-                if first.len() != need.len() {
-                    return Err(
-                        bad(format!("reset of {} slots returned {} observations", need.len(), first.len())).into()
-                    );
+            if let Some(mut ahead) = self.ahead.take() {
+                // Slots 0..h of this (whole) step are out.
+                let need: Vec<usize> = (h..k).filter(|&j| self.obs[j].is_none()).collect();
+                if !need.is_empty() && ahead.steps.is_none() {
+                    // Resets only with nothing out.
+                    ahead.steps = Some(envs.receive(&all[..h]).map_err(RlError::Env)?);
                 }
-                for (&j, o) in need.iter().zip(first) {
-                    self.obs[j] = Some(o);
-                }
-            }
-            flat.clear();
-            for o in self.obs.iter().take(n).flatten() {
-                flat.extend_from_slice(o);
-            }
-            let actions = agent.act_batch(&flat, n)?;
-            let steps = envs.step(&all_slots[..n], &actions).map_err(RlError::Env)?;
-            if steps.len() != n || actions.len() != n * ad {
-                return Err(bad(format!("step of {n} slots returned {} steps", steps.len())).into());
-            }
-            for (j, s) in steps.into_iter().enumerate() {
-                let o = self.obs[j].take().ok_or_else(|| bad(format!("slot {j} has no observation")))?;
-                let metrics = agent.observe_slot(
-                    j,
-                    &Transition {
-                        obs: &o,
-                        action: &actions[j * ad..(j + 1) * ad],
-                        reward: s.reward,
-                        next_obs: &s.obs,
-                        terminated: s.terminated,
-                        truncated: s.truncated,
-                    },
-                )?;
-                let ep = &mut self.episodes[j];
-                ep.ret += s.reward as f64;
-                ep.len += 1;
-                ep.success |= s.success;
-                let episode = if s.terminated || s.truncated {
-                    let done = std::mem::take(ep);
-                    self.window.push(done.success);
-                    Some(done)
+                self.reset(envs, agent, seeds, &need)?;
+                let later = self.act(agent, h, k)?;
+                envs.send(&all[h..k], &later).map_err(RlError::Env)?;
+                let first = match ahead.steps {
+                    Some(s) => s,
+                    None => envs.receive(&all[..h]).map_err(RlError::Env)?,
+                };
+                stop |= self.observe(agent, 0, k, &ahead.actions, first, hook)?;
+                self.send_ahead(envs, agent, until, h, stop)?;
+                let second = envs.receive(&all[h..k]).map_err(RlError::Env)?;
+                stop |= self.observe(agent, h, k, &later, second, hook)?;
+            } else {
+                let need: Vec<usize> = (0..n).filter(|&j| self.obs[j].is_none()).collect();
+                self.reset(envs, agent, seeds, &need)?;
+                let actions = self.act(agent, 0, n)?;
+                if overlap && n > h {
+                    let (a0, a1) = actions.split_at(h * ad);
+                    envs.send(&all[..h], a0).map_err(RlError::Env)?;
+                    envs.send(&all[h..n], a1).map_err(RlError::Env)?;
+                    let first = envs.receive(&all[..h]).map_err(RlError::Env)?;
+                    stop |= self.observe(agent, 0, n, a0, first, hook)?;
+                    if n == k {
+                        self.send_ahead(envs, agent, until, h, stop)?;
+                    }
+                    let second = envs.receive(&all[h..n]).map_err(RlError::Env)?;
+                    stop |= self.observe(agent, h, n, a1, second, hook)?;
                 } else {
-                    self.obs[j] = Some(s.obs);
-                    None
-                };
-                let report = StepReport {
-                    env_steps: agent.env_steps(),
-                    slot: j,
-                    batch_end: j + 1 == n,
-                    open_episodes: self.obs.iter().filter(|o| o.is_some()).count(),
-                    metrics,
-                    episode,
-                    running_return: self.episodes[j].ret,
-                    window: &self.window,
-                };
-                if hook(agent, &report)? == Flow::Stop {
-                    stop = true;
+                    let steps = envs.step(&all[..n], &actions).map_err(RlError::Env)?;
+                    stop |= self.observe(agent, 0, n, &actions, steps, hook)?;
+                }
+            }
+            if stop {
+                if let Some(a) = self.ahead.as_mut().filter(|a| a.steps.is_none()) {
+                    a.steps = Some(envs.receive(&all[..a.n]).map_err(RlError::Env)?);
                 }
             }
         }
         Ok(if stop { Stopped::Hook } else { Stopped::Budget })
+    }
+
+    /// Starts an episode in each slot of `need` (seeds drawn in slot order).
+    fn reset(
+        &mut self,
+        envs: &mut dyn VecEnv,
+        agent: &mut dyn Agent,
+        seeds: &mut ResetSeeds<'_>,
+        need: &[usize],
+    ) -> Result<(), RlError> {
+        if need.is_empty() {
+            return Ok(());
+        }
+        let s: Vec<u64> = need
+            .iter()
+            .map(|_| match seeds {
+                ResetSeeds::Agent => agent.rng().next_u64(),
+                ResetSeeds::Rng(r) => r.next_u64(),
+            })
+            .collect();
+        let first = envs.reset(need, &s).map_err(RlError::Env)?;
+        if first.len() != need.len() {
+            let msg = format!("reset of {} slots returned {} observations", need.len(), first.len());
+            return Err(RlError::Env(msg.into()));
+        }
+        for (&j, o) in need.iter().zip(first) {
+            self.obs[j] = Some(o);
+        }
+        Ok(())
+    }
+
+    /// The agent's actions for slots `from..to` (episodes running in all).
+    fn act(&self, agent: &mut dyn Agent, from: usize, to: usize) -> Result<Vec<f32>, RlError> {
+        let mut flat = Vec::with_capacity((to - from) * agent.obs_dim());
+        for (j, o) in self.obs[from..to].iter().enumerate() {
+            let o = o.as_ref().ok_or_else(|| RlError::Env(format!("slot {} has no observation", from + j).into()))?;
+            flat.extend_from_slice(o);
+        }
+        agent.act_slots(&flat, from, to - from)
+    }
+
+    /// Sends slots `0..h` of the next step ahead where that changes nothing
+    /// (see [`TrainLoop::run`]); the slots `h..` of this step are still out.
+    fn send_ahead(
+        &mut self,
+        envs: &mut dyn VecEnv,
+        agent: &mut dyn Agent,
+        until: u64,
+        h: usize,
+        stop: bool,
+    ) -> Result<(), RlError> {
+        let (k, later) = (self.obs.len(), (self.obs.len() - h) as u64);
+        let whole_next = until.saturating_sub(agent.env_steps() + later) >= k as u64;
+        if stop || !whole_next || self.obs[..h].iter().any(Option::is_none) || agent.quiet_steps() < later {
+            return Ok(());
+        }
+        let actions = self.act(agent, 0, h)?;
+        envs.send(&(0..h).collect::<Vec<_>>(), &actions).map_err(RlError::Env)?;
+        self.ahead = Some(Ahead { n: h, actions, steps: None });
+        Ok(())
+    }
+
+    /// Slot by slot from `first`: the transition to the agent, the episode's
+    /// totals, the hook (`n`: slots in this step). Whether the hook said stop.
+    fn observe<E: From<RlError>>(
+        &mut self,
+        agent: &mut dyn Agent,
+        first: usize,
+        n: usize,
+        actions: &[f32],
+        steps: Vec<Step>,
+        hook: &mut dyn FnMut(&mut dyn Agent, &StepReport<'_>) -> Result<Flow, E>,
+    ) -> Result<bool, E> {
+        let ad = agent.act_dim();
+        let bad = |what: String| RlError::Env(what.into());
+        if steps.len() * ad != actions.len() {
+            let msg = format!("step of {} slots returned {} steps", actions.len() / ad.max(1), steps.len());
+            return Err(bad(msg).into());
+        }
+        let mut stop = false;
+        for (i, s) in steps.into_iter().enumerate() {
+            let j = first + i;
+            let o = self.obs[j].take().ok_or_else(|| bad(format!("slot {j} has no observation")))?;
+            let metrics = agent.observe_slot(
+                j,
+                &Transition {
+                    obs: &o,
+                    action: &actions[i * ad..(i + 1) * ad],
+                    reward: s.reward,
+                    next_obs: &s.obs,
+                    terminated: s.terminated,
+                    truncated: s.truncated,
+                },
+            )?;
+            let ep = &mut self.episodes[j];
+            ep.ret += s.reward as f64;
+            ep.len += 1;
+            ep.success |= s.success;
+            let episode = if s.terminated || s.truncated {
+                let done = std::mem::take(ep);
+                self.window.push(done.success);
+                Some(done)
+            } else {
+                self.obs[j] = Some(s.obs);
+                None
+            };
+            let report = StepReport {
+                env_steps: agent.env_steps(),
+                slot: j,
+                batch_end: j + 1 == n,
+                open_episodes: self.obs.iter().filter(|o| o.is_some()).count(),
+                metrics,
+                episode,
+                running_return: self.episodes[j].ret,
+                window: &self.window,
+            };
+            if hook(agent, &report)? == Flow::Stop {
+                stop = true;
+            }
+        }
+        Ok(stop)
     }
 }
 
@@ -458,5 +587,138 @@ mod tests {
         let mut expect = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         assert_eq!(env.0, (0..3).map(|_| expect.next_u64()).collect::<Vec<_>>());
         assert_eq!(l.window().recent().len(), 3);
+    }
+
+    /// In-process envs that overlap: `send` keeps the actions, `receive`
+    /// steps them (answers in send order); counts sends and steps out.
+    struct Overlapping<'a> {
+        inner: Envs<'a>,
+        out: VecDeque<(Vec<usize>, Vec<f32>)>,
+        sends: usize,
+        most_out: usize,
+    }
+
+    impl VecEnv for Overlapping<'_> {
+        fn num_envs(&self) -> usize {
+            self.inner.num_envs()
+        }
+        fn obs_dim(&self) -> usize {
+            self.inner.obs_dim()
+        }
+        fn act_dim(&self) -> usize {
+            self.inner.act_dim()
+        }
+        fn reset(&mut self, slots: &[usize], seeds: &[u64]) -> Result<Vec<Vec<f32>>, crate::EnvError> {
+            assert!(self.out.is_empty(), "a reset with a step out");
+            self.inner.reset(slots, seeds)
+        }
+        fn step(&mut self, slots: &[usize], actions: &[f32]) -> Result<Vec<crate::Step>, crate::EnvError> {
+            assert!(self.out.is_empty(), "a step with a step out");
+            self.inner.step(slots, actions)
+        }
+        fn overlaps(&self) -> bool {
+            true
+        }
+        fn send(&mut self, slots: &[usize], actions: &[f32]) -> Result<(), crate::EnvError> {
+            self.out.push_back((slots.to_vec(), actions.to_vec()));
+            self.sends += 1;
+            self.most_out = self.most_out.max(self.out.len());
+            Ok(())
+        }
+        fn receive(&mut self, slots: &[usize]) -> Result<Vec<crate::Step>, crate::EnvError> {
+            let (s, a) = self.out.pop_front().expect("a step out");
+            assert_eq!(s, slots, "answers in send order");
+            self.inner.step(&s, &a)
+        }
+    }
+
+    /// The overlapped schedule (an env that overlaps) gives exactly what the
+    /// one-step-at-a-time loop gives: PPO with updates in the middle of a
+    /// step, SAC across its warm-up (random actions) and update boundaries,
+    /// episodes that end at different times in different slots, a last step
+    /// cut by the budget, and stops in the middle of episodes (the step sent
+    /// ahead is kept for the next call).
+    #[test]
+    fn overlapping_changes_nothing() {
+        use crate::nn::MlpConfig;
+        use crate::sac::{Sac, SacConfig};
+        use rand::SeedableRng;
+        let env_cfg = PointMassConfig { horizon: 25, terminate_on_success: true, ..PointMassConfig::default() };
+        let ppo = || -> Box<dyn Agent> {
+            let cfg = PpoConfig { steps_per_iteration: 30, minibatch_size: 16, epochs: 2, ..PpoConfig::default() };
+            Box::new(Ppo::new(cfg, 4, 2, 3).unwrap())
+        };
+        let sac = || -> Box<dyn Agent> {
+            let d = SacConfig::default();
+            let small = |m: MlpConfig| MlpConfig { hidden: vec![16, 16], ..m };
+            let cfg = SacConfig {
+                actor: small(d.actor.clone()),
+                critic: small(d.critic.clone()),
+                warmup_steps: 37,
+                warmup_random_actions: true,
+                update_every_steps: 9,
+                batch_size: 16,
+                buffer_size: 1000,
+                ..d
+            };
+            Box::new(Sac::new(cfg, 4, 2, 5).unwrap())
+        };
+        let agents: [(&str, &dyn Fn() -> Box<dyn Agent>); 2] = [("ppo", &ppo), ("sac", &sac)];
+        for (name, make) in agents {
+            for k in [2usize, 3, 4] {
+                let run = |overlap: bool, stop_every: u64| {
+                    // Episodes of different lengths per slot: slots end at different steps.
+                    let mut es: Vec<PointMass> = (0..k)
+                        .map(|i| PointMass::new(PointMassConfig { horizon: 20 + 7 * i, ..env_cfg.clone() }))
+                        .collect();
+                    let mut a = make();
+                    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+                    let mut l = TrainLoop::default();
+                    let (mut trace, mut stops, mut sends, mut most_out) = (Vec::new(), 0, 0, 0);
+                    loop {
+                        let inner = Envs::new(es.iter_mut().map(|e| e as &mut dyn Env).collect()).unwrap();
+                        let mut ov = Overlapping { inner, out: VecDeque::new(), sends: 0, most_out: 0 };
+                        let env: &mut dyn VecEnv = if overlap { &mut ov } else { &mut ov.inner };
+                        let r = l
+                            .run::<RlError>(env, a.as_mut(), 301, &mut ResetSeeds::Rng(&mut rng), &mut |_, r| {
+                                trace.push((r.slot, r.env_steps, r.batch_end, r.open_episodes, r.metrics.is_some()));
+                                if let Some(ep) = &r.episode {
+                                    trace.push((r.slot, ep.len as u64, ep.success, usize::MAX, true));
+                                }
+                                let stop = stop_every > 0 && r.env_steps % stop_every == 0;
+                                Ok(if stop { Flow::Stop } else { Flow::Continue })
+                            })
+                            .unwrap();
+                        if overlap {
+                            sends += ov.sends;
+                            most_out = most_out.max(ov.most_out);
+                        }
+                        if r == Stopped::Budget {
+                            break;
+                        }
+                        stops += 1;
+                    }
+                    assert_eq!(a.env_steps(), 301);
+                    (trace, a.policy_safetensors().unwrap(), a.rng().next_u64(), stops, sends, most_out)
+                };
+                for stop_every in [0u64, 23] {
+                    let (t1, w1, r1, s1, _, _) = run(false, stop_every);
+                    let (t2, w2, r2, s2, sends, most_out) = run(true, stop_every);
+                    let what = format!("{name}, {k} slots, stops every {stop_every} steps");
+                    let ends: Vec<u64> = t1.iter().filter(|t| t.3 == usize::MAX).map(|t| t.1).collect();
+                    assert!(
+                        ends.len() >= 301 / 34 && ends.iter().any(|&l| l != ends[0]),
+                        "{what}: episodes end, at different times"
+                    );
+                    assert_eq!(s1, s2, "{what}: stops");
+                    assert_eq!(t1, t2, "{what}: every transition's report");
+                    assert!(w1 == w2, "{what}: the same policy");
+                    assert_eq!(r1, r2, "{what}: the same RNG state");
+                    // Steps went out as two groups, the first one ahead of the rest (two out).
+                    assert!(sends > 301 / k + 1, "{what}: {sends} sends");
+                    assert_eq!(most_out, 2, "{what}: sent ahead");
+                }
+            }
+        }
     }
 }

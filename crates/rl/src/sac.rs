@@ -642,6 +642,18 @@ impl Agent for Sac {
     fn act_deterministic(&mut self, obs: &[f32], action: &mut [f32]) {
         self.actor.act_deterministic(obs, self.task, action);
     }
+    fn quiet_steps(&self) -> u64 {
+        let (now, warm_end, every) =
+            (self.env_steps, self.task_start_steps + self.cfg.warmup_steps, self.cfg.update_every_steps);
+        // The first env-step count at which `observe` updates ...
+        let update_at = now.saturating_add(1).max(warm_end).div_ceil(every).saturating_mul(every);
+        let mut quiet = update_at - now - 1;
+        // ... and, during warm-up with random actions, where `act` stops acting at random.
+        if self.cfg.warmup_random_actions && now < warm_end {
+            quiet = quiet.min(warm_end - now - 1);
+        }
+        quiet
+    }
     fn observe(&mut self, tr: &Transition<'_>) -> Result<Option<Metrics>> {
         tr.validate(self.obs_dim, self.act_dim, self.env_steps + 1)?;
         self.buffer.push(tr.obs, tr.action, tr.reward, tr.next_obs, tr.terminated);

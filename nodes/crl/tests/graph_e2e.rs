@@ -177,8 +177,10 @@ fn benchmarks_print_their_ratios() {
 /// Covers the baselines, whose method step runs in the learner node: EWC's
 /// Fisher, ClonEx's exploration and cloning data, P&C's lateral column and
 /// compression (SAC), BC's cloning data and fine-tuning (PPO), and the
-/// batched driver contract (`num_envs` > 1: one exchange per step of all the
-/// driver's envs, against as many env copies in-process). R&D is not
+/// batched driver contract (`num_envs` > 1: the training loop overlaps two
+/// halves of the slots, one exchange per half-step, acting for one half
+/// while the other steps; against as many env copies stepped one after the
+/// other in-process). R&D is not
 /// in it: the distiller node draws its minibatches from its own stream, the
 /// in-process runner from the run-level one (FIDELITY.md, "Graph and
 /// in-process").
@@ -251,6 +253,14 @@ fn graph_equals_in_process() {
         assert!(err.contains("method step"), "{method}: {}", &err[err.len().saturating_sub(3000)..]);
         let envs = yaml.split("num_envs: ").nth(1).map_or("1", |v| v.lines().next().unwrap().trim());
         assert!(plain(&err).contains(&format!("num_envs={envs}")), "{method}: trained on {envs} envs");
+        if envs != "1" {
+            // The training loop overlapped: batches went out while another step was out.
+            let p = plain(&err);
+            let stats = p.lines().find(|l| l.contains("node stopped") && l.contains("LearnerStats")).unwrap_or("");
+            let n: u64 =
+                stats.split("overlapped: ").nth(1).and_then(|v| v.split(' ').next()?.parse().ok()).unwrap_or(0);
+            assert!(n > 0, "{method}: overlapped steps in {stats:?}");
+        }
         if yaml.contains("drivers: 2") {
             let p = plain(&err);
             assert!(p.contains("drivers=2") && p.contains("node=/crl/driver1/sim"), "{method}: two drivers");

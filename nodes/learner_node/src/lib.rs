@@ -72,6 +72,9 @@ pub struct LearnerStats {
     pub steps: u64,
     /// Times an action had to be sent again (no observation in time).
     pub resent: u64,
+    /// Action batches sent while another step was out (the overlapped
+    /// training loop, [`rl::rollout::TrainLoop::run`]).
+    pub overlapped: u64,
 }
 
 /// One driver's batched contract and its engagement.
@@ -299,8 +302,10 @@ fn batch_rows(o: &ObservationBatch, slots: &[usize]) -> Result<Vec<rl::Step>, rl
 /// [`split_slots`]); a reset of slots is one `sim/reset_batch` call per
 /// driver concerned, a step of slots one `sim/action_batch` to each of them
 /// (all sent before any answer is awaited, so the drivers step at once) and
-/// their `sim/observation_batch` answers. The learner passes every slot's
-/// seed, so the slots' content does not depend on how they are split.
+/// their `sim/observation_batch` answers. It overlaps ([`rl::VecEnv::send`]):
+/// the training loop keeps up to two steps out per driver (the driver
+/// answers a repeat of either). The learner passes every slot's seed, so the
+/// slots' content does not depend on how they are split.
 struct DriverBatchEnv<'a, 'b> {
     io: &'a Io<'b>,
     k: usize,
@@ -308,10 +313,18 @@ struct DriverBatchEnv<'a, 'b> {
     parts: Vec<(usize, usize)>,
     /// Per driver: the batch counter its next ActionBatch carries.
     batch: Vec<u32>,
+    /// Steps sent and not received, oldest first: the slots, and per driver
+    /// concerned its local slots, their positions in the slots, the message.
+    out: std::collections::VecDeque<(Vec<usize>, Vec<Sent>)>,
     /// Env steps taken (one per slot stepped).
     steps: u64,
+    /// Sends while another step was out.
+    overlapped: u64,
     wait: &'a Cell<Duration>,
 }
+
+/// One driver's part of a step out: (driver, its local slots, their positions, the message).
+type Sent = (usize, Vec<usize>, Vec<usize>, ActionBatch);
 
 /// `k` slots over `n` drivers: contiguous ranges `(first, len)`, the first
 /// `k % n` drivers one slot more.
@@ -360,6 +373,9 @@ impl rl::VecEnv for DriverBatchEnv<'_, '_> {
         metaworld::ACT_DIM
     }
     fn reset(&mut self, slots: &[usize], seeds: &[u64]) -> std::result::Result<Vec<Vec<f32>>, rl::EnvError> {
+        if !self.out.is_empty() {
+            return Err("reset_batch: a step is still out (the training loop receives it first)".into());
+        }
         let t = Instant::now();
         let mut out = vec![Vec::new(); slots.len()];
         for (j, local, at) in self.by_driver(slots)? {
@@ -374,18 +390,41 @@ impl rl::VecEnv for DriverBatchEnv<'_, '_> {
         Ok(out)
     }
     fn step(&mut self, slots: &[usize], actions: &[f32]) -> std::result::Result<Vec<rl::Step>, rl::EnvError> {
-        let t = Instant::now();
+        self.send(slots, actions)?;
+        self.receive(slots)
+    }
+    fn overlaps(&self) -> bool {
+        true
+    }
+    fn send(&mut self, slots: &[usize], actions: &[f32]) -> std::result::Result<(), rl::EnvError> {
         let ad = metaworld::ACT_DIM;
-        let groups = self.by_driver(slots)?;
-        let mut sent = Vec::with_capacity(groups.len());
-        for (j, local, at) in &groups {
+        if actions.len() != slots.len() * ad {
+            return Err(format!("{} actions for {} slots", actions.len(), slots.len()).into());
+        }
+        let mut sent = Vec::new();
+        for (j, local, at) in self.by_driver(slots)? {
+            if self.out.iter().filter(|(_, parts)| parts.iter().any(|p| p.0 == j)).count() >= 2 {
+                return Err(format!("driver {j}: two steps are out already").into());
+            }
             let a: Vec<f32> = at.iter().flat_map(|&p| actions[p * ad..(p + 1) * ad].iter().copied()).collect();
-            sent.push(self.io.send_batch(*j, self.batch[*j], local, &a)?);
+            let msg = self.io.send_batch(j, self.batch[j], &local, &a)?;
+            // The driver answers with its counter after this batch.
+            self.batch[j] = self.batch[j].wrapping_add(1);
+            sent.push((j, local, at, msg));
+        }
+        self.overlapped += u64::from(!self.out.is_empty());
+        self.out.push_back((slots.to_vec(), sent));
+        Ok(())
+    }
+    fn receive(&mut self, slots: &[usize]) -> std::result::Result<Vec<rl::Step>, rl::EnvError> {
+        let t = Instant::now();
+        let (sent_slots, parts) = self.out.pop_front().ok_or("receive: no step is out")?;
+        if sent_slots != slots {
+            return Err(format!("receive: the oldest step out is for slots {sent_slots:?}, not {slots:?}").into());
         }
         let mut out: Vec<Option<rl::Step>> = vec![None; slots.len()];
-        for ((j, local, at), msg) in groups.into_iter().zip(sent) {
-            let o = self.io.wait_batch(j, self.batch[j].wrapping_add(1), &msg.slots, Some(&msg))?;
-            self.batch[j] = o.batch;
+        for (j, local, at, msg) in parts {
+            let o = self.io.wait_batch(j, msg.batch.wrapping_add(1), &msg.slots, Some(&msg))?;
             for (row, p) in batch_rows(&o, &local)?.into_iter().zip(at) {
                 out[p] = Some(row);
             }
@@ -419,9 +458,19 @@ fn with_slots<R>(
     if num_envs > 1 {
         let parts = split_slots(num_envs, io.drivers.len());
         let batch = vec![0; parts.len()];
-        let mut b = DriverBatchEnv { io, k: num_envs, parts, batch, steps: 0, wait: env.wait };
+        let mut b = DriverBatchEnv {
+            io,
+            k: num_envs,
+            parts,
+            batch,
+            out: Default::default(),
+            steps: 0,
+            overlapped: 0,
+            wait: env.wait,
+        };
         let r = lateral(&mut b, kb, f);
         env.stats.steps += b.steps;
+        env.stats.overlapped += b.overlapped;
         env.stats.resent += io.resent.take();
         r
     } else {

@@ -22,7 +22,7 @@
 //! reply names that message's batch counter); `sim/action_batch` (crl_msgs/ActionBatch) steps the listed slots
 //! together when it carries the current batch counter, and each step or
 //! reset is answered by one `sim/observation_batch` (crl_msgs/ObservationBatch).
-//! A repeat of the last answered batch gets the same answer again; other
+//! A repeat of one of the last two answered batches gets the same answer again; other
 //! stale batches, other senders, bad slots, lengths and values are dropped
 //! and counted. `/joint_states` and `sim/ee_pose` follow the single-env
 //! contract's environment only.
@@ -89,6 +89,9 @@ pub struct SimStats {
     pub inactive: u64,
 }
 
+/// Answers to action batches kept for repeats.
+const ANSWERS_KEPT: usize = 2;
+
 /// The most slots `sim/reset_batch` keeps.
 pub const MAX_SLOTS: usize = 64;
 
@@ -106,8 +109,10 @@ struct Batch {
     slots: Vec<Slot>,
     /// What the next ActionBatch must carry.
     counter: u32,
-    /// The last ObservationBatch sent for an ActionBatch, with that batch's counter.
-    last: Option<(u32, Vec<u32>, ObservationBatch)>,
+    /// The last [`ANSWERS_KEPT`] ObservationBatches sent for ActionBatches,
+    /// with those batches' counters and slots (oldest first): a repeat of
+    /// either gets its answer again (a learner keeps up to two steps out).
+    last: std::collections::VecDeque<(u32, Vec<u32>, ObservationBatch)>,
 }
 
 const ARM_JOINTS: [&str; 9] =
@@ -234,12 +239,12 @@ impl Sim {
             return None;
         }
         if a.batch != self.batch.counter {
-            match &self.batch.last {
-                Some((b, slots, o)) if *b == a.batch && *slots == a.slots => {
+            match self.batch.last.iter().find(|(b, slots, _)| *b == a.batch && *slots == a.slots) {
+                Some((_, _, o)) => {
                     self.stats.batch_repeats += 1;
                     return Some(o.clone());
                 }
-                _ => {
+                None => {
                     self.stats.batch_dropped += 1;
                     return None;
                 }
@@ -277,7 +282,10 @@ impl Sim {
         let answered = self.batch.counter;
         self.batch.counter = self.batch.counter.wrapping_add(1);
         let o = self.observation_batch(&rows);
-        self.batch.last = Some((answered, a.slots.clone(), o.clone()));
+        if self.batch.last.len() == ANSWERS_KEPT {
+            self.batch.last.pop_front();
+        }
+        self.batch.last.push_back((answered, a.slots.clone(), o.clone()));
         Some(o)
     }
 
@@ -362,7 +370,7 @@ impl Managed for Hooks {
         for slot in &mut g.batch.slots {
             slot.live = false;
         }
-        g.batch.last = None;
+        g.batch.last.clear();
         Ok(())
     }
 
@@ -591,7 +599,7 @@ fn switch_task(g: &mut Sim, req: SwitchTask_Request) -> SwitchTask_Response {
             g.ls.end_episode();
             // The batched slots are remade for the new task at the next reset_batch.
             g.batch.slots.clear();
-            g.batch.last = None;
+            g.batch.last.clear();
             g.stats.switches += 1;
             tracing::info!(task = %req.task, goal = ?g.goal, "switched task");
             SwitchTask_Response { ok: true, message: format!("goal {:?}", g.goal), known_tasks: Vec::new() }

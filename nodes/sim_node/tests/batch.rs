@@ -4,7 +4,7 @@
 //! `sim/action_batch` steps the listed slots together and is answered by one
 //! `sim/observation_batch`; each slot is its own copy of the task (the same
 //! actions give the same observations as the single-env contract's env);
-//! a repeat of the last batch gets the same answer; stale batches, bad slots,
+//! a repeat of one of the last two batches gets the same answer; stale batches, bad slots,
 //! NaN actions and other senders are dropped and counted.
 
 use std::time::{Duration, Instant};
@@ -103,12 +103,16 @@ fn batched_slots_step_together_and_bad_batches_are_dropped() {
         send(o1.batch, vec![0, 1, 2], [a, a, a].concat(), &me);
         let o2 = next(o1.batch + 1);
         assert_eq!(o2.step, vec![2, 1, 2]);
+        // The answer before the last one is kept too (a learner keeps two steps out).
+        send(first.batch, vec![0, 2], actions.clone(), &me);
+        let older = next(first.batch + 1);
+        assert_eq!(older.observations, o1.observations);
         shutdown.trigger();
         sim.join().expect("sim thread").expect("sim ran")
     });
     assert_eq!(stats.batch_resets, 5);
     assert_eq!(stats.batch_steps, 5);
-    assert_eq!(stats.batch_repeats, 1);
+    assert_eq!(stats.batch_repeats, 2);
     assert_eq!(stats.batch_dropped, 4, "{stats:?}");
     assert_eq!(stats.actions.not_engaged, 1, "{stats:?}");
 }
