@@ -11,8 +11,9 @@ steps_per_task: 4000
 seed: 0
 eval_every_steps: 4000
 eval_episodes: 1
-# One driver exchange per step of 10 copies of the task (the DDS round trip paid
-# once per 10 env steps; `crl bench graph` measures it). 1 is the paper's one env.
+# 10 copies of the task, stepped by the driver in two overlapped halves (one
+# exchange per 5 env steps, sent while the other half steps; `crl bench graph`
+# measures it). 1 is the paper's one env.
 num_envs: 10
 sac:
   warmup_steps: 1000

@@ -2,8 +2,9 @@
 # on two tasks through DDS, a few minutes on 2 cores, with the paper's PPO
 # (15k-step iterations). The driver serves num_envs = 30 copies of the task,
 # one episode each per iteration, and one lockstep exchange carries a step of
-# all of them: the DDS round trip (~0.4 ms here) is paid once per 30 env steps
-# instead of at every step (`crl bench graph` measures graph against
+# half of them: the DDS round trip (~0.4 ms here) is paid once per 15 env steps
+# instead of at every step, and hidden behind the other half's env steps (the
+# learner overlaps the two halves; `crl bench graph` measures graph against
 # in-process). Budgets are far too small to learn; the paper-sized runs are
 # the other files in this folder (one env, as in the paper).
 name: quickstart-ppo
