@@ -722,16 +722,8 @@ impl Agent for Ppo {
         self.act_batch(obs, 1)
     }
     fn act_batch(&mut self, obs: &[f32], n: usize) -> Result<Vec<f32>> {
-        check_len(if n == 1 { "observation" } else { "observations" }, obs, n * self.obs_dim)?;
-        check_finite("observation", obs, self.env_steps + 1)?;
         self.pending.clear();
-        let mut out = Vec::with_capacity(n * self.act_dim);
-        for row in obs.chunks(self.obs_dim.max(1)).take(n) {
-            let (action, p) = self.sample(row);
-            out.extend(action);
-            self.pending.push(Some(p));
-        }
-        Ok(out)
+        self.act_slots(obs, 0, n)
     }
     fn act_slots(&mut self, obs: &[f32], first: usize, n: usize) -> Result<Vec<f32>> {
         check_len(if n == 1 { "observation" } else { "observations" }, obs, n * self.obs_dim)?;

@@ -270,7 +270,7 @@ impl TrainLoop {
                     None => envs.receive(&all[..h]).map_err(RlError::Env)?,
                 };
                 stop |= self.observe(agent, 0, k, &ahead.actions, first, hook)?;
-                self.send_ahead(envs, agent, until, h, stop)?;
+                self.send_ahead(envs, agent, until, &all[..h], stop)?;
                 let second = envs.receive(&all[h..k]).map_err(RlError::Env)?;
                 stop |= self.observe(agent, h, k, &later, second, hook)?;
             } else {
@@ -284,7 +284,7 @@ impl TrainLoop {
                     let first = envs.receive(&all[..h]).map_err(RlError::Env)?;
                     stop |= self.observe(agent, 0, n, a0, first, hook)?;
                     if n == k {
-                        self.send_ahead(envs, agent, until, h, stop)?;
+                        self.send_ahead(envs, agent, until, &all[..h], stop)?;
                     }
                     let second = envs.receive(&all[h..n]).map_err(RlError::Env)?;
                     stop |= self.observe(agent, h, n, a1, second, hook)?;
@@ -341,23 +341,25 @@ impl TrainLoop {
         agent.act_slots(&flat, from, to - from)
     }
 
-    /// Sends slots `0..h` of the next step ahead where that changes nothing
-    /// (see [`TrainLoop::run`]); the slots `h..` of this step are still out.
+    /// Sends the first group's slots (`0..h`) of the next step ahead where
+    /// that changes nothing (see [`TrainLoop::run`]); the slots `h..` of this
+    /// step are still out.
     fn send_ahead(
         &mut self,
         envs: &mut dyn VecEnv,
         agent: &mut dyn Agent,
         until: u64,
-        h: usize,
+        group: &[usize],
         stop: bool,
     ) -> Result<(), RlError> {
+        let h = group.len();
         let (k, later) = (self.obs.len(), (self.obs.len() - h) as u64);
         let whole_next = until.saturating_sub(agent.env_steps() + later) >= k as u64;
         if stop || !whole_next || self.obs[..h].iter().any(Option::is_none) || agent.quiet_steps() < later {
             return Ok(());
         }
         let actions = self.act(agent, 0, h)?;
-        envs.send(&(0..h).collect::<Vec<_>>(), &actions).map_err(RlError::Env)?;
+        envs.send(group, &actions).map_err(RlError::Env)?;
         self.ahead = Some(Ahead { n: h, actions, steps: None });
         Ok(())
     }
