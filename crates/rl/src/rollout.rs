@@ -265,29 +265,16 @@ impl TrainLoop {
                 self.reset(envs, agent, seeds, &need)?;
                 let later = self.act(agent, h, k)?;
                 envs.send(&all[h..k], &later).map_err(RlError::Env)?;
-                let first = match ahead.steps {
-                    Some(s) => s,
-                    None => envs.receive(&all[..h]).map_err(RlError::Env)?,
-                };
-                stop |= self.observe(agent, 0, k, &ahead.actions, first, hook)?;
-                self.send_ahead(envs, agent, until, &all[..h], stop)?;
-                let second = envs.receive(&all[h..k]).map_err(RlError::Env)?;
-                stop |= self.observe(agent, h, k, &later, second, hook)?;
+                stop |= self.halves(envs, agent, until, &all[..k], h, (ahead.actions, ahead.steps), later, hook)?;
             } else {
                 let need: Vec<usize> = (0..n).filter(|&j| self.obs[j].is_none()).collect();
                 self.reset(envs, agent, seeds, &need)?;
-                let actions = self.act(agent, 0, n)?;
+                let mut actions = self.act(agent, 0, n)?;
                 if overlap && n > h {
-                    let (a0, a1) = actions.split_at(h * ad);
-                    envs.send(&all[..h], a0).map_err(RlError::Env)?;
-                    envs.send(&all[h..n], a1).map_err(RlError::Env)?;
-                    let first = envs.receive(&all[..h]).map_err(RlError::Env)?;
-                    stop |= self.observe(agent, 0, n, a0, first, hook)?;
-                    if n == k {
-                        self.send_ahead(envs, agent, until, &all[..h], stop)?;
-                    }
-                    let second = envs.receive(&all[h..n]).map_err(RlError::Env)?;
-                    stop |= self.observe(agent, h, n, a1, second, hook)?;
+                    let later = actions.split_off(h * ad);
+                    envs.send(&all[..h], &actions).map_err(RlError::Env)?;
+                    envs.send(&all[h..n], &later).map_err(RlError::Env)?;
+                    stop |= self.halves(envs, agent, until, &all[..n], h, (actions, None), later, hook)?;
                 } else {
                     let steps = envs.step(&all[..n], &actions).map_err(RlError::Env)?;
                     stop |= self.observe(agent, 0, n, &actions, steps, hook)?;
@@ -300,6 +287,37 @@ impl TrainLoop {
             }
         }
         Ok(if stop { Stopped::Hook } else { Stopped::Budget })
+    }
+
+    /// The rest of an overlapped step of `slots` (both halves out, or the
+    /// first one's steps `first.1` already received): the first half
+    /// (`0..h`, its actions `first.0`) observed, the first half's next step
+    /// sent ahead where it may be (a whole step only), the second half
+    /// (`h..`, its actions `later`) observed. Whether the hook said stop.
+    #[allow(clippy::too_many_arguments)]
+    fn halves<E: From<RlError>>(
+        &mut self,
+        envs: &mut dyn VecEnv,
+        agent: &mut dyn Agent,
+        until: u64,
+        slots: &[usize],
+        h: usize,
+        first: (Vec<f32>, Option<Vec<Step>>),
+        later: Vec<f32>,
+        hook: &mut dyn FnMut(&mut dyn Agent, &StepReport<'_>) -> Result<Flow, E>,
+    ) -> Result<bool, E> {
+        let n = slots.len();
+        let steps = match first.1 {
+            Some(s) => s,
+            None => envs.receive(&slots[..h]).map_err(RlError::Env)?,
+        };
+        let mut stop = self.observe(agent, 0, n, &first.0, steps, hook)?;
+        if n == self.obs.len() {
+            self.send_ahead(envs, agent, until, &slots[..h], stop)?;
+        }
+        let steps = envs.receive(&slots[h..]).map_err(RlError::Env)?;
+        stop |= self.observe(agent, h, n, &later, steps, hook)?;
+        Ok(stop)
     }
 
     /// Starts an episode in each slot of `need` (seeds drawn in slot order).
