@@ -9,5 +9,7 @@ string metadata
 uint32 index
 uint32 count
 uint64 total_bytes
+# SHA-256 of the whole payload, in the last chunk (index count - 1); zeros in the
+# others (the sender hashes as it sends), or the same hash in every chunk.
 uint8[32] sha256
 uint8[] data

@@ -50,10 +50,12 @@ pub enum BulkMode {
     /// Record every chunk as it arrived (weights and buffers land in the file).
     #[default]
     Record,
-    /// Record one `BulkChunk` per transfer: the first chunk seen of each
-    /// `transfer_id`, with `data` emptied. `kind`, `metadata`, `count`,
-    /// `total_bytes` and `sha256` still say what was sent and identify it,
-    /// at about 200 bytes per transfer instead of its payload.
+    /// Record one `BulkChunk` per transfer: its last chunk (index `count - 1`,
+    /// the one that carries the payload's SHA-256), the first time it is
+    /// seen, with `data` emptied. `kind`, `metadata`, `count`, `total_bytes`
+    /// and `sha256` still say what was sent and identify it, at about 200
+    /// bytes per transfer instead of its payload; a transfer whose last
+    /// chunk never came (it did not complete) leaves no summary.
     Summarize,
 }
 
@@ -392,7 +394,7 @@ impl<W: Write + Seek> Recorder<W> {
                 source,
             })?;
             let seen = self.transfers_seen.entry(topic.into()).or_default();
-            if !seen.insert(chunk.transfer_id.clone()) {
+            if chunk.index.saturating_add(1) != chunk.count || !seen.insert(chunk.transfer_id.clone()) {
                 self.stats.summarized_away += 1;
                 return Ok(Written::SummarizedAway);
             }

@@ -272,7 +272,8 @@ fn filters_and_bulk_summaries() {
             index,
             count: 3,
             total_bytes: 3000,
-            sha256: [7; 32],
+            // As a sender cuts them: the hash in the last chunk only.
+            sha256: if index == 2 { [7; 32] } else { [0; 32] },
             data: vec![index as u8; 1000],
         })
         .expect("cdr")
@@ -291,15 +292,27 @@ fn filters_and_bulk_summaries() {
             );
         }
     }
+    // A re-sent last chunk is not summarised twice.
+    outcomes.push(rec.write("/crl/learner/online_actor", BulkChunk::TYPE_NAME, &chunk("t2", 2), T0 + 9).expect("w"));
     outcomes.push(rec.write("/crl/learner/debug", BulkChunk::TYPE_NAME, &chunk("t3", 0), T0 + 10).expect("w"));
     outcomes.push(rec.write("/other", BulkChunk::TYPE_NAME, &chunk("t4", 0), T0 + 11).expect("w"));
     let stats = rec.finish().expect("finish");
     use Written::*;
     assert_eq!(
         outcomes,
-        [Summarized, SummarizedAway, SummarizedAway, Summarized, SummarizedAway, SummarizedAway, Filtered, Filtered]
+        [
+            SummarizedAway,
+            SummarizedAway,
+            Summarized,
+            SummarizedAway,
+            SummarizedAway,
+            Summarized,
+            SummarizedAway,
+            Filtered,
+            Filtered
+        ]
     );
-    assert_eq!((stats.messages, stats.summarized_away, stats.filtered), (2, 4, 2));
+    assert_eq!((stats.messages, stats.summarized_away, stats.filtered), (2, 5, 2));
     let mut got = Vec::new();
     for_each_message(&path, |m| {
         got.push(crl_msgs::from_cdr::<BulkChunk>(m.data).map_err(|e| Error::Config(e.to_string()))?);
@@ -310,7 +323,7 @@ fn filters_and_bulk_summaries() {
     for (g, id) in got.iter().zip(["t1", "t2"]) {
         assert_eq!(g.transfer_id, id);
         assert!(g.data.is_empty());
-        assert_eq!((g.index, g.count, g.total_bytes, g.sha256), (0, 3, 3000, [7; 32]));
+        assert_eq!((g.index, g.count, g.total_bytes, g.sha256), (2, 3, 3000, [7; 32]));
         assert_eq!(g.metadata, "{\"task\":\"push\"}");
     }
 }

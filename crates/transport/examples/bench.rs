@@ -34,6 +34,9 @@ struct Args {
     /// Sender pacing in MB/s, 0: unpaced (default: `BulkSenderConfig::default()`'s).
     #[arg(long)]
     rate_mb_s: Option<u64>,
+    /// Flow-control window in bytes, 0: none (default: `BulkSenderConfig::default()`'s).
+    #[arg(long)]
+    window_bytes: Option<usize>,
     /// Longest a bulk transfer may take before the run fails, in seconds.
     #[arg(long, default_value_t = 120)]
     bulk_timeout_secs: u64,
@@ -58,6 +61,8 @@ struct BulkResult {
     discovery_range: String,
     payload_bytes: usize,
     chunk_bytes: usize,
+    /// Flow-control window (`None`: pacing only).
+    window_bytes: Option<usize>,
     /// Pacing cap the sender started with, bytes/s (`None`: unpaced).
     pacing_bytes_per_sec: Option<u64>,
     /// From the first chunk sent to the payload verified at the receiver.
@@ -108,12 +113,13 @@ fn main() -> Result<()> {
     if args.bulk_mb > 0 {
         let r = bulk_bench(&args, &ros)?;
         println!(
-            "bulk: {} MB in {:.3} s = {:.0} MB/s (chunk {} B, pacing {}, discovery range {}, re-requests {}, {})",
+            "bulk: {} MB in {:.3} s = {:.0} MB/s (chunk {} B, pacing {}, window {}, discovery range {}, re-requests {}, {})",
             r.payload_bytes / 1_000_000,
             r.transfer_secs,
             r.transfer_mb_per_sec,
             r.chunk_bytes,
             r.pacing_bytes_per_sec.map_or("none".to_string(), |b| format!("{} MB/s", b / 1_000_000)),
+            r.window_bytes.map_or("none".to_string(), |b| format!("{} B", b)),
             r.discovery_range,
             r.rerequests,
             if r.intact { "SHA-256 verified" } else { "NOT INTACT" },
@@ -151,7 +157,10 @@ fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
     if let Some(r) = args.rate_mb_s {
         cfg.bytes_per_sec = (r > 0).then_some(r * 1_000_000);
     }
-    let (chunk_bytes, pacing) = (cfg.chunk_bytes, cfg.bytes_per_sec);
+    if let Some(w) = args.window_bytes {
+        cfg.window_bytes = (w > 0).then_some(w);
+    }
+    let (chunk_bytes, pacing, window) = (cfg.chunk_bytes, cfg.bytes_per_sec, cfg.window_bytes);
     let sender = BulkSender::new(&mut tx_node, names::LEARNER_DISTILL_DATA, cfg)?;
     let n = args.bulk_mb * 1_000_000;
     let default_rx = BulkReceiverConfig::default();
@@ -211,6 +220,7 @@ fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
         discovery_range: format!("{:?}", tx_node.discovery_range()),
         payload_bytes: n,
         chunk_bytes,
+        window_bytes: window,
         pacing_bytes_per_sec: pacing,
         transfer_secs,
         transfer_mb_per_sec: mb / transfer_secs,

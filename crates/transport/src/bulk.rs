@@ -1,16 +1,18 @@
 //! Chunked bulk transfer, the pure logic (no DDS): a [`Splitter`] cuts a
 //! payload into [`BulkChunk`]s of at most [`MAX_CHUNK_BYTES`], all carrying the
-//! transfer id, index/count, total size and the SHA-256 of the whole payload;
-//! an [`Assembler`] puts them back together in any order, drops duplicates,
-//! asks for missing chunks after a quiet period ([`BulkRequest`]), and accepts
-//! the payload only when its size and hash match. The DDS side is
-//! [`crate::bulk_dds`].
+//! transfer id, index/count and total size; the last one also carries the
+//! SHA-256 of the whole payload, which the sender computes as it cuts the
+//! chunks in order (so hashing overlaps sending instead of delaying the first
+//! chunk; the others carry zeros there). An [`Assembler`] puts them back
+//! together in any order, drops duplicates, asks for missing chunks
+//! ([`BulkRequest`]), and accepts the payload only when its size and hash
+//! match. The DDS side is [`crate::bulk_dds`].
 
 use crate::error::{BulkError, Error, Result};
 use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest};
 use sha2::{Digest, Sha256};
 use std::collections::{BTreeMap, VecDeque};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 /// The largest chunk data: 1 MB (RustDDS delivers 1-2 MB samples fast, far
@@ -37,18 +39,63 @@ pub struct Payload {
     pub data: Vec<u8>,
 }
 
+/// The `sha256` field of every chunk but the last: not known yet when the
+/// chunk is cut (see the module documentation).
+pub const NO_HASH: [u8; 32] = [0; 32];
+
 /// A payload cut into chunks, kept whole so any chunk can be sent (again).
-#[derive(Debug, Clone)]
 pub struct Transfer {
     pub transfer_id: String,
     pub kind: String,
     pub metadata: String,
-    pub sha256: [u8; 32],
     chunk_bytes: usize,
     data: Arc<Vec<u8>>,
+    hash: Mutex<StreamHash>,
+}
+
+/// SHA-256 of a payload computed front to back as its chunks are cut.
+struct StreamHash {
+    /// Bytes hashed so far.
+    through: usize,
+    /// `None` once finalised into `digest`.
+    hasher: Option<Sha256>,
+    digest: Option<[u8; 32]>,
+}
+
+impl std::fmt::Debug for Transfer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Transfer")
+            .field("transfer_id", &self.transfer_id)
+            .field("kind", &self.kind)
+            .field("total_bytes", &self.data.len())
+            .field("chunk_bytes", &self.chunk_bytes)
+            .finish()
+    }
 }
 
 impl Transfer {
+    /// Hashes the payload up to byte `end` (what is not hashed yet); the
+    /// digest once `end` is the payload's end.
+    fn hash_through(&self, end: usize) -> Option<[u8; 32]> {
+        let mut guard = self.hash.lock().unwrap_or_else(PoisonError::into_inner);
+        let h = &mut *guard;
+        if let Some(hasher) = h.hasher.as_mut() {
+            if end > h.through {
+                hasher.update(&self.data[h.through..end]);
+                h.through = end;
+            }
+            if h.through == self.data.len() {
+                h.digest = h.hasher.take().map(|d| d.finalize().into());
+            }
+        }
+        h.digest
+    }
+
+    /// SHA-256 of the whole payload (hashing what the chunks cut so far did not).
+    pub fn sha256(&self) -> [u8; 32] {
+        self.hash_through(self.data.len()).unwrap_or_else(|| sha256(&self.data))
+    }
+
     /// Number of chunks (at least 1: an empty payload is one empty chunk).
     pub fn count(&self) -> u32 {
         chunk_count(self.data.len(), self.chunk_bytes)
@@ -66,6 +113,8 @@ impl Transfer {
         }
         let start = index as usize * self.chunk_bytes;
         let end = (start + self.chunk_bytes).min(self.data.len());
+        let digest = self.hash_through(end);
+        let sha256 = if index + 1 == self.count() { digest.unwrap_or_else(|| self.sha256()) } else { NO_HASH };
         Some(BulkChunk {
             transfer_id: self.transfer_id.clone(),
             kind: self.kind.clone(),
@@ -73,7 +122,7 @@ impl Transfer {
             index,
             count: self.count(),
             total_bytes: self.total_bytes(),
-            sha256: self.sha256,
+            sha256,
             data: self.data[start..end].to_vec(),
         })
     }
@@ -109,7 +158,7 @@ impl Splitter {
         Ok(Self { chunk_bytes })
     }
 
-    /// Hashes the payload and prepares its chunks.
+    /// Prepares the payload's chunks; its SHA-256 is computed as they are cut.
     pub fn split(&self, transfer_id: &str, kind: &str, metadata: &str, data: Vec<u8>) -> Result<Transfer> {
         if transfer_id.is_empty() {
             return Err(Error::BulkConfig("empty transfer id".into()));
@@ -121,9 +170,9 @@ impl Splitter {
             transfer_id: transfer_id.to_string(),
             kind: kind.to_string(),
             metadata: metadata.to_string(),
-            sha256: sha256(&data),
             chunk_bytes: self.chunk_bytes,
             data: Arc::new(data),
+            hash: Mutex::new(StreamHash { through: 0, hasher: Some(Sha256::new()), digest: None }),
         })
     }
 }
@@ -178,7 +227,9 @@ struct Partial {
     metadata: String,
     count: u32,
     total_bytes: u64,
-    sha256: [u8; 32],
+    /// The payload's SHA-256 once a chunk carrying it has arrived (the last
+    /// one always does).
+    sha256: Option<[u8; 32]>,
     /// Which chunks have arrived (appended or early).
     have: Vec<bool>,
     /// Chunks `0..next` in order.
@@ -277,6 +328,12 @@ impl Assembler {
         &self.stats
     }
 
+    /// How many chunks of transfer `transfer_id` are held in order (`0..n`),
+    /// if it is the one in progress.
+    pub fn in_order(&self, transfer_id: &str) -> Option<u32> {
+        self.current.as_ref().filter(|p| p.transfer_id == transfer_id).map(|p| p.next)
+    }
+
     /// The transfer in progress and how many of its chunks have arrived.
     pub fn in_progress(&self) -> Option<(&str, u32, u32)> {
         self.current.as_ref().map(|p| (p.transfer_id.as_str(), p.received, p.count))
@@ -331,6 +388,11 @@ impl Assembler {
                 format!("chunk {} has {} bytes, more than {}", chunk.index, chunk.data.len(), self.cfg.max_chunk_bytes);
             return Err(self.reject_if_current(inconsistent(reason)));
         }
+        let announced = (chunk.sha256 != NO_HASH).then_some(chunk.sha256);
+        if chunk.index + 1 == chunk.count && announced.is_none() {
+            let reason = format!("the last chunk ({}) carries no SHA-256 of the payload", chunk.index);
+            return Err(self.reject_if_current(inconsistent(reason)));
+        }
 
         if self.current.as_ref().is_some_and(|p| p.transfer_id != id) {
             if let Some(old) = self.current.take() {
@@ -346,7 +408,7 @@ impl Assembler {
             metadata: chunk.metadata.clone(),
             count: chunk.count,
             total_bytes: chunk.total_bytes,
-            sha256: chunk.sha256,
+            sha256: announced,
             have: vec![false; chunk.count as usize],
             // Within max_payload_bytes (checked above); pages are touched as chunks land.
             data: Vec::with_capacity(chunk.total_bytes as usize),
@@ -361,7 +423,7 @@ impl Assembler {
         });
         if p.count != chunk.count
             || p.total_bytes != chunk.total_bytes
-            || p.sha256 != chunk.sha256
+            || p.sha256.zip(announced).is_some_and(|(known, new)| known != new)
             || p.kind != chunk.kind
             || p.metadata != chunk.metadata
         {
@@ -371,6 +433,7 @@ impl Assembler {
             );
             return Err(self.reject(inconsistent(reason)));
         }
+        p.sha256 = p.sha256.or(announced);
         if p.have[chunk.index as usize] {
             self.stats.duplicates += 1;
             return Ok(Accepted::Duplicate);
@@ -428,11 +491,13 @@ impl Assembler {
         // Every chunk has arrived, so every chunk has been appended and hashed.
         debug_assert!(p.next == p.count && p.early.is_empty());
         let actual: [u8; 32] = p.hasher.finalize().into();
-        if actual != p.sha256 {
+        // The last chunk, which has arrived, carries the hash (checked in `push`).
+        let expected = p.sha256.unwrap_or(NO_HASH);
+        if actual != expected {
             self.stats.rejected += 1;
             return Err(BulkError::HashMismatch {
                 transfer_id: p.transfer_id,
-                expected: hex(&p.sha256),
+                expected: hex(&expected),
                 actual: hex(&actual),
             });
         }
@@ -441,7 +506,7 @@ impl Assembler {
             transfer_id: p.transfer_id,
             kind: p.kind,
             metadata: p.metadata,
-            sha256: p.sha256,
+            sha256: expected,
             data: p.data,
         }))
     }
@@ -478,6 +543,7 @@ impl Assembler {
                     transfer_id: p.transfer_id.clone(),
                     requester: self.requester.clone(),
                     missing,
+                    ..Default::default()
                 }));
             }
         }
@@ -497,7 +563,12 @@ impl Assembler {
         p.last_progress = now;
         self.stats.rerequests += 1;
         let missing = p.missing().take(self.cfg.max_missing_per_request).collect();
-        Ok(Some(BulkRequest { transfer_id: p.transfer_id.clone(), requester: self.requester.clone(), missing }))
+        Ok(Some(BulkRequest {
+            transfer_id: p.transfer_id.clone(),
+            requester: self.requester.clone(),
+            missing,
+            ..Default::default()
+        }))
     }
 }
 
@@ -540,7 +611,9 @@ mod tests {
         assert_eq!(chunks.iter().map(|c| c.index).collect::<Vec<_>>(), [0, 1, 2]);
         // Known answer: SHA-256("abc").
         assert_eq!(hex(&sha256(b"abc")), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-        assert_eq!(t.sha256, sha256(&data));
+        assert_eq!(t.sha256(), sha256(&data));
+        // Only the last chunk carries the hash, computed as the chunks were cut.
+        assert_eq!(chunks.iter().map(|c| c.sha256).collect::<Vec<_>>(), [NO_HASH, NO_HASH, sha256(&data)]);
         assert!(t.chunk(3).is_none());
         assert!(Splitter::new(0).is_err());
         assert!(Splitter::new(MAX_CHUNK_BYTES + 1).is_err());
@@ -579,7 +652,7 @@ mod tests {
         assert_eq!((p.next, p.early.len(), p.data.len()), (7, 2, 700), "0..7 in order, 8 and 9 wait");
         assert_eq!(p.missing().collect::<Vec<_>>(), [7]);
         let Ok(Accepted::Complete(p)) = a.push(t.chunk(7).unwrap(), now) else { panic!("not complete") };
-        assert_eq!((p.data, p.sha256), (data, t.sha256));
+        assert_eq!((p.data, p.sha256), (data, t.sha256()));
     }
 
     #[test]
@@ -648,11 +721,20 @@ mod tests {
         bad_index.index = 10;
         assert!(matches!(a.push(bad_index, Instant::now()), Err(BulkError::Inconsistent { .. })));
 
-        a.push(t.chunk(0).unwrap(), Instant::now()).unwrap();
+        a.push(t.chunk(9).unwrap(), Instant::now()).unwrap();
         let mut other_hash = t.chunk(1).unwrap();
+        other_hash.sha256 = t.sha256();
         other_hash.sha256[0] ^= 1;
         assert!(matches!(a.push(other_hash, Instant::now()), Err(BulkError::Inconsistent { .. })));
         assert!(a.in_progress().is_none(), "the transfer is dropped");
+
+        // The last chunk must carry the hash; a sender may put it in every chunk.
+        let mut unhashed_last = t.chunk(9).unwrap();
+        unhashed_last.transfer_id = "t3".into();
+        unhashed_last.sha256 = NO_HASH;
+        assert!(matches!(asm().push(unhashed_last, Instant::now()), Err(BulkError::Inconsistent { .. })));
+        let everywhere: Vec<_> = t.chunks().map(|c| BulkChunk { transfer_id: "t4".into(), sha256: t.sha256(), ..c }).collect();
+        assert_eq!(completed(&feed(&mut asm(), everywhere)).unwrap().sha256, t.sha256());
 
         let mut a = Assembler::new(
             "x",
@@ -682,7 +764,12 @@ mod tests {
             a.push(c, t0).unwrap();
         }
         // Chunks past 2 and 7 arrived: both are asked for at once, once.
-        let gap = BulkRequest { transfer_id: "t1".into(), requester: "/crl/rx".into(), missing: vec![2, 7] };
+        let gap = BulkRequest {
+            transfer_id: "t1".into(),
+            requester: "/crl/rx".into(),
+            missing: vec![2, 7],
+            ..Default::default()
+        };
         assert_eq!(a.poll(t0), Ok(Some(gap.clone())));
         assert_eq!(a.poll(t0 + Duration::from_millis(50)), Ok(None), "asked already; not quiet long enough");
         let req = a.poll(t0 + Duration::from_millis(100)).unwrap().expect("request");
@@ -706,7 +793,7 @@ mod tests {
         let req = a.poll(t0).unwrap().unwrap();
         assert_eq!(req.missing, [7]);
         let resent: Vec<_> = req.missing.iter().filter_map(|&i| t.chunk(i)).collect();
-        assert_eq!(completed(&feed(&mut a, resent)).unwrap().sha256, t.sha256);
+        assert_eq!(completed(&feed(&mut a, resent)).unwrap().sha256, t.sha256());
     }
 
     #[test]

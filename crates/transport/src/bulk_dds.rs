@@ -4,6 +4,16 @@
 //! chunks to an [`Assembler`], asks again for what is missing, and replaces
 //! its current payload only with a verified one.
 //!
+//! Flow control: a receiver acknowledges (a `BulkRequest` with `ack`) each
+//! chunk that extends what it holds in order, and the sender writes a chunk
+//! only while it is less than a window ahead of every receiver that
+//! acknowledges. A burst larger than the receiving socket's buffer is lost
+//! whole when the receiving participant falls behind (a loaded core); the
+//! window bounds what can be in flight to less than that buffer, whatever
+//! the receiver's speed. Receivers that do not acknowledge (a recorder) or
+//! stop (one that left) do not hold the sender back; the pacing still caps
+//! the rate for them.
+//!
 //! Late joiners: instead of a transient-local history of hundreds of 1 MB
 //! chunks, a receiver sends a request with an empty transfer id ("the
 //! latest"), and the sender re-sends its latest transfer
@@ -15,7 +25,9 @@ use crate::names;
 use crate::node::{Node, Publisher, Subscription};
 use crate::qos;
 use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest};
+use event_listener::Event;
 use futures::future::{self, Either};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant, SystemTime};
@@ -30,10 +42,14 @@ pub struct BulkSenderConfig {
     /// loses UDP datagrams, which RustDDS repairs slowly for 1 MB samples, so
     /// the rate also adapts: halved (down to `min_bytes_per_sec`) for a
     /// re-request, raised by a quarter (up to this) after a send that drew none.
-    /// The default, 300 MB/s, is what a same-host receiver on the loaded 2-core
+    /// The default, 500 MB/s, is what a same-host receiver on the 2-core
     /// development machine took without loss in loopback-sized datagrams
-    /// ([`crate::node::DiscoveryRange::Localhost`]; 400 MB/s lost some in most runs); with
-    /// NIC-sized datagrams RustDDS itself stays near 100 MB/s there.
+    /// ([`crate::node::DiscoveryRange::Localhost`]) with two experiments
+    /// beside it, with or without the window (which is what keeps an
+    /// acknowledging receiver from losing a burst whatever the rate; the cap
+    /// is for those that do not acknowledge, e.g. a recorder); with NIC-sized
+    /// datagrams RustDDS itself stays near 150 MB/s there
+    /// (`results/bench/bulk_transfer.md`).
     pub bytes_per_sec: Option<u64>,
     /// Floor of the adaptive rate.
     pub min_bytes_per_sec: u64,
@@ -41,15 +57,27 @@ pub struct BulkSenderConfig {
     /// one burst of loss is reported in several requests (a receiver learns
     /// of each lost chunk when a later one arrives).
     pub backoff_interval: Duration,
+    /// Flow control: the most bytes of a transfer written past what any
+    /// acknowledging receiver holds in order (rounded down to whole chunks, at
+    /// least one); `None`: no window, pacing only. The default, 4 MB, is half
+    /// the receive buffer RustDDS asks for (8 MiB, `net.core.rmem_max`
+    /// permitting).
+    pub window_bytes: Option<usize>,
+    /// A receiver that has not acknowledged for this long no longer holds the
+    /// sender back (it left, or it is stuck); it counts again with its next
+    /// acknowledgement.
+    pub ack_timeout: Duration,
 }
 
 impl Default for BulkSenderConfig {
     fn default() -> Self {
         Self {
             chunk_bytes: MAX_CHUNK_BYTES,
-            bytes_per_sec: Some(300_000_000),
+            bytes_per_sec: Some(500_000_000),
             min_bytes_per_sec: 5_000_000,
             backoff_interval: Duration::from_millis(250),
+            window_bytes: Some(4_000_000),
+            ack_timeout: Duration::from_millis(500),
         }
     }
 }
@@ -104,6 +132,58 @@ impl Pacer {
     }
 }
 
+/// What a receiver last acknowledged.
+#[derive(Debug)]
+struct Ack {
+    transfer_id: String,
+    /// Chunks `0..received` held in order.
+    received: u32,
+    at: Instant,
+}
+
+/// The acknowledgements of a sender's receivers, by requester.
+#[derive(Debug, Default)]
+struct Window {
+    acks: Mutex<HashMap<String, Ack>>,
+    /// Notified for every acknowledgement.
+    acked: Event,
+}
+
+impl Window {
+    fn record(&self, req: &BulkRequest, now: Instant) {
+        let mut acks = self.acks.lock().unwrap_or_else(PoisonError::into_inner);
+        let ack = acks.entry(req.requester.clone()).or_insert_with(|| Ack {
+            transfer_id: String::new(),
+            received: 0,
+            at: now,
+        });
+        // Acknowledgements of one transfer only grow (a late one may overtake).
+        if ack.transfer_id != req.transfer_id || req.received > ack.received {
+            ack.transfer_id.clone_from(&req.transfer_id);
+            ack.received = req.received;
+        }
+        ack.at = now;
+        drop(acks);
+        self.acked.notify(usize::MAX);
+    }
+
+    /// When chunk `index` of `transfer_id` may not go out yet: the earliest
+    /// time a receiver holding it back stops counting (unless it
+    /// acknowledges first). `None`: it may go out now.
+    fn held_back(&self, transfer_id: &str, index: u32, window: u32, timeout: Duration, now: Instant) -> Option<Instant> {
+        let acks = self.acks.lock().unwrap_or_else(PoisonError::into_inner);
+        acks.values()
+            .filter(|a| now.saturating_duration_since(a.at) < timeout)
+            .filter(|a| {
+                // A receiver that acknowledged an earlier transfer holds none of this one.
+                let held = if a.transfer_id == transfer_id { a.received } else { 0 };
+                index >= held.saturating_add(window)
+            })
+            .map(|a| a.at + timeout)
+            .min()
+    }
+}
+
 /// Returns to the executor once, so the other futures of the task get polled.
 async fn yield_now() {
     let mut yielded = false;
@@ -133,6 +213,19 @@ pub struct BulkSender {
     rerequested: AtomicBool,
     /// When the rate was last halved.
     last_backoff: Mutex<Option<Instant>>,
+    window: Window,
+    held_back: AtomicU64,
+    timed_out: AtomicU64,
+}
+
+/// Counters of a [`BulkSender`]'s flow control.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct BulkSenderStats {
+    /// Chunk writes that waited for a receiver's acknowledgement.
+    pub held_back: u64,
+    /// Waits that ended because a receiver stopped acknowledging (it no
+    /// longer counts until it acknowledges again).
+    pub timed_out: u64,
 }
 
 impl std::fmt::Debug for BulkSender {
@@ -159,7 +252,18 @@ impl BulkSender {
             pacer: Pacer::new(rate),
             rerequested: AtomicBool::new(false),
             last_backoff: Mutex::new(None),
+            window: Window::default(),
+            held_back: AtomicU64::new(0),
+            timed_out: AtomicU64::new(0),
         })
+    }
+
+    /// The flow-control counters so far.
+    pub fn stats(&self) -> BulkSenderStats {
+        BulkSenderStats {
+            held_back: self.held_back.load(Ordering::Relaxed),
+            timed_out: self.timed_out.load(Ordering::Relaxed),
+        }
     }
 
     /// The chunk publisher (to wait for a subscriber, for instance).
@@ -176,25 +280,54 @@ impl BulkSender {
     /// Splits, keeps (for re-requests) and publishes a payload.
     pub async fn send(&self, kind: &str, metadata: &str, data: Vec<u8>) -> Result<TransferInfo> {
         let t = Arc::new(self.splitter.split(&self.new_transfer_id(), kind, metadata, data)?);
-        let info = TransferInfo {
-            transfer_id: t.transfer_id.clone(),
-            sha256: t.sha256,
-            count: t.count(),
-            total_bytes: t.total_bytes(),
-        };
         *self.latest.lock().unwrap_or_else(PoisonError::into_inner) = Some(t.clone());
         if !self.rerequested.swap(false, Ordering::Relaxed) {
             if let Some(max) = self.cfg.bytes_per_sec {
                 self.pacer.set_rate((self.pacer.rate() / 4 * 5).min(max));
             }
         }
-        tracing::info!(topic = self.chunks.topic(), transfer = %info.transfer_id, bytes = info.total_bytes, chunks = info.count, "bulk send");
+        tracing::info!(topic = self.chunks.topic(), transfer = %t.transfer_id, bytes = t.total_bytes(), chunks = t.count(), "bulk send");
         self.publish(&t, 0..t.count()).await?;
-        Ok(info)
+        Ok(TransferInfo {
+            transfer_id: t.transfer_id.clone(),
+            sha256: t.sha256(),
+            count: t.count(),
+            total_bytes: t.total_bytes(),
+        })
+    }
+
+    /// The window in chunks, if there is one.
+    fn window_chunks(&self) -> Option<u32> {
+        let chunk = self.cfg.chunk_bytes.max(1);
+        self.cfg.window_bytes.map(|w| u32::try_from(w / chunk).unwrap_or(u32::MAX).max(1))
+    }
+
+    /// Waits until chunk `index` of `t` is within the window of every
+    /// receiver that acknowledges.
+    async fn wait_window(&self, t: &Transfer, index: u32) {
+        let Some(window) = self.window_chunks() else { return };
+        let mut waited = false;
+        loop {
+            // Listen before looking, so an acknowledgement in between is not missed.
+            let acked = self.window.acked.listen();
+            let now = Instant::now();
+            let Some(until) = self.window.held_back(&t.transfer_id, index, window, self.cfg.ack_timeout, now) else {
+                return;
+            };
+            if !waited {
+                waited = true;
+                self.held_back.fetch_add(1, Ordering::Relaxed);
+            }
+            if let Either::Right(_) = future::select(acked, std::pin::pin!(async_io::Timer::at(until))).await {
+                self.timed_out.fetch_add(1, Ordering::Relaxed);
+                tracing::info!(topic = self.chunks.topic(), transfer = %t.transfer_id, chunk = index, "a bulk receiver stopped acknowledging; not waiting for it");
+            }
+        }
     }
 
     async fn publish(&self, t: &Transfer, indices: impl IntoIterator<Item = u32>) -> Result<()> {
         for i in indices {
+            self.wait_window(t, i).await;
             if let Some(chunk) = t.chunk(i) {
                 self.pacer.wait(chunk.data.len()).await;
                 self.chunks.publish_async(chunk).await?;
@@ -209,6 +342,10 @@ impl BulkSender {
     /// Answers one request: the listed chunks (all if none are listed) of the
     /// latest transfer, if the request names it or names none.
     pub async fn handle_request(&self, req: &BulkRequest) -> Result<()> {
+        if req.ack {
+            self.window.record(req, Instant::now());
+            return Ok(());
+        }
         let latest = self.latest.lock().unwrap_or_else(PoisonError::into_inner).clone();
         let Some(t) = latest else {
             tracing::debug!(requester = %req.requester, "bulk request before any transfer");
@@ -238,11 +375,29 @@ impl BulkSender {
     }
 
     /// Serves requests until reading them fails; run it beside [`Self::send`]
-    /// (`futures::join!`, or a task of your executor).
+    /// (`futures::join!`, a task of your executor, or another thread).
+    /// Acknowledgements are taken while re-sends go out (a re-send waits for
+    /// them, like any chunk); re-sends go out one request after the other.
     pub async fn serve_requests(&self) -> Result<()> {
-        loop {
-            let (req, _) = self.requests.recv().await?;
-            self.handle_request(&req).await?;
+        let (resend_tx, mut resend_rx) = futures::channel::mpsc::unbounded::<BulkRequest>();
+        let read = async move {
+            loop {
+                let (req, _) = self.requests.recv().await?;
+                if req.ack {
+                    self.handle_request(&req).await?;
+                } else if resend_tx.unbounded_send(req).is_err() {
+                    return Ok(());
+                }
+            }
+        };
+        let resend = async move {
+            while let Some(req) = futures::StreamExt::next(&mut resend_rx).await {
+                self.handle_request(&req).await?;
+            }
+            Ok::<_, crate::error::Error>(())
+        };
+        match future::select(std::pin::pin!(read), std::pin::pin!(resend)).await {
+            Either::Left((r, _)) | Either::Right((r, _)) => r,
         }
     }
 }
@@ -327,7 +482,7 @@ impl BulkReceiver {
 
     /// Asks the sender for its latest transfer (what a late joiner does).
     pub async fn request_latest(&self) -> Result<()> {
-        let req = BulkRequest { transfer_id: String::new(), requester: self.requester.clone(), missing: Vec::new() };
+        let req = BulkRequest { requester: self.requester.clone(), ..Default::default() };
         self.requests.publish_async(req).await
     }
 
@@ -340,12 +495,26 @@ impl BulkReceiver {
                 Either::Left((chunk, _)) => {
                     let (chunk, _) = chunk?;
                     let now = Instant::now();
+                    let (id, count) = (chunk.transfer_id.clone(), chunk.count);
                     let mut a = self.assembler.lock().unwrap_or_else(PoisonError::into_inner);
+                    let before = a.in_order(&id);
                     match a.push(chunk, now) {
-                        Ok(Accepted::Complete(p)) => return Ok(self.accept(p)),
+                        Ok(Accepted::Complete(p)) => {
+                            drop(a);
+                            self.acknowledge(id, count).await?;
+                            return Ok(self.accept(p));
+                        }
                         Err(e) => return Ok(self.reject(e)),
                         // A chunk past a gap asks for the gap at once.
-                        Ok(Accepted::Stored | Accepted::Duplicate) => a.poll(now),
+                        Ok(Accepted::Stored | Accepted::Duplicate) => {
+                            let after = a.in_order(&id);
+                            let polled = a.poll(now);
+                            drop(a);
+                            if let Some(received) = after.filter(|n| Some(*n) != before) {
+                                self.acknowledge(id, received).await?;
+                            }
+                            polled
+                        }
                     }
                 }
                 Either::Right(_) => self.assembler.lock().unwrap_or_else(PoisonError::into_inner).poll(Instant::now()),
@@ -361,6 +530,12 @@ impl BulkReceiver {
         }
     }
 
+    /// Tells the sender that chunks `0..received` of `transfer_id` are here (flow control).
+    async fn acknowledge(&self, transfer_id: String, received: u32) -> Result<()> {
+        let ack = BulkRequest { transfer_id, requester: self.requester.clone(), missing: Vec::new(), ack: true, received };
+        self.requests.publish_async(ack).await
+    }
+
     fn accept(&self, p: Payload) -> BulkEvent {
         tracing::info!(topic = self.chunks.topic(), transfer = %p.transfer_id, bytes = p.data.len(), "bulk payload verified");
         let p = Arc::new(p);
@@ -371,5 +546,42 @@ impl BulkReceiver {
     fn reject(&self, e: BulkError) -> BulkEvent {
         tracing::warn!(topic = self.chunks.topic(), error = %e, "bulk transfer rejected; keeping the previous payload");
         BulkEvent::Rejected(e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ack(requester: &str, transfer_id: &str, received: u32) -> BulkRequest {
+        BulkRequest { transfer_id: transfer_id.into(), requester: requester.into(), ack: true, received, ..Default::default() }
+    }
+
+    #[test]
+    fn the_window_holds_back_chunks_past_the_slowest_acknowledging_receiver() {
+        let w = Window::default();
+        let t0 = Instant::now();
+        let timeout = Duration::from_millis(500);
+        let held = |index: u32, now: Instant| w.held_back("t2", index, 3, timeout, now);
+        assert_eq!(held(100, t0), None, "no receiver acknowledges: nothing holds the sender");
+        w.record(&ack("/a", "t2", 5), t0);
+        assert_eq!(held(7, t0), None, "5 held, 3 ahead");
+        assert_eq!(held(8, t0), Some(t0 + timeout));
+        // A second receiver still on the previous transfer holds none of this one.
+        let t1 = t0 + Duration::from_millis(100);
+        w.record(&ack("/b", "t1", 40), t1);
+        assert_eq!(held(2, t1), None);
+        assert_eq!(held(3, t1), Some(t1 + timeout), "/b holds 3 back");
+        assert_eq!(held(8, t1), Some(t0 + timeout), "both do: the earliest time one of them stops counting");
+        assert_eq!(held(8, t0 + timeout), Some(t1 + timeout), "/a timed out, /b still counts");
+        assert_eq!(held(8, t1 + timeout), None, "both timed out");
+        // Acknowledgements of one transfer only grow; a new transfer restarts them.
+        w.record(&ack("/b", "t2", 9), t1);
+        w.record(&ack("/b", "t2", 4), t1);
+        w.record(&ack("/a", "t2", 20), t1);
+        assert_eq!(held(11, t1), None);
+        assert_eq!(held(12, t1), Some(t1 + timeout));
+        w.record(&ack("/b", "t3", 0), t1);
+        assert_eq!(w.held_back("t3", 3, 3, timeout, t1), Some(t1 + timeout), "/a holds none of t3");
     }
 }

@@ -42,7 +42,7 @@ pub mod timer;
 pub use action::{
     ActionClient, ActionServer, ActiveGoal, ClientGoal, GoalEndStatus, GoalId, GoalRejected, GoalResult, NewGoal,
 };
-pub use bulk_dds::{BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig};
+pub use bulk_dds::{BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, BulkSenderStats};
 pub use clock::Clock;
 pub use error::{BulkError, ContractError, Error, Result};
 pub use node::{Client, Node, Publisher, Server, Subscription};

@@ -82,9 +82,11 @@ pub const fn bulk_chunks() -> QosProfile {
     reliable(1).history(History::KeepAll)
 }
 
-/// Bulk re-requests: reliable, volatile, keep-last 10.
+/// Bulk re-requests and acknowledgements (one per chunk, cumulative):
+/// reliable, volatile, keep-last 100, so a burst of acknowledgements does
+/// not push a re-request out of the history.
 pub const fn bulk_requests() -> QosProfile {
-    reliable(10)
+    reliable(100)
 }
 
 /// An action server's services (goal, result, cancel: [`services`]),

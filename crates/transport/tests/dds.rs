@@ -3,7 +3,8 @@
 //! - bulk: a 200 MB payload arrives intact, corrupted and truncated transfers
 //!   are rejected while the previous payload stays current, a late joiner gets
 //!   the latest transfer by asking for it, a receiver that missed the start of
-//!   a transfer asks for what it missed and completes;
+//!   a transfer asks for what it missed and completes, a receiver that stops
+//!   reading holds the sender back (flow control) until it times out;
 //! - services: a round trip under both service mappings;
 //! - topics: remapped names meet, QoS profiles match.
 
@@ -207,6 +208,57 @@ fn a_receiver_that_missed_the_start_asks_for_the_gap_and_completes() {
         let stats = rx.stats().assembler;
         assert!(stats.rerequests >= 1, "the chunks sent before it matched were asked for: {stats:?}");
         eprintln!("joined mid-transfer: {stats:?}");
+    });
+}
+
+/// Flow control: a receiver that stops reading holds the sender back once
+/// the sender is a window ahead of what it holds, until it stops counting
+/// (no acknowledgement for `ack_timeout`); once it reads again the transfer
+/// completes intact, and a reading receiver is never waited out.
+#[test]
+fn a_receiver_that_stops_reading_holds_the_sender_back_until_it_times_out() {
+    init_logs();
+    block_on(async {
+        let args = RosArgs::default();
+        let mut tx_node = Node::new("window_tx", &args, Some(67)).unwrap();
+        let mut rx_node = Node::new("window_rx", &args, Some(67)).unwrap();
+        let topic = names::LEARNER_ONLINE_ACTOR;
+        let ack_timeout = Duration::from_secs(1);
+        let cfg =
+            BulkSenderConfig { bytes_per_sec: None, window_bytes: Some(2_000_000), ack_timeout, ..Default::default() };
+        let sender = BulkSender::new(&mut tx_node, topic, cfg).unwrap();
+        let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
+        with_timeout(WAIT, sender.chunk_publisher().wait_for_subscription(&tx_node)).await.expect("chunk reader");
+        with_timeout(WAIT, rx.request_publisher().wait_for_subscription(&rx_node)).await.expect("request reader");
+
+        // Both sides running: the receiver acknowledges as it goes.
+        let first = payload(8_000_000, 3);
+        let (_, event) =
+            with_server(&sender, future::join(sender.send("distill/buffer", "", first.clone()), next_event(&rx))).await;
+        let BulkEvent::Complete(got) = event else { panic!("first transfer rejected: {event:?}") };
+        assert_eq!(got.data, first);
+        assert_eq!(sender.stats().timed_out, 0, "{:?}", sender.stats());
+
+        // The receiver does not read: the sender waits with chunk 2, then goes on without it.
+        let second = payload(8_000_000, 5);
+        let t0 = Instant::now();
+        let info = with_server(&sender, sender.send("distill/buffer", "", second.clone())).await.unwrap();
+        let waited = t0.elapsed();
+        let stats = sender.stats();
+        assert_eq!(stats.timed_out, 1, "{stats:?}");
+        assert!(stats.held_back >= 1, "{stats:?}");
+        assert!(waited >= ack_timeout / 2, "the send waited for the receiver: {waited:?}");
+        // It reads again: everything was kept for it.
+        let BulkEvent::Complete(got) = with_server(&sender, next_event(&rx)).await else { panic!("second rejected") };
+        assert_eq!((got.transfer_id.as_str(), got.data == second), (info.transfer_id.as_str(), true));
+
+        // Reading again, it counts again and is not waited out.
+        let third = payload(8_000_000, 9);
+        let (_, event) =
+            with_server(&sender, future::join(sender.send("distill/buffer", "", third.clone()), next_event(&rx))).await;
+        let BulkEvent::Complete(got) = event else { panic!("third transfer rejected: {event:?}") };
+        assert_eq!(got.data, third);
+        assert_eq!(sender.stats().timed_out, 1, "{:?}", sender.stats());
     });
 }
 

@@ -306,8 +306,8 @@ mod in_process {
         assert_subsequence(&of_topic(&msgs, JOINTS), &sent.joints, "joint states (best effort)");
         let summaries: Vec<BulkChunk> =
             of_topic(&msgs, ACTOR).iter().map(|b| crl_msgs::from_cdr(b)).collect::<Result<_, _>>()?;
-        assert_eq!(summaries.len(), 3, "one data-less chunk per transfer");
-        for (s, want) in summaries.iter().zip(sent.chunks.iter().step_by(3)) {
+        assert_eq!(summaries.len(), 3, "one data-less chunk per transfer (its last)");
+        for (s, want) in summaries.iter().zip(sent.chunks.iter().skip(2).step_by(3)) {
             assert!(s.data.is_empty());
             assert_eq!(
                 (&s.transfer_id, &s.kind, &s.metadata, s.count, s.total_bytes, s.sha256),
