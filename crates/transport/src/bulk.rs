@@ -733,7 +733,8 @@ mod tests {
         unhashed_last.transfer_id = "t3".into();
         unhashed_last.sha256 = NO_HASH;
         assert!(matches!(asm().push(unhashed_last, Instant::now()), Err(BulkError::Inconsistent { .. })));
-        let everywhere: Vec<_> = t.chunks().map(|c| BulkChunk { transfer_id: "t4".into(), sha256: t.sha256(), ..c }).collect();
+        let everywhere: Vec<_> =
+            t.chunks().map(|c| BulkChunk { transfer_id: "t4".into(), sha256: t.sha256(), ..c }).collect();
         assert_eq!(completed(&feed(&mut asm(), everywhere)).unwrap().sha256, t.sha256());
 
         let mut a = Assembler::new(

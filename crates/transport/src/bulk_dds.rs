@@ -170,7 +170,14 @@ impl Window {
     /// When chunk `index` of `transfer_id` may not go out yet: the earliest
     /// time a receiver holding it back stops counting (unless it
     /// acknowledges first). `None`: it may go out now.
-    fn held_back(&self, transfer_id: &str, index: u32, window: u32, timeout: Duration, now: Instant) -> Option<Instant> {
+    fn held_back(
+        &self,
+        transfer_id: &str,
+        index: u32,
+        window: u32,
+        timeout: Duration,
+        now: Instant,
+    ) -> Option<Instant> {
         let acks = self.acks.lock().unwrap_or_else(PoisonError::into_inner);
         acks.values()
             .filter(|a| now.saturating_duration_since(a.at) < timeout)
@@ -496,25 +503,27 @@ impl BulkReceiver {
                     let (chunk, _) = chunk?;
                     let now = Instant::now();
                     let (id, count) = (chunk.transfer_id.clone(), chunk.count);
-                    let mut a = self.assembler.lock().unwrap_or_else(PoisonError::into_inner);
-                    let before = a.in_order(&id);
-                    match a.push(chunk, now) {
-                        Ok(Accepted::Complete(p)) => {
-                            drop(a);
-                            self.acknowledge(id, count).await?;
-                            return Ok(self.accept(p));
-                        }
-                        Err(e) => return Ok(self.reject(e)),
-                        // A chunk past a gap asks for the gap at once.
-                        Ok(Accepted::Stored | Accepted::Duplicate) => {
-                            let after = a.in_order(&id);
-                            let polled = a.poll(now);
-                            drop(a);
-                            if let Some(received) = after.filter(|n| Some(*n) != before) {
-                                self.acknowledge(id, received).await?;
+                    // What the chunk did, with the assembler unlocked before any await.
+                    let (done, ack, polled) = {
+                        let mut a = self.assembler.lock().unwrap_or_else(PoisonError::into_inner);
+                        let before = a.in_order(&id);
+                        match a.push(chunk, now) {
+                            Ok(Accepted::Complete(p)) => (Some(Ok(p)), Some(count), Ok(None)),
+                            Err(e) => (Some(Err(e)), None, Ok(None)),
+                            // A chunk past a gap asks for the gap at once.
+                            Ok(Accepted::Stored | Accepted::Duplicate) => {
+                                let after = a.in_order(&id);
+                                (None, after.filter(|n| Some(*n) != before), a.poll(now))
                             }
-                            polled
                         }
+                    };
+                    if let Some(received) = ack {
+                        self.acknowledge(id, received).await?;
+                    }
+                    match done {
+                        Some(Ok(p)) => return Ok(self.accept(p)),
+                        Some(Err(e)) => return Ok(self.reject(e)),
+                        None => polled,
                     }
                 }
                 Either::Right(_) => self.assembler.lock().unwrap_or_else(PoisonError::into_inner).poll(Instant::now()),
@@ -532,7 +541,8 @@ impl BulkReceiver {
 
     /// Tells the sender that chunks `0..received` of `transfer_id` are here (flow control).
     async fn acknowledge(&self, transfer_id: String, received: u32) -> Result<()> {
-        let ack = BulkRequest { transfer_id, requester: self.requester.clone(), missing: Vec::new(), ack: true, received };
+        let ack =
+            BulkRequest { transfer_id, requester: self.requester.clone(), missing: Vec::new(), ack: true, received };
         self.requests.publish_async(ack).await
     }
 
@@ -554,7 +564,13 @@ mod tests {
     use super::*;
 
     fn ack(requester: &str, transfer_id: &str, received: u32) -> BulkRequest {
-        BulkRequest { transfer_id: transfer_id.into(), requester: requester.into(), ack: true, received, ..Default::default() }
+        BulkRequest {
+            transfer_id: transfer_id.into(),
+            requester: requester.into(),
+            ack: true,
+            received,
+            ..Default::default()
+        }
     }
 
     #[test]
