@@ -292,29 +292,70 @@ pub fn run_in_process(a: GraphArgs) -> Result<()> {
     Ok(())
 }
 
+/// How long the node threads get to stop once the coordinator is done.
+const STOP_GRACE: Duration = Duration::from_secs(30);
+
 /// Runs `nodes` as threads of this process until the coordinator finishes;
-/// returns the coordinator's summary (pretty JSON).
+/// returns the coordinator's summary (pretty JSON). The other nodes are told
+/// to stop then and get [`STOP_GRACE`]; one that has not stopped by then is
+/// named in an error log and left behind (a `crl run` process exits anyway),
+/// so a node stuck in its teardown cannot hang the command.
 pub fn run_nodes(nodes: &[NodeSpec], shutdown: &Shutdown) -> Result<String> {
-    std::thread::scope(|s| -> Result<String> {
-        let mut handles = Vec::new();
-        for spec in nodes.iter().filter(|n| n.name != "coordinator_node") {
-            let args = RosArgs::parse(spec.ros_args())?;
-            let sd = shutdown.clone();
-            let name = spec.name;
-            handles.push((name, s.spawn(move || run_node(name, &args, &sd))));
-        }
-        let coord = nodes.iter().find(|n| n.name == "coordinator_node").context("no coordinator")?;
-        let r = run_node(coord.name, &RosArgs::parse(coord.ros_args())?, shutdown);
-        shutdown.trigger();
-        for (name, h) in handles {
-            match h.join() {
-                Ok(Ok(stats)) => tracing::info!(node = name, %stats, "node stopped"),
-                Ok(Err(e)) => tracing::warn!(node = name, error = %format!("{e:#}"), "node failed"),
-                Err(_) => tracing::warn!(node = name, "node panicked"),
+    // Every argument is checked before any node starts: a node started before
+    // a bad argument was found would wait for a shutdown nobody triggers.
+    let coord = nodes.iter().find(|n| n.name == "coordinator_node").context("no coordinator")?;
+    let coord_args = RosArgs::parse(coord.ros_args())?;
+    let others = nodes
+        .iter()
+        .filter(|n| n.name != "coordinator_node")
+        .map(|spec| Ok((spec.name, RosArgs::parse(spec.ros_args())?)))
+        .collect::<Result<Vec<_>>>()?;
+    let mut handles = Vec::new();
+    for (name, args) in others {
+        let sd = shutdown.clone();
+        let spawned = std::thread::Builder::new().name(name.into()).spawn(move || run_node(name, &args, &sd));
+        match spawned {
+            Ok(h) => handles.push((name, h)),
+            Err(e) => {
+                shutdown.trigger();
+                join_within(handles, STOP_GRACE);
+                return Err(e).with_context(|| format!("starting the {name} thread"));
             }
         }
-        r
-    })
+    }
+    let r = run_node(coord.name, &coord_args, shutdown);
+    shutdown.trigger();
+    join_within(handles, STOP_GRACE);
+    r
+}
+
+/// Joins node threads, logging how each ended, until `grace` has passed;
+/// returns the names of those still running then (their threads are left
+/// detached).
+fn join_within(
+    handles: Vec<(&'static str, std::thread::JoinHandle<Result<String>>)>,
+    grace: Duration,
+) -> Vec<&'static str> {
+    let deadline = Instant::now() + grace;
+    let mut stuck = Vec::new();
+    for (name, h) in handles {
+        while !h.is_finished() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if !h.is_finished() {
+            stuck.push(name);
+            continue;
+        }
+        match h.join() {
+            Ok(Ok(stats)) => tracing::info!(node = name, %stats, "node stopped"),
+            Ok(Err(e)) => tracing::warn!(node = name, error = %format!("{e:#}"), "node failed"),
+            Err(_) => tracing::warn!(node = name, "node panicked"),
+        }
+    }
+    if !stuck.is_empty() {
+        tracing::error!(nodes = ?stuck, grace_secs = grace.as_secs_f64(), "nodes did not stop in time after the shutdown; leaving them behind");
+    }
+    stuck
 }
 
 /// `crl node NAME --ros-args ...`: one node of the graph in this process
@@ -507,6 +548,30 @@ fn supervise(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A node thread that does not stop is left behind after the grace
+    /// period instead of hanging the caller; the others are joined.
+    #[test]
+    fn node_threads_that_do_not_stop_are_left_behind_after_the_grace_period() {
+        let release = Shutdown::new();
+        let r = release.clone();
+        let stuck = std::thread::spawn(move || {
+            while !r.is_set() {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            Ok(String::new())
+        });
+        let done = std::thread::spawn(|| Ok("stats".to_string()));
+        let failed = std::thread::spawn(|| Err(anyhow::anyhow!("boom")));
+        let t0 = Instant::now();
+        let left = join_within(
+            vec![("sim_node", done), ("learner_node", stuck), ("policy_node", failed)],
+            Duration::from_millis(300),
+        );
+        assert_eq!(left, ["learner_node"]);
+        assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+        release.trigger();
+    }
 
     #[test]
     fn nodes_by_full_or_short_name_and_unknown_ones_named() {
