@@ -111,6 +111,10 @@ pub struct Sample {
     pub cdr: Vec<u8>,
     /// The publisher's source timestamp, if the sample carried one.
     pub source_nanos: Option<u64>,
+    /// The writer that published it, and its sequence number there (one more
+    /// per sample it wrote): a gap is samples this reader never got.
+    pub publisher: ros2_client::Gid,
+    pub sequence_number: i64,
 }
 
 /// A subscription whose samples come out as CDR.
@@ -143,7 +147,13 @@ fn subscribe_typed<T: RosMessage + 'static>(
                 Ok((value, info)) => match crl_msgs::to_cdr(&value) {
                     Ok(cdr) => {
                         let source_nanos = info.source_timestamp().and_then(|t| u64::try_from(t.to_nanos()).ok());
-                        Ok(Sample { index, cdr, source_nanos })
+                        Ok(Sample {
+                            index,
+                            cdr,
+                            source_nanos,
+                            publisher: info.publisher_gid(),
+                            sequence_number: info.sequence_number(),
+                        })
                     }
                     Err(source) => Err(Error::Cdr { topic, type_name: T::TYPE_NAME.to_string(), source }),
                 },

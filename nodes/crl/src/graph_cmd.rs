@@ -254,12 +254,13 @@ fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
         "recorder_node" => {
             let st = recorder_node::run(args, shutdown)?;
             format!(
-                "{}: {} messages on {} topics, {} chunks, {} malformed",
+                "{}: {} messages on {} topics, {} chunks, {} malformed, {} lost",
                 st.mcap_path.display(),
                 st.recording.messages,
                 st.recording.topics.values().filter(|t| t.message_count > 0).count(),
                 st.recording.chunks,
-                st.malformed
+                st.malformed,
+                st.lost
             )
         }
         "coordinator_node" => serde_json::to_string_pretty(&coordinator_node::run(args, shutdown)?.summary)?,

@@ -41,6 +41,10 @@
 //! says so in the log), `~/snapshot` (in snapshot mode: writes the ring, then
 //! answers `success`; outside it answers false).
 //!
+//! Lost samples (`RecorderStats::lost`, per topic in `lost_by_topic`, logged
+//! at the end): gaps in each writer's sequence numbers, what rosbag2 reports
+//! as lost messages ([`lost`]).
+//!
 //! Log time = receive time (wall clock when the sample is taken from DDS, or
 //! with `use_sim_time:=true` the latest /clock, as rosbag2's --use-sim-time);
 //! publish time = the publisher's DDS source timestamp when it sent one. On
@@ -50,6 +54,7 @@
 
 pub mod bench;
 mod error;
+pub mod lost;
 
 pub use error::{Error, Result};
 
@@ -249,6 +254,10 @@ pub struct RecorderStats {
     pub malformed: u64,
     /// Receive errors other than malformed samples (logged and skipped).
     pub receive_errors: u64,
+    /// Samples the recorder never got, from gaps in each writer's sequence
+    /// numbers ([`lost`]): in all, and per topic (topics with none left out).
+    pub lost: u64,
+    pub lost_by_topic: BTreeMap<String, u64>,
     /// Samples dropped because the recording was paused (`~/pause`).
     pub paused_dropped: u64,
     /// Files begun on `~/split_bagfile`.
@@ -321,6 +330,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     let mut ticker = transport::Ticker::new(Duration::from_millis(100));
     let mut all = futures::stream::select_all(streams);
     let (mut received, mut receive_errors, mut paused_dropped) = (0u64, 0u64, 0u64);
+    let mut lost = lost::LostSamples::default();
     // Snapshot mode: (topic index, payload, log time, publish time), oldest first.
     let ring = std::cell::RefCell::new(Ring::default());
     let paused = control.paused.clone();
@@ -347,6 +357,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         match item {
             Some(Ok(s)) => {
                 received += 1;
+                lost.observe(s.index, s.publisher, s.sequence_number);
                 if let Some(c) = &options.received {
                     c.fetch_add(1, Ordering::Relaxed);
                 }
@@ -434,6 +445,13 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         write(item, &mut rec)?;
     }
     let malformed: u64 = malformed.iter().map(|m| m()).sum();
+    let lost_by_topic: BTreeMap<String, u64> = topics
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| lost.of(*i) > 0)
+        .map(|(i, (topic, _))| (topic.clone(), lost.of(i)))
+        .collect();
+    let lost = lost.total();
     let splits_requested = splits.get();
     let (snapshots, snapshot_evicted) = (ring.borrow().snapshots, ring.borrow().evicted);
     control.stop();
@@ -443,15 +461,21 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         chunks = recording.chunks,
         received,
         malformed,
+        lost,
         output = %config.output.display(),
         "recording finished"
     );
+    if lost > 0 {
+        tracing::warn!(lost, by_topic = ?lost_by_topic, "samples lost before the recorder took them (sequence-number gaps)");
+    }
     Ok(RecorderStats {
         mcap_path,
         subscribed,
         received,
         malformed,
         receive_errors,
+        lost,
+        lost_by_topic,
         paused_dropped,
         splits_requested,
         snapshots,

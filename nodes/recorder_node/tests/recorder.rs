@@ -1,4 +1,4 @@
-//! recorder_node over real DDS (loopback), one DDS domain per test (91-96, 197-199;
+//! recorder_node over real DDS (loopback), one DDS domain per test (91-96, 196-199;
 //! transport uses 61-64 and 71, the interop tests 81-85, the DDS bench 97):
 //!
 //! - `in_process`: the node on a thread, fed by a publisher node; the file
@@ -527,6 +527,79 @@ mod in_process {
         // /clock itself is recorded (its log time is the clock before or after
         // the sample itself was taken in: the listener is another reader).
         assert!(got.iter().any(|(t, _)| t == "/clock"), "{got:?}");
+        Ok(())
+    }
+
+    /// A subscription queue of depth 1 under a burst evicts samples before
+    /// the recorder takes them; the recorder counts them (sequence-number
+    /// gaps): from the first sample it saw to the last, every published
+    /// sample is either in the file or counted as lost.
+    #[test]
+    fn samples_evicted_from_a_full_queue_are_counted_as_lost() -> Result<()> {
+        let domain = 196u16;
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("lossy.mcap");
+        let args = ros_args(&[
+            format!("output:={}", path.display()),
+            "topics:=[sim/observation]".into(),
+            "queue_depth:=1".into(),
+        ])?;
+        let shutdown = Shutdown::new();
+        let counts = Counts::default();
+        let options = recorder_node::Options {
+            domain_id: Some(domain),
+            received_by_topic: Some(counts.clone()),
+            ..Default::default()
+        };
+        let (stats, published) = std::thread::scope(|s| -> Result<_> {
+            let sd = shutdown.clone();
+            let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
+            let published = (|| -> Result<u32> {
+                let mut node = Node::new("lossy_publisher", &RosArgs::default(), Some(domain))?;
+                let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+                wait_matched(&obs, &node)?;
+                let mut n = 0u32;
+                let started = Instant::now();
+                // Until the recorder's reader has matched this writer.
+                while count(&counts, OBS) == 0 {
+                    ensure!(started.elapsed() < Duration::from_secs(30), "recorder never matched");
+                    obs.publish(observation(n))?;
+                    n += 1;
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+                // A burst far faster than the recorder takes samples one by one.
+                for _ in 0..20_000 {
+                    obs.publish(observation(n))?;
+                    n += 1;
+                }
+                // Then slowly, until the recorder has taken the last one (none lost at the end).
+                let mut tail = 0;
+                while tail < 5 {
+                    ensure!(started.elapsed() < Duration::from_secs(60), "the tail never arrived");
+                    let before = count(&counts, OBS);
+                    obs.publish(observation(n))?;
+                    n += 1;
+                    std::thread::sleep(Duration::from_millis(100));
+                    tail = if count(&counts, OBS) > before { tail + 1 } else { 0 };
+                }
+                wait_for(&counts, &[(OBS, 1)])?;
+                Ok(n)
+            })();
+            shutdown.trigger();
+            let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
+            Ok((stats, published?))
+        })?;
+        let msgs = messages(&stats.mcap_path)?;
+        let recorded: Vec<Observation> =
+            of_topic(&msgs, OBS).iter().map(|b| crl_msgs::from_cdr(b)).collect::<Result<_, _>>()?;
+        let first = recorded.first().map(|o| o.episode * 50 + o.step).context("nothing recorded")?;
+        let last = recorded.last().map(|o| o.episode * 50 + o.step).context("nothing recorded")?;
+        assert_eq!(last, published - 1, "the last sample published is the last recorded");
+        let seen_span = u64::from(published - first);
+        assert_eq!(recorded.len() as u64 + stats.lost, seen_span, "recorded {} lost {}", recorded.len(), stats.lost);
+        assert!(stats.lost > 0, "a 20000-sample burst into a depth-1 queue lost nothing: {stats:?}");
+        assert_eq!(stats.lost_by_topic.get(OBS), Some(&stats.lost));
+        eprintln!("published {published}, first seen {first}, recorded {}, lost {}", recorded.len(), stats.lost);
         Ok(())
     }
 
