@@ -75,9 +75,25 @@ fn payloads(kind: BenchKind, seed: u64) -> Result<Vec<Vec<u8>>> {
     }
 }
 
+/// How often [`run_with`] reports progress, in messages (rare enough to cost
+/// nothing measurable in the timed loop).
+pub const PROGRESS_EVERY: u64 = 4096;
+
 /// Records `messages` messages of `kind` into `dir/bench-<kind>.mcap` and times it
 /// (file creation to a finished, flushed file; payloads are encoded beforehand).
 pub fn run(dir: &Path, kind: BenchKind, messages: u64, config: &RecorderConfig) -> Result<BenchResult> {
+    run_with(dir, kind, messages, config, &mut |_| {})
+}
+
+/// [`run`], calling `on_written` with the messages written so far every
+/// [`PROGRESS_EVERY`] messages and at the end (a progress bar).
+pub fn run_with(
+    dir: &Path,
+    kind: BenchKind,
+    messages: u64,
+    config: &RecorderConfig,
+    on_written: &mut dyn FnMut(u64),
+) -> Result<BenchResult> {
     let payloads = payloads(kind, 1)?;
     let (topic, type_name) = match kind {
         BenchKind::Observation => ("/crl/sim/observation", Observation::TYPE_NAME),
@@ -99,8 +115,12 @@ pub fn run(dir: &Path, kind: BenchKind, messages: u64, config: &RecorderConfig) 
         payload_bytes += p.len() as u64;
         rec.write_now(topic, type_name, p)?;
         clock.advance(1_000_000);
+        if (i + 1) % PROGRESS_EVERY == 0 {
+            on_written(i + 1);
+        }
     }
     rec.finish()?;
+    on_written(messages);
     let seconds = started.elapsed().as_secs_f64().max(1e-9);
     let file_bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&path);

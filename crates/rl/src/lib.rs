@@ -33,4 +33,6 @@ pub use optim::{Adam, AdamConfig};
 pub use policy::{policy_from_safetensors, ActorLateral, GaussianPolicy, IndepGaussian, PolicyRegularizer, Squash};
 pub use ppo::{AdvNorm, LogStdMode, Ppo, PpoConfig, SurrogateStats, ValueLoss, ValueTarget};
 pub use sac::{Sac, SacConfig, SacStats};
-pub use train::{build_agent, train, train_agent, AlgoConfig, TrainOptions, TrainSummary};
+pub use train::{
+    build_agent, train, train_agent, train_agent_with, train_with, AlgoConfig, TrainOptions, TrainSummary,
+};

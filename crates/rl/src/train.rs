@@ -94,8 +94,19 @@ pub fn build_agent(algo: &AlgoConfig, obs_dim: usize, act_dim: usize, seed: u64)
 
 /// Trains a fresh (or resumed) learner built from `algo` on `env`.
 pub fn train(env: &mut dyn Env, algo: &AlgoConfig, opts: &TrainOptions) -> Result<TrainSummary> {
+    train_with(env, algo, opts, &mut |_| {})
+}
+
+/// [`train`], calling `on_steps` with the env steps done so far after every
+/// step (a progress bar; it must be cheap).
+pub fn train_with(
+    env: &mut dyn Env,
+    algo: &AlgoConfig,
+    opts: &TrainOptions,
+    on_steps: &mut dyn FnMut(u64),
+) -> Result<TrainSummary> {
     let mut agent = build_agent(algo, env.obs_dim(), env.act_dim(), opts.seed)?;
-    train_agent(env, agent.as_mut(), opts)
+    train_agent_with(env, agent.as_mut(), opts, on_steps)
 }
 
 struct MetricsLog {
@@ -141,6 +152,16 @@ fn eval_metrics(r: &EvalResult) -> Metrics {
 /// Trains an existing learner (used by `train` and by callers that prepare
 /// the learner themselves, e.g. continual-learning methods).
 pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions) -> Result<TrainSummary> {
+    train_agent_with(env, agent, opts, &mut |_| {})
+}
+
+/// [`train_agent`] with a progress callback, as [`train_with`].
+pub fn train_agent_with(
+    env: &mut dyn Env,
+    agent: &mut dyn Agent,
+    opts: &TrainOptions,
+    on_steps: &mut dyn FnMut(u64),
+) -> Result<TrainSummary> {
     crate::rollout::check_dims(env.obs_dim(), env.act_dim(), agent)?;
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| RlError::io(&opts.out_dir, e))?;
     let ckpt_dir = opts.out_dir.join("checkpoint");
@@ -178,6 +199,7 @@ pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions
             &mut ResetSeeds::Agent,
             &mut |_, r| -> Result<Flow> {
                 let step = r.env_steps;
+                on_steps(step);
                 let sps = (step - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
                 if let Some(m) = &r.metrics {
                     let mut m = m.clone();

@@ -81,11 +81,17 @@ macro_rules! dispatch {
 }
 
 /// Every topic of the graph (`names::ALL` topics and bulk topics, plus each
-/// bulk topic's `<name>/request`), resolved for `node` (namespace, remaps),
+/// bulk topic's `<name>/request`, and with `drivers` > 1 the topics of drivers
+/// 1.. ([`names::driver_topics`])), resolved for `node` (namespace, remaps),
 /// with its type, sorted by resolved name.
-pub fn graph_topics(node: &Node) -> Result<Vec<(String, String)>> {
+pub fn graph_topics(node: &Node, drivers: usize) -> Result<Vec<(String, String)>> {
     use crl_msgs::crl_msgs::msg::BulkRequest;
     let mut out = Vec::new();
+    for j in 1..drivers {
+        for (name, type_name) in names::driver_topics(j) {
+            out.push((node.resolver().resolve(&name)?, type_name.to_string()));
+        }
+    }
     for (name, kind, type_name) in names::ALL {
         match kind {
             names::Kind::Topic => out.push((node.resolver().resolve(name)?, type_name.to_string())),

@@ -100,6 +100,27 @@ pub fn driver(j: usize, name: &str) -> String {
     }
 }
 
+/// What a driver `j` >= 1 moves into its own namespace (launched with `-r
+/// /clock:=clock -r /joint_states:=joint_states`): the graph's `/clock` and
+/// `/joint_states` stay driver 0's.
+pub const DRIVER_REMAPS: [(&str, &str); 2] = [(CLOCK, "clock"), (JOINT_STATES, "joint_states")];
+
+/// The topics of driver `j` >= 1 with their types, relative to the graph's
+/// namespace: each `sim/...` topic of [`ALL`] under [`driver_namespace`]`(j)`,
+/// and its clock and joint states there ([`DRIVER_REMAPS`]).
+pub fn driver_topics(j: usize) -> Vec<(String, &'static str)> {
+    ALL.iter()
+        .filter(|(_, kind, _)| matches!(kind, Kind::Topic))
+        .filter_map(|(name, _, ty)| {
+            if name.starts_with("sim/") {
+                Some((driver(j, name), *ty))
+            } else {
+                DRIVER_REMAPS.iter().find(|(from, _)| from == name).map(|(_, to)| (driver(j, to), *ty))
+            }
+        })
+        .collect()
+}
+
 /// The [`DRIVERS_PARAM`] of a node: 1..=[`MAX_DRIVERS`].
 pub fn drivers(params: &crate::ros_args::Params) -> Result<usize> {
     let n = params.u64(DRIVERS_PARAM, 1)?;
@@ -319,6 +340,19 @@ fn validate_node_name(name: &str) -> Result<()> {
 #[allow(clippy::unwrap_used)] // tests may unwrap
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_drivers_topics_are_its_sim_topics_clock_and_joint_states_in_its_namespace() {
+        let t = driver_topics(2);
+        assert!(t.contains(&("driver2/sim/observation_batch".into(), "crl_msgs/msg/ObservationBatch")), "{t:?}");
+        assert!(t.contains(&("driver2/sim/action".into(), "crl_msgs/msg/Action")), "{t:?}");
+        assert!(t.contains(&("driver2/clock".into(), "rosgraph_msgs/msg/Clock")), "{t:?}");
+        assert!(t.contains(&("driver2/joint_states".into(), "sensor_msgs/msg/JointState")), "{t:?}");
+        assert!(t.iter().all(|(n, _)| n.starts_with("driver2/")), "{t:?}");
+        assert!(!t.iter().any(|(n, _)| n.contains("learner") || n.contains("reset")), "topics only: {t:?}");
+        let sim_topics = ALL.iter().filter(|(n, k, _)| matches!(k, Kind::Topic) && n.starts_with("sim/")).count();
+        assert_eq!(t.len(), sim_topics + DRIVER_REMAPS.len());
+    }
 
     fn remap(node: Option<&str>, from: &str, to: &str) -> Remap {
         Remap { node: node.map(str::to_string), from: from.into(), to: to.into() }

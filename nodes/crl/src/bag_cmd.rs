@@ -438,7 +438,10 @@ fn bench(a: BenchArgs) -> Result<()> {
         if n == 0 {
             continue;
         }
-        let r = record::bench::run(&dir, kind, n, &config)?;
+        let bar = crate::progress::messages(n, &format!("bench {kind:?}"));
+        let r = record::bench::run_with(&dir, kind, n, &config, &mut |done| bar.set_position(done));
+        bar.finish_and_clear();
+        let r = r?;
         println!(
             "{:<12} {:>9} {:>12.0} {:>10.1} {:>8.3} {:>12.3}",
             match kind {

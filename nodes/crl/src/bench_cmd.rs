@@ -190,8 +190,10 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
     let mut recorded_messages = Vec::new();
     // Messages per recorded topic (the first recorded run).
     let mut recorded_topics = serde_json::Map::new();
+    let bar = crate::progress::counted((a.repeats * variants.len()) as u64, "runs", &format!("bench graph {task}"));
     for r in 0..a.repeats {
         for (k, v) in variants.iter().enumerate() {
+            bar.set_message(format!("repeat {r} {v}"));
             let out = tmp.path().join(format!("{r}-{k}"));
             let t0 = Instant::now();
             match *v {
@@ -235,17 +237,19 @@ fn graph_one(a: &GraphBenchArgs, path: &Path, shutdown: &Shutdown) -> Result<ser
                 }
             }
             let x = train_sps(&out)?;
-            eprintln!(
+            crate::progress::line(&format!(
                 "bench: repeat {r} {v:<17} {x:8.1} steps/s ({:.0} s wall, {} steps of {task})",
                 t0.elapsed().as_secs_f64(),
                 cfg.steps_per_task
-            );
+            ));
+            bar.inc(1);
             sps[k].push(x);
             if shutdown.is_set() {
                 anyhow::bail!("interrupted");
             }
         }
     }
+    bar.finish_and_clear();
     let med: Vec<f64> = sps.iter().map(|v| median(v)).collect();
     println!(
         "{}: {:?}, training steps/s, {task}, {} steps, num_envs {}, {} repeat(s), median:",

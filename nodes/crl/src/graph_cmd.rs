@@ -189,7 +189,9 @@ pub fn plan_config(
             "learner_node" => with_drivers(vec![p("config", &c), state("learner")]),
             "distiller_node" => vec![p("config", &c), state("distiller")],
             "policy_node" => vec![p("weights_topic", weights_topic)],
-            "recorder_node" => record.map(|r| vec![p("output", &r.display().to_string())]).unwrap_or_default(),
+            "recorder_node" => {
+                with_drivers(record.map(|r| vec![p("output", &r.display().to_string())]).unwrap_or_default())
+            }
             "coordinator_node" => {
                 with_drivers(vec![p("config", &c), p("out", &out.display().to_string()), state("coordinator")])
             }
@@ -200,12 +202,12 @@ pub fn plan_config(
     // the absolute /clock and /joint_states moved there (the graph's clock and
     // joint states stay driver 0's).
     let extra_driver = |j: usize| NodeSpec {
-        extra: [
-            format!("__ns:={}/{}", transport::names::NAMESPACE, transport::names::driver_namespace(j)),
-            format!("{}:=clock", transport::names::CLOCK),
-            format!("{}:=joint_states", transport::names::JOINT_STATES),
-        ]
-        .into_iter()
+        extra: std::iter::once(format!(
+            "__ns:={}/{}",
+            transport::names::NAMESPACE,
+            transport::names::driver_namespace(j)
+        ))
+        .chain(transport::names::DRIVER_REMAPS.iter().map(|(from, to)| format!("{from}:={to}")))
         .flat_map(|r| ["-r".to_string(), r])
         .collect(),
         ..NodeSpec::new("sim_node", launcher_params("sim_node"))

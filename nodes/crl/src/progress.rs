@@ -1,4 +1,5 @@
-//! Progress bars for the long commands (`crl sequence`, `crl experiment`, `crl bag play`),
+//! Progress bars for the long commands (`crl train`, `crl sequence`, `crl
+//! experiment`, `crl bag play`, `crl bag bench`, `crl bench graph`),
 //! drawn with indicatif on stderr only when stderr is a terminal (piped into
 //! a file, a CI log or a Slurm output nothing of them is written). Log lines
 //! go through [`LogWriter`], which lifts the bars, writes the line and draws
@@ -24,10 +25,11 @@ pub fn messages(total: u64, what: &str) -> ProgressBar {
     counted(total, "messages", what)
 }
 
-fn counted(total: u64, unit: &str, what: &str) -> ProgressBar {
+/// A bar of `total` things counted in `unit` (e.g. "graphs"), `what` before it.
+pub fn counted(total: u64, unit: &str, what: &str) -> ProgressBar {
     let bar = multi().add(ProgressBar::new(total));
     let style = ProgressStyle::with_template(&format!(
-        "{{prefix}} [{{bar:32.cyan/blue}}] {{human_pos}}/{{human_len}} {unit}, {{per_sec}}, eta {{eta}} {{msg}}"
+        "{{prefix}} [{{bar:32.cyan/blue}}] {{human_pos}}/{{human_len}} {unit}, {{per_sec:0}}, eta {{eta}} {{msg}}"
     ))
     .unwrap_or_else(|_| ProgressStyle::default_bar())
     .progress_chars("=> ");

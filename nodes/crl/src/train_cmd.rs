@@ -76,7 +76,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
     std::fs::write(a.out.join("run.json"), serde_json::to_string_pretty(&run)?)?;
     // The same adapter the continual runner uses.
     let mut env = continual::MetaWorldEnv { env };
-    let summary = rl::train(&mut env, &algo, &opts)?;
-    println!("{}", serde_json::to_string(&summary)?);
+    let bar = crate::progress::steps(a.steps, &a.task);
+    let summary = rl::train_with(&mut env, &algo, &opts, &mut |step| {
+        if step >= bar.position() + 1000 || step == a.steps {
+            bar.set_position(step);
+        }
+    });
+    bar.finish_and_clear();
+    println!("{}", serde_json::to_string(&summary?)?);
     Ok(())
 }

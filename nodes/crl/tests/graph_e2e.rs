@@ -59,11 +59,16 @@ fn crl(sub: &str, out: &Path, domain: u16) -> std::process::Output {
 }
 
 fn crl_with(sub: &str, config: &str, out: &Path, domain: u16) -> std::process::Output {
+    crl_with_args(sub, config, out, domain, &[])
+}
+
+fn crl_with_args(sub: &str, config: &str, out: &Path, domain: u16, extra: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_crl"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .args([sub, config, "--out"])
         .arg(out)
         .args(["--domain", &domain.to_string()])
+        .args(extra)
         .env("RUST_LOG", "info")
         .output()
         .unwrap()
@@ -221,7 +226,11 @@ fn graph_equals_in_process() {
             .collect();
         std::fs::write(&cfg, format!("{text}{yaml}")).unwrap();
         let out = dir.path().join(format!("{method}-{k}-graph"));
-        let o = crl_with("run", cfg.to_str().unwrap(), &out, 186 + k as u16);
+        // With two drivers, also recorded: the recorder records both drivers' topics.
+        let mcap = dir.path().join(format!("{method}-{k}.mcap"));
+        let record = yaml.contains("drivers: 2").then(|| mcap.to_str().unwrap());
+        let extra: Vec<&str> = record.into_iter().flat_map(|m| ["--record", m]).collect();
+        let o = crl_with_args("run", cfg.to_str().unwrap(), &out, 186 + k as u16, &extra);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(o.status.success(), "crl run ({method}): {}\n{}", o.status, error_lines(&err));
         // A clean run ends cleanly: no RustDDS teardown errors (transport::Node's drop order),
@@ -271,6 +280,13 @@ fn graph_equals_in_process() {
                 .filter(|l| !l.contains("batch_steps: 0,"))
                 .count();
             assert_eq!(stepped, 2, "{method}: both drivers stepped\n{}", error_lines(&err));
+            let info = record::info(&mcap).unwrap();
+            let count = |t: &str| info.topics.iter().find(|x| x.topic == t).map_or(0, |x| x.message_count);
+            for t in
+                ["/crl/sim/observation_batch", "/crl/driver1/sim/observation_batch", "/crl/driver1/sim/action_batch"]
+            {
+                assert!(count(t) > 0, "{method}: {t} recorded: {:?}", info.topics);
+            }
         }
         if yaml.contains("eval_episodes: 3") {
             assert!(plain(&err).contains("played=[2, 2]"), "{method}: rows of R played 2 of 3 episodes");

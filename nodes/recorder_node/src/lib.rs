@@ -28,6 +28,9 @@
 //!   directory goes on in `<dir>_1.mcap`, `<dir>_2.mcap`, ... once a file
 //!   holds that many bytes on disk or spans that long, each file complete,
 //!   `metadata.yaml` listing them all;
+//! - `drivers` (integer, 1): the graph's drivers; the topics of drivers 1..
+//!   (`sim/*` under `driver{j}/`, and their `clock` and `joint_states`
+//!   there) are graph topics too, so the default records every driver;
 //! - `snapshot_mode` (bool, false) with `max_cache_size` (integer bytes, > 0):
 //!   rosbag2's snapshot mode: samples go into an in-memory ring of at most
 //!   that many payload bytes (the oldest dropped first), written to the
@@ -89,6 +92,7 @@ pub const PARAMS: &[&str] = &[
     "max_bag_duration",
     "snapshot_mode",
     "max_cache_size",
+    transport::names::DRIVERS_PARAM,
     transport::node::SERVICE_MAPPING_PARAM,
     transport::node::USE_SIM_TIME_PARAM,
 ];
@@ -119,6 +123,10 @@ pub struct RecorderNodeConfig {
     /// Snapshot mode: keep at most this many payload bytes in memory, write
     /// them on `~/snapshot` (None: record as samples come).
     pub snapshot_cache: Option<u64>,
+    /// Drivers of the graph (`drivers`, default 1): the topics of drivers
+    /// 1.. (`/crl/driver{j}/sim/...`, their clock and joint states) are in
+    /// the graph too.
+    pub drivers: usize,
 }
 
 impl RecorderNodeConfig {
@@ -178,8 +186,10 @@ impl RecorderNodeConfig {
             }
             (true, n) => Some(n),
         };
+        let drivers = transport::names::drivers(p)?;
         Ok(Self {
             snapshot_cache,
+            drivers,
             output,
             rosbag2,
             topics,
@@ -300,7 +310,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
         node.resolver().namespace(),
         SystemClock.now_nanos() / 1_000_000_000,
     )?;
-    let topics = config.select(&erased::graph_topics(&node)?)?;
+    let topics = config.select(&erased::graph_topics(&node, config.drivers)?)?;
 
     let mut rec = if config.rosbag2 {
         Recorder::create_rosbag2(&config.output, config.recorder_config(), clock.clone())?
@@ -649,6 +659,11 @@ mod tests {
         let batched = ["/crl/sim/observation_batch", "/crl/sim/action_batch"];
         let events = "/crl/sim/transition_event";
         assert_eq!(got, ["/crl/sim/observation", "/joint_states", "/crl/sim/ee_pose", batched[0], batched[1], events]);
+        assert_eq!(c.drivers, 1);
+        let p = params("--ros-args -p drivers:=3");
+        assert_eq!(RecorderNodeConfig::from_params(&p, "/crl", 0).unwrap().drivers, 3);
+        let e = RecorderNodeConfig::from_params(&params("--ros-args -p drivers:=0"), "/crl", 0).unwrap_err();
+        assert!(e.to_string().contains("drivers"), "{e}");
         let p = params("--ros-args -p topics:=[sim/obsrvation]");
         let e = RecorderNodeConfig::from_params(&p, "/crl", 0).unwrap().select(&graph()).unwrap_err();
         assert!(e.to_string().contains("/crl/sim/obsrvation"), "{e}");
