@@ -222,6 +222,16 @@ fn publish_mix(domain: u16, counts: &Counts) -> Result<Sent> {
 
 /// Runs the recorder in-process with `params`, feeds it [`publish_mix`], stops it.
 fn record_mix(domain: u16, params: &[String]) -> Result<(recorder_node::RecorderStats, Sent)> {
+    record_with(domain, params, |counts| publish_mix(domain, counts))
+}
+
+/// Runs the recorder in-process with `params` while `feed` publishes (it
+/// sees what the recorder has taken per topic), then stops it.
+fn record_with<T>(
+    domain: u16,
+    params: &[String],
+    feed: impl FnOnce(&Counts) -> Result<T>,
+) -> Result<(recorder_node::RecorderStats, T)> {
     let args = ros_args(params)?;
     let shutdown = Shutdown::new();
     let counts = Counts::default();
@@ -233,7 +243,7 @@ fn record_mix(domain: u16, params: &[String]) -> Result<(recorder_node::Recorder
     std::thread::scope(|s| {
         let sd = shutdown.clone();
         let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
-        let fed = publish_mix(domain, &counts);
+        let fed = feed(&counts);
         shutdown.trigger();
         let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
         Ok((stats, fed?))
@@ -539,55 +549,38 @@ mod in_process {
         let domain = 196u16;
         let dir = tempfile::tempdir()?;
         let path = dir.path().join("lossy.mcap");
-        let args = ros_args(&[
-            format!("output:={}", path.display()),
-            "topics:=[sim/observation]".into(),
-            "queue_depth:=1".into(),
-        ])?;
-        let shutdown = Shutdown::new();
-        let counts = Counts::default();
-        let options = recorder_node::Options {
-            domain_id: Some(domain),
-            received_by_topic: Some(counts.clone()),
-            ..Default::default()
-        };
-        let (stats, published) = std::thread::scope(|s| -> Result<_> {
-            let sd = shutdown.clone();
-            let recorder = s.spawn(move || recorder_node::run_with(&args, &sd, &options));
-            let published = (|| -> Result<u32> {
-                let mut node = Node::new("lossy_publisher", &RosArgs::default(), Some(domain))?;
-                let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
-                wait_matched(&obs, &node)?;
-                let mut n = 0u32;
-                let started = Instant::now();
-                // Until the recorder's reader has matched this writer.
-                while count(&counts, OBS) == 0 {
-                    ensure!(started.elapsed() < Duration::from_secs(30), "recorder never matched");
-                    obs.publish(observation(n))?;
-                    n += 1;
-                    std::thread::sleep(Duration::from_millis(50));
-                }
-                // A burst far faster than the recorder takes samples one by one.
-                for _ in 0..20_000 {
-                    obs.publish(observation(n))?;
-                    n += 1;
-                }
-                // Then slowly, until the recorder has taken the last one (none lost at the end).
-                let mut tail = 0;
-                while tail < 5 {
-                    ensure!(started.elapsed() < Duration::from_secs(60), "the tail never arrived");
-                    let before = count(&counts, OBS);
-                    obs.publish(observation(n))?;
-                    n += 1;
-                    std::thread::sleep(Duration::from_millis(100));
-                    tail = if count(&counts, OBS) > before { tail + 1 } else { 0 };
-                }
-                wait_for(&counts, &[(OBS, 1)])?;
-                Ok(n)
-            })();
-            shutdown.trigger();
-            let stats = recorder.join().map_err(|_| anyhow::anyhow!("recorder panicked"))??;
-            Ok((stats, published?))
+        let params =
+            [format!("output:={}", path.display()), "topics:=[sim/observation]".into(), "queue_depth:=1".into()];
+        let (stats, published) = record_with(domain, &params, |counts| {
+            let mut node = Node::new("lossy_publisher", &RosArgs::default(), Some(domain))?;
+            let obs = node.publisher::<Observation>(names::SIM_OBSERVATION, QosClass::Control.deep(1000))?;
+            wait_matched(&obs, &node)?;
+            let mut n = 0u32;
+            let started = Instant::now();
+            // Until the recorder's reader has matched this writer.
+            while count(counts, OBS) == 0 {
+                ensure!(started.elapsed() < Duration::from_secs(30), "recorder never matched");
+                obs.publish(observation(n))?;
+                n += 1;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            // A burst far faster than the recorder takes samples one by one.
+            for _ in 0..20_000 {
+                obs.publish(observation(n))?;
+                n += 1;
+            }
+            // Then slowly, until the recorder has taken the last one (none lost at the end).
+            let mut tail = 0;
+            while tail < 5 {
+                ensure!(started.elapsed() < Duration::from_secs(60), "the tail never arrived");
+                let before = count(counts, OBS);
+                obs.publish(observation(n))?;
+                n += 1;
+                std::thread::sleep(Duration::from_millis(100));
+                tail = if count(counts, OBS) > before { tail + 1 } else { 0 };
+            }
+            wait_for(counts, &[(OBS, 1)])?;
+            Ok(n)
         })?;
         let msgs = messages(&stats.mcap_path)?;
         let recorded: Vec<Observation> =
