@@ -24,6 +24,7 @@ use crate::error::{BulkError, Result};
 use crate::names;
 use crate::node::{Node, Publisher, Subscription};
 use crate::qos;
+use crate::runtime::Shutdown;
 use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest};
 use event_listener::Event;
 use futures::future::{self, Either};
@@ -405,6 +406,25 @@ impl BulkSender {
         };
         match future::select(std::pin::pin!(read), std::pin::pin!(resend)).await {
             Either::Left((r, _)) | Either::Right((r, _)) => r,
+        }
+    }
+
+    /// Serves requests until `shutdown` is set (looked at every 100 ms), what
+    /// a node's thread runs: a re-send in progress goes on to its end instead
+    /// of being cut off by a timeout around [`Self::serve_requests`], and a
+    /// failed read is logged and serving starts again.
+    pub async fn serve_requests_until(&self, shutdown: &Shutdown) {
+        while !shutdown.is_set() {
+            let serve = std::pin::pin!(self.serve_requests());
+            let stop = std::pin::pin!(async {
+                while !shutdown.is_set() {
+                    async_io::Timer::after(Duration::from_millis(100)).await;
+                }
+            });
+            if let Either::Left((Err(e), _)) = future::select(serve, stop).await {
+                tracing::warn!(topic = self.chunks.topic(), error = %e, "serving bulk requests failed; serving again");
+                async_io::Timer::after(Duration::from_millis(100)).await;
+            }
         }
     }
 }

@@ -262,6 +262,42 @@ fn a_receiver_that_stops_reading_holds_the_sender_back_until_it_times_out() {
     });
 }
 
+/// The serve loop a node runs on its own thread: a late joiner's re-send of a
+/// whole transfer, longer than the loop's shutdown check, goes out to its end,
+/// and the loop stops soon after the shutdown.
+#[test]
+fn serve_requests_until_finishes_long_re_sends_and_stops_on_shutdown() {
+    init_logs();
+    let args = RosArgs::default();
+    let topic = names::DISTILLER_OFFLINE_ACTOR;
+    let mut tx_node = Node::new("serve_tx", &args, Some(68)).unwrap();
+    // 12 chunks at 10 MB/s: every (re-)send takes ~1.2 s.
+    let cfg = BulkSenderConfig { bytes_per_sec: Some(10_000_000), min_bytes_per_sec: 10_000_000, ..Default::default() };
+    let sender = BulkSender::new(&mut tx_node, topic, cfg).unwrap();
+    let data = payload(12_000_000, 31);
+    let shutdown = transport::runtime::Shutdown::new();
+    std::thread::scope(|s| {
+        let serving = s.spawn(|| block_on(sender.serve_requests_until(&shutdown)));
+        let info = block_on(sender.send("weights/safetensors", "", data.clone())).unwrap();
+        let mut rx_node = Node::new("serve_rx", &args, Some(68)).unwrap();
+        let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
+        block_on(async {
+            with_timeout(WAIT, rx.request_publisher().wait_for_subscription(&rx_node)).await.expect("request reader");
+            with_timeout(WAIT, rx.chunk_subscription().wait_for_publisher(&rx_node)).await.expect("chunk writer");
+        });
+        let t0 = Instant::now();
+        block_on(rx.request_latest()).unwrap();
+        let BulkEvent::Complete(got) = block_on(next_event(&rx)) else { panic!("late joiner got nothing") };
+        assert_eq!((got.transfer_id.as_str(), got.data == data), (info.transfer_id.as_str(), true));
+        assert_eq!(rx.stats().assembler.rerequests, 0, "one re-send, not cut off and asked for again");
+        eprintln!("re-send of 12 MB took {:?}", t0.elapsed());
+        let t1 = Instant::now();
+        shutdown.trigger();
+        serving.join().unwrap();
+        assert!(t1.elapsed() < Duration::from_secs(2), "stopped {:?} after the shutdown", t1.elapsed());
+    });
+}
+
 #[test]
 fn service_round_trip_under_both_mappings() {
     init_logs();

@@ -97,14 +97,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
                 }
             });
         }
-        s.spawn(|| {
-            while !shutdown.is_set() {
-                let _ = futures::executor::block_on(transport::node::with_timeout(
-                    Duration::from_millis(300),
-                    offline_tx.serve_requests(),
-                ));
-            }
-        });
+        s.spawn(|| futures::executor::block_on(offline_tx.serve_requests_until(shutdown)));
         serve_until(&srv, shutdown, |req| {
             let r = (|| -> Result<u32> {
                 let i =

@@ -628,11 +628,10 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     tracing::info!(method = cfg.method.name(), tasks = ?cfg.tasks, drivers = n_drivers, "learner ready");
     std::thread::scope(|s| {
         s.spawn(|| {
-            while !shutdown.is_set() {
-                let _ = futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(300), async {
-                    futures::future::join(online_pub.serve_requests(), data_pub.serve_requests()).await
-                }));
-            }
+            futures::executor::block_on(futures::future::join(
+                online_pub.serve_requests_until(shutdown),
+                data_pub.serve_requests_until(shutdown),
+            ))
         });
         s.spawn(|| {
             serve_until(&switch, shutdown, |req| {
