@@ -54,6 +54,18 @@ async fn with_server<F: Future>(sender: &BulkSender, fut: F) -> F::Output {
     }
 }
 
+/// Until the sender's chunks and the receiver's requests each have a reader.
+async fn matched(sender: &BulkSender, tx_node: &Node, rx: &BulkReceiver, rx_node: &Node) {
+    with_timeout(WAIT, sender.chunk_publisher().wait_for_subscription(tx_node)).await.expect("chunk reader matched");
+    with_timeout(WAIT, rx.request_publisher().wait_for_subscription(rx_node)).await.expect("request reader matched");
+}
+
+/// Until a receiver that joins on its own sees the chunk writer and its requests a reader.
+async fn joined(rx: &BulkReceiver, rx_node: &Node) {
+    with_timeout(WAIT, rx.request_publisher().wait_for_subscription(rx_node)).await.expect("request reader matched");
+    with_timeout(WAIT, rx.chunk_subscription().wait_for_publisher(rx_node)).await.expect("chunk writer matched");
+}
+
 async fn next_event(rx: &BulkReceiver) -> BulkEvent {
     with_timeout(Duration::from_secs(60), rx.next_event()).await.expect("bulk event within 60 s").expect("bulk receive")
 }
@@ -81,12 +93,7 @@ fn bulk_200mb_arrives_intact_and_bad_transfers_keep_the_previous_payload() {
         let sender = BulkSender::new(&mut tx_node, topic, BulkSenderConfig::default()).unwrap();
         let raw = tx_node.publisher::<msg::BulkChunk>(topic, qos::bulk_chunks()).unwrap();
         let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
-        with_timeout(WAIT, sender.chunk_publisher().wait_for_subscription(&tx_node))
-            .await
-            .expect("chunk reader matched");
-        with_timeout(WAIT, rx.request_publisher().wait_for_subscription(&rx_node))
-            .await
-            .expect("request reader matched");
+        matched(&sender, &tx_node, &rx, &rx_node).await;
 
         // 1. 200 MB, verified.
         let data = payload(200_000_000, 7);
@@ -163,10 +170,7 @@ fn bulk_200mb_arrives_intact_and_bad_transfers_keep_the_previous_payload() {
 
         let mut late_node = Node::new("late_rx", &args, Some(61)).unwrap();
         let late = BulkReceiver::new(&mut late_node, topic, rx_config()).unwrap();
-        with_timeout(WAIT, late.request_publisher().wait_for_subscription(&late_node))
-            .await
-            .expect("late request reader");
-        with_timeout(WAIT, late.chunk_subscription().wait_for_publisher(&late_node)).await.expect("late chunk writer");
+        joined(&late, &late_node).await;
         late.request_latest().await.unwrap();
         let BulkEvent::Complete(got) = with_server(&sender, next_event(&late)).await else {
             panic!("late joiner got nothing")
@@ -228,8 +232,7 @@ fn a_receiver_that_stops_reading_holds_the_sender_back_until_it_times_out() {
             BulkSenderConfig { bytes_per_sec: None, window_bytes: Some(2_000_000), ack_timeout, ..Default::default() };
         let sender = BulkSender::new(&mut tx_node, topic, cfg).unwrap();
         let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
-        with_timeout(WAIT, sender.chunk_publisher().wait_for_subscription(&tx_node)).await.expect("chunk reader");
-        with_timeout(WAIT, rx.request_publisher().wait_for_subscription(&rx_node)).await.expect("request reader");
+        matched(&sender, &tx_node, &rx, &rx_node).await;
 
         // Both sides running: the receiver acknowledges as it goes.
         let first = payload(8_000_000, 3);
@@ -281,10 +284,7 @@ fn serve_requests_until_finishes_long_re_sends_and_stops_on_shutdown() {
         let info = block_on(sender.send("weights/safetensors", "", data.clone())).unwrap();
         let mut rx_node = Node::new("serve_rx", &args, Some(68)).unwrap();
         let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
-        block_on(async {
-            with_timeout(WAIT, rx.request_publisher().wait_for_subscription(&rx_node)).await.expect("request reader");
-            with_timeout(WAIT, rx.chunk_subscription().wait_for_publisher(&rx_node)).await.expect("chunk writer");
-        });
+        block_on(joined(&rx, &rx_node));
         let t0 = Instant::now();
         block_on(rx.request_latest()).unwrap();
         let BulkEvent::Complete(got) = block_on(next_event(&rx)) else { panic!("late joiner got nothing") };
