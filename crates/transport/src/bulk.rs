@@ -113,8 +113,13 @@ impl Transfer {
         }
         let start = index as usize * self.chunk_bytes;
         let end = (start + self.chunk_bytes).min(self.data.len());
-        let digest = self.hash_through(end);
-        let sha256 = if index + 1 == self.count() { digest.unwrap_or_else(|| self.sha256()) } else { NO_HASH };
+        // Hashed as cut; the last chunk ends the payload and carries its hash.
+        let sha256 = if index + 1 == self.count() {
+            self.sha256()
+        } else {
+            self.hash_through(end);
+            NO_HASH
+        };
         Some(BulkChunk {
             transfer_id: self.transfer_id.clone(),
             kind: self.kind.clone(),
