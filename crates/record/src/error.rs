@@ -25,6 +25,8 @@ pub enum Error {
     TypeMismatch { topic: String, existing: String, requested: String },
     #[error("invalid topic pattern {0:?}: patterns are topic names with `*` (any characters) wildcards")]
     BadPattern(String),
+    #[error("topic pattern `{pattern}` matches no topic of the graph ({known})")]
+    NoMatch { pattern: String, known: String },
     #[error("CDR of {type_name} on {topic}: {source}")]
     Cdr {
         topic: String,

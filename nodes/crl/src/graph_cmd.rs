@@ -51,6 +51,10 @@ pub struct GraphArgs {
     /// Also record every graph topic into this MCAP file.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Serve every graph topic to Foxglove on this WebSocket port (the live
+    /// view, foxglove_node; open `ws://HOST:PORT` in Foxglove).
+    #[arg(long, value_name = "PORT")]
+    live_view: Option<u16>,
     /// Continue the run in the results directory from its kept state (after
     /// the whole graph was stopped or killed): its config must be this one.
     #[arg(long)]
@@ -145,9 +149,29 @@ pub fn plan(a: &GraphArgs) -> Result<(continual::SequenceConfig, PathBuf, Vec<No
     } else if state.exists() {
         std::fs::remove_dir_all(&state).with_context(|| format!("removing the old state {}", state.display()))?;
     }
-    let nodes = plan_config(&cfg, &out, a.record.as_deref(), lc.nodes.as_deref(), lc.drivers)
+    let mut nodes = plan_config(&cfg, &out, a.record.as_deref(), lc.nodes.as_deref(), lc.drivers)
         .with_context(|| path.display().to_string())?;
+    if let Some(port) = a.live_view {
+        add_live_view(&mut nodes, port, lc.drivers);
+    }
     Ok((cfg, out, nodes))
+}
+
+/// `--live-view PORT`: a foxglove_node on `port` joins before the
+/// coordinator (a declared one is told the port instead).
+fn add_live_view(nodes: &mut Vec<NodeSpec>, port: u16, drivers: usize) {
+    let port = ("port".to_string(), port.to_string());
+    if let Some(n) = nodes.iter_mut().find(|n| n.name == "foxglove_node") {
+        n.params.retain(|(k, _)| k != "port");
+        n.params.push(port);
+        return;
+    }
+    let mut params = vec![port];
+    if drivers > 1 {
+        params.push((transport::names::DRIVERS_PARAM.to_string(), drivers.to_string()));
+    }
+    let at = nodes.iter().position(|n| n.name == "coordinator_node").unwrap_or(nodes.len());
+    nodes.insert(at, NodeSpec::new("foxglove_node", params));
 }
 
 /// The node list for a resolved config; writes `<out>/config.json`.
@@ -265,6 +289,7 @@ fn run_node(name: &str, args: &RosArgs, shutdown: &Shutdown) -> Result<String> {
                 st.lost
             )
         }
+        "foxglove_node" => foxglove_node::summary(&foxglove_node::run(args, shutdown)?),
         "coordinator_node" => serde_json::to_string_pretty(&coordinator_node::run(args, shutdown)?.summary)?,
         other => {
             bail!("{}", node_name(other).err().map_or_else(|| format!("node {other} has no runner"), |e| e.to_string()))
@@ -611,6 +636,17 @@ mod tests {
         assert_eq!(specs[specs.len() - 2].name, "recorder_node");
         // Without a section: today's graph.
         let d = plan_config(&c.sequence, dir.path(), None, None, 1).unwrap();
+        // --live-view: a live view before the coordinator, with the drivers.
+        let mut v = d.clone();
+        add_live_view(&mut v, 9001, 2);
+        assert_eq!(v[v.len() - 2].name, "foxglove_node");
+        assert_eq!(
+            v[v.len() - 2].params,
+            [("port".to_string(), "9001".to_string()), ("drivers".to_string(), "2".to_string())]
+        );
+        add_live_view(&mut v, 9002, 2);
+        assert_eq!(v.iter().filter(|n| n.name == "foxglove_node").count(), 1, "one live view, told the new port");
+        assert!(v[v.len() - 2].params.contains(&("port".to_string(), "9002".to_string())));
         assert_eq!(
             d.iter().map(|s| s.name).collect::<Vec<_>>(),
             ["sim_node", "learner_node", "policy_node", "coordinator_node"]

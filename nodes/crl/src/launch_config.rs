@@ -198,8 +198,16 @@ impl DeclaredNode {
 
 /// The graph's nodes (their executable names). `arm_node`, the real-arm
 /// adapter, is a driver in `sim_node`'s place (declare one or the other).
-pub const NODES: [&str; 7] =
-    ["sim_node", "arm_node", "learner_node", "distiller_node", "policy_node", "recorder_node", "coordinator_node"];
+pub const NODES: [&str; 8] = [
+    "sim_node",
+    "arm_node",
+    "learner_node",
+    "distiller_node",
+    "policy_node",
+    "recorder_node",
+    "foxglove_node",
+    "coordinator_node",
+];
 
 /// A node's executable name from its full or short name (`sim` = `sim_node`).
 pub fn node_name(name: &str) -> Result<&'static str> {
@@ -221,6 +229,7 @@ fn node_params(exec: &str) -> &'static [&'static str] {
         "distiller_node" => distiller_node::PARAMS,
         "policy_node" => policy_node::PARAMS,
         "recorder_node" => recorder_node::PARAMS,
+        "foxglove_node" => foxglove_node::PARAMS,
         "coordinator_node" => coordinator_node::PARAMS,
         _ => &[],
     }

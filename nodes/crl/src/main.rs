@@ -38,7 +38,7 @@ enum Command {
     /// Launch the node graph as supervised processes (Ctrl-C stops it cleanly).
     Launch(graph_cmd::GraphArgs),
     /// Run one node of the graph (sim_node, arm_node, learner_node, distiller_node, policy_node,
-    /// coordinator_node, recorder_node, or their short names: sim, learner, ...) with
+    /// coordinator_node, recorder_node, foxglove_node, or their short names: sim, learner, ...) with
     /// its ROS arguments.
     Node {
         /// Node name.

@@ -139,17 +139,11 @@ impl RecorderNodeConfig {
         if output.as_os_str().is_empty() {
             return Err(Error::Param { name: "output".into(), reason: "is empty".into() });
         }
-        let expand = |pat: String| {
-            if pat.starts_with('/') || pat.starts_with('*') {
-                pat
-            } else if namespace == "/" {
-                format!("/{pat}")
-            } else {
-                format!("{namespace}/{pat}")
-            }
-        };
-        let topics: Vec<String> = p.string_array("topics", Vec::new())?.into_iter().map(expand).collect();
-        let exclude: Vec<String> = p.string_array("exclude", Vec::new())?.into_iter().map(expand).collect();
+        let filter = TopicFilter::under_namespace(
+            p.string_array("topics", Vec::new())?,
+            p.string_array("exclude", Vec::new())?,
+            namespace,
+        );
         let bulk = match p.string("bulk", "record")?.as_str() {
             "record" => BulkMode::Record,
             "summarize" => BulkMode::Summarize,
@@ -192,8 +186,8 @@ impl RecorderNodeConfig {
             drivers,
             output,
             rosbag2,
-            topics,
-            exclude,
+            topics: filter.include,
+            exclude: filter.exclude,
             bulk,
             chunk_bytes,
             chunk_max_ms,
@@ -223,18 +217,7 @@ impl RecorderNodeConfig {
     /// The graph topics (resolved name, type) this configuration records;
     /// fails on a pattern that matches none of them.
     pub fn select(&self, graph: &[(String, String)]) -> Result<Vec<(String, String)>> {
-        let filter = self.filter();
-        filter.validate()?;
-        for pat in &self.topics {
-            if !graph.iter().any(|(t, _)| record::filter::glob(pat, t)) {
-                let known: Vec<&str> = graph.iter().map(|(t, _)| t.as_str()).collect();
-                return Err(Error::Param {
-                    name: "topics".into(),
-                    reason: format!("`{pat}` matches no topic of the graph ({})", known.join(", ")),
-                });
-            }
-        }
-        Ok(graph.iter().filter(|(t, _)| filter.accepts(t)).cloned().collect())
+        Ok(self.filter().select(graph)?)
     }
 }
 
