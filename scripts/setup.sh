@@ -18,7 +18,10 @@ need_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
 deps() {
   # cyclonedds-tools: ddsperf, the reference `crl bench act` measures alongside.
-  local pkgs=(libmujoco-dev pkg-config python3-venv python3-pip ca-certificates fonts-dejavu-core cyclonedds-tools)
+  # libegl-dev, libegl-mesa0, libgl1-mesa-dri: offscreen MuJoCo rendering without a window
+  # (crates/render; Mesa's software GL without a GPU); ffmpeg: its videos.
+  local pkgs=(libmujoco-dev pkg-config python3-venv python3-pip ca-certificates fonts-dejavu-core cyclonedds-tools
+    libegl-dev libegl-mesa0 libgl1-mesa-dri ffmpeg)
   local missing=()
   for p in "${pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p"); done
   if [ ${#missing[@]} -gt 0 ]; then

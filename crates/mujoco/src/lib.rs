@@ -84,6 +84,7 @@ pub enum ObjKind {
     Site,
     Actuator,
     Equality,
+    Camera,
 }
 
 impl ObjKind {
@@ -95,6 +96,7 @@ impl ObjKind {
             ObjKind::Site => ffi::mjOBJ_SITE,
             ObjKind::Actuator => ffi::mjOBJ_ACTUATOR,
             ObjKind::Equality => ffi::mjOBJ_EQUALITY,
+            ObjKind::Camera => ffi::mjOBJ_CAMERA,
         }) as c_int
     }
     fn name(self) -> &'static str {
@@ -105,6 +107,7 @@ impl ObjKind {
             ObjKind::Site => "site",
             ObjKind::Actuator => "actuator",
             ObjKind::Equality => "equality",
+            ObjKind::Camera => "camera",
         }
     }
 }
@@ -330,6 +333,10 @@ impl Simulation {
 
     pub fn model(&self) -> &Model {
         &self.model
+    }
+    /// The raw `mjData`, for C code that only reads it (the renderer copies it).
+    pub fn data_ptr(&self) -> *const ffi::mjData {
+        self.data.as_ptr()
     }
     /// Mutable model access, for changing parameters (positions of bodies and
     /// sites, equality data) between steps; sizes cannot change.

@@ -20,6 +20,9 @@ pub enum EnvCommand {
     Scripted(ScriptedArgs),
     /// Env steps/s here vs Python Meta-World on uniform random actions (each side its own RNG), and the raw mj_step ceiling.
     Bench(BenchArgs),
+    /// Render episodes of a task into an MP4 video (or PNG frames) offscreen: the
+    /// scripted expert, or a trained policy's deterministic actions (--weights).
+    Render(RenderArgs),
     /// List the named task sets (easy, hard, random, the 8 groups, cw10, cw20, mt50).
     Sets {
         /// Seed of the Random sequence's shuffle.
@@ -67,6 +70,34 @@ pub struct GoalArgs {
     /// Hide the goal in the observation (zeros), as a partially observable task.
     #[arg(long)]
     hide_goal: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    goal: GoalArgs,
+    /// Policy weights (`policy.safetensors` of `crl train`, or an offline actor);
+    /// default: the task's scripted expert.
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// The head to act with (multi-head actors: the task's place in its sequence).
+    #[arg(long, default_value_t = 0)]
+    head: usize,
+    /// A camera of the model: corner, corner2, corner3, topview, behindGripper, gripperPOV.
+    #[arg(long, default_value = "corner")]
+    camera: String,
+    /// Frame size WIDTHxHEIGHT (at most the model's offscreen buffer, 640x480).
+    #[arg(long, default_value = "640x480")]
+    size: String,
+    /// Episodes, one after the other.
+    #[arg(long, default_value_t = 1)]
+    episodes: usize,
+    /// Frames per second of the video (80: real time, one env step is 12.5 ms).
+    #[arg(long, default_value_t = 80.0)]
+    fps: f64,
+    /// Output: an .mp4 file, or a directory for PNG frames (frame_000000.png, ...).
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -133,6 +164,7 @@ pub fn run(cmd: EnvCommand) -> Result<()> {
         EnvCommand::Rollout(a) => rollout(a),
         EnvCommand::Scripted(a) => scripted(a),
         EnvCommand::Bench(a) => bench(a),
+        EnvCommand::Render(a) => render_episodes(a),
         EnvCommand::Sets { seed } => {
             for name in metaworld::sets::SET_NAMES.iter().chain(metaworld::sets::GROUPS.iter().map(|(g, _)| g)) {
                 let tasks = metaworld::sets::resolve(name, seed)?;
@@ -220,6 +252,103 @@ fn rollout(a: RolloutArgs) -> Result<()> {
         }
     }
     out.flush()?;
+    Ok(())
+}
+
+/// Where `crl env render` puts its frames.
+enum FrameSink {
+    Video(render::Video),
+    Pngs(PathBuf, u64),
+}
+
+impl FrameSink {
+    fn push(&mut self, frame: &render::Frame) -> Result<()> {
+        match self {
+            FrameSink::Video(v) => v.push(frame)?,
+            FrameSink::Pngs(dir, n) => {
+                render::write_png(frame, &dir.join(format!("frame_{n:06}.png")))?;
+                *n += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn render_episodes(a: RenderArgs) -> Result<()> {
+    let (w, h) = a
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .with_context(|| format!("--size {}: expected WIDTHxHEIGHT, e.g. 640x480", a.size))?;
+    anyhow::ensure!(a.episodes > 0, "--episodes must be at least 1");
+    let mut env = env_for_goal(&a.goal)?;
+    let mut actor = match &a.weights {
+        Some(p) => {
+            let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+            let actor =
+                rl::policy_from_safetensors(&bytes).with_context(|| format!("{}: policy weights", p.display()))?;
+            anyhow::ensure!(
+                actor.obs_dim() == metaworld::OBS_DIM && actor.act_dim() == ACT_DIM,
+                "{}: the policy maps {} observation values to {} actions; Meta-World has {} and {ACT_DIM}",
+                p.display(),
+                actor.obs_dim(),
+                actor.act_dim(),
+                metaworld::OBS_DIM
+            );
+            anyhow::ensure!(a.head < actor.n_heads(), "--head {}: the policy has {} heads", a.head, actor.n_heads());
+            Some(actor)
+        }
+        None => None,
+    };
+    let scripted = match actor {
+        None => Some(metaworld::policies::scripted(env.name())?),
+        Some(_) => None,
+    };
+    let mut renderer = render::Renderer::new(env.core().sim.model(), w, h)?;
+    let camera = render::Camera::Named(a.camera.clone());
+    let mut sink = if a.out.extension().is_some_and(|e| e == "mp4") {
+        FrameSink::Video(render::Video::create(&a.out, w, h, a.fps)?)
+    } else {
+        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+        FrameSink::Pngs(a.out.clone(), 0)
+    };
+    let mut successes = Vec::new();
+    for _ in 0..a.episodes {
+        let mut obs = env.reset()?;
+        sink.push(&renderer.render(&env.core().sim, &camera)?)?;
+        let mut first_success = None;
+        loop {
+            let action: [f64; ACT_DIM] = match (&mut actor, &scripted) {
+                (Some(actor), _) => {
+                    let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+                    let mut out = [0f32; ACT_DIM];
+                    actor.act_deterministic(&o, a.head, &mut out);
+                    out.map(f64::from)
+                }
+                (None, Some(p)) => p.act(&obs),
+                (None, None) => bail!("no policy"),
+            };
+            let step = env.step(&action)?;
+            sink.push(&renderer.render(&env.core().sim, &camera)?)?;
+            if step.info.success && first_success.is_none() {
+                first_success = Some(env.curr_path_length());
+            }
+            if step.truncated {
+                break;
+            }
+            obs = step.obs;
+        }
+        successes.push(first_success);
+    }
+    let frames = match sink {
+        FrameSink::Video(v) => v.finish()?,
+        FrameSink::Pngs(_, n) => n,
+    };
+    let policy = a.weights.as_ref().map_or_else(|| "scripted".to_string(), |p| p.display().to_string());
+    println!(
+        "{}",
+        serde_json::json!({ "out": a.out, "frames": frames, "policy": policy, "camera": a.camera, "first_success_step": successes })
+    );
     Ok(())
 }
 
