@@ -43,6 +43,7 @@ fn type_hashes_match_ros2_jazzy_and_an_independent_implementation() -> Result<()
         "builtin_interfaces/msg/Time",
         "std_msgs/msg/Header",
         "sensor_msgs/msg/JointState",
+        "sensor_msgs/msg/CompressedImage",
         "geometry_msgs/msg/PoseStamped",
         "rosgraph_msgs/msg/Clock",
         "lifecycle_msgs/msg/TransitionEvent",

@@ -66,8 +66,8 @@ pub struct InTask {
     pub report: serde_json::Map<String, serde_json::Value>,
 }
 
-/// The deployable policy's file in a results directory.
-pub const POLICY_FILE: &str = "policy.safetensors";
+/// The deployable policy's file in a results directory (the same name `rl::train` writes).
+pub use rl::POLICY_FILE;
 
 /// One evaluation during the run.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -103,6 +103,7 @@ int crl_renderer_new(const mjModel* m, int width, int height, crl_renderer** out
     return -1;
   }
   r->scratch = mj_makeData(m);
+  eglMakeCurrent(d, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
   *out = r;
   return 0;
 }
@@ -150,6 +151,8 @@ int crl_renderer_render(crl_renderer* r, const mjModel* m, const mjData* d, int 
     }
   }
   free(flipped);
+  /* Released, so the next frame may be drawn from another thread. */
+  eglMakeCurrent(r->display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
   return 0;
 }
 

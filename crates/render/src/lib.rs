@@ -56,7 +56,7 @@ pub enum Error {
     Context(String),
     #[error("camera: {0}")]
     Camera(#[from] mujoco::Error),
-    #[error("the renderer was made for another model ({made} bodies, this one {got})")]
+    #[error("the renderer was made for another model (with {made} bodies; this one has {got}): make one per model")]
     OtherModel { made: usize, got: usize },
     #[error("the GL context cannot be made current on this thread")]
     Render,
@@ -95,16 +95,23 @@ pub struct Frame {
     pub rgb: Vec<u8>,
 }
 
-/// An offscreen renderer for one model. Not `Send`: its GL context is made
-/// current on the thread that renders.
+/// An offscreen renderer for one model. `Send`, not `Sync`: each frame makes
+/// its GL context current on the calling thread and releases it after, so
+/// the renderer may move between threads but draws on one at a time.
 #[derive(Debug)]
 pub struct Renderer {
     raw: *mut RawRenderer,
     width: u32,
     height: u32,
+    /// The model it was made for (its scene is sized for that model's geoms).
+    model: *const mujoco::ffi::mjModel,
     nbody: usize,
-    _not_send: PhantomData<*const ()>,
+    _not_sync: PhantomData<std::cell::Cell<()>>,
 }
+
+// SAFETY: the C handle is used by one thread at a time (`&mut self`), and
+// every call makes the context current and releases it before returning.
+unsafe impl Send for Renderer {}
 
 impl Renderer {
     /// A renderer of `width` x `height` frames for `model`; the frame must
@@ -124,13 +131,13 @@ impl Renderer {
             let msg = unsafe { CStr::from_ptr(err.as_ptr()) }.to_string_lossy().into_owned();
             return Err(Error::Context(msg));
         }
-        Ok(Renderer { raw, width, height, nbody: model.nbody(), _not_send: PhantomData })
+        Ok(Renderer { raw, width, height, model: model.as_ptr(), nbody: model.nbody(), _not_sync: PhantomData })
     }
 
     /// The frame of `sim`'s current state seen from `camera`.
     pub fn render(&mut self, sim: &mujoco::Simulation, camera: &Camera) -> Result<Frame> {
         let model = sim.model();
-        if model.nbody() != self.nbody {
+        if model.as_ptr() != self.model || model.nbody() != self.nbody {
             return Err(Error::OtherModel { made: self.nbody, got: model.nbody() });
         }
         let (id, lookat, distance, azimuth, elevation) = match camera {
@@ -170,17 +177,29 @@ impl Drop for Renderer {
     }
 }
 
-/// Writes `frame` as an 8-bit RGB PNG.
-pub fn write_png(frame: &Frame, path: &Path) -> Result<()> {
-    let io = |e| Error::Io { what: path.display().to_string(), source: e };
-    let file = std::fs::File::create(path).map_err(io)?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), frame.width, frame.height);
+/// `frame` as an 8-bit RGB PNG, into `out`.
+fn png_into(frame: &Frame, out: impl Write) -> Result<()> {
+    let mut enc = png::Encoder::new(out, frame.width, frame.height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
     let mut w = enc.write_header()?;
     w.write_image_data(&frame.rgb)?;
     w.finish()?;
     Ok(())
+}
+
+/// `frame` as the bytes of an 8-bit RGB PNG (a `sensor_msgs/CompressedImage`'s `data`).
+pub fn encode_png(frame: &Frame) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    png_into(frame, &mut out)?;
+    Ok(out)
+}
+
+/// Writes `frame` as an 8-bit RGB PNG file.
+pub fn write_png(frame: &Frame, path: &Path) -> Result<()> {
+    let file = std::fs::File::create(path).map_err(|e| Error::Io { what: path.display().to_string(), source: e })?;
+    png_into(frame, std::io::BufWriter::new(file))
 }
 
 /// A video being written by `ffmpeg` from raw frames on its stdin.

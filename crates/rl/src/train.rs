@@ -19,6 +19,9 @@ use crate::rollout::{Flow, ResetSeeds, Stopped, TrainLoop};
 use crate::sac::{Sac, SacConfig};
 use crate::{Result, RlError};
 
+/// The deployable policy's file in a results directory (`train` writes it at the end).
+pub const POLICY_FILE: &str = "policy.safetensors";
+
 /// Which algorithm, with its hyperparameters.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "algo", rename_all = "snake_case")]
@@ -250,7 +253,7 @@ pub fn train_agent_with(
     let final_eval = eval(env, agent)?;
     log.write(agent.env_steps(), &eval_metrics(&final_eval))?;
     checkpoint::save(&ckpt_dir, agent, serde_json::to_value(&ts)?)?;
-    let pp = opts.out_dir.join("policy.safetensors");
+    let pp = opts.out_dir.join(POLICY_FILE);
     std::fs::write(&pp, agent.policy_safetensors()?).map_err(|e| RlError::io(&pp, e))?;
     let elapsed = start.elapsed().as_secs_f64();
     let summary = TrainSummary {

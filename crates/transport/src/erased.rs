@@ -48,6 +48,7 @@ macro_rules! dispatch {
         else if t == crl::Results::TYPE_NAME { Some($f::<crl::Results>($($arg),*)) }
         else if t == crl::NodeEvent::TYPE_NAME { Some($f::<crl::NodeEvent>($($arg),*)) }
         else if t == sensor::JointState::TYPE_NAME { Some($f::<sensor::JointState>($($arg),*)) }
+        else if t == sensor::CompressedImage::TYPE_NAME { Some($f::<sensor::CompressedImage>($($arg),*)) }
         else if t == rosgraph::Clock::TYPE_NAME { Some($f::<rosgraph::Clock>($($arg),*)) }
         else if t == geo::PoseStamped::TYPE_NAME { Some($f::<geo::PoseStamped>($($arg),*)) }
         else if t == geo::Pose::TYPE_NAME { Some($f::<geo::Pose>($($arg),*)) }

@@ -18,6 +18,10 @@ pub const JOINT_STATES: &str = "/joint_states";
 pub const CLOCK: &str = "/clock";
 /// `geometry_msgs/PoseStamped` of the end effector.
 pub const SIM_EE_POSE: &str = "sim/ee_pose";
+/// `sensor_msgs/CompressedImage` (PNG) of the driver's camera, when it has one
+/// (the sim node's `camera` parameter), named as image_transport's
+/// `compressed` transport of the base topic `sim/camera/image`.
+pub const SIM_CAMERA: &str = "sim/camera/image/compressed";
 /// `tf2_msgs/TFMessage`: a robot's transforms (read by the real-arm adapter, `nodes/arm_node`).
 pub const TF: &str = "/tf";
 /// `tf2_msgs/TFMessage`: a robot's static transforms (transient-local).
@@ -154,6 +158,7 @@ pub const ALL: &[(&str, Kind, &str)] = &[
     (JOINT_STATES, Kind::Topic, "sensor_msgs/msg/JointState"),
     (SIM_EE_POSE, Kind::Topic, "geometry_msgs/msg/PoseStamped"),
     (CLOCK, Kind::Topic, "rosgraph_msgs/msg/Clock"),
+    (SIM_CAMERA, Kind::Topic, "sensor_msgs/msg/CompressedImage"),
     (SIM_SWITCH_TASK, Kind::Service, "crl_msgs/srv/SwitchTask"),
     (SIM_RESET, Kind::Service, "crl_msgs/srv/Reset"),
     (SIM_OBSERVATION_BATCH, Kind::Topic, "crl_msgs/msg/ObservationBatch"),

@@ -135,9 +135,15 @@ impl QosClass {
         use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest, PolicyInfo};
         use crl_msgs::geometry_msgs::msg::PoseStamped;
         use crl_msgs::rosgraph_msgs::msg::Clock;
-        use crl_msgs::sensor_msgs::msg::JointState;
+        use crl_msgs::sensor_msgs::msg::{CompressedImage, JointState};
         match type_name {
-            t if t == JointState::TYPE_NAME || t == PoseStamped::TYPE_NAME || t == Clock::TYPE_NAME => Self::Sensor,
+            t if t == JointState::TYPE_NAME
+                || t == PoseStamped::TYPE_NAME
+                || t == Clock::TYPE_NAME
+                || t == CompressedImage::TYPE_NAME =>
+            {
+                Self::Sensor
+            }
             t if t == PolicyInfo::TYPE_NAME => Self::Latched,
             t if t == BulkChunk::TYPE_NAME => Self::Bulk,
             t if t == BulkRequest::TYPE_NAME => Self::BulkRequest,

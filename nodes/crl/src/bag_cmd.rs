@@ -468,7 +468,11 @@ fn bench_dds(a: &BenchArgs, dir: &Path) -> Result<()> {
         if n == 0 {
             continue;
         }
-        let r = recorder_node::bench::run(dir, kind, n, a.domain)?;
+        // Both phases on one bar: the counting subscriber's messages, then the recorder's.
+        let bar = crate::progress::messages(2 * n, &format!("bench --dds {kind:?}"));
+        let r = recorder_node::bench::run_reporting(dir, kind, n, a.domain, &|done| bar.set_position(done));
+        bar.finish_and_clear();
+        let r = r?;
         println!(
             "{:<12} {:>7} {:>9} {:>13.0} {:>13.0} {:>10.1} {:>7.2} {:>9}",
             match kind {

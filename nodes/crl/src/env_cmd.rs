@@ -275,61 +275,100 @@ impl FrameSink {
 }
 
 fn render_episodes(a: RenderArgs) -> Result<()> {
-    let (w, h) = a
-        .size
-        .split_once('x')
-        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
-        .with_context(|| format!("--size {}: expected WIDTHxHEIGHT, e.g. 640x480", a.size))?;
-    anyhow::ensure!(a.episodes > 0, "--episodes must be at least 1");
+    let size = parse_size(&a.size)?;
     let mut env = env_for_goal(&a.goal)?;
-    let mut actor = match &a.weights {
-        Some(p) => {
-            let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
-            let actor =
-                rl::policy_from_safetensors(&bytes).with_context(|| format!("{}: policy weights", p.display()))?;
-            anyhow::ensure!(
-                actor.obs_dim() == metaworld::OBS_DIM && actor.act_dim() == ACT_DIM,
-                "{}: the policy maps {} observation values to {} actions; Meta-World has {} and {ACT_DIM}",
-                p.display(),
-                actor.obs_dim(),
-                actor.act_dim(),
-                metaworld::OBS_DIM
-            );
-            anyhow::ensure!(a.head < actor.n_heads(), "--head {}: the policy has {} heads", a.head, actor.n_heads());
-            Some(actor)
-        }
-        None => None,
+    let policy = match &a.weights {
+        Some(p) => VideoPolicy::from_weights(p, a.head)?,
+        None => VideoPolicy::Scripted(metaworld::policies::scripted(env.name())?),
     };
-    let scripted = match actor {
-        None => Some(metaworld::policies::scripted(env.name())?),
-        Some(_) => None,
-    };
-    let mut renderer = render::Renderer::new(env.core().sim.model(), w, h)?;
     let camera = render::Camera::Named(a.camera.clone());
-    let mut sink = if a.out.extension().is_some_and(|e| e == "mp4") {
-        FrameSink::Video(render::Video::create(&a.out, w, h, a.fps)?)
+    let report = render_video(&mut env, policy, &camera, size, a.episodes, a.fps, &a.out)?;
+    println!("{report}");
+    Ok(())
+}
+
+/// `WIDTHxHEIGHT`.
+pub fn parse_size(s: &str) -> Result<(u32, u32)> {
+    s.split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .with_context(|| format!("size {s}: expected WIDTHxHEIGHT, e.g. 640x480"))
+}
+
+/// Who acts in a video.
+pub enum VideoPolicy {
+    /// The task's scripted expert.
+    Scripted(Box<dyn metaworld::policies::Policy>),
+    /// A trained policy's deterministic action (tanh of its mean) with head `head`.
+    Trained { actor: Box<dyn rl::GaussianPolicy>, head: usize, weights: PathBuf },
+}
+
+impl VideoPolicy {
+    /// A trained policy from its weights file, checked against Meta-World's sizes.
+    pub fn from_weights(path: &std::path::Path, head: usize) -> Result<Self> {
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let actor =
+            rl::policy_from_safetensors(&bytes).with_context(|| format!("{}: policy weights", path.display()))?;
+        anyhow::ensure!(
+            actor.obs_dim() == metaworld::OBS_DIM && actor.act_dim() == ACT_DIM,
+            "{}: the policy maps {} observation values to {} actions; Meta-World has {} and {ACT_DIM}",
+            path.display(),
+            actor.obs_dim(),
+            actor.act_dim(),
+            metaworld::OBS_DIM
+        );
+        anyhow::ensure!(head < actor.n_heads(), "head {head}: the policy has {} heads", actor.n_heads());
+        Ok(VideoPolicy::Trained { actor, head, weights: path.to_path_buf() })
+    }
+
+    fn act(&mut self, obs: &metaworld::Obs) -> [f64; ACT_DIM] {
+        match self {
+            VideoPolicy::Scripted(p) => p.act(obs),
+            VideoPolicy::Trained { actor, head, .. } => {
+                let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+                let mut out = [0f32; ACT_DIM];
+                actor.act_deterministic(&o, *head, &mut out);
+                out.map(f64::from)
+            }
+        }
+    }
+
+    fn name(&self) -> String {
+        match self {
+            VideoPolicy::Scripted(_) => "scripted".into(),
+            VideoPolicy::Trained { weights, .. } => weights.display().to_string(),
+        }
+    }
+}
+
+/// Plays `episodes` full episodes of `env` (from its goal) with `policy`,
+/// rendering every state from `camera` into `out`: an `.mp4` file, else a
+/// directory of PNG frames. What it wrote, as a JSON value (frames, first
+/// success step per episode).
+pub fn render_video(
+    env: &mut SawyerEnv,
+    mut policy: VideoPolicy,
+    camera: &render::Camera,
+    (w, h): (u32, u32),
+    episodes: usize,
+    fps: f64,
+    out: &std::path::Path,
+) -> Result<serde_json::Value> {
+    anyhow::ensure!(episodes > 0, "episodes must be at least 1");
+    let mut renderer = render::Renderer::new(env.core().sim.model(), w, h)?;
+    let mut sink = if out.extension().is_some_and(|e| e == "mp4") {
+        FrameSink::Video(render::Video::create(out, w, h, fps)?)
     } else {
-        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-        FrameSink::Pngs(a.out.clone(), 0)
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        FrameSink::Pngs(out.to_path_buf(), 0)
     };
     let mut successes = Vec::new();
-    for _ in 0..a.episodes {
+    for _ in 0..episodes {
         let mut obs = env.reset()?;
-        sink.push(&renderer.render(&env.core().sim, &camera)?)?;
+        sink.push(&renderer.render(&env.core().sim, camera)?)?;
         let mut first_success = None;
         loop {
-            let action: [f64; ACT_DIM] = match (&mut actor, &scripted) {
-                (Some(actor), _) => {
-                    let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
-                    let mut out = [0f32; ACT_DIM];
-                    actor.act_deterministic(&o, a.head, &mut out);
-                    out.map(f64::from)
-                }
-                (None, Some(p)) => p.act(&obs),
-                (None, None) => bail!("no policy"),
-            };
-            let step = env.step(&action)?;
-            sink.push(&renderer.render(&env.core().sim, &camera)?)?;
+            let step = env.step(&policy.act(&obs))?;
+            sink.push(&renderer.render(&env.core().sim, camera)?)?;
             if step.info.success && first_success.is_none() {
                 first_success = Some(env.curr_path_length());
             }
@@ -344,12 +383,13 @@ fn render_episodes(a: RenderArgs) -> Result<()> {
         FrameSink::Video(v) => v.finish()?,
         FrameSink::Pngs(_, n) => n,
     };
-    let policy = a.weights.as_ref().map_or_else(|| "scripted".to_string(), |p| p.display().to_string());
-    println!(
-        "{}",
-        serde_json::json!({ "out": a.out, "frames": frames, "policy": policy, "camera": a.camera, "first_success_step": successes })
-    );
-    Ok(())
+    Ok(serde_json::json!({
+        "out": out,
+        "frames": frames,
+        "policy": policy.name(),
+        "camera": format!("{camera:?}"),
+        "first_success_step": successes,
+    }))
 }
 
 /// Runs the scripted policy for one episode; the step of first success, if any.

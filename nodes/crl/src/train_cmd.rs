@@ -36,9 +36,24 @@ pub struct TrainArgs {
     /// Resume from OUT/checkpoint if present.
     #[arg(long)]
     resume: bool,
+    /// After training, render episodes of the final deterministic policy into
+    /// OUT/videos/final.mp4 (as CleanRL's --capture-video; offscreen, crates/render).
+    #[arg(long)]
+    capture_video: bool,
+    /// Episodes in the video.
+    #[arg(long, default_value_t = 1)]
+    video_episodes: usize,
+    /// Camera of the video (corner, corner2, corner3, topview, behindGripper, gripperPOV).
+    #[arg(long, default_value = "corner")]
+    video_camera: String,
+    /// Frame size of the video.
+    #[arg(long, default_value = "640x480")]
+    video_size: String,
 }
 
 pub fn run(a: TrainArgs) -> Result<()> {
+    // Checked before training: a bad size would otherwise fail after hours.
+    let size = crate::env_cmd::parse_size(&a.video_size)?;
     let mut env = metaworld::make(&a.task).with_context(|| format!("making task {}", a.task))?;
     let goal = match &a.goal {
         Some(json) => {
@@ -84,5 +99,18 @@ pub fn run(a: TrainArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     println!("{}", serde_json::to_string(&summary?)?);
+    if a.capture_video {
+        let video = capture_video(&a, env.env, size)?;
+        println!("{video}");
+    }
     Ok(())
+}
+
+/// The final policy's episodes from the training goal, in OUT/videos/final.mp4.
+fn capture_video(a: &TrainArgs, mut env: metaworld::SawyerEnv, size: (u32, u32)) -> Result<serde_json::Value> {
+    let policy = crate::env_cmd::VideoPolicy::from_weights(&a.out.join(rl::POLICY_FILE), 0)?;
+    let dir = a.out.join("videos");
+    std::fs::create_dir_all(&dir)?;
+    let camera = render::Camera::Named(a.video_camera.clone());
+    crate::env_cmd::render_video(&mut env, policy, &camera, size, a.video_episodes, 80.0, &dir.join("final.mp4"))
 }

@@ -11,7 +11,7 @@
 //! runs from the first publish to a finished, flushed file.
 
 use crate::error::{Error, Result};
-use crate::{run_with, Options};
+use crate::Options;
 use crl_msgs::crl_msgs::msg::{BulkChunk, Observation};
 use crl_msgs::RosMessage;
 use serde::Serialize;
@@ -103,15 +103,21 @@ fn wait_count(counter: &AtomicU64, target: u64, what: &str) -> Result<()> {
     Ok(())
 }
 
-/// Publishes `count` messages from `make`, at most `window` ahead of `taken`.
+/// Publishes `count` messages from `make`, at most `window` ahead of `taken`;
+/// tells `progress` how many were taken every 256 messages (outside the
+/// timed path's inner wait).
 fn publish_all<T: RosMessage>(
     publisher: &transport::Publisher<T>,
     count: u64,
     window: u64,
     taken: &AtomicU64,
     make: impl Fn(u64) -> T,
+    progress: &dyn Fn(u64),
 ) -> Result<()> {
     for i in 0..count {
+        if i % 256 == 0 {
+            progress(taken.load(Ordering::Relaxed));
+        }
         let (mut last, mut since) = (taken.load(Ordering::Relaxed), Instant::now());
         while i >= taken.load(Ordering::Relaxed) + window {
             let now = taken.load(Ordering::Relaxed);
@@ -138,6 +144,7 @@ fn wait_matched<T: RosMessage>(publisher: &transport::Publisher<T>, node: &Node)
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn bench_typed<T: RosMessage + 'static>(
     dir: &Path,
     kind: DdsBenchKind,
@@ -146,6 +153,7 @@ fn bench_typed<T: RosMessage + 'static>(
     window: u64,
     domain: u16,
     make: impl Fn(u64) -> T + Copy,
+    progress: &dyn Fn(u64),
 ) -> Result<DdsBenchResult> {
     let class = transport::qos::QosClass::for_type(T::TYPE_NAME);
     let depth = usize::try_from(window.max(1)).unwrap_or(usize::MAX);
@@ -181,8 +189,9 @@ fn bench_typed<T: RosMessage + 'static>(
             let (tx, publisher) = sender("bench_publisher")?;
             wait_matched(&publisher, &tx)?;
             let started = Instant::now();
-            publish_all(&publisher, count, window, &taken, make)?;
+            publish_all(&publisher, count, window, &taken, make, progress)?;
             wait_count(&taken, count, "plain subscriber")?;
+            progress(count);
             Ok::<_, Error>(started.elapsed().as_secs_f64())
         })();
         stop.trigger();
@@ -207,13 +216,14 @@ fn bench_typed<T: RosMessage + 'static>(
     let options = Options { domain_id: Some(domain), received: Some(received.clone()), ..Default::default() };
     let (recorded_seconds, stats) = std::thread::scope(|s| -> Result<(f64, crate::RecorderStats)> {
         let stop2 = stop.clone();
-        let recorder = s.spawn(move || run_with(&args, &stop2, &options));
+        let recorder = s.spawn(move || crate::run_with(&args, &stop2, &options));
         let timed = (|| {
             let (tx, publisher) = sender("bench_publisher_2")?;
             wait_matched(&publisher, &tx)?;
             let started = Instant::now();
-            publish_all(&publisher, count, window, &received, make)?;
+            publish_all(&publisher, count, window, &received, make, &|n| progress(count + n))?;
             wait_count(&received, count, "recorder")?;
+            progress(2 * count);
             Ok::<_, Error>(started)
         })();
         stop.trigger();
@@ -243,10 +253,31 @@ fn bench_typed<T: RosMessage + 'static>(
 /// Sends `count` messages of `kind` on DDS domain `domain`, first into a
 /// counting subscriber, then into the recorder node writing under `dir`.
 pub fn run(dir: &Path, kind: DdsBenchKind, count: u64, domain: u16) -> Result<DdsBenchResult> {
+    run_reporting(dir, kind, count, domain, &|_| {})
+}
+
+/// [`run`], telling `progress` the messages taken so far of both phases
+/// (0..=2 x `count`: the counting subscriber's, then the recorder's).
+pub fn run_reporting(
+    dir: &Path,
+    kind: DdsBenchKind,
+    count: u64,
+    domain: u16,
+    progress: &dyn Fn(u64),
+) -> Result<DdsBenchResult> {
     match kind {
-        DdsBenchKind::Observation => bench_typed(dir, kind, names::SIM_OBSERVATION, count, 500, domain, observation),
-        DdsBenchKind::Bulk1Mb => {
-            bench_typed(dir, kind, names::LEARNER_ONLINE_ACTOR, count, 8, domain, move |i| bulk_chunk(i, count))
+        DdsBenchKind::Observation => {
+            bench_typed(dir, kind, names::SIM_OBSERVATION, count, 500, domain, observation, progress)
         }
+        DdsBenchKind::Bulk1Mb => bench_typed(
+            dir,
+            kind,
+            names::LEARNER_ONLINE_ACTOR,
+            count,
+            8,
+            domain,
+            move |i| bulk_chunk(i, count),
+            progress,
+        ),
     }
 }

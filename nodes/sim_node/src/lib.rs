@@ -42,9 +42,19 @@
 //! the process before any manager sees it. `autostart:=true` (default)
 //! configures and activates at start.
 //!
+//! Camera (off unless `camera` names one): `sim/camera/image/compressed`
+//! (sensor_msgs/CompressedImage, PNG, sensor QoS) of the single-env
+//! contract's environment, drawn offscreen with MuJoCo's renderer
+//! (crates/render) after every reset and every `camera_every`-th step, after
+//! that step's observation went out (a frame costs tens of milliseconds of
+//! software GL here: the driver steps that much slower).
+//!
 //! Parameters: `task` (initial task, default `reach`), `seed` (goal seed, 0: a task's goal
 //! without an explicit one is its first train task in Meta-World's MT50(seed), the paper's),
-//! `autostart` (default true).
+//! `autostart` (default true), `camera` (a camera of the model: `corner`,
+//! `corner2`, `corner3`, `topview`, `behindGripper`, `gripperPOV`; default
+//! empty: none), `camera_every` (env steps per frame, default 8: 10 frames per
+//! simulated second), `camera_size` (default `320x240`).
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -57,7 +67,7 @@ use crl_msgs::crl_msgs::srv::{
 };
 use crl_msgs::geometry_msgs::msg::{Point, Pose, PoseStamped, Quaternion};
 use crl_msgs::rosgraph_msgs::msg::Clock as ClockMsg;
-use crl_msgs::sensor_msgs::msg::JointState;
+use crl_msgs::sensor_msgs::msg::{CompressedImage, JointState};
 use transport::driver::{Admit, Lockstep, Unstepped};
 use transport::lifecycle::{self, Lifecycle, Managed};
 use transport::runtime::Shutdown;
@@ -87,6 +97,9 @@ pub struct SimStats {
     pub batch_repeats: u64,
     /// Actions and action batches dropped because the node was not `active`.
     pub inactive: u64,
+    /// Camera frames published, and frames that could not be drawn (logged).
+    pub camera_frames: u64,
+    pub camera_failures: u64,
 }
 
 /// Answers to action batches kept for repeats.
@@ -133,6 +146,49 @@ struct Sim {
     /// counts once: they run side by side), never reset, published on `/clock`.
     sim_nanos: u64,
     step_nanos: u64,
+    /// The camera, when the `camera` parameter names one.
+    camera: Option<SimCamera>,
+}
+
+/// The driver's camera: which, how often, how large, and its renderer.
+struct SimCamera {
+    camera: render::Camera,
+    name: String,
+    every: u64,
+    size: (u32, u32),
+    /// Made for the current model; a task switch drops it (the next frame makes one).
+    renderer: Option<render::Renderer>,
+    steps: u64,
+}
+
+impl SimCamera {
+    /// From the parameters; None when `camera` is empty. The camera must be
+    /// the model's, and a renderer is made at once, so a machine that cannot
+    /// draw fails at start, not at the first frame.
+    fn from_params(p: &transport::Params, env: &metaworld::SawyerEnv) -> Result<Option<Self>> {
+        let name = p.string("camera", "")?;
+        let every = p.u64("camera_every", 8)?;
+        let size_text = p.string("camera_size", "320x240")?;
+        if name.is_empty() {
+            return Ok(None);
+        }
+        anyhow::ensure!(every > 0, "parameter camera_every: must be > 0");
+        let size = size_text
+            .split_once('x')
+            .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+            .with_context(|| format!("parameter camera_size: {size_text}: expected WIDTHxHEIGHT"))?;
+        let model = env.core().sim.model();
+        model.id(mujoco::ObjKind::Camera, &name).with_context(|| format!("parameter camera: {name}"))?;
+        let renderer = render::Renderer::new(model, size.0, size.1).context("parameter camera: offscreen rendering")?;
+        Ok(Some(SimCamera {
+            camera: render::Camera::Named(name.clone()),
+            name,
+            every,
+            size,
+            renderer: Some(renderer),
+            steps: 0,
+        }))
+    }
 }
 
 impl Sim {
@@ -181,6 +237,49 @@ impl Sim {
             position: self.joints.iter().map(|(_, a)| qpos[*a]).collect(),
             velocity: Vec::new(),
             effort: Vec::new(),
+        }
+    }
+
+    /// The camera's frame of the single env, when one is due: after a reset
+    /// (`reset`) and after every `camera_every`-th step since.
+    fn camera_frame(&mut self, reset: bool) -> Option<CompressedImage> {
+        let Sim { camera, env, clock, stats, .. } = self;
+        let cam = camera.as_mut()?;
+        if reset {
+            cam.steps = 0;
+        } else {
+            cam.steps += 1;
+            if cam.steps % cam.every != 0 {
+                return None;
+            }
+        }
+        let drawn = (|| -> Result<Vec<u8>> {
+            let model = env.core().sim.model();
+            let renderer = match &mut cam.renderer {
+                Some(r) => r,
+                None => cam.renderer.insert(render::Renderer::new(model, cam.size.0, cam.size.1)?),
+            };
+            Ok(render::encode_png(&renderer.render(&env.core().sim, &cam.camera)?)?)
+        })();
+        match drawn {
+            Ok(data) => {
+                stats.camera_frames += 1;
+                Some(CompressedImage {
+                    header: crl_msgs::std_msgs::msg::Header {
+                        stamp: clock.now(),
+                        frame_id: format!("camera_{}", cam.name),
+                    },
+                    format: "png".into(),
+                    data,
+                })
+            }
+            Err(e) => {
+                stats.camera_failures += 1;
+                if stats.camera_failures == 1 {
+                    tracing::warn!(error = %format!("{e:#}"), camera = %cam.name, "camera frame not drawn (logged once)");
+                }
+                None
+            }
         }
     }
 
@@ -322,14 +421,25 @@ struct Pubs {
     joints: transport::Publisher<JointState>,
     pose: transport::Publisher<PoseStamped>,
     clock: transport::Publisher<ClockMsg>,
+    /// With a camera only.
+    camera: Option<transport::Publisher<CompressedImage>>,
 }
 
 impl Pubs {
-    fn publish(&self, sim: &Sim, o: &Observation) {
+    /// The observation first (the lockstep's answer), then the joint states,
+    /// the pose and, when due, the camera's frame.
+    fn publish(&self, sim: &mut Sim, o: &Observation) {
         for r in [self.obs.publish(o.clone()), self.joints.publish(sim.joint_state()), self.pose.publish(sim.ee_pose())]
         {
             if let Err(e) = r {
                 tracing::warn!(error = %e, "publish failed");
+            }
+        }
+        if let Some(p) = &self.camera {
+            if let Some(frame) = sim.camera_frame(o.step == 0) {
+                if let Err(e) = p.publish(frame) {
+                    tracing::warn!(error = %e, "camera publish failed");
+                }
             }
         }
     }
@@ -348,6 +458,9 @@ impl Pubs {
 pub const PARAMS: &[&str] = &[
     "task",
     "seed",
+    "camera",
+    "camera_every",
+    "camera_size",
     transport::lifecycle::AUTOSTART_PARAM,
     transport::node::SERVICE_MAPPING_PARAM,
     transport::node::USE_SIM_TIME_PARAM,
@@ -404,6 +517,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
     let seed = p.u64("seed", 0)?;
     let (env, goal) = Sim::make(&task, &[], seed).with_context(|| format!("parameter task: {task}"))?;
     let joints = Sim::joint_ids(&env);
+    let camera = SimCamera::from_params(&p, &env)?;
     let step_nanos = (metaworld::env::FRAME_SKIP as f64 * env.core().sim.model().timestep_secs() * 1e9).round() as u64;
     let sim = Arc::new(Mutex::new(Sim {
         env,
@@ -416,12 +530,18 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         clock: node.clock(),
         sim_nanos: 0,
         step_nanos,
+        camera,
     }));
     let pubs = Arc::new(Pubs {
         obs: node.publisher(names::SIM_OBSERVATION, qos::control())?,
         joints: node.publisher(names::JOINT_STATES, qos::sensor_data())?,
         pose: node.publisher(names::SIM_EE_POSE, qos::sensor_data())?,
         clock: node.publisher(names::CLOCK, qos::clock())?,
+        camera: if sim.lock().unwrap_or_else(|e| e.into_inner()).camera.is_some() {
+            Some(node.publisher(names::SIM_CAMERA, qos::sensor_data())?)
+        } else {
+            None
+        },
     });
     let obs_batch = Arc::new(node.publisher::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control())?);
     let lc = Lifecycle::new(&mut node, Box::new(Hooks(sim.clone())), shutdown)?;
@@ -466,7 +586,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                         g.stats.resets += 1;
                         let o = g.observation(&obs, 0.0, false, false);
                         g.ls.answered(&o);
-                        pubs2.publish(&g, &o);
+                        pubs2.publish(&mut g, &o);
                         Reset_Response { ok: true, message: String::new(), observation: o }
                     }
                     Err(e) => Reset_Response {
@@ -566,7 +686,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
                     g.tick();
                     let o = g.observation(&st.obs, st.reward, st.info.success, st.truncated);
                     g.ls.answered(&o);
-                    pubs.publish(&g, &o);
+                    pubs.publish(&mut g, &o);
                     pubs.clock(&g);
                 }
                 Err(e) => {
@@ -594,6 +714,10 @@ fn switch_task(g: &mut Sim, req: SwitchTask_Request) -> SwitchTask_Response {
     match Sim::make(&req.task, &req.goal, g.seed) {
         Ok((env, goal)) => {
             g.joints = Sim::joint_ids(&env);
+            if let Some(c) = &mut g.camera {
+                // Its scene was made for the old model.
+                c.renderer = None;
+            }
             g.env = env;
             g.goal = goal;
             g.ls.end_episode();
