@@ -266,3 +266,28 @@ impl Video {
         Ok(self.frames)
     }
 }
+
+/// What `ffprobe` (installed with ffmpeg) reads in a video's first video
+/// stream: width, height and the frames it decodes.
+pub fn probe(path: &Path) -> Result<(u32, u32, u64)> {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args(["-show_entries", "stream=width,height,nb_read_frames", "-of", "csv=p=0"])
+        .arg(path)
+        .output()
+        .map_err(|e| Error::Ffmpeg(format!("cannot start ffprobe ({e})")))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let fields: Vec<&str> = text.trim().split(',').collect();
+    match fields.as_slice() {
+        [w, h, n] => match (w.parse(), h.parse(), n.parse()) {
+            (Ok(w), Ok(h), Ok(n)) => Ok((w, h, n)),
+            _ => Err(Error::Ffmpeg(format!("ffprobe {}: {text}", path.display()))),
+        },
+        _ => Err(Error::Ffmpeg(format!(
+            "ffprobe {}: {} {}",
+            path.display(),
+            text.trim(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))),
+    }
+}

@@ -94,21 +94,6 @@ fn png_and_mp4_files_hold_the_frames() {
     assert_eq!(video.finish().expect("ffmpeg finishes"), 25);
     let bytes = std::fs::read(&mp4).expect("mp4");
     assert!(bytes.len() > 1000 && &bytes[4..8] == b"ftyp", "an MP4 file ({} bytes)", bytes.len());
-    // ffprobe (with ffmpeg) counts the frames in the stream.
-    let probe = std::process::Command::new("ffprobe")
-        .args([
-            "-v",
-            "error",
-            "-count_frames",
-            "-select_streams",
-            "v:0",
-            "-show_entries",
-            "stream=nb_read_frames,width,height",
-            "-of",
-            "csv=p=0",
-        ])
-        .arg(&mp4)
-        .output()
-        .expect("ffprobe");
-    assert_eq!(String::from_utf8_lossy(&probe.stdout).trim(), "160,120,25");
+    // ffprobe (with ffmpeg) decodes the stream and counts its frames.
+    assert_eq!(render::probe(&mp4).expect("ffprobe"), (160, 120, 25));
 }

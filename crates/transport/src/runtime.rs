@@ -144,6 +144,29 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for KnownUpstreamNoise
     }
 }
 
+/// The whole `main` of a node binary: logging, the ROS arguments from the
+/// command line, Ctrl-C / SIGTERM as the shutdown, the node's `run`, and
+/// `report` of what it did in the log line "`name` stopped"; then
+/// [`exit_code`].
+pub fn node_main<S, E>(
+    name: &str,
+    run: impl FnOnce(&crate::RosArgs, &Shutdown) -> std::result::Result<S, E>,
+    report: impl FnOnce(&S) -> String,
+) -> std::process::ExitCode
+where
+    E: Into<Box<dyn std::error::Error + Send + Sync>>,
+{
+    type Boxed = Box<dyn std::error::Error + Send + Sync>;
+    exit_code((|| -> std::result::Result<(), Boxed> {
+        init_logging();
+        let args = crate::RosArgs::from_env()?;
+        let shutdown = Shutdown::on_signals()?;
+        let stats = run(&args, &shutdown).map_err(Into::into)?;
+        tracing::info!(stats = %report(&stats), "{name} stopped");
+        Ok(())
+    })())
+}
+
 /// How every binary of the project ends: on an error, `error: <what failed>:
 /// <why>: ...` (the whole chain on one line, a cause left out where the
 /// message before already says it) on stderr and exit status 1, without the

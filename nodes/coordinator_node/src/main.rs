@@ -1,14 +1,5 @@
-//! `coordinator_node`: sets up logging and the ROS arguments, then runs the node.
+//! `coordinator_node`: logging, the ROS arguments and signals ([`transport::runtime::node_main`]), then runs the node.
 
 fn main() -> std::process::ExitCode {
-    transport::runtime::exit_code(run())
-}
-
-fn run() -> anyhow::Result<()> {
-    transport::runtime::init_logging();
-    let args = transport::RosArgs::from_env()?;
-    let shutdown = transport::runtime::Shutdown::on_signals()?;
-    let stats = coordinator_node::run(&args, &shutdown)?;
-    tracing::info!(?stats, "coordinator_node stopped");
-    Ok(())
+    transport::runtime::node_main("coordinator_node", coordinator_node::run, |s| format!("{s:?}"))
 }

@@ -57,25 +57,5 @@ fn train_capture_video_renders_the_final_policy_next_to_the_results() {
     assert_eq!(r["frames"], 501, "{r}");
     assert!(r["policy"].as_str().is_some_and(|p| p.ends_with("policy.safetensors")), "{r}");
     let mp4 = out.join("videos/final.mp4");
-    let probe = std::process::Command::new("ffprobe")
-        .args([
-            "-v",
-            "error",
-            "-count_frames",
-            "-select_streams",
-            "v:0",
-            "-show_entries",
-            "stream=nb_read_frames,width,height",
-            "-of",
-            "csv=p=0",
-        ])
-        .arg(&mp4)
-        .output()
-        .expect("ffprobe");
-    assert_eq!(
-        String::from_utf8_lossy(&probe.stdout).trim(),
-        "96,72,501",
-        "{}",
-        String::from_utf8_lossy(&probe.stderr)
-    );
+    assert_eq!(render::probe(&mp4).expect("ffprobe"), (96, 72, 501));
 }

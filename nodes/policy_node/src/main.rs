@@ -1,14 +1,5 @@
-//! `policy_node`: sets up logging and the ROS arguments, then runs the node.
+//! `policy_node`: logging, the ROS arguments and signals ([`transport::runtime::node_main`]), then runs the node.
 
 fn main() -> std::process::ExitCode {
-    transport::runtime::exit_code(run())
-}
-
-fn run() -> anyhow::Result<()> {
-    transport::runtime::init_logging();
-    let args = transport::RosArgs::from_env()?;
-    let shutdown = transport::runtime::Shutdown::on_signals()?;
-    let stats = policy_node::run(&args, &shutdown)?;
-    tracing::info!(?stats, "policy_node stopped");
-    Ok(())
+    transport::runtime::node_main("policy_node", policy_node::run, |s| format!("{s:?}"))
 }

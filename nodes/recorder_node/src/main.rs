@@ -1,19 +1,7 @@
-//! `recorder_node`: sets up logging and the ROS arguments, then records until Ctrl-C / SIGTERM.
+//! `recorder_node`: logging, the ROS arguments and signals ([`transport::runtime::node_main`]), then records until Ctrl-C / SIGTERM.
 
 fn main() -> std::process::ExitCode {
-    transport::runtime::exit_code(run())
-}
-
-fn run() -> anyhow::Result<()> {
-    transport::runtime::init_logging();
-    let args = transport::RosArgs::from_env()?;
-    let shutdown = transport::runtime::Shutdown::on_signals()?;
-    let stats = recorder_node::run(&args, &shutdown)?;
-    tracing::info!(
-        messages = stats.recording.messages,
-        chunks = stats.recording.chunks,
-        file = %stats.mcap_path.display(),
-        "recorder_node stopped"
-    );
-    Ok(())
+    transport::runtime::node_main("recorder_node", recorder_node::run, |s| {
+        format!("{} messages, {} chunks in {}", s.recording.messages, s.recording.chunks, s.mcap_path.display())
+    })
 }

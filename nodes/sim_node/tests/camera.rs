@@ -4,7 +4,9 @@
 //! to the configured size and change as the arm moves; a camera the model
 //! lacks is refused at start.
 
-use std::time::{Duration, Instant};
+mod common;
+use common::{engage_and_reset, recv};
+use std::time::Duration;
 
 use crl_msgs::crl_msgs::msg::{Action, Observation};
 use crl_msgs::crl_msgs::srv::{Engage_Request, Engage_Response, Reset_Request, Reset_Response};
@@ -13,17 +15,6 @@ use transport::runtime::Shutdown;
 use transport::{names, qos, Node, RosArgs};
 
 const DOMAIN: u16 = 199;
-
-fn recv<T: crl_msgs::RosMessage + 'static>(sub: &transport::Subscription<T>, what: &str) -> T {
-    let t0 = Instant::now();
-    loop {
-        assert!(t0.elapsed() < Duration::from_secs(20), "no {what}");
-        let got = futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(500), sub.recv()));
-        if let Some(Ok((m, _))) = got {
-            return m;
-        }
-    }
-}
 
 /// Width, height and RGB bytes of a PNG.
 fn decode(data: &[u8]) -> (u32, u32, Vec<u8>) {
@@ -63,24 +54,12 @@ fn camera_frames_follow_resets_and_every_nth_step() {
         ])
         .expect("args");
         let sim = s.spawn(move || sim_node::run(&args, &sd));
-        reset.wait_ready(&node, Duration::from_secs(30)).expect("sim/reset matched");
-        futures::executor::block_on(transport::node::with_timeout(
-            Duration::from_secs(30),
-            frames.wait_for_publisher(&node),
-        ))
-        .expect("camera publisher matched");
-        let e = engage
-            .call_idempotent(Engage_Request { driver: me.clone(), engage: true }, Duration::from_secs(5), 3)
-            .expect("engage");
-        assert!(e.ok, "{e:?}");
-        let r = reset.call_idempotent(Reset_Request { seed: 0 }, Duration::from_secs(5), 3).expect("reset");
-        assert!(r.ok, "{r:?}");
-        let first = recv(&frames, "the reset's frame");
+        let mut o = engage_and_reset(&node, &engage, &reset, &frames);
+        let first = recv(&frames, "the reset's frame", |_| true);
         assert_eq!((first.format.as_str(), first.header.frame_id.as_str()), ("png", "camera_corner"));
         let (w, h, pixels0) = decode(&first.data);
         assert_eq!((w, h, pixels0.len()), (64, 48, 64 * 48 * 3));
         // Six steps straight up: frames after steps 3 and 6.
-        let mut o = r.observation;
         for _ in 0..6 {
             let a = Action {
                 header: Default::default(),
@@ -92,15 +71,15 @@ fn camera_frames_follow_resets_and_every_nth_step() {
             act.publish(a).expect("publish");
             let want = o.step + 1;
             loop {
-                let got = recv(&obs, "an observation");
+                let got = recv(&obs, "an observation", |_| true);
                 if got.step == want {
                     o = got;
                     break;
                 }
             }
         }
-        let (_, _, pixels3) = decode(&recv(&frames, "the frame of step 3").data);
-        let (_, _, pixels6) = decode(&recv(&frames, "the frame of step 6").data);
+        let (_, _, pixels3) = decode(&recv(&frames, "the frame of step 3", |_| true).data);
+        let (_, _, pixels6) = decode(&recv(&frames, "the frame of step 6", |_| true).data);
         let differ = |a: &[u8], b: &[u8]| a.iter().zip(b).filter(|(x, y)| x != y).count();
         assert!(differ(&pixels0, &pixels6) > 0, "the arm moved up: the picture changed");
         assert!(differ(&pixels3, &pixels6) > 0);

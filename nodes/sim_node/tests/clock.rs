@@ -4,6 +4,8 @@
 //! `use_sim_time:=true` stamps its observations with it; another node with
 //! `use_sim_time:=true` stamps with the latest `/clock` it received.
 
+mod common;
+use common::{engage_and_reset, recv};
 use std::time::{Duration, Instant};
 
 use crl_msgs::crl_msgs::msg::{Action, ActionBatch, Observation, ObservationBatch};
@@ -17,19 +19,6 @@ use transport::{names, qos, Node, RosArgs};
 
 const DOMAIN: u16 = 71;
 const STEP: u64 = 12_500_000;
-
-fn recv<T: crl_msgs::RosMessage + 'static>(sub: &transport::Subscription<T>, what: &str, ok: impl Fn(&T) -> bool) -> T {
-    let t0 = Instant::now();
-    loop {
-        assert!(t0.elapsed() < Duration::from_secs(10), "no {what}");
-        let got = futures::executor::block_on(transport::node::with_timeout(Duration::from_millis(500), sub.recv()));
-        if let Some(Ok((m, _))) = got {
-            if ok(&m) {
-                return m;
-            }
-        }
-    }
-}
 
 #[test]
 fn the_simulator_publishes_clock_and_sim_time_nodes_stamp_with_it() {
@@ -56,20 +45,9 @@ fn the_simulator_publishes_clock_and_sim_time_nodes_stamp_with_it() {
         let sd = shutdown.clone();
         let args = RosArgs::parse(["--ros-args", "-p", "task:=reach", "-p", "use_sim_time:=true"]).expect("args");
         let sim = s.spawn(move || sim_node::run(&args, &sd));
-        reset.wait_ready(&node, Duration::from_secs(30)).expect("sim/reset matched");
-        futures::executor::block_on(transport::node::with_timeout(
-            Duration::from_secs(30),
-            clock.wait_for_publisher(&node),
-        ))
-        .expect("/clock publisher matched");
-        let e = engage
-            .call_idempotent(Engage_Request { driver: me.clone(), engage: true }, Duration::from_secs(5), 3)
-            .expect("engage");
-        assert!(e.ok, "{e:?}");
-        let r = reset.call_idempotent(Reset_Request { seed: 0 }, Duration::from_secs(5), 3).expect("reset");
-        assert!(r.ok, "{r:?}");
-        assert_eq!(nanos(&r.observation.header.stamp), 0, "no step yet: simulated time 0");
-        let mut o = r.observation;
+        let first = engage_and_reset(&node, &engage, &reset, &clock);
+        assert_eq!(nanos(&first.header.stamp), 0, "no step yet: simulated time 0");
+        let mut o = first;
         for k in 1..=4u64 {
             let a = Action {
                 header: Default::default(),
