@@ -215,6 +215,7 @@ all_types!(
     crl_msgs::control_msgs::action::GripperCommand_Feedback,
     crl_msgs::rosgraph_msgs::msg::Clock,
     crl_msgs::sensor_msgs::msg::JointState,
+    crl_msgs::sensor_msgs::msg::CompressedImage,
     crl_msgs::std_msgs::msg::Header,
     crl_msgs::crl_msgs::msg::Action,
     crl_msgs::crl_msgs::msg::ActionBatch,

@@ -440,6 +440,6 @@ mod tests {
                 r.resolve(&bulk_request_topic(name)).unwrap();
             }
         }
-        assert_eq!(seen.len(), 25);
+        assert_eq!(seen.len(), 26);
     }
 }

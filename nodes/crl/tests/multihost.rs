@@ -208,11 +208,14 @@ fn graph_across_four_hosts_equals_one_host() {
     let d = dir.path();
     // The reference: every node on this host.
     let local_cfg = config(d, None, PLACE, &d.join("local.mcap"));
-    finished(launch(&local_cfg, &d.join("local"), 220).wait_with_output().unwrap(), "one host");
+    let local = launch(&local_cfg, &d.join("local"), 220).wait_with_output().unwrap();
+    let pl = poses_published(&local);
+    finished(local, "one host");
     let hosts = Hosts::up("four", 78);
     let cfg = config(d, Some(&hosts), PLACE, &d.join("hosts.mcap"));
     let o = launch(&cfg, &d.join("hosts"), 221).wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr).to_string();
+    let ph = poses_published(&o);
     finished(o, "four hosts");
     for (n, h) in ["sim_node", "learner_node", "distiller_node", "policy_node", "recorder_node"].iter().zip(PLACE) {
         assert!(
@@ -224,8 +227,11 @@ fn graph_across_four_hosts_equals_one_host() {
     let (th, tl) = (topics(&d.join("hosts.mcap")), topics(&d.join("local.mcap")));
     check_recording(&th, "four hosts", true);
     check_recording(&tl, "one host", true);
-    // The steps the driver took (each has one pose) are fixed by the config.
-    assert_eq!(th["/crl/sim/ee_pose"], tl["/crl/sim/ee_pose"], "four hosts {th:?}, one host {tl:?}");
+    // The resets and steps the driver took (each has one pose) are fixed by the
+    // config; each recording holds its driver's poses, bar a late match's first ones.
+    assert_eq!(ph, pl, "four hosts {th:?}, one host {tl:?}");
+    own_poses(&th, ph, "four hosts");
+    own_poses(&tl, pl, "one host");
 }
 
 #[test]
@@ -238,16 +244,47 @@ fn two_graphs_in_two_domains_on_one_network_never_meet() {
     let a = launch(&config(d, Some(&hosts), PLACE, &d.join("a.mcap")), &d.join("a"), 222);
     let b =
         launch(&config(d, Some(&hosts), ["h4", "h3", "h2", "h2", "h1", "h1"], &d.join("b.mcap")), &d.join("b"), 223);
-    finished(a.wait_with_output().unwrap(), "graph a");
-    finished(b.wait_with_output().unwrap(), "graph b");
+    let (oa, ob) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let (pa, pb) = (poses_published(&oa), poses_published(&ob));
+    finished(oa, "graph a");
+    finished(ob, "graph b");
     // One graph's sequence is deterministic: had either seen the other's
     // actions, observations or weights, its R or its counts would differ.
     assert_eq!(results(&d.join("a")), results(&d.join("b")));
+    assert_eq!(pa, pb, "one config: the same number of resets and steps");
     let (ta, tb) = (topics(&d.join("a.mcap")), topics(&d.join("b.mcap")));
     check_recording(&ta, "graph a", true);
     check_recording(&tb, "graph b", true);
-    // Each recorded exactly its own driver's steps (one pose per step).
-    assert_eq!(ta["/crl/sim/ee_pose"], tb["/crl/sim/ee_pose"], "{ta:?} vs {tb:?}");
+    // Each recorded only its own driver's poses: a recording that took the
+    // other graph's too would hold about twice as many.
+    own_poses(&ta, pa, "graph a");
+    own_poses(&tb, pb, "graph b");
+}
+
+/// A recording holds its driver's poses (one per reset and step): never more
+/// than the driver published, and all but the first few a recorder that
+/// matched the driver late misses (volatile topics; seen: 132 of 6915 under
+/// load), so the count is a bound, not an equality.
+fn own_poses(t: &std::collections::BTreeMap<String, u64>, published: u64, what: &str) {
+    let got = t["/crl/sim/ee_pose"];
+    assert!(
+        got <= published && got * 10 >= published * 9,
+        "{what}: {got} poses recorded of {published} published: {t:?}"
+    );
+}
+
+/// Poses the graph's driver published: one per reset and one per step (its
+/// `SimStats`, logged by the sim node when it stops).
+fn poses_published(o: &Output) -> u64 {
+    let err = String::from_utf8_lossy(&o.stderr);
+    let line = err.lines().rev().find(|l| l.contains("SimStats { steps: ")).unwrap_or_else(|| {
+        panic!("no SimStats in the log:\n...{}", &err[err.len().saturating_sub(3000)..]);
+    });
+    let field = |name: &str| -> u64 {
+        let at = line.find(name).unwrap_or_else(|| panic!("{name} in {line}")) + name.len();
+        line[at..].chars().take_while(char::is_ascii_digit).collect::<String>().parse().unwrap()
+    };
+    field("SimStats { steps: ") + field(", resets: ")
 }
 
 /// R and the deployable policy's SHA-256.

@@ -641,7 +641,11 @@ mod tests {
         let got: Vec<String> = c.select(&graph()).unwrap().into_iter().map(|(t, _)| t).collect();
         let batched = ["/crl/sim/observation_batch", "/crl/sim/action_batch"];
         let events = "/crl/sim/transition_event";
-        assert_eq!(got, ["/crl/sim/observation", "/joint_states", "/crl/sim/ee_pose", batched[0], batched[1], events]);
+        let camera = "/crl/sim/camera/image/compressed";
+        assert_eq!(
+            got,
+            ["/crl/sim/observation", "/joint_states", "/crl/sim/ee_pose", camera, batched[0], batched[1], events]
+        );
         assert_eq!(c.drivers, 1);
         let p = params("--ros-args -p drivers:=3");
         assert_eq!(RecorderNodeConfig::from_params(&p, "/crl", 0).unwrap().drivers, 3);
