@@ -167,8 +167,8 @@ fn rosbags_reads(config: RecorderConfig, reps: usize) -> Result<usize> {
     let kept: Vec<&str> = ALL.iter().map(|(n, _)| *n).filter(|n| on_topics(n)).collect();
     assert_eq!(
         kept.len(),
-        45,
-        "14 standard + 1 tf2_msgs + 1 control_msgs + 4 lifecycle_msgs + 9 rcl_interfaces + 10 crl_msgs messages + 6 action parts"
+        46,
+        "15 standard + 1 tf2_msgs + 1 control_msgs + 4 lifecycle_msgs + 9 rcl_interfaces + 10 crl_msgs messages + 6 action parts"
     );
     let lines = json_lines(&run_python("rosbags_read.py", &[bag.to_str().context("path")?])?)?;
     let (meta, msgs) = lines.split_first().context("no output")?;

@@ -70,6 +70,8 @@ pub enum Error {
     Png(#[from] png::EncodingError),
     #[error("ffmpeg: {0}")]
     Ffmpeg(String),
+    #[error("size {0}")]
+    Size(String),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
@@ -175,6 +177,14 @@ impl Drop for Renderer {
         // SAFETY: made by crl_renderer_new, freed once.
         unsafe { crl_renderer_free(self.raw) };
     }
+}
+
+/// A frame size written `WIDTHxHEIGHT` (`640x480`), as the commands and the
+/// sim node's `camera_size` take it.
+pub fn parse_size(text: &str) -> Result<(u32, u32)> {
+    text.split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .ok_or_else(|| Error::Size(format!("{text}: expected WIDTHxHEIGHT, e.g. 640x480")))
 }
 
 /// `frame` as an 8-bit RGB PNG, into `out`.

@@ -68,6 +68,10 @@ fn bad_requests_are_clear_errors() {
     let dir = tempfile::tempdir().expect("tmp");
     let e = Video::create(&dir.path().join("odd.mp4"), 63, 48, 30.0).expect_err("odd width").to_string();
     assert!(e.contains("even"), "{e}");
+    assert_eq!(render::parse_size("320x240").expect("a size"), (320, 240));
+    for bad in ["320by240", "x240", "320x", "-1x2"] {
+        assert!(render::parse_size(bad).expect_err(bad).to_string().contains("WIDTHxHEIGHT"), "{bad}");
+    }
 }
 
 #[test]

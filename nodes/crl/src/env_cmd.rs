@@ -275,7 +275,7 @@ impl FrameSink {
 }
 
 fn render_episodes(a: RenderArgs) -> Result<()> {
-    let size = parse_size(&a.size)?;
+    let size = render::parse_size(&a.size)?;
     let mut env = env_for_goal(&a.goal)?;
     let policy = match &a.weights {
         Some(p) => VideoPolicy::from_weights(p, a.head)?,
@@ -285,13 +285,6 @@ fn render_episodes(a: RenderArgs) -> Result<()> {
     let report = render_video(&mut env, policy, &camera, size, a.episodes, a.fps, &a.out)?;
     println!("{report}");
     Ok(())
-}
-
-/// `WIDTHxHEIGHT`.
-pub fn parse_size(s: &str) -> Result<(u32, u32)> {
-    s.split_once('x')
-        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
-        .with_context(|| format!("size {s}: expected WIDTHxHEIGHT, e.g. 640x480"))
 }
 
 /// Who acts in a video.

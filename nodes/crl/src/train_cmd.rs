@@ -53,7 +53,7 @@ pub struct TrainArgs {
 
 pub fn run(a: TrainArgs) -> Result<()> {
     // Checked before training: a bad size would otherwise fail after hours.
-    let size = crate::env_cmd::parse_size(&a.video_size)?;
+    let size = render::parse_size(&a.video_size)?;
     let mut env = metaworld::make(&a.task).with_context(|| format!("making task {}", a.task))?;
     let goal = match &a.goal {
         Some(json) => {

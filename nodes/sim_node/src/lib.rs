@@ -173,10 +173,7 @@ impl SimCamera {
             return Ok(None);
         }
         anyhow::ensure!(every > 0, "parameter camera_every: must be > 0");
-        let size = size_text
-            .split_once('x')
-            .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
-            .with_context(|| format!("parameter camera_size: {size_text}: expected WIDTHxHEIGHT"))?;
+        let size = render::parse_size(&size_text).context("parameter camera_size")?;
         let model = env.core().sim.model();
         model.id(mujoco::ObjKind::Camera, &name).with_context(|| format!("parameter camera: {name}"))?;
         let renderer = render::Renderer::new(model, size.0, size.1).context("parameter camera: offscreen rendering")?;
