@@ -194,6 +194,10 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
     let mut received = 0u64;
     let mut forward = |s: erased::Sample| {
         received += 1;
+        // Nothing to stamp, decode or copy for nobody.
+        if server.connected() == 0 {
+            return;
+        }
         let (_, type_name) = &topics[s.index];
         let receive_nanos = transport::clock::nanos(&clock.now());
         if time && type_name == clock_type {
@@ -202,10 +206,7 @@ pub fn run_with(args: &RosArgs, shutdown: &Shutdown, options: &Options) -> Resul
                 Err(e) => tracing::warn!(error = %e, "a /clock sample did not decode"),
             }
         }
-        // Nothing to copy for nobody.
-        if server.connected() > 0 {
-            server.publish(Event::Message { channel: s.index as u32, receive_nanos, cdr: s.cdr });
-        }
+        server.publish(Event::Message { channel: s.index as u32, receive_nanos, cdr: s.cdr });
     };
     let mut ticker = transport::Ticker::new(Duration::from_millis(100));
     let mut all = futures::stream::select_all(streams);

@@ -152,7 +152,6 @@ struct Sim {
 
 /// The driver's camera: which, how often, how large, and its renderer.
 struct SimCamera {
-    camera: render::Camera,
     name: String,
     every: u64,
     size: (u32, u32),
@@ -177,14 +176,7 @@ impl SimCamera {
         let model = env.core().sim.model();
         model.id(mujoco::ObjKind::Camera, &name).with_context(|| format!("parameter camera: {name}"))?;
         let renderer = render::Renderer::new(model, size.0, size.1).context("parameter camera: offscreen rendering")?;
-        Ok(Some(SimCamera {
-            camera: render::Camera::Named(name.clone()),
-            name,
-            every,
-            size,
-            renderer: Some(renderer),
-            steps: 0,
-        }))
+        Ok(Some(SimCamera { name, every, size, renderer: Some(renderer), steps: 0 }))
     }
 }
 
@@ -256,7 +248,8 @@ impl Sim {
                 Some(r) => r,
                 None => cam.renderer.insert(render::Renderer::new(model, cam.size.0, cam.size.1)?),
             };
-            Ok(render::encode_png(&renderer.render(&env.core().sim, &cam.camera)?)?)
+            let camera = render::Camera::Named(cam.name.clone());
+            Ok(render::encode_png(&renderer.render(&env.core().sim, &camera)?)?)
         })();
         match drawn {
             Ok(data) => {
@@ -515,6 +508,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
     let (env, goal) = Sim::make(&task, &[], seed).with_context(|| format!("parameter task: {task}"))?;
     let joints = Sim::joint_ids(&env);
     let camera = SimCamera::from_params(&p, &env)?;
+    let has_camera = camera.is_some();
     let step_nanos = (metaworld::env::FRAME_SKIP as f64 * env.core().sim.model().timestep_secs() * 1e9).round() as u64;
     let sim = Arc::new(Mutex::new(Sim {
         env,
@@ -534,11 +528,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<SimStats> {
         joints: node.publisher(names::JOINT_STATES, qos::sensor_data())?,
         pose: node.publisher(names::SIM_EE_POSE, qos::sensor_data())?,
         clock: node.publisher(names::CLOCK, qos::clock())?,
-        camera: if sim.lock().unwrap_or_else(|e| e.into_inner()).camera.is_some() {
-            Some(node.publisher(names::SIM_CAMERA, qos::sensor_data())?)
-        } else {
-            None
-        },
+        camera: if has_camera { Some(node.publisher(names::SIM_CAMERA, qos::sensor_data())?) } else { None },
     });
     let obs_batch = Arc::new(node.publisher::<ObservationBatch>(names::SIM_OBSERVATION_BATCH, qos::control())?);
     let lc = Lifecycle::new(&mut node, Box::new(Hooks(sim.clone())), shutdown)?;
