@@ -76,6 +76,9 @@ pub enum RlError {
     /// The environment failed.
     #[error("environment: {0}")]
     Env(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// A caller's [`TrainHooks`](crate::TrainHooks) failed (e.g. an evaluation video).
+    #[error("training hook: {0}")]
+    Hook(#[source] Box<dyn std::error::Error + Send + Sync>),
     /// File I/O.
     #[error("{path}: {source}")]
     Io {

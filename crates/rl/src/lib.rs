@@ -34,5 +34,6 @@ pub use policy::{policy_from_safetensors, ActorLateral, GaussianPolicy, IndepGau
 pub use ppo::{AdvNorm, LogStdMode, Ppo, PpoConfig, SurrogateStats, ValueLoss, ValueTarget};
 pub use sac::{Sac, SacConfig, SacStats};
 pub use train::{
-    build_agent, train, train_agent, train_agent_with, train_with, AlgoConfig, TrainOptions, TrainSummary, POLICY_FILE,
+    build_agent, train, train_agent, train_agent_with, train_with, AlgoConfig, TrainHooks, TrainOptions, TrainSummary,
+    POLICY_FILE,
 };

@@ -97,19 +97,34 @@ pub fn build_agent(algo: &AlgoConfig, obs_dim: usize, act_dim: usize, seed: u64)
 
 /// Trains a fresh (or resumed) learner built from `algo` on `env`.
 pub fn train(env: &mut dyn Env, algo: &AlgoConfig, opts: &TrainOptions) -> Result<TrainSummary> {
-    train_with(env, algo, opts, &mut |_| {})
+    train_with(env, algo, opts, &mut ())
 }
 
-/// [`train`], calling `on_steps` with the env steps done so far after every
-/// step (a progress bar; it must be cheap).
+/// What a caller of [`train_with`] sees while it runs; each default does nothing.
+pub trait TrainHooks {
+    /// The env steps done so far, after every step (a progress bar; it must be cheap).
+    fn on_steps(&mut self, _step: u64) {}
+    /// After each periodic evaluation (not the final one), at `step`, with
+    /// the agent that was evaluated and its result: e.g. a video of what it
+    /// does. It must leave the agent as it found it (act deterministically
+    /// only), or the training would not be the same run with and without it.
+    fn on_eval(&mut self, _step: u64, _agent: &mut dyn Agent, _result: &EvalResult) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// No hooks.
+impl TrainHooks for () {}
+
+/// [`train`] with [`TrainHooks`].
 pub fn train_with(
     env: &mut dyn Env,
     algo: &AlgoConfig,
     opts: &TrainOptions,
-    on_steps: &mut dyn FnMut(u64),
+    hooks: &mut dyn TrainHooks,
 ) -> Result<TrainSummary> {
     let mut agent = build_agent(algo, env.obs_dim(), env.act_dim(), opts.seed)?;
-    train_agent_with(env, agent.as_mut(), opts, on_steps)
+    train_agent_with(env, agent.as_mut(), opts, hooks)
 }
 
 struct MetricsLog {
@@ -155,15 +170,15 @@ fn eval_metrics(r: &EvalResult) -> Metrics {
 /// Trains an existing learner (used by `train` and by callers that prepare
 /// the learner themselves, e.g. continual-learning methods).
 pub fn train_agent(env: &mut dyn Env, agent: &mut dyn Agent, opts: &TrainOptions) -> Result<TrainSummary> {
-    train_agent_with(env, agent, opts, &mut |_| {})
+    train_agent_with(env, agent, opts, &mut ())
 }
 
-/// [`train_agent`] with a progress callback, as [`train_with`].
+/// [`train_agent`] with [`TrainHooks`], as [`train_with`].
 pub fn train_agent_with(
     env: &mut dyn Env,
     agent: &mut dyn Agent,
     opts: &TrainOptions,
-    on_steps: &mut dyn FnMut(u64),
+    hooks: &mut dyn TrainHooks,
 ) -> Result<TrainSummary> {
     crate::rollout::check_dims(env.obs_dim(), env.act_dim(), agent)?;
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| RlError::io(&opts.out_dir, e))?;
@@ -202,7 +217,7 @@ pub fn train_agent_with(
             &mut ResetSeeds::Agent,
             &mut |_, r| -> Result<Flow> {
                 let step = r.env_steps;
-                on_steps(step);
+                hooks.on_steps(step);
                 let sps = (step - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
                 if let Some(m) = &r.metrics {
                     let mut m = m.clone();
@@ -240,6 +255,7 @@ pub fn train_agent_with(
         let r = eval(env, agent)?;
         log.write(step, &eval_metrics(&r))?;
         tracing::info!(step, success_rate = r.success_rate, mean_return = r.mean_return, "eval");
+        hooks.on_eval(step, agent, &r)?;
         // Checkpoint at every evaluation (an episode boundary, so a resumed
         // SAC run continues exactly): long runs survive being stopped.
         checkpoint::save(&ckpt_dir, agent, serde_json::to_value(&ts)?)?;

@@ -288,14 +288,16 @@ fn render_episodes(a: RenderArgs) -> Result<()> {
 }
 
 /// Who acts in a video.
-pub enum VideoPolicy {
+pub enum VideoPolicy<'a> {
     /// The task's scripted expert.
     Scripted(Box<dyn metaworld::policies::Policy>),
     /// A trained policy's deterministic action (tanh of its mean) with head `head`.
     Trained { actor: Box<dyn rl::GaussianPolicy>, head: usize, weights: PathBuf },
+    /// A learner in training, its deterministic action (what its evaluation plays).
+    Learner(&'a mut dyn rl::Agent),
 }
 
-impl VideoPolicy {
+impl VideoPolicy<'_> {
     /// A trained policy from its weights file, checked against Meta-World's sizes.
     pub fn from_weights(path: &std::path::Path, head: usize) -> Result<Self> {
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
@@ -322,6 +324,12 @@ impl VideoPolicy {
                 actor.act_deterministic(&o, *head, &mut out);
                 out.map(f64::from)
             }
+            VideoPolicy::Learner(agent) => {
+                let o: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
+                let mut out = [0f32; ACT_DIM];
+                agent.act_deterministic(&o, &mut out);
+                out.map(f64::from)
+            }
         }
     }
 
@@ -329,6 +337,7 @@ impl VideoPolicy {
         match self {
             VideoPolicy::Scripted(_) => "scripted".into(),
             VideoPolicy::Trained { weights, .. } => weights.display().to_string(),
+            VideoPolicy::Learner(_) => "learner".into(),
         }
     }
 }
@@ -336,10 +345,12 @@ impl VideoPolicy {
 /// Plays `episodes` full episodes of `env` (from its goal) with `policy`,
 /// rendering every state from `camera` into `out`: an `.mp4` file, else a
 /// directory of PNG frames. What it wrote, as a JSON value (frames, first
-/// success step per episode).
+/// success step and return per episode: the return summed as an evaluation
+/// sums it, f32 rewards in f64, so a video of a learner's evaluation episode
+/// has that episode's return to the bit).
 pub fn render_video(
     env: &mut SawyerEnv,
-    mut policy: VideoPolicy,
+    mut policy: VideoPolicy<'_>,
     camera: &render::Camera,
     (w, h): (u32, u32),
     episodes: usize,
@@ -354,14 +365,15 @@ pub fn render_video(
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         FrameSink::Pngs(out.to_path_buf(), 0)
     };
-    let mut successes = Vec::new();
+    let (mut successes, mut returns) = (Vec::new(), Vec::new());
     for _ in 0..episodes {
         let mut obs = env.reset()?;
         sink.push(&renderer.render(&env.core().sim, camera)?)?;
-        let mut first_success = None;
+        let (mut first_success, mut ret) = (None, 0.0f64);
         loop {
             let step = env.step(&policy.act(&obs))?;
             sink.push(&renderer.render(&env.core().sim, camera)?)?;
+            ret += f64::from(step.reward as f32);
             if step.info.success && first_success.is_none() {
                 first_success = Some(env.curr_path_length());
             }
@@ -371,6 +383,7 @@ pub fn render_video(
             obs = step.obs;
         }
         successes.push(first_success);
+        returns.push(ret);
     }
     let frames = match sink {
         FrameSink::Video(v) => v.finish()?,
@@ -382,6 +395,7 @@ pub fn render_video(
         "policy": policy.name(),
         "camera": format!("{camera:?}"),
         "first_success_step": successes,
+        "return": returns,
     }))
 }
 
