@@ -31,5 +31,5 @@ pub use filter::TopicFilter;
 pub use player::{play, PlayOptions, PlayReport, Played, Sink, SinkError, Timing};
 pub use qos::QosProfile;
 pub use reader::{for_each_message, info, Info, InfoSource, MessageRef, TopicInfo};
-pub use repair::{repair, RepairReport};
+pub use repair::{repair, repair_reporting, RepairReport};
 pub use writer::{BulkMode, Compression, Recorder, RecorderConfig, RecordingStats, Written};

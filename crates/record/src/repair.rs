@@ -43,6 +43,12 @@ pub struct RepairReport {
 /// Repairs `input` into `output`; with `output` `None`, in place (through a
 /// temporary file in the same directory and a rename).
 pub fn repair(input: &Path, output: Option<&Path>) -> Result<RepairReport> {
+    repair_reporting(input, output, &|_, _| {})
+}
+
+/// [`repair`], calling `on_bytes(read, total)` with the input's bytes read so
+/// far after each record (a progress bar; it must be cheap).
+pub fn repair_reporting(input: &Path, output: Option<&Path>, on_bytes: &dyn Fn(u64, u64)) -> Result<RepairReport> {
     let in_place = output.is_none();
     let target: PathBuf = match output {
         Some(o) => o.into(),
@@ -116,6 +122,7 @@ pub fn repair(input: &Path, output: Option<&Path>) -> Result<RepairReport> {
             o => st.record(w, o, &r.body, &mut report, true)?,
         }
         report.salvaged_through = scanner.position();
+        on_bytes(report.salvaged_through, input_bytes);
     }
     report.input_had_footer = matches!(scanner.end(), Some(ScanEnd::Footer));
     if let Some(ScanEnd::Truncated { offset, .. }) = scanner.end() {

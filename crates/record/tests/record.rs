@@ -112,7 +112,15 @@ fn info_without_summary_scans_and_repair_restores_it() {
     assert_eq!(scanned.message_count, full.message_count);
     assert_eq!(scanned.topics, full.topics);
     assert_eq!(scanned.truncated_at, None);
-    let rep = repair(&cut_path, None).expect("repair");
+    // The progress it reports (`crl bag repair`'s bar): bytes read, rising, of the input's size, up to what it salvaged.
+    let seen = std::cell::RefCell::new(Vec::new());
+    let rep = record::repair_reporting(&cut_path, None, &|read, total| seen.borrow_mut().push((read, total)))
+        .expect("repair");
+    let seen = seen.into_inner();
+    assert!(seen.len() > 2, "{seen:?}");
+    assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0), "{seen:?}");
+    assert!(seen.iter().all(|&(_, t)| t == data_end as u64), "{seen:?}");
+    assert_eq!(seen.last().map(|l| l.0), Some(rep.salvaged_through));
     assert_eq!(rep.messages_recovered, 400);
     assert_eq!(rep.lost_tail_bytes, 0);
     let fixed = info(&cut_path).expect("info");

@@ -245,6 +245,21 @@ fn info(file: &Path, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// One file repaired, with a bar of its bytes read.
+fn repair_one(file: &Path, output: Option<&Path>) -> Result<record::RepairReport> {
+    let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let bar = crate::progress::bytes(0, &format!("repair {name}"));
+    let r = record::repair_reporting(file, output, &|read, total| {
+        // Redrawn at most every 1 MiB read (the bar itself draws at 4 Hz).
+        if read >= bar.position() + (1 << 20) || read == total {
+            bar.set_length(total);
+            bar.set_position(read);
+        }
+    });
+    bar.finish_and_clear();
+    r.with_context(|| format!("repairing {}", file.display()))
+}
+
 fn repair(input: &Path, output: Option<&Path>, json: bool) -> Result<()> {
     let files = bag_files(input)?;
     // A split bag: the files that lack their summary (a killed recorder
@@ -260,12 +275,12 @@ fn repair(input: &Path, output: Option<&Path>, json: bool) -> Result<()> {
             // All but the last cut file here; the last (or, none cut, the bag's last) below.
             let (last, rest) = cut.split_last().map_or((&many[many.len() - 1], &[][..]), |(l, r)| (*l, r));
             for f in rest {
-                record::repair(f, None).with_context(|| format!("repairing {}", f.display()))?;
+                repair_one(f, None)?;
             }
             last.clone()
         }
     };
-    let rep = record::repair(&file, output).with_context(|| format!("repairing {}", file.display()))?;
+    let rep = repair_one(&file, output)?;
     if input.is_dir() && output.is_none() {
         let i = record::info(&file)?;
         record::rosbag2::write_metadata(input, &i).context("writing metadata.yaml")?;

@@ -1,5 +1,6 @@
 //! Progress bars for the long commands (`crl train`, `crl sequence`, `crl
-//! experiment`, `crl bag play`, `crl bag bench`, `crl bench graph`),
+//! experiment`, `crl study`, `crl bag play`, `crl bag repair`, `crl bag
+//! bench`, `crl bench graph`),
 //! drawn with indicatif on stderr only when stderr is a terminal (piped into
 //! a file, a CI log or a Slurm output nothing of them is written). Log lines
 //! go through [`LogWriter`], which lifts the bars, writes the line and draws
@@ -23,6 +24,19 @@ pub fn steps(total: u64, what: &str) -> ProgressBar {
 /// A bar of `total` messages (`crl bag play`), `what` before it.
 pub fn messages(total: u64, what: &str) -> ProgressBar {
     counted(total, "messages", what)
+}
+
+/// A bar of `total` bytes (`crl bag repair`), `what` before it.
+pub fn bytes(total: u64, what: &str) -> ProgressBar {
+    let bar = multi().add(ProgressBar::new(total));
+    let style = ProgressStyle::with_template(
+        "{prefix} [{bar:32.cyan/blue}] {bytes}/{total_bytes}, {bytes_per_sec}, eta {eta} {msg}",
+    )
+    .unwrap_or_else(|_| ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    bar.set_style(style);
+    bar.set_prefix(what.to_string());
+    bar
 }
 
 /// A bar of `total` things counted in `unit` (e.g. "graphs"), `what` before it.
