@@ -10,3 +10,5 @@ scripts/setup.sh all
 cargo test --workspace --release --locked "$@"
 # DDS Security is an opt-in build feature (transport's `security`): its tests.
 cargo test --release --locked -p transport --features security --test security "$@"
+# ... and the whole graph secured, end to end (crl built with it).
+cargo test --release --locked -p crl --features security --test secure_graph "$@"
