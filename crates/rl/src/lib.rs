@@ -7,6 +7,7 @@ pub mod actor;
 pub mod agent;
 pub mod buffer;
 pub mod candle_ref;
+pub mod candle_sac;
 pub mod checkpoint;
 pub mod env;
 pub mod error;

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::actor::{Actor, ActorSpec, Sampled};
 use crate::agent::{Agent, Metrics, RngState, Transition};
 use crate::buffer::{Batch, ReplayBuffer};
+use crate::candle_sac::{self, CandleSac};
 use crate::linalg::{concat_cols, resize};
 use crate::nn::{infer_mse, polyak, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
@@ -209,7 +210,18 @@ pub struct Sac {
     /// Lateral inputs on the actor-loss path (P&C's adaptors); not
     /// checkpointed (its owner keeps it).
     pub lateral: Option<Box<dyn ActorLateral>>,
+    /// Where the gradient updates run when not on the fused CPU kernels
+    /// ([`Sac::set_device`]).
+    candle: Option<CandleBackend>,
     sc: Scratch,
+}
+
+/// The candle device of a learner's updates and the networks on it (`None`
+/// until the next update copies the host's up: after a task switch or a load).
+#[derive(Debug)]
+struct CandleBackend {
+    device: candle_core::Device,
+    state: Option<CandleSac>,
 }
 
 impl Sac {
@@ -266,6 +278,7 @@ impl Sac {
             task_start_steps: 0,
             regularizer: None,
             lateral: None,
+            candle: None,
             sc: Scratch::default(),
             cfg,
         })
@@ -303,7 +316,121 @@ impl Sac {
             self.q1_targ.copy_from_slice(&self.q1);
             self.q2_targ.copy_from_slice(&self.q2);
         }
+        self.invalidate_device();
         Ok(())
+    }
+
+    /// Runs the gradient updates on a candle device (`Some`: candle's CPU
+    /// backend, or a GPU with the `cuda` feature; see [`crate::candle_sac`])
+    /// or on the fused CPU kernels (`None`, the default). Minibatches, noise,
+    /// the temperature and the replay buffer stay on the host, and after every
+    /// [`Sac::update`] and every round of updates in `observe` the host's
+    /// networks and optimiser moments hold the device's (one transfer), so
+    /// acting, checkpoints and weights work as before. The candle path has
+    /// plain SAC's losses only: InFeR heads, a regulariser or lateral inputs
+    /// are refused.
+    pub fn set_device(&mut self, device: Option<candle_core::Device>) -> Result<()> {
+        if device.is_some() {
+            self.check_candle_supported()?;
+        }
+        self.candle = device.map(|device| CandleBackend { device, state: None });
+        Ok(())
+    }
+
+    /// The candle device of the updates, `None` on the fused CPU kernels.
+    pub fn device(&self) -> Option<&candle_core::Device> {
+        self.candle.as_ref().map(|c| &c.device)
+    }
+
+    /// Code that changes the host's networks or optimisers outside
+    /// [`Sac::update`] (its own loads and task switches do) calls this so the
+    /// next update copies them to the device again.
+    pub fn invalidate_device(&mut self) {
+        if let Some(c) = self.candle.as_mut() {
+            c.state = None;
+        }
+    }
+
+    fn check_candle_supported(&self) -> Result<()> {
+        let unsupported = [
+            (self.infer_init.is_some(), "InFeR heads"),
+            (self.regularizer.is_some(), "a continual-learning regulariser"),
+            (self.lateral.is_some(), "lateral inputs (P&C)"),
+        ];
+        match unsupported.iter().find(|(on, _)| *on) {
+            Some((_, what)) => Err(RlError::Config(format!(
+                "sac: the candle update has plain SAC's losses only, not {what}; use the fused CPU kernels"
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// [`Sac::update`] on the candle device: the same draws from the host RNG
+    /// in the same order, the same temperature step on the host.
+    fn update_candle(&mut self, sync_host: bool) -> Result<SacStats> {
+        self.check_candle_supported()?;
+        let b = self.cfg.batch_size;
+        let a = self.act_dim;
+        let mut sc = std::mem::take(&mut self.sc);
+        self.buffer.sample_into(b, &mut self.rng, &mut sc.batch);
+        fill_normal(&mut self.rng, &mut sc.eps, b * a);
+        let actor_step = (self.updates + 1) % self.cfg.policy_frequency == 0;
+        let mut eps_actor = std::mem::take(&mut sc.s.eps);
+        if actor_step {
+            fill_normal(&mut self.rng, &mut eps_actor, b * a);
+        }
+        let alpha = self.alpha();
+        let inputs = candle_sac::UpdateInputs {
+            batch: &sc.batch,
+            task: self.task,
+            alpha,
+            gamma: self.cfg.gamma,
+            eps_next: &sc.eps,
+            eps_actor: actor_step.then_some(eps_actor.as_slice()),
+            tau: ((self.updates + 1) % self.cfg.target_frequency == 0).then_some(self.cfg.tau),
+        };
+        let mut host = candle_sac::HostSac {
+            actor: &mut self.actor,
+            actor_opt: &mut self.actor_opt,
+            qnet: &self.qnet,
+            critics: [
+                (&mut self.q1, &mut self.q1_targ, &mut self.q1_opt),
+                (&mut self.q2, &mut self.q2_targ, &mut self.q2_opt),
+            ],
+        };
+        let backend = self.candle.as_mut().expect("update_candle without a device");
+        if backend.state.is_none() {
+            backend.state = Some(CandleSac::from_host(&host, &backend.device)?);
+        }
+        let dev = backend.state.as_mut().expect("built above");
+        let r = dev.update(&inputs).and_then(|r| if sync_host { dev.to_host(&mut host).map(|()| r) } else { Ok(r) });
+        sc.s.eps = eps_actor;
+        self.sc = sc;
+        let r = r?;
+        self.updates += 1;
+        let mut st = SacStats {
+            alpha,
+            qf1_loss: r.q_loss[0],
+            qf2_loss: r.q_loss[1],
+            qf1_values: r.q_values[0],
+            qf2_values: r.q_values[1],
+            ..Default::default()
+        };
+        if let Some((loss, log_pi)) = r.actor {
+            (st.actor_loss, st.log_pi) = (loss, log_pi);
+            if self.cfg.autotune_alpha {
+                self.alpha_step(&mut st);
+            }
+        }
+        self.check_finite(&st)?;
+        Ok(st)
+    }
+
+    /// Temperature step: minimise -log_alpha * (log pi + target_entropy).
+    fn alpha_step(&mut self, st: &mut SacStats) {
+        let m = st.log_pi + self.target_entropy();
+        st.alpha_loss = -self.log_alpha[0] * m;
+        self.alpha_opt.step(&mut self.log_alpha, &[-m]);
     }
 
     /// Loads the networks (actor, both critics and both target critics) of a
@@ -316,7 +443,9 @@ impl Sac {
         let l = Loaded::parse(tensors)?;
         let a = self.actor.net.specs().to_vec();
         let q = self.qnet.specs().to_vec();
-        l.fill(&mut self.load_groups(&a, &q, false), false)
+        l.fill(&mut self.load_groups(&a, &q, false), false)?;
+        self.invalidate_device();
+        Ok(())
     }
 
     /// The tensor groups a state file is loaded into, as (prefix, specs,
@@ -358,6 +487,16 @@ impl Sac {
 
     /// One gradient update on a minibatch from the buffer.
     pub fn update(&mut self) -> Result<SacStats> {
+        self.update_then(true)
+    }
+
+    /// [`Sac::update`]; on a candle device the host's copy of the networks is
+    /// brought up to date only with `sync_host` (a round of updates copies
+    /// once, after its last).
+    fn update_then(&mut self, sync_host: bool) -> Result<SacStats> {
+        if self.candle.is_some() {
+            return self.update_candle(sync_host);
+        }
         let b = self.cfg.batch_size;
         let (o, a) = (self.obs_dim, self.act_dim);
         let task = self.task;
@@ -416,11 +555,8 @@ impl Sac {
                 l.step()?;
             }
 
-            // Temperature step: minimise -log_alpha * (log pi + target_entropy).
             if self.cfg.autotune_alpha {
-                let m = st.log_pi + self.target_entropy();
-                st.alpha_loss = -self.log_alpha[0] * m;
-                self.alpha_opt.step(&mut self.log_alpha, &[-m]);
+                self.alpha_step(&mut st);
             }
         }
 
@@ -428,6 +564,12 @@ impl Sac {
             polyak(&mut self.q1_targ, &self.q1, self.cfg.tau);
             polyak(&mut self.q2_targ, &self.q2, self.cfg.tau);
         }
+        self.check_finite(&st)?;
+        Ok(st)
+    }
+
+    /// A diverged update (a NaN or infinite loss or temperature) is an error.
+    fn check_finite(&self, st: &SacStats) -> Result<()> {
         for (what, v) in [
             ("qf1_loss", st.qf1_loss),
             ("qf2_loss", st.qf2_loss),
@@ -439,7 +581,7 @@ impl Sac {
                 return Err(RlError::Diverged { what, update: self.updates });
             }
         }
-        Ok(st)
+        Ok(())
     }
 
     /// Critic `which` (0 or 1): MSE against the targets in the scratch
@@ -665,8 +807,8 @@ impl Agent for Sac {
         }
         let n = ((self.cfg.update_every_steps as f32) * self.cfg.utd_ratio).round().max(1.0) as usize;
         let mut acc = [0.0f64; 9];
-        for _ in 0..n {
-            let s = self.update()?;
+        for i in 0..n {
+            let s = self.update_then(i + 1 == n)?;
             for (x, v) in acc.iter_mut().zip([
                 s.qf1_loss,
                 s.qf2_loss,
@@ -781,9 +923,13 @@ impl Agent for Sac {
         self.alpha_opt.m[0] = st.alpha_m;
         self.alpha_opt.v[0] = st.alpha_v;
         self.rng = rng;
+        self.invalidate_device();
         Ok(())
     }
     fn policy_safetensors(&self) -> Result<Vec<u8>> {
         self.actor.to_safetensors()
+    }
+    fn set_device(&mut self, device: &candle_core::Device) -> Result<()> {
+        Sac::set_device(self, Some(device.clone()))
     }
 }

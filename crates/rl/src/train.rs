@@ -54,6 +54,10 @@ pub struct TrainOptions {
     pub log_every_steps: u64,
     /// Resume from `out_dir/checkpoint` if it exists.
     pub resume: bool,
+    /// The candle device of the gradient updates (`cpu`, `cuda`, `cuda:N`;
+    /// SAC only); `None`: the fused CPU kernels.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device: Option<String>,
 }
 
 impl Default for TrainOptions {
@@ -68,6 +72,7 @@ impl Default for TrainOptions {
             eval_max_steps: 10_000,
             log_every_steps: 10_000,
             resume: false,
+            device: None,
         }
     }
 }
@@ -124,6 +129,9 @@ pub fn train_with(
     hooks: &mut dyn TrainHooks,
 ) -> Result<TrainSummary> {
     let mut agent = build_agent(algo, env.obs_dim(), env.act_dim(), opts.seed)?;
+    if let Some(name) = &opts.device {
+        agent.set_device(&crate::candle_sac::device(name)?)?;
+    }
     train_agent_with(env, agent.as_mut(), opts, hooks)
 }
 

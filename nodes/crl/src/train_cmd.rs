@@ -52,6 +52,11 @@ pub struct TrainArgs {
     /// Frame size of the video.
     #[arg(long, default_value = "640x480")]
     video_size: String,
+    /// Where SAC's gradient updates run: the fused CPU kernels (default), or
+    /// candle on `cpu` or `cuda` / `cuda:N` (a build with `--features cuda`);
+    /// sampling, the buffer and acting stay on the host.
+    #[arg(long)]
+    device: Option<String>,
 }
 
 pub fn run(a: TrainArgs) -> Result<()> {
@@ -81,8 +86,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
         eval_episodes: a.eval_episodes,
         eval_max_steps: metaworld::MAX_PATH_LENGTH,
         resume: a.resume,
+        device: a.device.clone(),
         ..Default::default()
     };
+    if let Some(d) = &a.device {
+        // Checked before training: a build without CUDA says so now, not after the env is up.
+        rl::candle_sac::device(d)?;
+    }
     std::fs::create_dir_all(&a.out)?;
     let run = serde_json::json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),

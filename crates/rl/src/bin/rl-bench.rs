@@ -10,6 +10,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
+use candle_core::Device;
 use clap::Parser;
 use rand::{Rng, SeedableRng};
 use rl::{Agent, MlpConfig, Ppo, PpoConfig, Sac, SacConfig};
@@ -41,6 +42,12 @@ struct Args {
     /// SAC updates/s per batch and the PPO epoch, interleaved, with ratios.
     #[arg(long)]
     compare_kernels: bool,
+    /// Compare SAC updates on the fused CPU kernels with the candle update on
+    /// this device (`cpu`, or `cuda` / `cuda:N` with the `cuda` feature) in
+    /// the same run: a parity check of the two paths over 200 updates first,
+    /// then updates/s per batch, interleaved, with ratios.
+    #[arg(long, value_name = "DEVICE")]
+    compare_device: Option<String>,
     /// Python interpreter with torch; default: the managed venv (created if missing).
     #[arg(long)]
     python: Option<PathBuf>,
@@ -49,7 +56,10 @@ struct Args {
 const OBS: usize = 39;
 const ACT: usize = 4;
 
-fn sac_updates_per_sec(batch: usize, hidden: &[usize], seconds: f64) -> anyhow::Result<f64> {
+/// A SAC learner (paper defaults, `hidden` for actor and critics) with
+/// 10 000 random transitions in its buffer; its updates on `device` (candle)
+/// or on the fused kernels (`None`).
+fn bench_sac(batch: usize, hidden: &[usize], device: Option<&Device>) -> anyhow::Result<Sac> {
     let cfg = SacConfig {
         actor: MlpConfig::relu(hidden),
         critic: MlpConfig::relu(hidden),
@@ -64,6 +74,21 @@ fn sac_updates_per_sec(batch: usize, hidden: &[usize], seconds: f64) -> anyhow::
         let a: Vec<f32> = (0..ACT).map(|_| r.random_range(-1.0..1.0)).collect();
         sac.buffer.push(&o, &a, r.random_range(-1.0..1.0), &n, false);
     }
+    sac.set_device(device.cloned())?;
+    Ok(sac)
+}
+
+fn sac_updates_per_sec(batch: usize, hidden: &[usize], seconds: f64) -> anyhow::Result<f64> {
+    sac_updates_per_sec_on(batch, hidden, seconds, None)
+}
+
+fn sac_updates_per_sec_on(
+    batch: usize,
+    hidden: &[usize],
+    seconds: f64,
+    device: Option<&Device>,
+) -> anyhow::Result<f64> {
+    let mut sac = bench_sac(batch, hidden, device)?;
     for _ in 0..20 {
         sac.update()?;
     }
@@ -189,12 +214,58 @@ fn torch_python(explicit: Option<PathBuf>) -> anyhow::Result<PathBuf> {
     Ok(py)
 }
 
+/// `--compare-device`: parity of the candle update with the fused kernels
+/// (from one seed: the largest parameter differences after 1, 10, 50 and 200
+/// updates; the first must agree to float rounding, later ones grow as
+/// rounding flips ReLU and min() choices and Adam amplifies them), then
+/// updates/s of both, interleaved, best of 2.
+fn compare_device(args: &Args, name: &str) -> anyhow::Result<()> {
+    let device = rl::candle_sac::device(name)?;
+    println!("candle device: {name} ({device:?})");
+    for &b in &args.batches {
+        let mut fused = bench_sac(b, &args.hidden, None)?;
+        let mut candle = bench_sac(b, &args.hidden, Some(&device))?;
+        let diff = |p: &[f32], q: &[f32]| p.iter().zip(q).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
+        let mut line = format!("parity, batch {b}: max |actor diff| / |qf1 diff| after");
+        let mut done = 0;
+        for n in [1, 10, 50, 200] {
+            let (mut x, mut y) = (rl::SacStats::default(), rl::SacStats::default());
+            for _ in done..n {
+                x = fused.update()?;
+                y = candle.update()?;
+            }
+            done = n;
+            let (d, dq) = (diff(&fused.actor.params, &candle.actor.params), diff(&fused.q1, &candle.q1));
+            line += &format!(" {n}: {d:.1e}/{dq:.1e}");
+            if n == 1 && !(d < 1e-5 && dq < 1e-5 && (x.qf1_loss - y.qf1_loss).abs() <= 1e-4 * x.qf1_loss.abs()) {
+                bail!(
+                    "the candle update on {name} does not compute what the fused kernels compute (batch {b}): {line}"
+                );
+            }
+        }
+        println!("{line}");
+    }
+    println!("{:<28} {:>12} {:>12} {:>8}", "SAC updates/s", "fused CPU", name, "ratio");
+    for &b in &args.batches {
+        let (mut f, mut c) = (0.0f64, 0.0f64);
+        for _ in 0..2 {
+            f = f.max(sac_updates_per_sec_on(b, &args.hidden, args.seconds, None)?);
+            c = c.max(sac_updates_per_sec_on(b, &args.hidden, args.seconds, Some(&device))?);
+        }
+        println!("{:<28} {:>12.1} {:>12.1} {:>7.2}x", format!("batch {b}"), f, c, c / f);
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     if args.threads != 1 {
         bail!("this crate's kernels are single-threaded; compare at --threads 1");
     }
     println!("rl-bench: obs {OBS}, act {ACT}, hidden {:?}, {} thread", args.hidden, args.threads);
+    if let Some(name) = &args.compare_device {
+        return compare_device(&args, name);
+    }
     if args.compare_kernels {
         return compare_kernels(&args);
     }
