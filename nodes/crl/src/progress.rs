@@ -28,25 +28,22 @@ pub fn messages(total: u64, what: &str) -> ProgressBar {
 
 /// A bar of `total` bytes (`crl bag repair`), `what` before it.
 pub fn bytes(total: u64, what: &str) -> ProgressBar {
-    let bar = multi().add(ProgressBar::new(total));
-    let style = ProgressStyle::with_template(
-        "{prefix} [{bar:32.cyan/blue}] {bytes}/{total_bytes}, {bytes_per_sec}, eta {eta} {msg}",
-    )
-    .unwrap_or_else(|_| ProgressStyle::default_bar())
-    .progress_chars("=> ");
-    bar.set_style(style);
-    bar.set_prefix(what.to_string());
-    bar
+    bar(total, "{bytes}/{total_bytes}, {bytes_per_sec}", what)
 }
 
 /// A bar of `total` things counted in `unit` (e.g. "graphs"), `what` before it.
 pub fn counted(total: u64, unit: &str, what: &str) -> ProgressBar {
+    bar(total, &format!("{{human_pos}}/{{human_len}} {unit}, {{per_sec:0}}"), what)
+}
+
+/// Every bar's one style: `what`, the bar, `count` (an indicatif template
+/// fragment: position, total, rate), the ETA and the message.
+fn bar(total: u64, count: &str, what: &str) -> ProgressBar {
     let bar = multi().add(ProgressBar::new(total));
-    let style = ProgressStyle::with_template(&format!(
-        "{{prefix}} [{{bar:32.cyan/blue}}] {{human_pos}}/{{human_len}} {unit}, {{per_sec:0}}, eta {{eta}} {{msg}}"
-    ))
-    .unwrap_or_else(|_| ProgressStyle::default_bar())
-    .progress_chars("=> ");
+    let style =
+        ProgressStyle::with_template(&format!("{{prefix}} [{{bar:32.cyan/blue}}] {count}, eta {{eta}} {{msg}}"))
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
     bar.set_style(style);
     bar.set_prefix(what.to_string());
     bar
