@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# SAC's gradient updates on a GPU (issue 17): builds rl with --features cuda,
-# runs the candle update's parity tests on the GPU against the fused CPU
-# kernels (crates/rl/tests/candle.rs with CRL_TEST_DEVICE), then
-# `rl-bench --compare-device` (a parity check over 200 updates, then SAC
-# updates/s on the fused CPU kernels and on the GPU in the same run, per
-# batch). Needs the CUDA toolkit (nvcc: candle compiles its kernels with it)
+# SAC's and PPO's gradient updates on a GPU (issue 17): builds rl with
+# --features cuda, runs the candle updates' parity tests on the GPU against
+# the fused CPU kernels (crates/rl/tests/candle.rs and candle_ppo.rs with
+# CRL_TEST_DEVICE), then `rl-bench --compare-device` (SAC's parity after
+# 1-200 updates, then SAC updates/s per batch and the PPO epoch on the fused
+# CPU kernels and on the GPU in the same run). Needs the CUDA toolkit (nvcc: candle compiles its kernels with it)
 # and a GPU; rl has no MuJoCo or DDS dependency, so nothing else is needed.
 # A few minutes, most of it compiling.
 #   scripts/bench/gpu.sh [DEVICE] [OUT]     defaults: cuda:0, results/bench/gpu
@@ -23,6 +23,6 @@ command -v nvcc > /dev/null || { echo "gpu.sh: nvcc not found (install the CUDA 
   nvcc --version | tail -1 | sed 's/^/nvcc: /'
 } | tee "$out/machine.txt"
 cargo build --release --locked -p rl --features cuda --bins --tests 2>&1 | tail -3
-CRL_TEST_DEVICE=$dev cargo test --release --locked -p rl --features cuda --test candle 2>&1 | tee "$out/parity.txt"
+CRL_TEST_DEVICE=$dev cargo test --release --locked -p rl --features cuda --test candle --test candle_ppo 2>&1 | tee "$out/parity.txt"
 target/release/rl-bench --compare-device "$dev" --batches 64,256,1024,4096 --seconds 3 2>&1 | tee "$out/bench.txt"
 echo "gpu.sh: wrote $out/{machine,parity,bench}.txt" >&2

@@ -125,13 +125,11 @@ pub trait Agent {
     fn load_state(&mut self, tensors: &[u8], state: &serde_json::Value) -> Result<()>;
     /// The deployable policy as safetensors bytes.
     fn policy_safetensors(&self) -> Result<Vec<u8>>;
-    /// Runs the gradient updates on a candle device (`crate::candle_sac::device`
-    /// names them: `cpu`, `cuda[:N]`). Only SAC has a candle update; the
+    /// Runs the gradient updates on a candle device (`crate::candle_ref::device`
+    /// names them: `cpu`, `cuda[:N]`): SAC and PPO have candle updates; the
     /// default refuses.
     fn set_device(&mut self, device: &candle_core::Device) -> Result<()> {
-        Err(crate::RlError::Config(format!(
-            "this learner has no candle update (device {device:?}): only SAC's updates run on candle"
-        )))
+        Err(crate::RlError::Config(format!("this learner has no candle update (device {device:?})")))
     }
 }
 

@@ -3,10 +3,11 @@
 //! run a trained policy on a GPU, and the parameters SAC's candle update
 //! ([`crate::candle_sac`]) trains (`cuda` feature -> candle's CUDA kernels).
 
-use candle_core::{DType, Device, Tensor, Var, D};
+use candle_core::{backprop::GradStore, DType, Device, Tensor, Var, D};
 
 use crate::actor::Actor;
-use crate::nn::{Activation, LayerNormMode, Mlp, ParamSpec};
+use crate::nn::{Activation, LayerNormMode, Mlp};
+use crate::optim::{Adam, AdamConfig};
 use crate::Result;
 
 /// Indices into [`CandleMlp::vars`] of one hidden layer: weight, bias and the
@@ -18,7 +19,6 @@ type LayerIdx = (usize, usize, Option<(usize, usize)>);
 /// concatenation).
 #[derive(Debug)]
 pub struct CandleMlp {
-    specs: Vec<ParamSpec>,
     vars: Vec<Var>,
     layers: Vec<LayerIdx>,
     head: (usize, usize),
@@ -58,7 +58,7 @@ impl CandleMlp {
             layers.push((idx(&format!("l{i}.w"))?, idx(&format!("l{i}.b"))?, ln));
         }
         let head = (idx("head.w")?, idx("head.b")?);
-        Ok(Self { specs, vars, layers, head, activation: cfg.activation })
+        Ok(Self { vars, layers, head, activation: cfg.activation })
     }
 
     /// The variables, in the order of the network's specs.
@@ -89,17 +89,9 @@ impl CandleMlp {
         Ok(x.matmul(&v(self.head.0).get(head)?)?.broadcast_add(&v(self.head.1).get(head)?)?)
     }
 
-    /// All parameters as one flat tensor (one transfer off the device).
+    /// All parameters as one flat tensor, in the layout of the host's vector.
     pub fn flat(&self) -> Result<Tensor> {
-        let parts =
-            self.vars.iter().map(|v| v.as_tensor().flatten_all()).collect::<std::result::Result<Vec<_>, _>>()?;
-        Ok(Tensor::cat(&parts, 0)?)
-    }
-
-    /// Splits a flat tensor laid out like [`CandleMlp::flat`] into this
-    /// network's tensor shapes.
-    pub fn unflatten(&self, flat: &Tensor) -> Result<Vec<Tensor>> {
-        self.specs.iter().map(|s| Ok(flat.narrow(0, s.offset, s.len())?.reshape(s.shape.as_slice())?)).collect()
+        flat(&self.vars)
     }
 
     /// Overwrites every parameter with `other`'s (same network).
@@ -147,5 +139,114 @@ impl CandleActor {
         let mean = out.narrow(1, 0, self.act_dim)?;
         let log_std = out.narrow(1, self.act_dim, self.act_dim)?.clamp(self.log_std_min, self.log_std_max)?;
         Ok((mean, log_std))
+    }
+}
+
+/// The variables' values concatenated into one flat tensor (one transfer off
+/// the device): the layout of the host's flat parameter vectors.
+pub(crate) fn flat(vars: &[Var]) -> Result<Tensor> {
+    let parts = vars.iter().map(|v| v.as_tensor().flatten_all()).collect::<std::result::Result<Vec<_>, _>>()?;
+    Ok(Tensor::cat(&parts, 0)?)
+}
+
+/// Copies consecutive pieces of `src` into each of `dst` (the inverse of one
+/// [`flat`] per destination); returns what is left.
+pub(crate) fn split_into<'a>(mut src: &'a [f32], dst: &mut [&mut [f32]]) -> &'a [f32] {
+    for d in dst.iter_mut() {
+        let (h, t) = src.split_at(d.len());
+        d.copy_from_slice(h);
+        src = t;
+    }
+    src
+}
+
+/// Each variable's gradient in `grads`, zeros where it has none.
+pub(crate) fn grads_of(vars: &[Var], grads: &GradStore) -> Result<Vec<Tensor>> {
+    vars.iter()
+        .map(|v| match grads.get(v.as_tensor()) {
+            Some(g) => Ok(g.clone()),
+            None => Ok(v.as_tensor().zeros_like()?),
+        })
+        .collect()
+}
+
+/// Adam on candle variables whose concatenation is one host parameter vector:
+/// PyTorch's bias-corrected update, written as [`Adam::step`] (same
+/// operation order), moments on the device.
+#[derive(Debug)]
+pub(crate) struct CandleAdam {
+    cfg: AdamConfig,
+    /// Steps taken.
+    pub(crate) t: u64,
+    m: Vec<Tensor>,
+    v: Vec<Tensor>,
+}
+
+impl CandleAdam {
+    /// The host optimiser's state laid out as `vars`.
+    pub(crate) fn from_host(opt: &Adam, vars: &[Var]) -> Result<Self> {
+        let n: usize = vars.iter().map(|v| v.elem_count()).sum();
+        if n != opt.m.len() {
+            return Err(crate::RlError::Config(format!("candle: Adam state of {} for {n} parameters", opt.m.len())));
+        }
+        let split = |flat: &[f32]| -> Result<Vec<Tensor>> {
+            let mut off = 0;
+            vars.iter()
+                .map(|v| {
+                    let k = v.elem_count();
+                    off += k;
+                    Ok(Tensor::from_slice(&flat[off - k..off], v.shape(), v.device())?)
+                })
+                .collect()
+        };
+        Ok(Self { cfg: opt.cfg, t: opt.t, m: split(&opt.m)?, v: split(&opt.v)? })
+    }
+
+    /// One update of `vars` with `grads` (one per variable).
+    pub(crate) fn step(&mut self, vars: &[Var], grads: &[Tensor]) -> Result<()> {
+        self.t += 1;
+        let AdamConfig { lr, beta1, beta2, eps } = self.cfg;
+        let bc1 = 1.0 - beta1.powi(self.t.min(i32::MAX as u64) as i32);
+        let bc2 = 1.0 - beta2.powi(self.t.min(i32::MAX as u64) as i32);
+        let step = (lr / bc1) as f64;
+        let bc2_sqrt = bc2.sqrt() as f64;
+        for (((var, g), m), v) in vars.iter().zip(grads).zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
+            *m = ((&*m * beta1 as f64)? + (g * (1.0 - beta1) as f64)?)?;
+            *v = ((&*v * beta2 as f64)? + (g.sqr()? * (1.0 - beta2) as f64)?)?;
+            let denom = ((v.sqrt()? / bc2_sqrt)? + eps as f64)?;
+            var.set(&(var.as_tensor() - ((&*m * step)? / denom)?)?)?;
+        }
+        Ok(())
+    }
+
+    /// (first moments, second moments) as flat tensors.
+    pub(crate) fn flat(&self) -> Result<(Tensor, Tensor)> {
+        let f = |ts: &[Tensor]| -> Result<Tensor> {
+            Ok(Tensor::cat(&ts.iter().map(|t| t.flatten_all()).collect::<std::result::Result<Vec<_>, _>>()?, 0)?)
+        };
+        Ok((f(&self.m)?, f(&self.v)?))
+    }
+}
+
+/// The candle device named `name`: `cpu`, or `cuda` / `cuda:N` (needs the
+/// `cuda` feature and a GPU).
+pub fn device(name: &str) -> Result<Device> {
+    match name {
+        "cpu" => Ok(Device::Cpu),
+        n if n == "cuda" || n.starts_with("cuda:") => {
+            let ordinal = match n.strip_prefix("cuda:") {
+                Some(o) => {
+                    o.parse::<usize>().map_err(|_| crate::RlError::Config(format!("device {n:?}: expected cuda:N")))?
+                }
+                None => 0,
+            };
+            if !candle_core::utils::cuda_is_available() {
+                return Err(crate::RlError::Config(format!(
+                    "device {n:?}: this build has no CUDA (build with --features cuda on a machine with the CUDA toolkit)"
+                )));
+            }
+            Ok(Device::new_cuda(ordinal)?)
+        }
+        n => Err(crate::RlError::Config(format!("unknown device {n:?}: expected cpu, cuda or cuda:N"))),
     }
 }

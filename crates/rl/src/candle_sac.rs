@@ -8,71 +8,24 @@
 //! every random draw stay on the host, so both paths see the same minibatches
 //! and noise.
 
-use candle_core::{backprop::GradStore, Device, Tensor, Var, D};
+use candle_core::{Device, Tensor, D};
 
 use crate::actor::Actor;
 use crate::buffer::Batch;
-use crate::candle_ref::{CandleActor, CandleMlp};
+use crate::candle_ref::{grads_of, split_into, CandleActor, CandleAdam, CandleMlp};
 use crate::nn::Mlp;
-use crate::optim::{Adam, AdamConfig};
+use crate::optim::Adam;
 use crate::Result;
 
 const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
 const LN_2: f64 = std::f64::consts::LN_2;
-
-/// Adam on candle variables: PyTorch's bias-corrected update, written as
-/// [`Adam::step`] (same operation order).
-#[derive(Debug)]
-struct TensorAdam {
-    cfg: AdamConfig,
-    t: u64,
-    m: Vec<Tensor>,
-    v: Vec<Tensor>,
-}
-
-impl TensorAdam {
-    /// Moments laid out as `net`'s variables, from a host optimiser's state.
-    fn from_host(opt: &Adam, net: &CandleMlp) -> Result<Self> {
-        let dev = net.vars()[0].device().clone();
-        let to = |flat: &[f32]| -> Result<Vec<Tensor>> { net.unflatten(&Tensor::from_slice(flat, flat.len(), &dev)?) };
-        Ok(Self { cfg: opt.cfg, t: opt.t, m: to(&opt.m)?, v: to(&opt.v)? })
-    }
-
-    fn step(&mut self, vars: &[Var], grads: &GradStore) -> Result<()> {
-        self.t += 1;
-        let AdamConfig { lr, beta1, beta2, eps } = self.cfg;
-        let bc1 = 1.0 - beta1.powi(self.t.min(i32::MAX as u64) as i32);
-        let bc2 = 1.0 - beta2.powi(self.t.min(i32::MAX as u64) as i32);
-        let step = (lr / bc1) as f64;
-        let bc2_sqrt = bc2.sqrt() as f64;
-        for ((var, m), v) in vars.iter().zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
-            let g = match grads.get(var.as_tensor()) {
-                Some(g) => g.clone(),
-                None => var.as_tensor().zeros_like()?,
-            };
-            *m = ((&*m * beta1 as f64)? + (&g * (1.0 - beta1) as f64)?)?;
-            *v = ((&*v * beta2 as f64)? + (g.sqr()? * (1.0 - beta2) as f64)?)?;
-            let denom = ((v.sqrt()? / bc2_sqrt)? + eps as f64)?;
-            var.set(&(var.as_tensor() - ((&*m * step)? / denom)?)?)?;
-        }
-        Ok(())
-    }
-
-    /// (first moments, second moments) as flat tensors.
-    fn flat(&self) -> Result<(Tensor, Tensor)> {
-        let f = |ts: &[Tensor]| -> Result<Tensor> {
-            Ok(Tensor::cat(&ts.iter().map(|t| t.flatten_all()).collect::<std::result::Result<Vec<_>, _>>()?, 0)?)
-        };
-        Ok((f(&self.m)?, f(&self.v)?))
-    }
-}
 
 /// One critic and its optimiser.
 #[derive(Debug)]
 struct Critic {
     net: CandleMlp,
     target: CandleMlp,
-    opt: TensorAdam,
+    opt: CandleAdam,
 }
 
 /// What one update computed (the host adds the temperature step).
@@ -91,7 +44,7 @@ pub struct CandleSacStats {
 pub struct CandleSac {
     device: Device,
     actor: CandleActor,
-    actor_opt: TensorAdam,
+    actor_opt: CandleAdam,
     critics: [Critic; 2],
 }
 
@@ -131,11 +84,11 @@ impl CandleSac {
     /// Copies the host learner's networks and optimiser moments to `device`.
     pub fn from_host(host: &HostSac<'_>, device: &Device) -> Result<Self> {
         let actor = CandleActor::from_actor(host.actor, device)?;
-        let actor_opt = TensorAdam::from_host(host.actor_opt, &actor.net)?;
+        let actor_opt = CandleAdam::from_host(host.actor_opt, actor.net.vars())?;
         let critic = |i: usize| -> Result<Critic> {
             let (p, t, o) = &host.critics[i];
             let net = CandleMlp::new(host.qnet, p, device)?;
-            let opt = TensorAdam::from_host(o, &net)?;
+            let opt = CandleAdam::from_host(o, net.vars())?;
             Ok(Critic { target: CandleMlp::new(host.qnet, t, device)?, net, opt })
         };
         Ok(Self { device: device.clone(), actor, actor_opt, critics: [critic(0)?, critic(1)?] })
@@ -186,7 +139,7 @@ impl CandleSac {
         for (i, c) in self.critics.iter_mut().enumerate() {
             let q = c.net.forward(&x, 0)?.squeeze(1)?;
             let loss = (&q - &y)?.sqr()?.mean_all()?;
-            let grads = loss.backward()?;
+            let grads = grads_of(c.net.vars(), &loss.backward()?)?;
             c.opt.step(c.net.vars(), &grads)?;
             st.q_loss[i] = loss.to_scalar()?;
             st.q_values[i] = q.mean_all()?.to_scalar()?;
@@ -199,13 +152,8 @@ impl CandleSac {
             let q1 = self.critics[0].net.forward(&xa, 0)?.squeeze(1)?;
             let q2 = self.critics[1].net.forward(&xa, 0)?.squeeze(1)?;
             let loss = ((&lp * inp.alpha as f64)? - q1.minimum(&q2)?)?.mean_all()?;
-            let mut grads = loss.backward()?;
             // Only the actor steps: the critics' gradients of this loss are dropped.
-            for c in &self.critics {
-                for v in c.net.vars() {
-                    grads.remove(v.as_tensor());
-                }
-            }
+            let grads = grads_of(self.actor.net.vars(), &loss.backward()?)?;
             self.actor_opt.step(self.actor.net.vars(), &grads)?;
             st.actor = Some((loss.to_scalar()?, lp.mean_all()?.to_scalar()?));
         }
@@ -228,47 +176,13 @@ impl CandleSac {
             parts.extend([c.net.flat()?, c.target.flat()?, m, v]);
         }
         let all: Vec<f32> = Tensor::cat(&parts, 0)?.to_vec1()?;
-        let mut rest = all.as_slice();
-        let mut take = |dst: &mut [f32]| {
-            let (h, t) = rest.split_at(dst.len());
-            dst.copy_from_slice(h);
-            rest = t;
-        };
-        take(&mut host.actor.params);
-        take(&mut host.actor_opt.m);
-        take(&mut host.actor_opt.v);
+        let mut rest = split_into(&all, &mut [&mut host.actor.params, &mut host.actor_opt.m, &mut host.actor_opt.v]);
         host.actor_opt.t = self.actor_opt.t;
         for (c, (p, t, o)) in self.critics.iter().zip(host.critics.iter_mut()) {
-            take(p);
-            take(t);
-            take(&mut o.m);
-            take(&mut o.v);
+            rest = split_into(rest, &mut [p, t, &mut o.m, &mut o.v]);
             o.t = c.opt.t;
         }
         debug_assert!(rest.is_empty());
         Ok(())
-    }
-}
-
-/// The candle device named `name`: `cpu`, or `cuda` / `cuda:N` (needs the
-/// `cuda` feature and a GPU).
-pub fn device(name: &str) -> Result<Device> {
-    match name {
-        "cpu" => Ok(Device::Cpu),
-        n if n == "cuda" || n.starts_with("cuda:") => {
-            let ordinal = match n.strip_prefix("cuda:") {
-                Some(o) => {
-                    o.parse::<usize>().map_err(|_| crate::RlError::Config(format!("device {n:?}: expected cuda:N")))?
-                }
-                None => 0,
-            };
-            if !candle_core::utils::cuda_is_available() {
-                return Err(crate::RlError::Config(format!(
-                    "device {n:?}: this build has no CUDA (build with --features cuda on a machine with the CUDA toolkit)"
-                )));
-            }
-            Ok(Device::new_cuda(ordinal)?)
-        }
-        n => Err(crate::RlError::Config(format!("unknown device {n:?}: expected cpu, cuda or cuda:N"))),
     }
 }

@@ -6,6 +6,7 @@
 pub mod actor;
 pub mod agent;
 pub mod buffer;
+pub mod candle_ppo;
 pub mod candle_ref;
 pub mod candle_sac;
 pub mod checkpoint;

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::{check_finite, check_len, Agent, Metrics, RngState, Transition};
 use crate::buffer::Rollout;
+use crate::candle_ppo::{self, CandlePpo};
 use crate::linalg::resize;
 use crate::nn::{clip_grad_norm, infer_mse, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
@@ -261,6 +262,9 @@ pub struct Ppo {
     /// added at every policy step before gradient clipping; not checkpointed.
     pub regularizer: Option<Box<dyn PolicyRegularizer>>,
     reg_view: Option<IndepGaussian>,
+    /// The candle device of the updates and the networks on it
+    /// ([`Ppo::set_device`]; `None` inside: not copied up yet).
+    candle: Option<(candle_core::Device, Option<CandlePpo>)>,
 }
 
 impl Ppo {
@@ -306,6 +310,7 @@ impl Ppo {
             d_v: Vec::new(),
             regularizer: None,
             reg_view: None,
+            candle: None,
             cfg,
         })
     }
@@ -346,7 +351,9 @@ impl Ppo {
         let vfull = vector_spec("all", self.v.len());
         let mut groups: Vec<(&str, &[ParamSpec], &mut [f32])> =
             vec![("policy", &full, &mut self.pi), ("value", &vfull, &mut self.v)];
-        l.fill(&mut groups, false)
+        l.fill(&mut groups, false)?;
+        self.invalidate_device();
+        Ok(())
     }
 
     pub fn set_task(&mut self, task: usize) -> Result<()> {
@@ -357,6 +364,122 @@ impl Ppo {
         self.rollout.clear();
         self.pending.clear();
         Ok(())
+    }
+
+    /// Runs the iterations' gradient steps on a candle device (`Some`:
+    /// candle's CPU backend, or a GPU with the `cuda` feature; see
+    /// [`crate::candle_ppo`]) or on the fused CPU kernels (`None`, the
+    /// default). Advantages, value targets, every minibatch order and the
+    /// rollout stay on the host; after each iteration the host's networks and
+    /// Adam moments hold the device's, so acting, checkpoints and weights work
+    /// as before. Plain PPO only: InFeR heads and a regulariser are refused.
+    pub fn set_device(&mut self, device: Option<candle_core::Device>) -> Result<()> {
+        if device.is_some() {
+            self.check_candle_supported()?;
+        }
+        self.candle = device.map(|d| (d, None));
+        Ok(())
+    }
+
+    /// The candle device of the updates, `None` on the fused CPU kernels.
+    pub fn device(&self) -> Option<&candle_core::Device> {
+        self.candle.as_ref().map(|c| &c.0)
+    }
+
+    /// Code that changes the host's networks or optimisers outside
+    /// [`Ppo::update`] (its own loads do) calls this so the next iteration
+    /// copies them to the device again.
+    pub fn invalidate_device(&mut self) {
+        if let Some(c) = self.candle.as_mut() {
+            c.1 = None;
+        }
+    }
+
+    fn check_candle_supported(&self) -> Result<()> {
+        if self.infer_init.is_some() || self.regularizer.is_some() {
+            return Err(RlError::Config(
+                "ppo: the candle update has plain PPO's losses only, not InFeR heads or a continual-learning \
+                 regulariser; use the fused CPU kernels"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// [`Ppo::update`] on the candle device: the same permutations drawn from
+    /// the host RNG, the same metrics.
+    fn update_candle(&mut self, adv_all: &[f32], ret_all: &[f32]) -> Result<Metrics> {
+        self.check_candle_supported()?;
+        let n = self.rollout.len();
+        let mut idx: Vec<u32> = (0..n as u32).collect();
+        let mut orders = Vec::with_capacity(2 * self.cfg.epochs);
+        for _ in 0..2 * self.cfg.epochs {
+            idx.shuffle(&mut self.rng);
+            orders.push(idx.clone());
+        }
+        let log_std_at = self.log_std_at(self.task) - self.n_net();
+        let it = candle_ppo::Iteration {
+            obs: &self.rollout.obs,
+            actions: &self.rollout.action,
+            logp_old: &self.rollout.logp,
+            adv: adv_all,
+            ret: ret_all,
+            head: self.task,
+            log_std_at,
+            orders: &orders,
+        };
+        let mut host = candle_ppo::HostPpo {
+            pi_net: &self.pi_net,
+            pi: &mut self.pi,
+            pi_opt: &mut self.pi_opt,
+            v_net: &self.v_net,
+            v: &mut self.v,
+            v_opt: &mut self.v_opt,
+        };
+        let (device, state) = self.candle.as_mut().expect("update_candle without a device");
+        if state.is_none() {
+            *state = Some(CandlePpo::from_host(&host, self.act_dim, device)?);
+        }
+        let dev = state.as_mut().expect("built above");
+        let sums = dev.iterate(&self.cfg, &it)?;
+        dev.to_host(&mut host)?;
+        if !sums.policy_loss.is_finite() {
+            return Err(RlError::Diverged { what: "ppo policy loss", update: self.iterations });
+        }
+        if !sums.value_loss.is_finite() {
+            return Err(RlError::Diverged { what: "ppo value loss", update: self.iterations });
+        }
+        let (count_pi, count_v) = sums.minibatches;
+        Ok(self.finish_iteration(IterationTotals {
+            pg: sums.policy_loss,
+            v: sums.value_loss,
+            kl: sums.approx_kl,
+            clip: sums.clipped,
+            reg: 0.0,
+            infer: 0.0,
+            count_pi,
+            count_v,
+            samples: sums.samples,
+        }))
+    }
+
+    /// Counts the iteration and turns its sums into the logged metrics (both paths).
+    fn finish_iteration(&mut self, t: IterationTotals) -> Metrics {
+        self.iterations += 1;
+        let head = self.task;
+        let a = self.act_dim;
+        let mut m = BTreeMap::new();
+        m.insert("losses/policy_loss".into(), t.pg / t.count_pi.max(1) as f64);
+        m.insert("losses/value_loss".into(), t.v / t.count_v.max(1) as f64);
+        m.insert("losses/reg_loss".into(), t.reg / t.count_pi.max(1) as f64);
+        m.insert("losses/infer_loss".into(), t.infer / (t.count_pi + t.count_v).max(1) as f64);
+        m.insert("losses/approx_kl".into(), t.kl / t.samples.max(1) as f64);
+        m.insert("losses/clipfrac".into(), t.clip / t.samples.max(1) as f64);
+        let ent: f32 = self.log_std(head).iter().map(|l| l + 0.5 + HALF_LN_2PI).sum();
+        m.insert("losses/entropy".into(), ent as f64);
+        m.insert("charts/mean_log_std".into(), self.log_std(head).iter().map(|&l| l as f64).sum::<f64>() / a as f64);
+        m.insert("charts/iterations".into(), self.iterations as f64);
+        m
     }
 
     /// One exploration action for `obs` (clipped to [-1, 1]) and what
@@ -597,6 +720,9 @@ impl Ppo {
             ValueTarget::MonteCarlo => self.rollout.discounted_returns(self.cfg.gamma),
             ValueTarget::Gae => gae_ret,
         };
+        if self.candle.is_some() {
+            return self.update_candle(&adv_all, &ret_all);
+        }
         let mut idx: Vec<usize> = (0..n).collect();
         let (mut obs, mut act, mut lp_old, mut adv, mut ret) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -667,20 +793,31 @@ impl Ppo {
                 }
             }
         }
-        self.iterations += 1;
-        let mut m = BTreeMap::new();
-        m.insert("losses/policy_loss".into(), sum_pg / count_pi.max(1) as f64);
-        m.insert("losses/value_loss".into(), sum_v / count_v.max(1) as f64);
-        m.insert("losses/reg_loss".into(), sum_reg / count_pi.max(1) as f64);
-        m.insert("losses/infer_loss".into(), sum_infer / (count_pi + count_v).max(1) as f64);
-        m.insert("losses/approx_kl".into(), sum_kl / samples.max(1) as f64);
-        m.insert("losses/clipfrac".into(), sum_clip / samples.max(1) as f64);
-        let ent: f32 = self.log_std(head).iter().map(|l| l + 0.5 + HALF_LN_2PI).sum();
-        m.insert("losses/entropy".into(), ent as f64);
-        m.insert("charts/mean_log_std".into(), self.log_std(head).iter().map(|&l| l as f64).sum::<f64>() / a as f64);
-        m.insert("charts/iterations".into(), self.iterations as f64);
-        Ok(m)
+        Ok(self.finish_iteration(IterationTotals {
+            pg: sum_pg,
+            v: sum_v,
+            kl: sum_kl,
+            clip: sum_clip,
+            reg: sum_reg,
+            infer: sum_infer,
+            count_pi,
+            count_v,
+            samples,
+        }))
     }
+}
+
+/// One iteration's sums over its minibatches.
+struct IterationTotals {
+    pg: f64,
+    v: f64,
+    kl: f64,
+    clip: f64,
+    reg: f64,
+    infer: f64,
+    count_pi: usize,
+    count_v: usize,
+    samples: usize,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -894,7 +1031,11 @@ impl Agent for Ppo {
         self.rng = st.rng.restore()?;
         self.rollout = ro;
         self.pending.clear();
+        self.invalidate_device();
         Ok(())
+    }
+    fn set_device(&mut self, device: &candle_core::Device) -> Result<()> {
+        Ppo::set_device(self, Some(device.clone()))
     }
     fn policy_safetensors(&self) -> Result<Vec<u8>> {
         let nn = self.n_net();

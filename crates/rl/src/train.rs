@@ -54,8 +54,8 @@ pub struct TrainOptions {
     pub log_every_steps: u64,
     /// Resume from `out_dir/checkpoint` if it exists.
     pub resume: bool,
-    /// The candle device of the gradient updates (`cpu`, `cuda`, `cuda:N`;
-    /// SAC only); `None`: the fused CPU kernels.
+    /// The candle device of the gradient updates (`cpu`, `cuda`, `cuda:N`);
+    /// `None`: the fused CPU kernels.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub device: Option<String>,
 }
@@ -130,7 +130,7 @@ pub fn train_with(
 ) -> Result<TrainSummary> {
     let mut agent = build_agent(algo, env.obs_dim(), env.act_dim(), opts.seed)?;
     if let Some(name) = &opts.device {
-        agent.set_device(&crate::candle_sac::device(name)?)?;
+        agent.set_device(&crate::candle_ref::device(name)?)?;
     }
     train_agent_with(env, agent.as_mut(), opts, hooks)
 }

@@ -33,7 +33,7 @@ fn cfg(actor: MlpConfig, critic: MlpConfig, cfg_mod: impl FnOnce(&mut SacConfig)
 /// The candle device under test: `CRL_TEST_DEVICE`, default candle's CPU.
 fn device() -> Device {
     match std::env::var("CRL_TEST_DEVICE") {
-        Ok(name) => rl::candle_sac::device(&name).unwrap(),
+        Ok(name) => rl::candle_ref::device(&name).unwrap(),
         Err(_) => Device::Cpu,
     }
 }
@@ -203,7 +203,7 @@ fn candle_learner_checkpoints_resume_on_either_path() {
     let (tb, sb) = b.save_state().unwrap();
     let mut a2 = Sac::new(c.clone(), OBS, ACT, 99).unwrap();
     a2.load_state(&tb, &sb).unwrap();
-    let mut b2 = Sac::new(c, OBS, ACT, 98).unwrap();
+    let mut b2 = Sac::new(c.clone(), OBS, ACT, 98).unwrap();
     b2.set_device(Some(device())).unwrap();
     b2.load_state(&tb, &sb).unwrap();
     assert_same(&a2, &b2, 0.0, "loaded");
@@ -211,6 +211,22 @@ fn candle_learner_checkpoints_resume_on_either_path() {
     update_both(&mut a2, &mut b2, "after loading");
     update_both(&mut a2, &mut b2, "after loading");
     assert_same(&a2, &b2, 1e-5, "after loading and 2 updates");
+    // A learner whose networks are on the device loads another learner's
+    // state, then its networks alone: its next updates start from what it loaded.
+    let other = Sac::new(c.clone(), OBS, ACT, 1234).unwrap();
+    let (to, so) = other.save_state().unwrap();
+    a2.load_state(&to, &so).unwrap();
+    b2.load_state(&to, &so).unwrap();
+    fill(&mut a2, &mut b2, 77);
+    update_both(&mut a2, &mut b2, "after loading another learner's state");
+    assert_same(&a2, &b2, 1e-5, "after loading another learner's state");
+    let mut o2 = Sac::new(c.clone(), OBS, ACT, 4321).unwrap();
+    o2.q1.iter_mut().for_each(|p| *p *= 0.5);
+    let (tn, _) = o2.save_state().unwrap();
+    a2.load_networks(&tn).unwrap();
+    b2.load_networks(&tn).unwrap();
+    update_both(&mut a2, &mut b2, "after loading networks");
+    assert_same(&a2, &b2, 1e-5, "after loading networks");
     // Back on the fused kernels mid-run: it continues from the candle learner's state.
     b2.set_device(None).unwrap();
     let (t, st) = a2.save_state().unwrap();
@@ -226,23 +242,22 @@ fn candle_update_refuses_what_it_does_not_implement() {
     let e = s.set_device(Some(Device::Cpu)).unwrap_err().to_string();
     assert!(e.contains("InFeR"), "{e}");
     assert!(s.device().is_none());
-    let e = rl::candle_sac::device("cuda:x").unwrap_err().to_string();
+    let e = rl::candle_ref::device("cuda:x").unwrap_err().to_string();
     assert!(e.contains("cuda:N"), "{e}");
-    let e = rl::candle_sac::device("tpu").unwrap_err().to_string();
+    let e = rl::candle_ref::device("tpu").unwrap_err().to_string();
     assert!(e.contains("unknown device"), "{e}");
     #[cfg(not(feature = "cuda"))]
     {
-        let e = rl::candle_sac::device("cuda").unwrap_err().to_string();
+        let e = rl::candle_ref::device("cuda").unwrap_err().to_string();
         assert!(e.contains("--features cuda"), "{e}");
     }
 }
 
-/// `TrainOptions::device` trains SAC end to end on candle: it solves the
+/// `TrainOptions::device` trains end to end on candle: SAC and PPO solve the
 /// built-in point-mass task as the fused kernels do (`sac_solves_point_mass`
-/// in rl.rs, same config and seed), and PPO, which has no candle update, is
-/// refused before any step.
+/// and `ppo_solves_point_mass` in rl.rs, same configs and seeds).
 #[test]
-fn sac_trains_on_candle_end_to_end() {
+fn sac_and_ppo_train_on_candle_end_to_end() {
     let dir = tempfile::tempdir().unwrap();
     let c = SacConfig {
         actor: MlpConfig::relu(&[64, 64]),
@@ -271,9 +286,16 @@ fn sac_trains_on_candle_end_to_end() {
     assert!(metrics.contains("losses/qf1_loss"), "the updates ran");
 
     let dir = tempfile::tempdir().unwrap();
-    let e =
-        train(&mut env, &AlgoConfig::Ppo(PpoConfig::default()), &TrainOptions { out_dir: dir.path().into(), ..opts })
-            .unwrap_err()
-            .to_string();
-    assert!(e.contains("only SAC"), "{e}");
+    let ppo = AlgoConfig::Ppo(PpoConfig {
+        policy: MlpConfig::tanh(&[64, 64]),
+        value: MlpConfig::tanh(&[64, 64]),
+        steps_per_iteration: 2_000,
+        epochs: 10,
+        minibatch_size: 64,
+        ..PpoConfig::default()
+    });
+    let opts = TrainOptions { total_steps: 60_000, seed: 2, out_dir: dir.path().into(), ..opts };
+    let s = train(&mut env, &ppo, &opts).unwrap();
+    assert!(s.final_eval.success_rate >= 0.9, "PPO on candle: success {}", s.final_eval.success_rate);
+    assert!(std::fs::read_to_string(dir.path().join("metrics.jsonl")).unwrap().contains("losses/policy_loss"));
 }

@@ -52,9 +52,9 @@ pub struct TrainArgs {
     /// Frame size of the video.
     #[arg(long, default_value = "640x480")]
     video_size: String,
-    /// Where SAC's gradient updates run: the fused CPU kernels (default), or
-    /// candle on `cpu` or `cuda` / `cuda:N` (a build with `--features cuda`);
-    /// sampling, the buffer and acting stay on the host.
+    /// Where the gradient updates (SAC and PPO) run: the fused CPU kernels
+    /// (default), or candle on `cpu` or `cuda` / `cuda:N` (a build with
+    /// `--features cuda`); sampling, the buffer and acting stay on the host.
     #[arg(long)]
     device: Option<String>,
 }
@@ -91,7 +91,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     };
     if let Some(d) = &a.device {
         // Checked before training: a build without CUDA says so now, not after the env is up.
-        rl::candle_sac::device(d)?;
+        rl::candle_ref::device(d)?;
     }
     std::fs::create_dir_all(&a.out)?;
     let run = serde_json::json!({

@@ -42,10 +42,10 @@ struct Args {
     /// SAC updates/s per batch and the PPO epoch, interleaved, with ratios.
     #[arg(long)]
     compare_kernels: bool,
-    /// Compare SAC updates on the fused CPU kernels with the candle update on
-    /// this device (`cpu`, or `cuda` / `cuda:N` with the `cuda` feature) in
-    /// the same run: a parity check of the two paths over 200 updates first,
-    /// then updates/s per batch, interleaved, with ratios.
+    /// Compare the fused CPU kernels with the candle updates on this device
+    /// (`cpu`, or `cuda` / `cuda:N` with the `cuda` feature) in the same run:
+    /// a parity check of SAC's two paths first, then SAC updates/s per batch
+    /// and the PPO epoch, interleaved, with ratios.
     #[arg(long, value_name = "DEVICE")]
     compare_device: Option<String>,
     /// Python interpreter with torch; default: the managed venv (created if missing).
@@ -125,9 +125,16 @@ fn actor_b1_us(hidden: &[usize]) -> anyhow::Result<f64> {
 }
 
 fn ppo_epoch_secs() -> anyhow::Result<f64> {
+    ppo_epoch_secs_on(None)
+}
+
+/// Seconds of one PPO epoch (policy and value, 15k steps, minibatch 128, the
+/// paper's networks) with its updates on `device` (candle) or the fused kernels.
+fn ppo_epoch_secs_on(device: Option<&Device>) -> anyhow::Result<f64> {
     let n = 15_000;
     let cfg = PpoConfig { epochs: 1, steps_per_iteration: n, ..PpoConfig::default() };
     let mut ppo = Ppo::new(cfg, OBS, ACT, 0)?;
+    ppo.set_device(device.cloned())?;
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(2);
     let mut fill = |ppo: &mut Ppo| {
         let ro = &mut ppo.rollout;
@@ -214,13 +221,13 @@ fn torch_python(explicit: Option<PathBuf>) -> anyhow::Result<PathBuf> {
     Ok(py)
 }
 
-/// `--compare-device`: parity of the candle update with the fused kernels
+/// `--compare-device`: parity of SAC's candle update with the fused kernels
 /// (from one seed: the largest parameter differences after 1, 10, 50 and 200
 /// updates; the first must agree to float rounding, later ones grow as
-/// rounding flips ReLU and min() choices and Adam amplifies them), then
-/// updates/s of both, interleaved, best of 2.
+/// rounding flips ReLU and min() choices and Adam amplifies them), then SAC
+/// updates/s and the PPO epoch on both, interleaved, best of 2.
 fn compare_device(args: &Args, name: &str) -> anyhow::Result<()> {
-    let device = rl::candle_sac::device(name)?;
+    let device = rl::candle_ref::device(name)?;
     println!("candle device: {name} ({device:?})");
     for &b in &args.batches {
         let mut fused = bench_sac(b, &args.hidden, None)?;
@@ -254,6 +261,13 @@ fn compare_device(args: &Args, name: &str) -> anyhow::Result<()> {
         }
         println!("{:<28} {:>12.1} {:>12.1} {:>7.2}x", format!("batch {b}"), f, c, c / f);
     }
+    let (mut f, mut c) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..2 {
+        f = f.min(ppo_epoch_secs_on(None)?);
+        c = c.min(ppo_epoch_secs_on(Some(&device))?);
+    }
+    println!("{:<28} {:>12.3} {:>12.3} {:>7.2}x", "PPO epoch (15k, mb 128), s", f, c, f / c);
+    println!("(ratios > 1: the candle device is faster)");
     Ok(())
 }
 
