@@ -9,7 +9,7 @@ mod support;
 
 use candle_core::Device;
 use rl::*;
-use support::{randn, rng};
+use support::{assert_states_close, point_mass_ppo, randn, rng, small_sac, Tol};
 
 const OBS: usize = 39;
 const ACT: usize = 4;
@@ -80,34 +80,13 @@ fn assert_same(a: &Sac, b: &Sac, tol: f32, what: &str) {
         assert!((x - y).abs() <= 1e-4 * (1.0 + x.abs()), "{what}: {k} {x} vs {y}");
     }
     assert_eq!(ta, tb, "{what}: counters, Adam step counts and the host RNG");
-    let (la, lb) =
-        (safetensors::SafeTensors::deserialize(&sa).unwrap(), safetensors::SafeTensors::deserialize(&sb).unwrap());
-    let f32s =
-        |b: &[u8]| -> Vec<f32> { b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect() };
-    let mut names = la.names();
-    names.sort();
-    assert_eq!(
-        names,
-        {
-            let mut n = lb.names();
-            n.sort();
-            n
-        },
-        "{what}: tensor names"
-    );
-    assert!(names.iter().any(|n| n.starts_with("opt.")), "{what}: the state holds the optimiser moments");
-    for name in names {
-        let (x, y) = (f32s(la.tensor(name).unwrap().data()), f32s(lb.tensor(name).unwrap().data()));
-        let d = max_diff(&x, &y);
-        if name.starts_with("buffer.") {
-            assert_eq!(d, 0.0, "{what}: {name}");
-        } else if name.starts_with("opt.") {
-            let scale = x.iter().map(|v| v.abs()).fold(0.0, f32::max).max(1e-12);
-            assert!(d <= 1e-3 * scale, "{what}: {name} differs by {d} (scale {scale})");
-        } else {
-            assert!(d <= tol, "{what}: {name} differs by {d} (> {tol})");
-        }
-    }
+    // Networks and targets to `tol`, Adam moments to 1e-3 of their scale, the replay buffer exactly.
+    let rule = |name: &str| match name {
+        n if n.starts_with("buffer.") => Tol::Exact,
+        n if n.starts_with("opt.") => Tol::Rel(1e-3),
+        _ => Tol::Abs(tol),
+    };
+    assert_states_close(&sa, &sb, rule, what);
 }
 
 /// One update on both; its losses agree.
@@ -259,16 +238,7 @@ fn candle_update_refuses_what_it_does_not_implement() {
 #[test]
 fn sac_and_ppo_train_on_candle_end_to_end() {
     let dir = tempfile::tempdir().unwrap();
-    let c = SacConfig {
-        actor: MlpConfig::relu(&[64, 64]),
-        critic: MlpConfig::relu(&[64, 64]),
-        batch_size: 64,
-        buffer_size: 100_000,
-        warmup_steps: 1_000,
-        update_every_steps: 50,
-        target_entropy: None,
-        ..SacConfig::default()
-    };
+    let c = small_sac(|_| {});
     let opts = TrainOptions {
         total_steps: 6_000,
         seed: 1,
@@ -286,14 +256,7 @@ fn sac_and_ppo_train_on_candle_end_to_end() {
     assert!(metrics.contains("losses/qf1_loss"), "the updates ran");
 
     let dir = tempfile::tempdir().unwrap();
-    let ppo = AlgoConfig::Ppo(PpoConfig {
-        policy: MlpConfig::tanh(&[64, 64]),
-        value: MlpConfig::tanh(&[64, 64]),
-        steps_per_iteration: 2_000,
-        epochs: 10,
-        minibatch_size: 64,
-        ..PpoConfig::default()
-    });
+    let ppo = AlgoConfig::Ppo(point_mass_ppo());
     let opts = TrainOptions { total_steps: 60_000, seed: 2, out_dir: dir.path().into(), ..opts };
     let s = train(&mut env, &ppo, &opts).unwrap();
     assert!(s.final_eval.success_rate >= 0.9, "PPO on candle: success {}", s.final_eval.success_rate);

@@ -9,7 +9,7 @@ mod support;
 
 use candle_core::Device;
 use rl::*;
-use support::{randn, rng};
+use support::{assert_states_close, randn, rng, Tol};
 
 const OBS: usize = 39;
 const ACT: usize = 4;
@@ -42,50 +42,31 @@ fn assert_same(a: &Ppo, b: &Ppo, tol: f32, what: &str) {
     let (sa, ta) = a.save_state().unwrap();
     let (sb, tb) = b.save_state().unwrap();
     assert_eq!(ta, tb, "{what}: counters, Adam step counts, RNG");
-    let (la, lb) =
-        (safetensors::SafeTensors::deserialize(&sa).unwrap(), safetensors::SafeTensors::deserialize(&sb).unwrap());
-    let f32s =
-        |b: &[u8]| -> Vec<f32> { b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect() };
-    let mut names = la.names();
-    names.sort();
-    assert!(names.iter().any(|n| n.contains("opt")), "{what}: the state holds the optimiser moments: {names:?}");
-    for name in names {
-        let (x, y) = (f32s(la.tensor(name).unwrap().data()), f32s(lb.tensor(name).unwrap().data()));
-        let d = x.iter().zip(&y).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
-        if name.contains("opt") {
-            let scale = x.iter().map(|v| v.abs()).fold(0.0, f32::max).max(1e-12);
-            assert!(d <= 1e-3 * scale, "{what}: {name} differs by {d} (scale {scale})");
-        } else if name.starts_with("policy") || name.starts_with("value") {
-            assert!(d <= tol, "{what}: {name} differs by {d} (> {tol})");
-        } else {
-            assert_eq!(d, 0.0, "{what}: {name}");
-        }
-    }
+    let rule = |name: &str| match name {
+        n if n.contains("opt") => Tol::Rel(1e-3),
+        n if n.starts_with("policy") || n.starts_with("value") => Tol::Abs(tol),
+        _ => Tol::Exact,
+    };
+    assert_states_close(&sa, &sb, rule, what);
 }
 
-/// One iteration on both from `a`'s state: `b` loads it, both act on the
-/// same random observations (bitwise the same actions: acting is on the host)
-/// and observe the same rewards; the iteration's metrics and states agree.
-fn iteration(a: &mut Ppo, b: &mut Ppo, seed: u64, what: &str) {
-    let (t, st) = a.save_state().unwrap();
-    b.load_state(&t, &st).unwrap();
+/// `steps` env steps on both: they act on the same random observations
+/// (bitwise the same actions while their states are equal: acting is on the
+/// host) and observe the same rewards; each iteration's metrics agree.
+fn collect(a: &mut Ppo, b: &mut Ppo, steps: usize, seed: u64, what: &str) {
     let mut r = rng(seed);
-    let steps = a.cfg.steps_per_iteration;
+    let per = a.cfg.steps_per_iteration;
     for s in 0..steps {
         let (obs, next) = (randn(&mut r, OBS), randn(&mut r, OBS));
         let (x, y) = (a.act(&obs).unwrap(), b.act(&obs).unwrap());
-        assert_eq!(x, y, "{what}: step {s}: acting is the host's on both paths");
+        if s < per {
+            assert_eq!(x, y, "{what}: step {s}: acting is the host's on both paths");
+        }
         let reward = randn(&mut r, 1)[0];
-        let tr = Transition {
-            obs: &obs,
-            action: &x,
-            reward,
-            next_obs: &next,
-            terminated: s % 61 == 60,
-            truncated: s % 50 == 49,
-        };
+        let (terminated, truncated) = (s % 61 == 60, s % 50 == 49);
+        let tr = Transition { obs: &obs, action: &x, reward, next_obs: &next, terminated, truncated };
         let (ma, mb) = (a.observe(&tr).unwrap(), b.observe(&tr).unwrap());
-        assert_eq!(ma.is_some(), s + 1 == steps, "{what}: the iteration runs at the last step");
+        assert_eq!(ma.is_some(), (s + 1) % per == 0, "{what}: an iteration runs every {per} steps");
         if let (Some(ma), Some(mb)) = (ma, mb) {
             for (k, x) in &ma {
                 let y = mb[k];
@@ -93,6 +74,20 @@ fn iteration(a: &mut Ppo, b: &mut Ppo, seed: u64, what: &str) {
             }
         }
     }
+}
+
+/// One iteration on both from `a`'s state (`b` loads it first): the
+/// iteration's metrics and the states after it agree.
+fn iteration(a: &mut Ppo, b: &mut Ppo, seed: u64, what: &str) {
+    let (t, st) = a.save_state().unwrap();
+    b.load_state(&t, &st).unwrap();
+    iteration_no_load(a, b, seed, what);
+}
+
+/// [`iteration`] without copying `a` into `b` first.
+fn iteration_no_load(a: &mut Ppo, b: &mut Ppo, seed: u64, what: &str) {
+    let steps = a.cfg.steps_per_iteration;
+    collect(a, b, steps, seed, what);
     assert_same(a, b, 2e-5, what);
 }
 
@@ -123,21 +118,8 @@ fn candle_ppo_keeps_its_device_state_across_iterations() {
     let mut a = Ppo::new(c.clone(), OBS, ACT, 1).unwrap();
     let mut b = Ppo::new(c, OBS, ACT, 1).unwrap();
     b.set_device(Some(device())).unwrap();
-    let mut r = rng(3);
-    for s in 0..2 * a.cfg.steps_per_iteration {
-        let (obs, next) = (randn(&mut r, OBS), randn(&mut r, OBS));
-        let (x, _) = (a.act(&obs).unwrap(), b.act(&obs).unwrap());
-        let tr = Transition {
-            obs: &obs,
-            action: &x,
-            reward: randn(&mut r, 1)[0],
-            next_obs: &next,
-            terminated: false,
-            truncated: s % 50 == 49,
-        };
-        a.observe(&tr).unwrap();
-        b.observe(&tr).unwrap();
-    }
+    let steps = 2 * a.cfg.steps_per_iteration;
+    collect(&mut a, &mut b, steps, 3, "two iterations on the device");
     let d = a.pi.iter().zip(&b.pi).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
     assert!(d < 1e-4, "after two iterations the policies differ by {d}");
     assert_eq!(a.iterations, 2);
@@ -177,25 +159,4 @@ fn candle_ppo_loads_reach_the_device() {
     a.load_networks(&t2).unwrap();
     b.load_networks(&t2).unwrap();
     iteration_no_load(&mut a, &mut b, 9, "an iteration after loading networks");
-}
-
-/// An iteration on both without copying `a` into `b` first.
-fn iteration_no_load(a: &mut Ppo, b: &mut Ppo, seed: u64, what: &str) {
-    let mut r = rng(seed);
-    for s in 0..a.cfg.steps_per_iteration {
-        let (obs, next) = (randn(&mut r, OBS), randn(&mut r, OBS));
-        let (x, y) = (a.act(&obs).unwrap(), b.act(&obs).unwrap());
-        assert_eq!(x, y, "{what}: step {s}");
-        let tr = Transition {
-            obs: &obs,
-            action: &x,
-            reward: randn(&mut r, 1)[0],
-            next_obs: &next,
-            terminated: false,
-            truncated: s % 50 == 49,
-        };
-        a.observe(&tr).unwrap();
-        b.observe(&tr).unwrap();
-    }
-    assert_same(a, b, 2e-5, what);
 }

@@ -5,22 +5,7 @@ use rand::Rng;
 use rl::*;
 
 mod support;
-use support::{check_fd, randn, rng};
-
-fn small_sac(cfg_mod: impl FnOnce(&mut SacConfig)) -> SacConfig {
-    let mut c = SacConfig {
-        actor: MlpConfig::relu(&[64, 64]),
-        critic: MlpConfig::relu(&[64, 64]),
-        batch_size: 64,
-        buffer_size: 100_000,
-        warmup_steps: 1_000,
-        update_every_steps: 50,
-        target_entropy: None,
-        ..SacConfig::default()
-    };
-    cfg_mod(&mut c);
-    c
-}
+use support::{check_fd, point_mass_ppo, randn, rng, small_sac};
 
 /// Gradients of the hand-written backward passes against finite differences.
 mod grad {
@@ -237,14 +222,7 @@ mod learn {
     fn ppo_solves_point_mass() {
         let dir = tempfile::tempdir().unwrap();
         let mut env = PointMass::new(PointMassConfig::default());
-        let algo = AlgoConfig::Ppo(PpoConfig {
-            policy: MlpConfig::tanh(&[64, 64]),
-            value: MlpConfig::tanh(&[64, 64]),
-            steps_per_iteration: 2_000,
-            epochs: 10,
-            minibatch_size: 64,
-            ..PpoConfig::default()
-        });
+        let algo = AlgoConfig::Ppo(point_mass_ppo());
         let s = train(&mut env, &algo, &opts(dir.path(), 60_000, 2)).unwrap();
         assert!(s.final_eval.success_rate >= 0.9, "PPO success {}", s.final_eval.success_rate);
         assert!(std::fs::read_to_string(dir.path().join("metrics.jsonl")).unwrap().contains("losses/policy_loss"));
