@@ -5,11 +5,13 @@
 //! minibatches and noise, through task switches and checkpoints; what the
 //! candle path cannot do is refused.
 
+mod states;
 mod support;
 
 use candle_core::Device;
 use rl::*;
-use support::{assert_states_close, point_mass_ppo, randn, rng, small_sac, Tol};
+use states::{assert_states_close, Tol};
+use support::{point_mass_ppo, randn, rng, small_sac};
 
 const OBS: usize = 39;
 const ACT: usize = 4;

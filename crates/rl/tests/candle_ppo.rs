@@ -5,11 +5,13 @@
 //! clipping, MSE value loss). `CRL_TEST_DEVICE` names the candle device
 //! (default candle's CPU; `cuda` in a `--features cuda` build).
 
+mod states;
 mod support;
 
 use candle_core::Device;
 use rl::*;
-use support::{assert_states_close, randn, rng, Tol};
+use states::{assert_states_close, Tol};
+use support::{randn, rng};
 
 const OBS: usize = 39;
 const ACT: usize = 4;
