@@ -54,7 +54,29 @@ pub fn make(name: &str) -> Result<SawyerEnv> {
 pub fn make_with(name: &str, assets_dir: &Path, config: EnvConfig) -> Result<SawyerEnv> {
     let entry = entry(name)?;
     let path = assets::model_path(assets_dir, entry.spec.xml)?;
-    let sim = mujoco::Simulation::from_xml(&path)?;
+    let sim = mujoco::Simulation::new(compiled_model(&path)?)?;
     let task = (entry.make)(sim.model())?;
     SawyerEnv::build(task, sim, config)
+}
+
+/// A fresh copy of the model compiled from `path`: each file is compiled once
+/// per process (meshes, convex hulls: the bulk of making an env) and every
+/// env gets its own deep copy of that pristine model (`mj_copyModel`, the same
+/// bytes as compiling it again), which its task may then change (goal
+/// positions). A file changed on disk since it was compiled is compiled again.
+fn compiled_model(path: &Path) -> Result<mujoco::Model> {
+    type Cache = std::collections::HashMap<std::path::PathBuf, (Option<std::time::SystemTime>, mujoco::Model)>;
+    static CACHE: std::sync::Mutex<Option<Cache>> = std::sync::Mutex::new(None);
+    let modified = std::fs::metadata(path).and_then(|m| m.modified()).ok();
+    let mut guard = CACHE.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let cache = guard.get_or_insert_with(Cache::new);
+    if let Some((when, model)) = cache.get(path) {
+        if *when == modified && modified.is_some() {
+            return Ok(model.try_clone()?);
+        }
+    }
+    let model = mujoco::Model::from_xml(path)?;
+    let copy = model.try_clone()?;
+    cache.insert(path.to_path_buf(), (modified, model));
+    Ok(copy)
 }

@@ -146,3 +146,33 @@ fn hidden_goal_shows_zeros() {
     let s = env.step(&[0.0; 4]).expect("step");
     assert_eq!(&s.obs[36..], &[0.0; 3]);
 }
+
+/// Envs of one task made one after another (the first compiles the model,
+/// the rest copy the compiled one) play the same episode from the same goal,
+/// and a task's goal change stays in its own env.
+#[test]
+fn envs_made_from_the_compiled_model_play_like_the_first() {
+    let play = |env: &mut SawyerEnv| -> Vec<f64> {
+        env.reset().expect("reset");
+        let mut out = Vec::new();
+        for t in 0..40 {
+            let a = [0.5 * (t as f64 * 0.3).sin(), 0.4, -0.3, (t % 2) as f64];
+            let s = env.step(&a).expect("step");
+            out.extend(s.obs.iter().copied());
+            out.push(s.reward);
+        }
+        out
+    };
+    let mut first = metaworld::make("door-open").expect("assets missing? run scripts/setup.sh");
+    let goal = first.sample_goal(&mut ChaCha8Rng::seed_from_u64(7));
+    let reference = play(&mut first);
+    // Another env's goal, set on its own copy, must not reach the next one.
+    let mut other = metaworld::make("door-open").expect("make");
+    assert_ne!(other.sample_goal(&mut ChaCha8Rng::seed_from_u64(99)), goal);
+    other.reset().expect("reset");
+    for _ in 0..3 {
+        let mut e = metaworld::make("door-open").expect("make");
+        e.set_goal(&goal).expect("goal");
+        assert_eq!(play(&mut e), reference);
+    }
+}

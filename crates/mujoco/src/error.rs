@@ -25,6 +25,9 @@ pub enum Error {
     /// mj_makeData returned NULL (out of memory).
     #[error("mj_makeData failed (out of memory?)")]
     MakeData,
+    /// mj_copyModel returned NULL (out of memory).
+    #[error("mj_copyModel failed (out of memory?)")]
+    CopyModel,
     /// A slice handed to the wrapper has the wrong length.
     #[error("{what}: expected {expected} values, got {got}")]
     Length { what: &'static str, expected: usize, got: usize },

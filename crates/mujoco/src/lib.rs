@@ -174,6 +174,22 @@ impl Model {
         }
     }
 
+    /// A deep copy (`mj_copyModel`): every array of the compiled model, bit
+    /// for bit, without compiling the XML again (meshes, convex hulls).
+    pub fn try_clone(&self) -> Result<Model> {
+        // SAFETY: live source model; a null destination makes MuJoCo allocate the copy.
+        let raw = unsafe { ffi::mj_copyModel(std::ptr::null_mut(), self.ptr.as_ptr()) };
+        NonNull::new(raw).map(|ptr| Model { ptr }).ok_or(Error::CopyModel)
+    }
+
+    /// The compiled model's one buffer of arrays (`buffer`, `nbuffer` bytes):
+    /// two models with equal bytes here have the same contents.
+    pub fn buffer_bytes(&self) -> &[u8] {
+        let m = self.raw();
+        // SAFETY: MuJoCo allocates `nbuffer` bytes at `buffer` for the model's lifetime.
+        unsafe { std::slice::from_raw_parts(m.buffer as *const u8, m.nbuffer as usize) }
+    }
+
     fn raw(&self) -> &ffi::mjModel {
         // SAFETY: ptr is a live model owned by self.
         unsafe { self.ptr.as_ref() }

@@ -1,5 +1,5 @@
 //! Tests of the safe wrapper against the real libmujoco.
-use mujoco::{Error, ObjKind, Simulation};
+use mujoco::{Error, Model, ObjKind, Simulation};
 use std::io::Write;
 
 const BALL_ON_FLOOR: &str = r#"
@@ -81,6 +81,27 @@ fn model_parameters_can_be_changed_between_steps() {
     sim.reset(); // mocap_pos is taken from body_pos on reset
     sim.forward();
     assert_eq!(sim.xpos(mocap)[0], 0.7);
+}
+
+#[test]
+fn a_copied_model_is_the_compiled_one_bit_for_bit_and_its_own() {
+    let f = write_xml(BALL_ON_FLOOR);
+    let model = Model::from_xml(f.path()).expect("load");
+    let copy = model.try_clone().expect("copy");
+    assert!(!copy.buffer_bytes().is_empty());
+    assert_eq!(copy.buffer_bytes(), model.buffer_bytes(), "every array copied");
+    assert_eq!(Model::from_xml(f.path()).expect("load").buffer_bytes(), copy.buffer_bytes(), "= compiling it again");
+    // The copy simulates as the original does, and changing one leaves the other alone.
+    let (mut a, mut b) = (Simulation::new(model).expect("data"), Simulation::new(copy).expect("data"));
+    let ball = a.model().body_id("ball").expect("ball");
+    for _ in 0..600 {
+        a.step();
+        b.step();
+    }
+    assert_eq!(a.xpos(ball), b.xpos(ball), "the same trajectory, bit for bit");
+    let mocap = b.model().body_id("mocap").expect("mocap");
+    b.model_mut().body_pos_mut()[3 * mocap] = 0.7;
+    assert_eq!(a.model().body_pos()[3 * mocap], 0.0, "a deep copy");
 }
 
 #[test]
