@@ -228,6 +228,36 @@ impl CandleAdam {
     }
 }
 
+/// A learner's candle device and what its updates keep there (networks,
+/// optimiser moments): `None` until the next update copies the host's up,
+/// which it does first and again after every change on the host (a task
+/// switch, a load: [`OnDevice::invalidate`]).
+#[derive(Debug)]
+pub(crate) struct OnDevice<T> {
+    /// The device.
+    pub(crate) device: Device,
+    state: Option<T>,
+}
+
+impl<T> OnDevice<T> {
+    pub(crate) fn new(device: Device) -> Self {
+        Self { device, state: None }
+    }
+
+    /// The host changed: the next update copies it up again.
+    pub(crate) fn invalidate(&mut self) {
+        self.state = None;
+    }
+
+    /// What is on the device, copied up by `build` first if nothing is.
+    pub(crate) fn get_or_build(&mut self, build: impl FnOnce(&Device) -> Result<T>) -> Result<&mut T> {
+        if self.state.is_none() {
+            self.state = Some(build(&self.device)?);
+        }
+        Ok(self.state.as_mut().expect("built above"))
+    }
+}
+
 /// The candle device named `name`: `cpu`, or `cuda` / `cuda:N` (needs the
 /// `cuda` feature and a GPU).
 pub fn device(name: &str) -> Result<Device> {

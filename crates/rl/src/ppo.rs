@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{check_finite, check_len, Agent, Metrics, RngState, Transition};
 use crate::buffer::Rollout;
 use crate::candle_ppo::{self, CandlePpo};
+use crate::candle_ref::OnDevice;
 use crate::linalg::resize;
 use crate::nn::{clip_grad_norm, infer_mse, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
@@ -262,9 +263,9 @@ pub struct Ppo {
     /// added at every policy step before gradient clipping; not checkpointed.
     pub regularizer: Option<Box<dyn PolicyRegularizer>>,
     reg_view: Option<IndepGaussian>,
-    /// The candle device of the updates and the networks on it
-    /// ([`Ppo::set_device`]; `None` inside: not copied up yet).
-    candle: Option<(candle_core::Device, Option<CandlePpo>)>,
+    /// Where the gradient updates run when not on the fused CPU kernels
+    /// ([`Ppo::set_device`]).
+    candle: Option<OnDevice<CandlePpo>>,
 }
 
 impl Ppo {
@@ -377,13 +378,13 @@ impl Ppo {
         if device.is_some() {
             self.check_candle_supported()?;
         }
-        self.candle = device.map(|d| (d, None));
+        self.candle = device.map(OnDevice::new);
         Ok(())
     }
 
     /// The candle device of the updates, `None` on the fused CPU kernels.
     pub fn device(&self) -> Option<&candle_core::Device> {
-        self.candle.as_ref().map(|c| &c.0)
+        self.candle.as_ref().map(|c| &c.device)
     }
 
     /// Code that changes the host's networks or optimisers outside
@@ -391,7 +392,7 @@ impl Ppo {
     /// copies them to the device again.
     pub fn invalidate_device(&mut self) {
         if let Some(c) = self.candle.as_mut() {
-            c.1 = None;
+            c.invalidate();
         }
     }
 
@@ -436,11 +437,9 @@ impl Ppo {
             v: &mut self.v,
             v_opt: &mut self.v_opt,
         };
-        let (device, state) = self.candle.as_mut().expect("update_candle without a device");
-        if state.is_none() {
-            *state = Some(CandlePpo::from_host(&host, self.act_dim, device)?);
-        }
-        let dev = state.as_mut().expect("built above");
+        let act_dim = self.act_dim;
+        let on = self.candle.as_mut().expect("update_candle without a device");
+        let dev = on.get_or_build(|d| CandlePpo::from_host(&host, act_dim, d))?;
         let sums = dev.iterate(&self.cfg, &it)?;
         dev.to_host(&mut host)?;
         if !sums.policy_loss.is_finite() {

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::actor::{Actor, ActorSpec, Sampled};
 use crate::agent::{Agent, Metrics, RngState, Transition};
 use crate::buffer::{Batch, ReplayBuffer};
+use crate::candle_ref::OnDevice;
 use crate::candle_sac::{self, CandleSac};
 use crate::linalg::{concat_cols, resize};
 use crate::nn::{infer_mse, polyak, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
@@ -212,16 +213,8 @@ pub struct Sac {
     pub lateral: Option<Box<dyn ActorLateral>>,
     /// Where the gradient updates run when not on the fused CPU kernels
     /// ([`Sac::set_device`]).
-    candle: Option<CandleBackend>,
+    candle: Option<OnDevice<CandleSac>>,
     sc: Scratch,
-}
-
-/// The candle device of a learner's updates and the networks on it (`None`
-/// until the next update copies the host's up: after a task switch or a load).
-#[derive(Debug)]
-struct CandleBackend {
-    device: candle_core::Device,
-    state: Option<CandleSac>,
 }
 
 impl Sac {
@@ -333,7 +326,7 @@ impl Sac {
         if device.is_some() {
             self.check_candle_supported()?;
         }
-        self.candle = device.map(|device| CandleBackend { device, state: None });
+        self.candle = device.map(OnDevice::new);
         Ok(())
     }
 
@@ -347,7 +340,7 @@ impl Sac {
     /// next update copies them to the device again.
     pub fn invalidate_device(&mut self) {
         if let Some(c) = self.candle.as_mut() {
-            c.state = None;
+            c.invalidate();
         }
     }
 
@@ -398,12 +391,14 @@ impl Sac {
                 (&mut self.q2, &mut self.q2_targ, &mut self.q2_opt),
             ],
         };
-        let backend = self.candle.as_mut().expect("update_candle without a device");
-        if backend.state.is_none() {
-            backend.state = Some(CandleSac::from_host(&host, &backend.device)?);
-        }
-        let dev = backend.state.as_mut().expect("built above");
-        let r = dev.update(&inputs).and_then(|r| if sync_host { dev.to_host(&mut host).map(|()| r) } else { Ok(r) });
+        let on = self.candle.as_mut().expect("update_candle without a device");
+        let r = on.get_or_build(|d| CandleSac::from_host(&host, d)).and_then(|dev| {
+            let r = dev.update(&inputs)?;
+            if sync_host {
+                dev.to_host(&mut host)?;
+            }
+            Ok(r)
+        });
         sc.s.eps = eps_actor;
         self.sc = sc;
         let r = r?;
