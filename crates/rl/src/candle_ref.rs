@@ -249,6 +249,27 @@ impl<T> OnDevice<T> {
         self.state = None;
     }
 
+    /// A learner's `set_device`: `supported` is checked before a device is
+    /// taken; `None` goes back to the fused kernels.
+    pub(crate) fn select(
+        slot: &mut Option<Self>,
+        device: Option<Device>,
+        supported: impl FnOnce() -> Result<()>,
+    ) -> Result<()> {
+        if device.is_some() {
+            supported()?;
+        }
+        *slot = device.map(Self::new);
+        Ok(())
+    }
+
+    /// A learner's `invalidate_device`: nothing to do on the fused kernels.
+    pub(crate) fn invalidate_slot(slot: &mut Option<Self>) {
+        if let Some(c) = slot.as_mut() {
+            c.invalidate();
+        }
+    }
+
     /// What is on the device, copied up by `build` first if nothing is.
     pub(crate) fn get_or_build(&mut self, build: impl FnOnce(&Device) -> Result<T>) -> Result<&mut T> {
         if self.state.is_none() {

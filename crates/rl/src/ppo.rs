@@ -375,11 +375,8 @@ impl Ppo {
     /// Adam moments hold the device's, so acting, checkpoints and weights work
     /// as before. Plain PPO only: InFeR heads and a regulariser are refused.
     pub fn set_device(&mut self, device: Option<candle_core::Device>) -> Result<()> {
-        if device.is_some() {
-            self.check_candle_supported()?;
-        }
-        self.candle = device.map(OnDevice::new);
-        Ok(())
+        let supported = self.check_candle_supported();
+        OnDevice::select(&mut self.candle, device, || supported)
     }
 
     /// The candle device of the updates, `None` on the fused CPU kernels.
@@ -391,9 +388,7 @@ impl Ppo {
     /// [`Ppo::update`] (its own loads do) calls this so the next iteration
     /// copies them to the device again.
     pub fn invalidate_device(&mut self) {
-        if let Some(c) = self.candle.as_mut() {
-            c.invalidate();
-        }
+        OnDevice::invalidate_slot(&mut self.candle);
     }
 
     fn check_candle_supported(&self) -> Result<()> {

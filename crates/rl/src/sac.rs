@@ -323,11 +323,8 @@ impl Sac {
     /// plain SAC's losses only: InFeR heads, a regulariser or lateral inputs
     /// are refused.
     pub fn set_device(&mut self, device: Option<candle_core::Device>) -> Result<()> {
-        if device.is_some() {
-            self.check_candle_supported()?;
-        }
-        self.candle = device.map(OnDevice::new);
-        Ok(())
+        let supported = self.check_candle_supported();
+        OnDevice::select(&mut self.candle, device, || supported)
     }
 
     /// The candle device of the updates, `None` on the fused CPU kernels.
@@ -339,9 +336,7 @@ impl Sac {
     /// [`Sac::update`] (its own loads and task switches do) calls this so the
     /// next update copies them to the device again.
     pub fn invalidate_device(&mut self) {
-        if let Some(c) = self.candle.as_mut() {
-            c.invalidate();
-        }
+        OnDevice::invalidate_slot(&mut self.candle);
     }
 
     fn check_candle_supported(&self) -> Result<()> {
