@@ -14,6 +14,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use crl_msgs::crl_msgs::msg::BulkChunk;
 use crl_msgs::crl_msgs::srv::{Engage_Request, Engage_Response};
 use futures::executor::block_on;
 use futures::future::{self, Either};
@@ -37,6 +38,11 @@ struct Args {
     /// Flow-control window in bytes, 0: none (default: `BulkSenderConfig::default()`'s).
     #[arg(long)]
     window_bytes: Option<usize>,
+    /// Readers of the chunks that never acknowledge (as a recorder or `ros2
+    /// topic echo` reads them), each a node of its own: the sender paces while
+    /// it sees one.
+    #[arg(long, default_value_t = 0)]
+    silent_readers: usize,
     /// Longest a bulk transfer may take before the run fails, in seconds.
     #[arg(long, default_value_t = 120)]
     bulk_timeout_secs: u64,
@@ -75,6 +81,11 @@ struct BulkResult {
     ratio: f64,
     rerequests: u64,
     duplicates: u64,
+    /// Readers that did not acknowledge (`--silent-readers`).
+    silent_readers: usize,
+    /// Chunk writes that kept to the pacing, and that waited for the window.
+    paced_chunks: u64,
+    held_back_chunks: u64,
     /// Received size and SHA-256 equal the sent payload's.
     intact: bool,
 }
@@ -113,7 +124,8 @@ fn main() -> Result<()> {
     if args.bulk_mb > 0 {
         let r = bulk_bench(&args, &ros)?;
         println!(
-            "bulk: {} MB in {:.3} s = {:.0} MB/s (chunk {} B, pacing {}, window {}, discovery range {}, re-requests {}, {})",
+            "bulk: {} MB in {:.3} s = {:.0} MB/s (chunk {} B, pacing {}, window {}, discovery range {}, re-requests {}, \
+             silent readers {}, chunks paced {} / held back {}, {})",
             r.payload_bytes / 1_000_000,
             r.transfer_secs,
             r.transfer_mb_per_sec,
@@ -122,6 +134,9 @@ fn main() -> Result<()> {
             r.window_bytes.map_or("none".to_string(), |b| format!("{} B", b)),
             r.discovery_range,
             r.rerequests,
+            r.silent_readers,
+            r.paced_chunks,
+            r.held_back_chunks,
             if r.intact { "SHA-256 verified" } else { "NOT INTACT" },
         );
         println!(
@@ -168,6 +183,19 @@ fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
     let rx_cfg =
         BulkReceiverConfig { assembler: AssemblerConfig { max_payload_bytes, ..default_rx.assembler }, ..default_rx };
     let rx = BulkReceiver::new(&mut rx_node, names::LEARNER_DISTILL_DATA, rx_cfg)?;
+    let stop_silent = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let mut silent = Vec::new();
+    for i in 0..args.silent_readers {
+        let mut node = Node::new(&format!("bench_silent_{i}"), ros, Some(args.domain))?;
+        let sub = node.subscription::<BulkChunk>(names::LEARNER_DISTILL_DATA, transport::qos::bulk_chunks())?;
+        let stop = stop_silent.clone();
+        silent.push(std::thread::spawn(move || {
+            let _node = node;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let _ = block_on(with_timeout(Duration::from_millis(100), sub.recv()));
+            }
+        }));
+    }
     let data: Vec<u8> = (0..n).map(|i| (i as u32).wrapping_mul(2_654_435_761).to_le_bytes()[1]).collect();
 
     let t = Instant::now();
@@ -200,6 +228,14 @@ fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
         with_timeout(Duration::from_secs(20), sender.chunk_publisher().wait_for_subscription(&tx_node))
             .await
             .context("no bulk reader")?;
+        let readers = 1 + args.silent_readers;
+        let t_wait = Instant::now();
+        while sender.chunk_publisher().subscription_count(&tx_node) < readers {
+            if t_wait.elapsed() > Duration::from_secs(20) {
+                bail!("the sender did not match {readers} readers within 20 s");
+            }
+            async_io::Timer::after(Duration::from_millis(20)).await;
+        }
         ready_rx.recv_timeout(Duration::from_secs(20)).context("receiver not ready")?;
         let t0 = Instant::now();
         let done = async { done_rx.await.context("receiver thread stopped")? };
@@ -214,7 +250,12 @@ fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
         Ok::<_, anyhow::Error>((at.duration_since(t0).as_secs_f64(), len, sha, stats))
     });
     receiver.join().map_err(|_| anyhow::anyhow!("receiver thread panicked"))?;
+    stop_silent.store(true, std::sync::atomic::Ordering::Relaxed);
+    for h in silent {
+        h.join().map_err(|_| anyhow::anyhow!("silent reader thread panicked"))?;
+    }
     let (transfer_secs, len, sha, stats) = outcome?;
+    let sent_stats = sender.stats();
     let mb = n as f64 / 1e6;
     Ok(BulkResult {
         discovery_range: format!("{:?}", tx_node.discovery_range()),
@@ -229,6 +270,9 @@ fn bulk_bench(args: &Args, ros: &RosArgs) -> Result<BulkResult> {
         ratio: floor_secs / transfer_secs,
         rerequests: stats.assembler.rerequests,
         duplicates: stats.assembler.duplicates,
+        silent_readers: args.silent_readers,
+        paced_chunks: sent_stats.paced,
+        held_back_chunks: sent_stats.held_back,
         intact: len == n && sha == hash,
     })
 }

@@ -11,8 +11,9 @@
 //! whole when the receiving participant falls behind (a loaded core); the
 //! window bounds what can be in flight to less than that buffer, whatever
 //! the receiver's speed. Receivers that do not acknowledge (a recorder) or
-//! stop (one that left) do not hold the sender back; the pacing still caps
-//! the rate for them.
+//! stop (one that left) do not hold the sender back; while discovery shows
+//! more readers of the chunks than receivers acknowledging, the pacing caps
+//! the rate for them, and otherwise nothing does.
 //!
 //! Late joiners: instead of a transient-local history of hundreds of 1 MB
 //! chunks, a receiver sends a request with an empty transfer id ("the
@@ -22,7 +23,7 @@
 use crate::bulk::{Accepted, Assembler, AssemblerConfig, AssemblerStats, Payload, Splitter, Transfer, MAX_CHUNK_BYTES};
 use crate::error::{BulkError, Result};
 use crate::names;
-use crate::node::{Node, Publisher, Subscription};
+use crate::node::{Node, Publisher, ReaderCount, Subscription};
 use crate::qos;
 use crate::runtime::Shutdown;
 use crl_msgs::crl_msgs::msg::{BulkChunk, BulkRequest};
@@ -38,19 +39,22 @@ use std::time::{Duration, Instant, SystemTime};
 pub struct BulkSenderConfig {
     /// Chunk size (at most [`MAX_CHUNK_BYTES`]).
     pub chunk_bytes: usize,
-    /// Pacing: the most bytes per second put on the wire; `None`: as fast as
-    /// the writer takes them. A burst that outruns the receiving participant
-    /// loses UDP datagrams, which RustDDS repairs slowly for 1 MB samples, so
-    /// the rate also adapts: halved (down to `min_bytes_per_sec`) for a
-    /// re-request, raised by a quarter (up to this) after a send that drew none.
-    /// The default, 500 MB/s, is what a same-host receiver on the 2-core
-    /// development machine took without loss in loopback-sized datagrams
-    /// ([`crate::node::DiscoveryRange::Localhost`]) with two experiments
-    /// beside it, with or without the window (which is what keeps an
-    /// acknowledging receiver from losing a burst whatever the rate; the cap
-    /// is for those that do not acknowledge, e.g. a recorder); with NIC-sized
-    /// datagrams RustDDS itself stays near 150 MB/s there
-    /// (`results/bench/bulk_transfer.md`).
+    /// Pacing: the most bytes per second put on the wire while a reader of the
+    /// chunks may not be acknowledging (more readers are discovered on the
+    /// topic than receivers have acknowledged within `ack_timeout`: a recorder,
+    /// `ros2 topic echo`, a receiver that lost a chunk or has not acknowledged
+    /// this transfer yet), or none is discovered yet; `None`: never paced. While every reader
+    /// acknowledges, the window alone keeps them from losing a burst, and
+    /// chunks go out as fast as the writer takes them. A burst that outruns a
+    /// receiving participant loses UDP datagrams, which RustDDS repairs slowly
+    /// for 1 MB samples, so the rate also adapts: halved (down to
+    /// `min_bytes_per_sec`) for a re-request, raised by a quarter (up to this)
+    /// after a send that drew none. The default, 500 MB/s, is what a same-host
+    /// receiver on the 2-core development machine took without loss in
+    /// loopback-sized datagrams ([`crate::node::DiscoveryRange::Localhost`])
+    /// with two experiments beside it; with NIC-sized datagrams RustDDS itself
+    /// stays near 150 MB/s there (`results/bench/bulk_transfer.md`). Without a
+    /// window (`window_bytes: None`) every chunk is paced.
     pub bytes_per_sec: Option<u64>,
     /// Floor of the adaptive rate.
     pub min_bytes_per_sec: u64,
@@ -168,6 +172,12 @@ impl Window {
         self.acked.notify(usize::MAX);
     }
 
+    /// Receivers that acknowledged within `timeout`.
+    fn live(&self, timeout: Duration, now: Instant) -> usize {
+        let acks = self.acks.lock().unwrap_or_else(PoisonError::into_inner);
+        acks.values().filter(|a| now.saturating_duration_since(a.at) < timeout).count()
+    }
+
     /// When chunk `index` of `transfer_id` may not go out yet: the earliest
     /// time a receiver holding it back stops counting (unless it
     /// acknowledges first). `None`: it may go out now.
@@ -190,6 +200,14 @@ impl Window {
             .map(|a| a.at + timeout)
             .min()
     }
+}
+
+/// Whether to pace, given the readers discovered on the chunk topic (`None`:
+/// unknown) and the receivers acknowledging: a reader beyond those may not
+/// be protected by the window. With no reader yet, paced too: it costs no one
+/// anything, and one that matches mid-transfer gets the rest at a rate it takes.
+fn pace_for(readers: Option<usize>, acknowledging: usize) -> bool {
+    readers.is_none_or(|r| r == 0 || r > acknowledging)
 }
 
 /// Returns to the executor once, so the other futures of the task get polled.
@@ -224,6 +242,10 @@ pub struct BulkSender {
     window: Window,
     held_back: AtomicU64,
     timed_out: AtomicU64,
+    /// Readers of the chunks, and the last count with when it was taken.
+    readers: ReaderCount,
+    readers_seen: Mutex<Option<(Instant, Option<usize>)>>,
+    paced: AtomicU64,
 }
 
 /// Counters of a [`BulkSender`]'s flow control.
@@ -234,6 +256,8 @@ pub struct BulkSenderStats {
     /// Waits that ended because a receiver stopped acknowledging (it no
     /// longer counts until it acknowledges again).
     pub timed_out: u64,
+    /// Chunk writes that kept to the pacing (a reader was not acknowledging).
+    pub paced: u64,
 }
 
 impl std::fmt::Debug for BulkSender {
@@ -248,6 +272,7 @@ impl BulkSender {
         let splitter = Splitter::new(cfg.chunk_bytes)?;
         let rate = cfg.bytes_per_sec.unwrap_or(0);
         let chunks = node.publisher::<BulkChunk>(topic, qos::bulk_chunks())?;
+        let readers = chunks.reader_count(node);
         let requests = node.subscription::<BulkRequest>(&names::bulk_request_topic(topic), qos::bulk_requests())?;
         Ok(Self {
             chunks,
@@ -263,6 +288,9 @@ impl BulkSender {
             window: Window::default(),
             held_back: AtomicU64::new(0),
             timed_out: AtomicU64::new(0),
+            readers,
+            readers_seen: Mutex::new(None),
+            paced: AtomicU64::new(0),
         })
     }
 
@@ -271,6 +299,7 @@ impl BulkSender {
         BulkSenderStats {
             held_back: self.held_back.load(Ordering::Relaxed),
             timed_out: self.timed_out.load(Ordering::Relaxed),
+            paced: self.paced.load(Ordering::Relaxed),
         }
     }
 
@@ -333,11 +362,41 @@ impl BulkSender {
         }
     }
 
+    /// How often the readers on the chunk topic are counted again.
+    const READERS_REFRESH: Duration = Duration::from_millis(100);
+
+    /// Whether the next chunk keeps to the pacing: while some reader of the
+    /// chunks may not be acknowledging (see [`BulkSenderConfig::bytes_per_sec`]).
+    fn must_pace(&self) -> bool {
+        if self.cfg.bytes_per_sec.is_none() {
+            return false;
+        }
+        if self.window_chunks().is_none() {
+            return true;
+        }
+        let now = Instant::now();
+        let readers = {
+            let mut seen = self.readers_seen.lock().unwrap_or_else(PoisonError::into_inner);
+            match *seen {
+                Some((at, n)) if now.saturating_duration_since(at) < Self::READERS_REFRESH => n,
+                _ => {
+                    let n = self.readers.get();
+                    *seen = Some((now, n));
+                    n
+                }
+            }
+        };
+        pace_for(readers, self.window.live(self.cfg.ack_timeout, now))
+    }
+
     async fn publish(&self, t: &Transfer, indices: impl IntoIterator<Item = u32>) -> Result<()> {
         for i in indices {
             self.wait_window(t, i).await;
             if let Some(chunk) = t.chunk(i) {
-                self.pacer.wait(chunk.data.len()).await;
+                if self.must_pace() {
+                    self.paced.fetch_add(1, Ordering::Relaxed);
+                    self.pacer.wait(chunk.data.len()).await;
+                }
                 self.chunks.publish_async(chunk).await?;
                 // A write with room and a pacer behind schedule complete at
                 // once: let `serve_requests` run beside us in the same task.
@@ -619,5 +678,24 @@ mod tests {
         assert_eq!(held(12, t1), Some(t1 + timeout));
         w.record(&ack("/b", "t3", 0), t1);
         assert_eq!(w.held_back("t3", 3, 3, timeout, t1), Some(t1 + timeout), "/a holds none of t3");
+    }
+
+    #[test]
+    fn pacing_applies_while_a_reader_is_not_acknowledging() {
+        let w = Window::default();
+        let t0 = Instant::now();
+        let timeout = Duration::from_millis(500);
+        assert!(pace_for(None, 0), "readers unknown (node gone): paced");
+        assert!(pace_for(Some(1), w.live(timeout, t0)), "one reader, no acknowledgement yet: paced");
+        assert!(pace_for(Some(0), 0), "no reader yet: paced (one may match mid-transfer)");
+        w.record(&ack("/a", "t1", 1), t0);
+        assert_eq!(w.live(timeout, t0), 1);
+        assert!(!pace_for(Some(1), w.live(timeout, t0)), "the one reader acknowledges: the window protects it");
+        assert!(pace_for(Some(2), w.live(timeout, t0)), "a second reader (a recorder) does not: paced");
+        w.record(&ack("/b", "t1", 1), t0 + Duration::from_millis(400));
+        assert!(!pace_for(Some(2), w.live(timeout, t0 + Duration::from_millis(400))));
+        let later = t0 + timeout;
+        assert_eq!(w.live(timeout, later), 1, "/a stopped acknowledging");
+        assert!(pace_for(Some(2), w.live(timeout, later)));
     }
 }

@@ -177,7 +177,9 @@ struct Teardown {
     spinner: Option<std::thread::JoinHandle<()>>,
     clock_listener: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
     param_services: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
-    _context: Context,
+    /// The only strong reference: [`ReaderCount`]s hold weak ones, so they do
+    /// not keep the participant up after the node is dropped.
+    _context: Arc<Context>,
 }
 
 /// Joins `h` if it ends within 2 s (a stuck thread is left behind, not waited for).
@@ -317,8 +319,12 @@ impl Node {
         let secured = enclave.as_ref().map(|d| d.display().to_string());
         tracing::info!(node = %resolver.fully_qualified_node_name(), domain_id, ?mapping, ?range, ?secured, "node started");
         let use_sim_time = params.bool(USE_SIM_TIME_PARAM, false)?;
-        let _teardown =
-            Teardown { spinner: Some(spin_thread), clock_listener: None, param_services: None, _context: context };
+        let _teardown = Teardown {
+            spinner: Some(spin_thread),
+            clock_listener: None,
+            param_services: None,
+            _context: Arc::new(context),
+        };
         let param_store = Arc::new(Mutex::new(param_services::Store::new(params.clone())));
         let mut node = Self { inner, resolver, params, param_store, mapping, range, clock: Clock::wall(), _teardown };
         if use_sim_time {
@@ -564,9 +570,39 @@ impl<T: RosMessage> Publisher<T> {
         self.inner.get_subscription_count(&node.inner)
     }
 
+    /// A count of the readers on this topic, for code that does not hold the node.
+    pub fn reader_count(&self, node: &Node) -> ReaderCount {
+        ReaderCount { context: Arc::downgrade(&node._teardown._context), topic: self.topic.clone() }
+    }
+
     /// Waits until at least one subscription has matched.
     pub async fn wait_for_subscription(&self, node: &Node) {
         self.inner.wait_for_subscription(&node.inner).await
+    }
+}
+
+/// The readers other participants have on one topic, as discovery knows them
+/// (so a reader of any vendor, a recorder or `ros2 topic echo` included),
+/// counted on demand without holding the node up.
+#[derive(Clone)]
+pub struct ReaderCount {
+    context: std::sync::Weak<Context>,
+    /// DDS name (`rt/...`).
+    topic: String,
+}
+
+impl std::fmt::Debug for ReaderCount {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ReaderCount").field("topic", &self.topic).finish()
+    }
+}
+
+impl ReaderCount {
+    /// The readers discovered on the topic now; `None` once the node is gone.
+    pub fn get(&self) -> Option<usize> {
+        let context = self.context.upgrade()?;
+        let readers = context.domain_participant().discovered_readers();
+        Some(readers.iter().filter(|r| r.subscription_topic_data.topic_name == self.topic).count())
     }
 }
 

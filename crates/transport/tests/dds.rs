@@ -227,7 +227,10 @@ fn a_receiver_that_stops_reading_holds_the_sender_back_until_it_times_out() {
         let mut tx_node = Node::new("window_tx", &args, Some(67)).unwrap();
         let mut rx_node = Node::new("window_rx", &args, Some(67)).unwrap();
         let topic = names::LEARNER_ONLINE_ACTOR;
-        let ack_timeout = Duration::from_secs(1);
+        // Long enough that a reading receiver is not waited out while RustDDS
+        // repairs a lost fragment (NACK_FRAG rounds of 256 fragments; seen
+        // taking over 1 s with other bulk tests and experiments on 2 cores).
+        let ack_timeout = Duration::from_secs(3);
         let cfg =
             BulkSenderConfig { bytes_per_sec: None, window_bytes: Some(2_000_000), ack_timeout, ..Default::default() };
         let sender = BulkSender::new(&mut tx_node, topic, cfg).unwrap();
@@ -262,6 +265,81 @@ fn a_receiver_that_stops_reading_holds_the_sender_back_until_it_times_out() {
         let BulkEvent::Complete(got) = event else { panic!("third transfer rejected: {event:?}") };
         assert_eq!(got.data, third);
         assert_eq!(sender.stats().timed_out, 1, "{:?}", sender.stats());
+    });
+}
+
+/// Pacing follows the readers: with only an acknowledging receiver the
+/// window alone controls the flow (no chunk paced after its first
+/// acknowledgement); once a reader that never acknowledges is matched (a
+/// recorder, `ros2 topic echo`), every chunk keeps to the pacing, and that
+/// reader gets the whole transfer too.
+#[test]
+fn chunks_are_paced_only_while_a_reader_does_not_acknowledge() {
+    init_logs();
+    block_on(async {
+        let args = RosArgs::default();
+        let mut tx_node = Node::new("pace_tx", &args, Some(53)).unwrap();
+        let mut rx_node = Node::new("pace_rx", &args, Some(53)).unwrap();
+        let topic = names::LEARNER_DISTILL_DATA;
+        let cfg = BulkSenderConfig {
+            bytes_per_sec: Some(50_000_000),
+            min_bytes_per_sec: 50_000_000,
+            window_bytes: Some(2_000_000),
+            // Generous: a loaded machine must not turn the receiver silent.
+            ack_timeout: Duration::from_secs(5),
+            ..Default::default()
+        };
+        let sender = BulkSender::new(&mut tx_node, topic, cfg).unwrap();
+        let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
+        matched(&sender, &tx_node, &rx, &rx_node).await;
+
+        let first = payload(16_000_000, 41);
+        let (info, event) =
+            with_server(&sender, future::join(sender.send("distill/buffer", "", first.clone()), next_event(&rx))).await;
+        let BulkEvent::Complete(got) = event else { panic!("first transfer rejected: {event:?}") };
+        assert_eq!(got.data, first);
+        let count = u64::from(info.unwrap().count);
+        let paced = sender.stats().paced;
+        // Only the chunks before the receiver's first acknowledgement (at most a window) keep to the pacing.
+        assert!(paced <= 3, "{paced} of {count} chunks paced with every reader acknowledging");
+
+        // A reader that only reads, as a recorder does.
+        let mut silent_node = Node::new("pace_silent", &args, Some(53)).unwrap();
+        let silent = silent_node.subscription::<msg::BulkChunk>(topic, qos::bulk_chunks()).unwrap();
+        with_timeout(WAIT, silent.wait_for_publisher(&silent_node)).await.expect("silent reader matched");
+        let t_wait = Instant::now();
+        while sender.chunk_publisher().subscription_count(&tx_node) < 2 {
+            assert!(t_wait.elapsed() < WAIT, "the sender did not see the second reader");
+            async_io::Timer::after(Duration::from_millis(20)).await;
+        }
+        // The sender counts readers at most every 100 ms.
+        async_io::Timer::after(Duration::from_millis(200)).await;
+
+        let second = payload(16_000_000, 43);
+        let silent_got = async {
+            let mut chunks = std::collections::BTreeSet::new();
+            while (chunks.len() as u64) < count {
+                let (c, _) = with_timeout(Duration::from_secs(60), silent.recv())
+                    .await
+                    .expect("silent reader: a chunk within 60 s")
+                    .unwrap();
+                if c.transfer_id.ends_with("-1") {
+                    chunks.insert(c.index);
+                }
+            }
+            chunks.len() as u64
+        };
+        let ((info, event), silent_chunks) = with_server(
+            &sender,
+            future::join(future::join(sender.send("distill/buffer", "", second.clone()), next_event(&rx)), silent_got),
+        )
+        .await;
+        let BulkEvent::Complete(got) = event else { panic!("second transfer rejected: {event:?}") };
+        assert_eq!(got.data, second);
+        assert!(info.unwrap().transfer_id.ends_with("-1"));
+        assert_eq!(silent_chunks, count, "the silent reader got every chunk");
+        let paced_second = sender.stats().paced - paced;
+        assert!(paced_second >= count, "{paced_second} of {count} chunks paced with a silent reader matched");
     });
 }
 
