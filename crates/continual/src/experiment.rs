@@ -308,9 +308,42 @@ const STATE: &str = "checkpoint/runner.json";
 pub const RESTORED: &str = "restored.json";
 /// A rerun's comparison with its record.
 pub const REPRODUCED: &str = "reproduced.json";
+/// The learner's updates of a run, thinned from its `metrics.jsonl` for the record ([`write_updates`]).
+pub const UPDATES: &str = "updates.jsonl";
 /// The small files of a run that the results directory keeps (never checkpoints).
-pub const RECORD_FILES: [&str; 7] =
-    ["R.json", "summary.json", "eval.jsonl", "config.json", "run.json", "provenance.json", REPRODUCED];
+pub const RECORD_FILES: [&str; 8] =
+    ["R.json", "summary.json", "eval.jsonl", "config.json", "run.json", "provenance.json", REPRODUCED, UPDATES];
+/// The most lines [`write_updates`] keeps.
+pub const MAX_UPDATE_LINES: usize = 400;
+
+/// Writes `dir/updates.jsonl` from `dir/metrics.jsonl`: its lines that report
+/// an update of the learner (a `losses/` key: PPO's entropy, log-std,
+/// approx-KL and value loss per iteration, SAC's Q values and alpha per
+/// round), at most [`MAX_UPDATE_LINES`] evenly spaced ones, the first and the
+/// last always kept, so what the learner did survives in the record after the
+/// metrics (hundreds of kB per run, with every episode) are gone with the
+/// machine. Returns the lines written; writes nothing without `metrics.jsonl`.
+pub fn write_updates(dir: &Path) -> Result<usize> {
+    let src = dir.join("metrics.jsonl");
+    if !src.exists() {
+        return Ok(0);
+    }
+    let text = String::from_utf8_lossy(&store::read(&src)?).into_owned();
+    let lines: Vec<&str> = text.lines().filter(|l| l.contains("\"losses/")).collect();
+    let kept = thin(&lines, MAX_UPDATE_LINES);
+    let out: String = kept.iter().flat_map(|l| [*l, "\n"]).collect();
+    store::write_atomic(&dir.join(UPDATES), out.as_bytes())?;
+    Ok(kept.len())
+}
+
+/// At most `max` (>= 2) items of `xs`, evenly spaced, the first and the last kept.
+pub fn thin<T: Copy>(xs: &[T], max: usize) -> Vec<T> {
+    let max = max.max(2);
+    if xs.len() <= max {
+        return xs.to_vec();
+    }
+    (0..max).map(|i| xs[i * (xs.len() - 1) / (max - 1)]).collect()
+}
 
 /// Whether the config recorded in `dir` is `planned`, up to the directory a
 /// pair starts from (an absolute path under the runs directory, which differs
@@ -775,4 +808,23 @@ pub fn describe(run: &PlannedRun) -> String {
     let m = if run.config.init_from.is_some() { "finetune (from first task)" } else { run.config.method.name() };
     let steps: Vec<String> = (0..run.config.tasks.len()).map(|i| run.config.budget(i).to_string()).collect();
     format!("{} {} {} x {} steps", m, run.config.algo.label(), run.config.tasks.join(">"), steps.join("+"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::thin;
+
+    #[test]
+    fn thin_keeps_short_lists_and_spaces_long_ones_keeping_both_ends() {
+        let xs: Vec<u32> = (0..10).collect();
+        assert_eq!(thin(&xs, 10), xs);
+        assert_eq!(thin(&xs, 400), xs);
+        assert_eq!(thin(&xs, 4), vec![0, 3, 6, 9]);
+        assert_eq!(thin(&xs, 2), vec![0, 9]);
+        assert_eq!(thin(&xs, 0), vec![0, 9], "at least the ends");
+        let long: Vec<u32> = (0..1001).collect();
+        let t = thin(&long, 400);
+        assert_eq!((t.len(), t[0], t[399]), (400, 0, 1000));
+        assert!(t.windows(2).all(|w| w[1] > w[0] && w[1] - w[0] <= 3));
+    }
 }

@@ -510,6 +510,7 @@ fn write_provenance(l: &Loaded, plan: &[PlannedRun]) -> Result<()> {
         }
         let dst = l.exp.recorded_dir(&r.id);
         std::fs::create_dir_all(&dst)?;
+        experiment::write_updates(&src)?;
         for f in experiment::RECORD_FILES {
             if src.join(f).exists() {
                 std::fs::copy(src.join(f), dst.join(f))?;

@@ -1,0 +1,113 @@
+#!/usr/bin/env python3
+"""What the PPO learner looks like at and after the task switch of a two-task study.
+
+For every finished pair of a two-task study (crl experiment, `pair/<first>--<second>_s<seed>`)
+and the same second task from scratch (`scratch/<second>_s<seed>`), reads each run's
+`metrics.jsonl` (one line per PPO iteration of 15k env steps; in a committed record,
+`results/<experiment>/runs/`, its `updates.jsonl`, without episode returns) and
+`eval.jsonl`, and writes
+one row per pair: the first task's final policy log-std (what the pair starts from), the
+pair's and the from-scratch run's mean log-std, entropy, value loss and episodic return
+over the first iterations and at the end, and both evaluation curves. The runs' metrics
+stay in the runs directory (not committed); this table is the small result.
+
+  scripts/experiments/switch_diagnostics.py ~/.cache/crl/runs/fig2_ppo_slice \
+      results/fig2_ppo_slice/switch_diagnostics.csv
+"""
+import csv
+import json
+import pathlib
+import sys
+
+
+def iterations(run):
+    # The run's metrics where it ran, else the updates its record keeps.
+    src = run / "metrics.jsonl" if (run / "metrics.jsonl").exists() else run / "updates.jsonl"
+    rows = [json.loads(l) for l in open(src)]
+    return [r for r in rows if "losses/entropy" in r]
+
+
+def episodes(run, first_steps):
+    if not (run / "metrics.jsonl").exists():
+        return float("nan")  # a record keeps no episodes
+    rows = [json.loads(l) for l in open(run / "metrics.jsonl")]
+    rets = [r["charts/episodic_return"] for r in rows if "charts/episodic_return" in r and r["global_step"] <= first_steps]
+    return sum(rets) / len(rets) if rets else float("nan")
+
+
+def curve(run):
+    return [json.loads(l)["success"][0] for l in open(run / "eval.jsonl")]
+
+
+def mean(xs):
+    return sum(xs) / len(xs) if xs else float("nan")
+
+
+def outcome(pair, scratch):
+    solved_pair = [i for i, s in enumerate(pair) if s > 0]
+    solved_scratch = [i for i, s in enumerate(scratch) if s > 0]
+    if not solved_scratch:
+        return "scratch never solves"
+    if not solved_pair:
+        return "never learned"
+    if solved_pair[0] > solved_scratch[0]:
+        return "later"
+    if solved_pair[0] < solved_scratch[0]:
+        return "earlier"
+    return "same"
+
+
+def main(runs_dir, out):
+    runs_dir = pathlib.Path(runs_dir).expanduser()
+    head = 10  # PPO iterations = the first 150k env steps
+    rows = []
+    for pair in sorted((runs_dir / "pair").glob("*_s[0-9]*")):
+        if not pair.is_dir() or not (pair / "summary.json").exists():
+            continue
+        name, seed = pair.name.rsplit("_s", 1)
+        first, second = name.split("--")
+        scratch = runs_dir / "scratch" / f"{second}_s{seed}"
+        first_run = runs_dir / "scratch" / f"{first}_s{seed}"
+        runs = (pair, scratch, first_run)
+        if not all((r / "summary.json").exists() and any((r / f).exists() for f in ("metrics.jsonl", "updates.jsonl")) for r in runs):
+            # Not finished, or recorded before records kept the updates.
+            continue
+        p, s, f = iterations(pair), iterations(scratch), iterations(first_run)
+        cp, cs = curve(pair), curve(scratch)
+        row = {
+            "pair": f"{first} -> {second}",
+            "seed": seed,
+            "outcome": outcome(cp, cs),
+            "first_final_log_std": f[-1]["charts/mean_log_std"],
+        }
+        for tag, it, run in (("pair", p, pair), ("scratch", s, scratch)):
+            row[f"{tag}_log_std_it1"] = it[0]["charts/mean_log_std"]
+            row[f"{tag}_log_std_150k"] = it[head - 1]["charts/mean_log_std"]
+            row[f"{tag}_log_std_end"] = it[-1]["charts/mean_log_std"]
+            row[f"{tag}_entropy_150k"] = mean([r["losses/entropy"] for r in it[:head]])
+            row[f"{tag}_value_loss_it1"] = it[0]["losses/value_loss"]
+            row[f"{tag}_return_150k"] = episodes(run, head * 15000)
+            row[f"{tag}_curve"] = " ".join(f"{x:g}" for x in (cp if tag == "pair" else cs))
+        rows.append(row)
+    with open(out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.3f}" if isinstance(v, float) else v) for k, v in r.items()})
+    by = {}
+    for r in rows:
+        by.setdefault(r["outcome"], []).append(r)
+    print(f"{len(rows)} pairs -> {out}")
+    cols = ["first_final_log_std", "pair_log_std_it1", "scratch_log_std_it1", "pair_log_std_150k",
+            "scratch_log_std_150k", "pair_entropy_150k", "scratch_entropy_150k", "pair_value_loss_it1",
+            "scratch_value_loss_it1", "pair_return_150k", "scratch_return_150k"]
+    print("| outcome | n | " + " | ".join(cols) + " |")
+    print("|---|---|" + "---|" * len(cols))
+    for k, rs in sorted(by.items()):
+        print(f"| {k} | {len(rs)} | " + " | ".join(f"{mean([r[c] for r in rs]):.2f}" for c in cols) + " |")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        sys.exit(__doc__)
+    main(sys.argv[1], sys.argv[2])
