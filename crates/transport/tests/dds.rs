@@ -70,6 +70,15 @@ async fn next_event(rx: &BulkReceiver) -> BulkEvent {
     with_timeout(Duration::from_secs(60), rx.next_event()).await.expect("bulk event within 60 s").expect("bulk receive")
 }
 
+/// Sends `data` while serving requests; what went out, after `rx` verified the same bytes.
+async fn transfer(sender: &BulkSender, rx: &BulkReceiver, data: &[u8]) -> transport::bulk_dds::TransferInfo {
+    let (info, event) =
+        with_server(sender, future::join(sender.send("distill/buffer", "", data.to_vec()), next_event(rx))).await;
+    let BulkEvent::Complete(got) = event else { panic!("transfer rejected: {event:?}") };
+    assert!(got.data == data, "the payload arrived changed");
+    info.unwrap()
+}
+
 fn rx_config() -> BulkReceiverConfig {
     BulkReceiverConfig {
         assembler: AssemblerConfig {
@@ -238,11 +247,7 @@ fn a_receiver_that_stops_reading_holds_the_sender_back_until_it_times_out() {
         matched(&sender, &tx_node, &rx, &rx_node).await;
 
         // Both sides running: the receiver acknowledges as it goes.
-        let first = payload(8_000_000, 3);
-        let (_, event) =
-            with_server(&sender, future::join(sender.send("distill/buffer", "", first.clone()), next_event(&rx))).await;
-        let BulkEvent::Complete(got) = event else { panic!("first transfer rejected: {event:?}") };
-        assert_eq!(got.data, first);
+        transfer(&sender, &rx, &payload(8_000_000, 3)).await;
         assert_eq!(sender.stats().timed_out, 0, "{:?}", sender.stats());
 
         // The receiver does not read: the sender waits with chunk 2, then goes on without it.
@@ -259,11 +264,7 @@ fn a_receiver_that_stops_reading_holds_the_sender_back_until_it_times_out() {
         assert_eq!((got.transfer_id.as_str(), got.data == second), (info.transfer_id.as_str(), true));
 
         // Reading again, it counts again and is not waited out.
-        let third = payload(8_000_000, 9);
-        let (_, event) =
-            with_server(&sender, future::join(sender.send("distill/buffer", "", third.clone()), next_event(&rx))).await;
-        let BulkEvent::Complete(got) = event else { panic!("third transfer rejected: {event:?}") };
-        assert_eq!(got.data, third);
+        transfer(&sender, &rx, &payload(8_000_000, 9)).await;
         assert_eq!(sender.stats().timed_out, 1, "{:?}", sender.stats());
     });
 }
@@ -293,12 +294,7 @@ fn chunks_are_paced_only_while_a_reader_does_not_acknowledge() {
         let rx = BulkReceiver::new(&mut rx_node, topic, rx_config()).unwrap();
         matched(&sender, &tx_node, &rx, &rx_node).await;
 
-        let first = payload(16_000_000, 41);
-        let (info, event) =
-            with_server(&sender, future::join(sender.send("distill/buffer", "", first.clone()), next_event(&rx))).await;
-        let BulkEvent::Complete(got) = event else { panic!("first transfer rejected: {event:?}") };
-        assert_eq!(got.data, first);
-        let count = u64::from(info.unwrap().count);
+        let count = u64::from(transfer(&sender, &rx, &payload(16_000_000, 41)).await.count);
         let paced = sender.stats().paced;
         // Only the chunks before the receiver's first acknowledgement (at most a window) keep to the pacing.
         assert!(paced <= 3, "{paced} of {count} chunks paced with every reader acknowledging");
