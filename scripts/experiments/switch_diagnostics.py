@@ -21,8 +21,10 @@ import sys
 
 
 def iterations(run):
-    # The run's metrics where it ran, else the updates its record keeps.
-    src = run / "metrics.jsonl" if (run / "metrics.jsonl").exists() else run / "updates.jsonl"
+    # The run's metrics where it ran, else the updates its record keeps, else none.
+    src = next((run / f for f in ("metrics.jsonl", "updates.jsonl") if (run / f).exists()), None)
+    if src is None:
+        return []
     rows = [json.loads(l) for l in open(src)]
     return [r for r in rows if "losses/entropy" in r]
 
@@ -39,8 +41,13 @@ def curve(run):
     return [json.loads(l)["success"][0] for l in open(run / "eval.jsonl")]
 
 
+NAN = float("nan")
+
+
 def mean(xs):
-    return sum(xs) / len(xs) if xs else float("nan")
+    """Mean of the known values (NaN: not recorded)."""
+    xs = [x for x in xs if x == x]
+    return sum(xs) / len(xs) if xs else NAN
 
 
 def outcome(pair, scratch):
@@ -68,19 +75,25 @@ def main(runs_dir, out):
         first, second = name.split("--")
         scratch = runs_dir / "scratch" / f"{second}_s{seed}"
         first_run = runs_dir / "scratch" / f"{first}_s{seed}"
-        runs = (pair, scratch, first_run)
-        if not all((r / "summary.json").exists() and any((r / f).exists() for f in ("metrics.jsonl", "updates.jsonl")) for r in runs):
-            # Not finished, or recorded before records kept the updates.
+        if not all((r / "summary.json").exists() for r in (pair, scratch, first_run)):
             continue
+        # A run recorded before records kept its updates has none: its columns are empty.
         p, s, f = iterations(pair), iterations(scratch), iterations(first_run)
+        if not p:
+            continue
         cp, cs = curve(pair), curve(scratch)
         row = {
             "pair": f"{first} -> {second}",
             "seed": seed,
             "outcome": outcome(cp, cs),
-            "first_final_log_std": f[-1]["charts/mean_log_std"],
+            "first_final_log_std": f[-1]["charts/mean_log_std"] if f else NAN,
         }
         for tag, it, run in (("pair", p, pair), ("scratch", s, scratch)):
+            if not it:
+                for k in ("log_std_it1", "log_std_150k", "log_std_end", "entropy_150k", "value_loss_it1", "return_150k"):
+                    row[f"{tag}_{k}"] = NAN
+                row[f"{tag}_curve"] = " ".join(f"{x:g}" for x in curve(run))
+                continue
             row[f"{tag}_log_std_it1"] = it[0]["charts/mean_log_std"]
             row[f"{tag}_log_std_150k"] = it[head - 1]["charts/mean_log_std"]
             row[f"{tag}_log_std_end"] = it[-1]["charts/mean_log_std"]
@@ -93,7 +106,7 @@ def main(runs_dir, out):
         w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{v:.3f}" if isinstance(v, float) else v) for k, v in r.items()})
+            w.writerow({k: (("" if v != v else f"{v:.3f}") if isinstance(v, float) else v) for k, v in r.items()})
     by = {}
     for r in rows:
         by.setdefault(r["outcome"], []).append(r)

@@ -250,10 +250,10 @@ impl Node {
     fn create(resolver: Resolver, args: &RosArgs, domain_id: Option<u16>, enclave: Option<PathBuf>) -> Result<Self> {
         let params = args.params_for(&resolver.fully_qualified_node_name())?;
         let mapping = service_mapping(&params)?;
-        let domain_id = match domain_id {
+        let domain_id = check_domain_id(match domain_id {
             Some(d) => d,
             None => env_domain_id()?,
-        };
+        })?;
         let range = env_discovery_range()?;
         let make = || -> Result<Context> {
             #[allow(unused_mut)]
@@ -521,6 +521,21 @@ impl Node {
             .map_err(create_err(format!("service client {resolved}")))?;
         Ok(Client { inner, service: resolved })
     }
+}
+
+/// The largest DDS domain id whose RTPS ports (7400 + 250 x domain + offsets,
+/// DDSI-RTPS 9.6.1.1) fit in 16 bits; rcl and the ROS 2 docs name the same bound.
+pub const MAX_DOMAIN_ID: u16 = 232;
+
+/// `domain` if its ports exist, else a clear error (RustDDS would fail to bind, or wrap).
+fn check_domain_id(domain: u16) -> Result<u16> {
+    if domain > MAX_DOMAIN_ID {
+        return Err(Error::Param {
+            name: "ROS_DOMAIN_ID".into(),
+            reason: format!("{domain} is above {MAX_DOMAIN_ID}: its RTPS ports would not fit in 16 bits"),
+        });
+    }
+    Ok(domain)
 }
 
 fn env_domain_id() -> Result<u16> {
@@ -792,6 +807,16 @@ mod tests {
         assert_eq!((s.package_name(), s.type_name()), ("crl_msgs", "SwitchTask"));
         assert!(service_type::<srv::SwitchTask_Request, srv::Act_Response>().is_err());
         assert!(message_type::<srv::Act_Request>().is_err());
+    }
+
+    #[test]
+    fn domain_ids_past_the_port_space_are_refused() {
+        assert_eq!(check_domain_id(0).unwrap(), 0);
+        assert_eq!(check_domain_id(MAX_DOMAIN_ID).unwrap(), 232);
+        let e = check_domain_id(233).unwrap_err().to_string();
+        assert!(e.contains("ROS_DOMAIN_ID") && e.contains("233") && e.contains("232"), "{e}");
+        let e = Node::new("domain_check", &RosArgs::default(), Some(240)).unwrap_err().to_string();
+        assert!(e.contains("240"), "{e}");
     }
 
     #[test]
