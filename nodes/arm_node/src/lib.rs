@@ -27,9 +27,11 @@
 //! m/s for one control period of `step_secs`, then a zero twist: the arm
 //! never moves on a stale command (a late or lost next action finds it
 //! stopped). The velocity is clamped to `max_speed` m/s (its norm; the
-//! direction kept), and each component that would take the end effector out
-//! of the box `workspace_min`..`workspace_max` (m, `base_frame`) within the
-//! period is set to 0. The angular velocity is always 0 (Meta-World's hand
+//! direction kept), and each component toward a wall of the box
+//! `workspace_min`..`workspace_max` (m, `base_frame`) is slowed so that the
+//! end effector stays inside even if the stop comes `stop_latency_secs` late
+//! (a loaded machine's timer, a lost zero twist caught by the driver's
+//! command timeout): the hand approaches a wall and comes to rest at it. The angular velocity is always 0 (Meta-World's hand
 //! keeps its orientation). `g` (-1 open .. +1 closed) becomes the gap
 //! `gripper_open * (1 - g) / 2` m, sent as a goal with `gripper_effort` N
 //! when it moves more than `gripper_deadband` m from the last goal sent (a
@@ -83,6 +85,7 @@ pub const PARAMS: &[&str] = &[
     "object_topic",
     "step_secs",
     "max_speed",
+    "stop_latency_secs",
     "workspace_min",
     "workspace_max",
     "home",
@@ -113,6 +116,10 @@ pub struct ArmConfig {
     pub step_secs: f64,
     /// Largest commanded linear speed (m/s).
     pub max_speed: f64,
+    /// How late the stop after a control period may come with the end
+    /// effector still inside the workspace (s): near a wall the speed toward
+    /// it is at most the distance over `step_secs + stop_latency_secs`.
+    pub stop_latency_secs: f64,
     /// Workspace box, base frame (m).
     pub workspace_min: [f64; 3],
     /// Workspace box, base frame (m).
@@ -146,6 +153,7 @@ impl Default for ArmConfig {
             ee_frame: "tool0".into(),
             step_secs: 0.05,
             max_speed: 0.25,
+            stop_latency_secs: 0.02,
             // Meta-World's hand box (SawyerXYZEnv's mocap limits).
             workspace_min: [-0.525, 0.348, -0.0525],
             workspace_max: [0.525, 1.025, 0.7],
@@ -176,6 +184,7 @@ impl ArmConfig {
             ee_frame: p.string("ee_frame", &d.ee_frame)?,
             step_secs: p.f64("step_secs", d.step_secs)?,
             max_speed: p.f64("max_speed", d.max_speed)?,
+            stop_latency_secs: p.f64("stop_latency_secs", d.stop_latency_secs)?,
             workspace_min: vec3(p.f64_array("workspace_min", d.workspace_min.to_vec())?, "workspace_min")?,
             workspace_max: vec3(p.f64_array("workspace_max", d.workspace_max.to_vec())?, "workspace_max")?,
             home: vec3(p.f64_array("home", d.home.to_vec())?, "home")?,
@@ -202,6 +211,11 @@ impl ArmConfig {
         for (name, v) in positive {
             anyhow::ensure!(v.is_finite() && v > 0.0, "parameter {name}: must be > 0, got {v}");
         }
+        anyhow::ensure!(
+            c.stop_latency_secs.is_finite() && c.stop_latency_secs >= 0.0,
+            "parameter stop_latency_secs: must be >= 0, got {}",
+            c.stop_latency_secs
+        );
         for k in 0..3 {
             anyhow::ensure!(
                 c.workspace_min[k] < c.workspace_max[k],
@@ -221,8 +235,8 @@ impl ArmConfig {
 
     /// The linear velocity (m/s) an action's `[dx, dy, dz]` commands from the
     /// end-effector position `at`: Meta-World's displacement over one control
-    /// period, its norm clamped to `max_speed`, and every component that would
-    /// leave the workspace within the period zeroed.
+    /// period, its norm clamped to `max_speed`, and every component toward a
+    /// wall limited as [`Self::limit`] says.
     pub fn velocity(&self, action: &[f64], at: [f64; 3]) -> [f64; 3] {
         let mut v = [0.0; 3];
         for k in 0..3 {
@@ -231,8 +245,10 @@ impl ArmConfig {
         self.limit(v, at)
     }
 
-    /// `v` with its norm clamped to `max_speed` and every component that
-    /// would leave the workspace from `at` within one period zeroed.
+    /// `v` with its norm clamped to `max_speed` and every component toward a
+    /// wall at most the distance from `at` to it over `step_secs +
+    /// stop_latency_secs` (0 at or past the wall): a stop up to
+    /// `stop_latency_secs` late still leaves the end effector inside.
     pub fn limit(&self, mut v: [f64; 3], at: [f64; 3]) -> [f64; 3] {
         let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         if n > self.max_speed {
@@ -240,10 +256,12 @@ impl ArmConfig {
                 *x *= self.max_speed / n;
             }
         }
+        let horizon = self.step_secs + self.stop_latency_secs;
         for k in 0..3 {
-            let next = at[k] + v[k] * self.step_secs;
-            if (next > self.workspace_max[k] && v[k] > 0.0) || (next < self.workspace_min[k] && v[k] < 0.0) {
-                v[k] = 0.0;
+            if v[k] > 0.0 {
+                v[k] = v[k].min((self.workspace_max[k] - at[k]).max(0.0) / horizon);
+            } else if v[k] < 0.0 {
+                v[k] = v[k].max((self.workspace_min[k] - at[k]).min(0.0) / horizon);
             }
         }
         v
@@ -814,12 +832,28 @@ mod tests {
         let v = fast.velocity(&[1.0, 1.0, 0.0, 0.0], mid);
         let n = (v[0] * v[0] + v[1] * v[1]).sqrt();
         assert!((n - 0.25).abs() < 1e-12 && (v[0] - v[1]).abs() < 1e-12, "{v:?}");
-        // At the box's edge, the component that would leave it is zeroed, the others kept.
+        // Near the box's edge the component toward it is slowed so that a stop
+        // stop_latency_secs late still ends inside; the others are kept.
         let edge = [c.workspace_max[0] - 0.001, 0.6, 0.2];
         let v = c.velocity(&[1.0, 1.0, 0.0, 0.0], edge);
-        assert_eq!(v[0], 0.0);
-        assert!(v[1] > 0.0);
+        let horizon = c.step_secs + c.stop_latency_secs;
+        assert!((v[0] - 0.001 / horizon).abs() < 1e-12, "{v:?}");
+        assert!(edge[0] + v[0] * horizon <= c.workspace_max[0] + 1e-12);
+        assert!((v[1] - 0.1).abs() < 1e-12, "{v:?}");
         assert!(c.velocity(&[-1.0, 0.0, 0.0, 0.0], edge)[0] < 0.0, "moving back in is allowed");
+        // At or past a wall nothing moves further out, whatever the action.
+        let out = [c.workspace_max[0] + 0.002, 0.6, c.workspace_min[2]];
+        let v = c.velocity(&[1.0, 0.0, -1.0, 0.0], out);
+        assert_eq!((v[0], v[2]), (0.0, 0.0));
+        // Repeated full actions toward a wall approach it and never cross it,
+        // even with every stop stop_latency_secs late.
+        let mut x = [c.workspace_max[0] - 0.05, 0.6, 0.2];
+        for _ in 0..60 {
+            let v = c.velocity(&[1.0, 0.0, 0.0, 0.0], x);
+            x[0] += v[0] * horizon;
+            assert!(x[0] <= c.workspace_max[0] + 1e-12, "{x:?}");
+        }
+        assert!(c.workspace_max[0] - x[0] < 1e-4, "came to rest at the wall: {x:?}");
         // The gripper: -1 open, +1 closed.
         assert_eq!(c.gripper_gap(-1.0), c.gripper_open);
         assert_eq!(c.gripper_gap(1.0), 0.0);
