@@ -209,7 +209,10 @@ fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
     let updates = std::fs::read_to_string(res_a.join("runs/finetune_s2/updates.jsonl")).unwrap();
     let want: Vec<&str> = metrics.lines().filter(|l| l.contains("\"losses/")).collect();
     assert!(!want.is_empty() && want.len() < metrics.lines().count(), "updates and episodes both logged");
-    assert_eq!(updates.lines().collect::<Vec<_>>(), continual::experiment::thin(&want, continual::experiment::MAX_UPDATE_LINES));
+    assert_eq!(
+        updates.lines().collect::<Vec<_>>(),
+        continual::experiment::thin(&want, continual::experiment::MAX_UPDATE_LINES)
+    );
     let prov = json(&runs_a.join("rnd_s1/provenance.json"));
     assert!(prov[0]["machine"]["cpu"].is_string() && prov[0]["machine"]["commit"].is_string(), "{prov}");
 }
