@@ -15,25 +15,26 @@ stay in the runs directory (not committed); this table is the small result.
       results/fig2_ppo_slice/switch_diagnostics.csv
 """
 import csv
+import functools
 import json
 import pathlib
 import sys
 
 
-def iterations(run):
-    # The run's metrics where it ran, else the updates its record keeps, else none.
+@functools.lru_cache(maxsize=None)
+def metric_rows(run):
+    """The run's metrics where it ran, else the updates its record keeps, else none (read once)."""
     src = next((run / f for f in ("metrics.jsonl", "updates.jsonl") if (run / f).exists()), None)
-    if src is None:
-        return []
-    rows = [json.loads(l) for l in open(src)]
-    return [r for r in rows if "losses/entropy" in r]
+    return [json.loads(l) for l in open(src)] if src else []
+
+
+def iterations(run):
+    return [r for r in metric_rows(run) if "losses/entropy" in r]
 
 
 def episodes(run, first_steps):
-    if not (run / "metrics.jsonl").exists():
-        return float("nan")  # a record keeps no episodes
-    rows = [json.loads(l) for l in open(run / "metrics.jsonl")]
-    rets = [r["charts/episodic_return"] for r in rows if "charts/episodic_return" in r and r["global_step"] <= first_steps]
+    # A record keeps no episodes: NaN there.
+    rets = [r["charts/episodic_return"] for r in metric_rows(run) if "charts/episodic_return" in r and r["global_step"] <= first_steps]
     return sum(rets) / len(rets) if rets else float("nan")
 
 

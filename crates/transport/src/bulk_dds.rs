@@ -146,6 +146,13 @@ struct Ack {
     at: Instant,
 }
 
+impl Ack {
+    /// Whether it came within `timeout` of `now` (the receiver still counts).
+    fn fresh(&self, timeout: Duration, now: Instant) -> bool {
+        now.saturating_duration_since(self.at) < timeout
+    }
+}
+
 /// The acknowledgements of a sender's receivers, by requester.
 #[derive(Debug, Default)]
 struct Window {
@@ -175,7 +182,7 @@ impl Window {
     /// Receivers that acknowledged within `timeout`.
     fn live(&self, timeout: Duration, now: Instant) -> usize {
         let acks = self.acks.lock().unwrap_or_else(PoisonError::into_inner);
-        acks.values().filter(|a| now.saturating_duration_since(a.at) < timeout).count()
+        acks.values().filter(|a| a.fresh(timeout, now)).count()
     }
 
     /// When chunk `index` of `transfer_id` may not go out yet: the earliest
@@ -191,7 +198,7 @@ impl Window {
     ) -> Option<Instant> {
         let acks = self.acks.lock().unwrap_or_else(PoisonError::into_inner);
         acks.values()
-            .filter(|a| now.saturating_duration_since(a.at) < timeout)
+            .filter(|a| a.fresh(timeout, now))
             .filter(|a| {
                 // A receiver that acknowledged an earlier transfer holds none of this one.
                 let held = if a.transfer_id == transfer_id { a.received } else { 0 };
