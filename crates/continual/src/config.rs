@@ -353,6 +353,12 @@ pub struct SequenceConfig {
     /// policy and critics and keeps training them. Fine-tuning only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<String>,
+    /// With `init_from`: the parts of the loaded networks that are NOT taken
+    /// from that run but keep this run's fresh initialisation (`actor`,
+    /// `critic`, or PPO's `log_std`): a partial reset at the task switch
+    /// (the paper's ablation of R&D's reset). Empty: everything is loaded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub init_reset: Vec<rl::NetPart>,
 }
 
 fn one_env() -> usize {
@@ -442,6 +448,7 @@ impl SequenceConfig {
             clonex: ClonexConfig::default(),
             pandc: PandcConfig::default(),
             init_from: None,
+            init_reset: Vec::new(),
         }
     }
 
@@ -542,6 +549,28 @@ impl SequenceConfig {
         if self.method == Method::Pandc && (self.pandc.batch_size == 0 || self.pandc.fisher_batch == 0) {
             return Err(Error::Config("pandc: batch_size and fisher_batch must be > 0".into()));
         }
+        self.validate_init_reset()
+    }
+
+    fn validate_init_reset(&self) -> Result<()> {
+        use rl::NetPart;
+        let r = &self.init_reset;
+        let bad = |why: &str| Err(Error::Config(format!("init_reset: {why}")));
+        if r.is_empty() {
+            return Ok(());
+        }
+        if self.init_from.is_none() {
+            return bad("only with init_from (it says which loaded parts keep their fresh initialisation)");
+        }
+        if r.iter().enumerate().any(|(i, p)| r[..i].contains(p)) {
+            return bad("a part is named twice");
+        }
+        if r.contains(&NetPart::LogStd) && r.contains(&NetPart::Actor) {
+            return bad("log_std is a part of actor; name one of them");
+        }
+        if r.contains(&NetPart::LogStd) && self.algo != Algo::Ppo {
+            return bad("log_std: only PPO learns a log-std vector (SAC's actor heads output it); reset actor");
+        }
         Ok(())
     }
 }
@@ -571,6 +600,25 @@ mod tests {
         // The paper's one env is not written out, so configs from before the field read and compare the same.
         let one = serde_json::to_value(SequenceConfig::new("t", &["toy-a"], Method::Rnd, Algo::Sac, 10)).unwrap();
         assert!(one.get("num_envs").is_none());
+    }
+
+    #[test]
+    fn init_reset_needs_init_from_and_parts_the_algorithm_has() {
+        use rl::NetPart::*;
+        let check = |algo: Algo, from: bool, reset: Vec<rl::NetPart>| {
+            let mut c = SequenceConfig::new("t", &["toy-a"], Method::Finetune, algo, 30_000);
+            c.init_from = from.then(|| "/runs/first".to_string());
+            c.init_reset = reset;
+            c.validate(&crate::tasks::ToyTasks).map_err(|e| e.to_string())
+        };
+        assert!(check(Algo::Ppo, true, vec![LogStd]).is_ok() && check(Algo::Sac, true, vec![Actor, Critic]).is_ok());
+        assert!(check(Algo::Ppo, false, vec![Critic]).unwrap_err().contains("only with init_from"));
+        assert!(check(Algo::Ppo, true, vec![Critic, Critic]).unwrap_err().contains("named twice"));
+        assert!(check(Algo::Ppo, true, vec![Actor, LogStd]).unwrap_err().contains("part of actor"));
+        assert!(check(Algo::Sac, true, vec![LogStd]).unwrap_err().contains("only PPO"));
+        // Not written out when empty: configs from before the field read and compare the same.
+        let c = SequenceConfig::new("t", &["toy-a"], Method::Finetune, Algo::Ppo, 10);
+        assert!(serde_json::to_value(c).unwrap().get("init_reset").is_none());
     }
 
     #[test]

@@ -805,7 +805,12 @@ fn sequences_md(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64], v: &se
 /// Method of a planned run (for listings).
 pub fn describe(run: &PlannedRun) -> String {
     // `init_from` is fine-tuning only (validated).
-    let m = if run.config.init_from.is_some() { "finetune (from first task)" } else { run.config.method.name() };
+    let reset: Vec<&str> = run.config.init_reset.iter().map(|p| p.name()).collect();
+    let m = match (&run.config.init_from, reset.is_empty()) {
+        (None, _) => run.config.method.name().to_string(),
+        (Some(_), true) => "finetune (from first task)".into(),
+        (Some(_), false) => format!("finetune (from first task, {} reset)", reset.join("+")),
+    };
     let steps: Vec<String> = (0..run.config.tasks.len()).map(|i| run.config.budget(i).to_string()).collect();
     format!("{} {} {} x {} steps", m, run.config.algo.label(), run.config.tasks.join(">"), steps.join("+"))
 }

@@ -7,7 +7,7 @@ use rand::seq::SliceRandom;
 use rand::Rng;
 use rl::math::StandardNormal;
 
-use rl::{Activation, Agent, GaussianPolicy, MlpConfig, PolicyRegularizer, Ppo, Sac, Squash};
+use rl::{Activation, Agent, GaussianPolicy, MlpConfig, NetPart, PolicyRegularizer, Ppo, Sac, Squash};
 
 use crate::config::{Algo, InferOutputs, NetworkOption, SequenceConfig};
 use crate::error::{Error, Result};
@@ -84,12 +84,31 @@ impl Learner {
     /// Loads another run's final networks (weights only: optimisers, SAC's
     /// temperature and buffer, counters and RNG stay fresh), from the
     /// `checkpoint/learner.safetensors` of its results directory.
-    pub fn load_networks(&mut self, tensors: &[u8]) -> Result<()> {
+    /// The parts in `reset` keep this learner's fresh initialisation (a
+    /// partial reset; `SequenceConfig::init_reset`). On an error nothing is
+    /// changed.
+    pub fn load_networks(&mut self, tensors: &[u8], reset: &[NetPart]) -> Result<()> {
+        let mut fresh: Vec<Vec<Vec<f32>>> = Vec::with_capacity(reset.len());
+        for &part in reset {
+            fresh.push(self.part_mut(part)?.iter().map(|s| s.to_vec()).collect());
+        }
         match self {
             Learner::Sac(s) => s.load_networks(tensors)?,
             Learner::Ppo(p) => p.load_networks(tensors)?,
         }
+        for (&part, values) in reset.iter().zip(fresh) {
+            for (dst, src) in self.part_mut(part)?.into_iter().zip(values) {
+                dst.copy_from_slice(&src);
+            }
+        }
         Ok(())
+    }
+
+    fn part_mut(&mut self, part: NetPart) -> Result<Vec<&mut [f32]>> {
+        Ok(match self {
+            Learner::Sac(s) => s.part_mut(part)?,
+            Learner::Ppo(p) => p.part_mut(part)?,
+        })
     }
 
     /// Current head.
@@ -442,4 +461,77 @@ pub fn rollout_states(
         }
     }
     Ok(States::plain(out, o))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap
+mod tests {
+    use super::*;
+    use crate::config::{Algo, Method, SequenceConfig};
+
+    fn small(algo: Algo) -> SequenceConfig {
+        let mut c = SequenceConfig::new("t", &["toy-a"], Method::Finetune, algo, 1000);
+        let h = MlpConfig { hidden: vec![8, 8], ..c.ppo.policy.clone() };
+        (c.ppo.policy, c.ppo.value) = (h.clone(), h.clone());
+        c.sac.actor.hidden = vec![8, 8];
+        c.sac.critic.hidden = vec![8, 8];
+        c
+    }
+
+    /// (fresh learner, the state bytes of another one with other weights).
+    fn two(algo: Algo) -> (Learner, Learner, Vec<u8>) {
+        let c = small(algo);
+        let fresh = Learner::build(&c, 4, 2, 1, 1).unwrap();
+        let mut other = Learner::build(&c, 4, 2, 1, 2).unwrap();
+        if let Learner::Ppo(p) = &mut other {
+            let n = p.pi_net.n_params();
+            p.pi[n..].iter_mut().for_each(|l| *l = -0.7);
+        }
+        let bytes = other.agent_ref().save_state().unwrap().0;
+        (fresh, other, bytes)
+    }
+
+    fn parts(l: &mut Learner, p: NetPart) -> Vec<Vec<f32>> {
+        l.part_mut(p).unwrap().iter().map(|s| s.to_vec()).collect()
+    }
+
+    #[test]
+    fn a_partial_reset_keeps_the_fresh_parts_and_loads_the_rest() {
+        use NetPart::*;
+        for (algo, reset, kept_fresh, loaded) in [
+            (Algo::Ppo, vec![Critic], vec![Critic], vec![Actor]),
+            (Algo::Ppo, vec![Actor], vec![Actor], vec![Critic]),
+            (Algo::Ppo, vec![LogStd], vec![LogStd], vec![Critic]),
+            (Algo::Sac, vec![Critic], vec![Critic], vec![Actor]),
+            (Algo::Sac, vec![Actor], vec![Actor], vec![Critic]),
+            (Algo::Ppo, vec![], vec![], vec![Actor, Critic]),
+        ] {
+            let (mut l, mut other, bytes) = two(algo);
+            let before: Vec<_> = kept_fresh.iter().map(|&p| parts(&mut l, p)).collect();
+            l.load_networks(&bytes, &reset).unwrap();
+            for (&p, b) in kept_fresh.iter().zip(&before) {
+                assert_eq!(&parts(&mut l, p), b, "{algo:?} {reset:?}: {p:?} must stay fresh");
+                assert_ne!(parts(&mut l, p), parts(&mut other, p), "{algo:?}: the two differ in {p:?}");
+            }
+            for &p in &loaded {
+                assert_eq!(parts(&mut l, p)[..], parts(&mut other, p)[..], "{algo:?} {reset:?}: {p:?} loaded");
+            }
+            if let (Learner::Ppo(p), true) = (&l, reset == [LogStd]) {
+                // The policy's mean network is the other's, its log std the fresh 0.
+                let n = p.pi_net.n_params();
+                let Learner::Ppo(o) = &other else { unreachable!() };
+                assert_eq!(p.pi[..n], o.pi[..n]);
+                assert!(p.pi[n..].iter().all(|&x| x == 0.0), "{:?}", &p.pi[n..]);
+            }
+        }
+    }
+
+    #[test]
+    fn sac_has_no_log_std_to_reset_and_a_refused_reset_changes_nothing() {
+        let (mut l, _, bytes) = two(Algo::Sac);
+        let before = (parts(&mut l, NetPart::Actor), parts(&mut l, NetPart::Critic));
+        let e = l.load_networks(&bytes, &[NetPart::Critic, NetPart::LogStd]).unwrap_err();
+        assert!(e.to_string().contains("log-std"), "{e}");
+        assert_eq!((parts(&mut l, NetPart::Actor), parts(&mut l, NetPart::Critic)), before);
+    }
 }

@@ -367,6 +367,9 @@ impl Run<'_> {
                 if let (0, Some(src)) = (i, self.cfg.init_from.as_deref()) {
                     self.init_from_run(Path::new(src))?;
                     report.insert("init_from".into(), src.into());
+                    if !self.cfg.init_reset.is_empty() {
+                        report.insert("init_reset".into(), serde_json::to_value(&self.cfg.init_reset)?);
+                    }
                 }
                 // ClonEx's exploration steps count in the task's budget (the official code).
                 let task_start = self.m.learner.as_ref().map(|l| l.agent_ref().env_steps()).unwrap_or(0);
@@ -508,8 +511,9 @@ impl Run<'_> {
         }
         let bytes = store::read(&src.join("checkpoint").join("learner.safetensors"))?;
         let learner = self.m.learner.as_mut().ok_or_else(|| Error::State("no learner".into()))?;
-        learner.load_networks(&bytes).map_err(|e| bad(e.to_string()))?;
-        tracing::info!(from = %src.display(), "task 0 starts from that run's final networks");
+        learner.load_networks(&bytes, &self.cfg.init_reset).map_err(|e| bad(e.to_string()))?;
+        let reset: Vec<&str> = self.cfg.init_reset.iter().map(|p| p.name()).collect();
+        tracing::info!(from = %src.display(), reset = ?reset, "task 0 starts from that run's final networks");
         Ok(())
     }
 

@@ -27,9 +27,11 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use rl::NetPart;
+
 use crate::config::{Method, SequenceConfig};
 use crate::error::{Error, Result};
-use crate::experiment::{final_success, PlannedRun, Stats};
+use crate::experiment::{final_success, read_evals, PlannedRun, Stats};
 use crate::store;
 use crate::tasks::TaskSet;
 
@@ -80,6 +82,12 @@ pub struct StudySpec {
     /// Template of every run: algorithm, budget, evaluation, hyperparameters
     /// (its name, tasks, method, seed and `init_from` are set per run).
     pub base: SequenceConfig,
+    /// Partial resets (the paper's ablation of R&D's reset): for each entry,
+    /// every pair's second task is run once more from the first task's
+    /// networks with those parts at their fresh initialisation instead
+    /// (`SequenceConfig::init_reset`). Empty: plain fine-tuning only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub resets: Vec<Vec<NetPart>>,
 }
 
 /// One ordered pair of groups with the tasks drawn for it.
@@ -119,7 +127,7 @@ impl StudySpec {
     pub fn paper(base: SequenceConfig, seeds: Vec<u64>) -> Self {
         let groups = paper_groups();
         let all: Vec<String> = groups.iter().map(|g| g.name.clone()).collect();
-        Self { groups, rows: all.clone(), cols: all, diagonal: true, pair_seed: 0, seeds, base }
+        Self { groups, rows: all.clone(), cols: all, diagonal: true, pair_seed: 0, seeds, base, resets: Vec::new() }
     }
 
     fn index(&self, name: &str, field: &str) -> Result<usize> {
@@ -145,10 +153,26 @@ impl StudySpec {
         for c in &self.cols {
             self.index(c, "cols")?;
         }
-        if self.base.method != Method::Finetune || self.base.init_from.is_some() {
+        if self.base.method != Method::Finetune || self.base.init_from.is_some() || !self.base.init_reset.is_empty() {
             return Err(Error::Config(
-                "study.base: the two-task study fine-tunes (method finetune, no init_from of its own)".into(),
+                "study.base: the two-task study fine-tunes (method finetune, no init_from or init_reset of its own)"
+                    .into(),
             ));
+        }
+        for (i, r) in self.resets.iter().enumerate() {
+            if r.is_empty() {
+                return Err(Error::Config(format!(
+                    "study.resets[{i}]: name at least one part (actor, critic, log_std)"
+                )));
+            }
+            if self.resets[..i].contains(r) {
+                return Err(Error::Config(format!("study.resets[{i}]: given twice")));
+            }
+            // The pairs' configs check the rest (log_std with PPO only, ...).
+            let mut c = self.base.clone();
+            c.init_from = Some(String::new());
+            c.init_reset = r.clone();
+            c.validate(tasks).map_err(|e| Error::Config(format!("study.resets[{i}]: {e}")))?;
         }
         Ok(())
     }
@@ -197,9 +221,18 @@ impl StudySpec {
             for p in &pairs {
                 let from = scratch_id(&p.first, seed);
                 let src = runs_dir.join(&from).to_string_lossy().into_owned();
-                let mut r = PlannedRun::new(pair_id(p, seed), self.one_task(&p.second, seed, Some((&p.first, src))));
-                r.after = Some(from);
+                let mut r =
+                    PlannedRun::new(pair_id(p, seed), self.one_task(&p.second, seed, Some((&p.first, src.clone()))));
+                r.after = Some(from.clone());
                 runs.push(r);
+                for reset in &self.resets {
+                    let mut c = self.one_task(&p.second, seed, Some((&p.first, src.clone())));
+                    c.name = format!("{}{}", c.name, reset_suffix(reset));
+                    c.init_reset = reset.clone();
+                    let mut r = PlannedRun::new(reset_id(p, reset, seed), c);
+                    r.after = Some(from.clone());
+                    runs.push(r);
+                }
             }
         }
         Ok(runs)
@@ -230,6 +263,17 @@ pub fn pair_id(p: &Pair, seed: u64) -> String {
     format!("pair/{}--{}_s{seed}", p.first, p.second)
 }
 
+/// `+reset-<part>-<part>` for a partial reset's run names and ids.
+fn reset_suffix(reset: &[NetPart]) -> String {
+    let names: Vec<&str> = reset.iter().map(|p| p.name()).collect();
+    format!("+reset-{}", names.join("-"))
+}
+
+/// Run id of a pair's second task run with the parts `reset` at their fresh initialisation.
+pub fn reset_id(p: &Pair, reset: &[NetPart], seed: u64) -> String {
+    format!("pair/{}--{}{}_s{seed}", p.first, p.second, reset_suffix(reset))
+}
+
 /// One cell of the matrix (or of the from-scratch row).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Cell {
@@ -256,10 +300,39 @@ pub struct StudyResult {
     pub scratch: Vec<Cell>,
     /// Per task from scratch, over seeds.
     pub scratch_per_task: BTreeMap<String, Cell>,
+    /// The partial resets (`StudySpec::resets`), one row per pair; empty without them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub resets: Vec<ResetRow>,
     /// Runs finished / planned.
     pub finished_runs: usize,
     /// Runs planned.
     pub planned_runs: usize,
+}
+
+/// One pair's second task from scratch, fine-tuned, and fine-tuned after
+/// each partial reset, seed by seed.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ResetRow {
+    /// The pair.
+    pub pair: Pair,
+    /// Seeds, in the order of every arm's `runs`.
+    pub seeds: Vec<u64>,
+    /// The arms: `from scratch`, `fine-tuning`, then `reset <parts>` per `StudySpec::resets` entry.
+    pub arms: Vec<ResetArm>,
+}
+
+/// One arm of a [`ResetRow`].
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ResetArm {
+    /// `from scratch`, `fine-tuning` or `reset actor`, `reset critic-log_std`, ...
+    pub arm: String,
+    /// The parts reset (empty for fine-tuning and from scratch).
+    pub reset: Vec<NetPart>,
+    /// Per seed: the online success at every evaluation of the second task
+    /// (the last one is the final success); `None` where not finished.
+    pub runs: Vec<Option<Vec<f64>>>,
+    /// Final success over the finished seeds.
+    pub stats: Option<Stats>,
 }
 
 /// Aggregates the finished runs (run `id`'s files in `dir_of(id)`) into the matrix and writes
@@ -320,9 +393,53 @@ pub fn aggregate(spec: &StudySpec, dir_of: &dyn Fn(&str) -> PathBuf, out: &Path)
         matrix[a][b] =
             Some(Cell { tasks: vec![format!("{} -> {}", p.first, p.second)], stats: Stats::of(&values), values });
     }
+    let mut resets = Vec::new();
+    if !spec.resets.is_empty() {
+        for p in &pairs {
+            let mut arms = Vec::new();
+            let mut arm = |name: String, reset: Vec<NetPart>, id: &dyn Fn(u64) -> String| -> Result<()> {
+                let mut runs = Vec::new();
+                let mut finals = Vec::new();
+                for &seed in &spec.seeds {
+                    let dir = dir_of(&id(seed));
+                    let curve = match final_success(&dir)? {
+                        Some(v) => {
+                            finals.push(v);
+                            Some(read_evals(&dir)?.iter().map(|e| e.online).collect())
+                        }
+                        None => None,
+                    };
+                    runs.push(curve);
+                }
+                arms.push(ResetArm { arm: name, reset, runs, stats: Stats::of(&finals) });
+                Ok(())
+            };
+            arm("from scratch".into(), Vec::new(), &|seed| scratch_id(&p.second, seed))?;
+            arm("fine-tuning".into(), Vec::new(), &|seed| pair_id(p, seed))?;
+            for r in &spec.resets {
+                let names: Vec<&str> = r.iter().map(|x| x.name()).collect();
+                arm(format!("reset {}", names.join("+")), r.clone(), &|seed| reset_id(p, r, seed))?;
+                planned_runs += spec.seeds.len();
+            }
+            resets.push(ResetRow { pair: p.clone(), seeds: spec.seeds.clone(), arms });
+        }
+        finished_runs += resets
+            .iter()
+            .flat_map(|r| r.arms.iter().filter(|a| !a.reset.is_empty()))
+            .map(|a| a.runs.iter().filter(|r| r.is_some()).count())
+            .sum::<usize>();
+    }
     let groups: Vec<String> = spec.groups.iter().map(|g| g.name.clone()).collect();
-    let res =
-        StudyResult { groups: groups.clone(), pairs, matrix, scratch, scratch_per_task, finished_runs, planned_runs };
+    let res = StudyResult {
+        groups: groups.clone(),
+        pairs,
+        matrix,
+        scratch,
+        scratch_per_task,
+        resets,
+        finished_runs,
+        planned_runs,
+    };
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     store::write_atomic(&out.join("study.json"), serde_json::to_string_pretty(&res)?.as_bytes())?;
     let mean = |c: Option<&Cell>| c.and_then(|c| c.stats.as_ref()).map_or(f64::NAN, |s| s.mean);
@@ -341,6 +458,15 @@ pub fn aggregate(spec: &StudySpec, dir_of: &dyn Fn(&str) -> PathBuf, out: &Path)
     )?;
     store::write_atomic(&out.join("summary.md"), summary_md(spec, &res).as_bytes())?;
     Ok(res)
+}
+
+/// `0`, `1`, else two decimals (a success rate in a curve).
+fn short(v: f64) -> String {
+    if v == 0.0 || v == 1.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.2}")
+    }
 }
 
 fn summary_md(spec: &StudySpec, r: &StudyResult) -> String {
@@ -368,6 +494,37 @@ fn summary_md(spec: &StudySpec, r: &StudyResult) -> String {
     s.push_str("\nPairs (first -> second):\n");
     for p in &r.pairs {
         s.push_str(&format!("- {} -> {}: {} -> {}\n", p.first_group, p.second_group, p.first, p.second));
+    }
+    if let Some(first) = r.resets.first() {
+        s.push_str(
+            "\n## Partial resets at the switch\n\nSecond task's online success at the end (and at every \
+             evaluation, in order), per seed: from scratch, fine-tuned from the first task, and fine-tuned with \
+             the named parts at their fresh initialisation.\n\n",
+        );
+        let arms: Vec<&str> = first.arms.iter().map(|a| a.arm.as_str()).collect();
+        s.push_str(&format!("| pair | seed | {} |\n|---|---|{}\n", arms.join(" | "), "---|".repeat(arms.len())));
+        for row in &r.resets {
+            for (k, seed) in row.seeds.iter().enumerate() {
+                let cells: Vec<String> = row
+                    .arms
+                    .iter()
+                    .map(|a| match &a.runs[k] {
+                        Some(c) => format!(
+                            "{:.2} ({})",
+                            c.last().copied().unwrap_or(f64::NAN),
+                            c.iter().map(|&v| short(v)).collect::<Vec<_>>().join(" ")
+                        ),
+                        None => "-".into(),
+                    })
+                    .collect();
+                s.push_str(&format!(
+                    "| {} -> {} | {seed} | {} |\n",
+                    row.pair.first,
+                    row.pair.second,
+                    cells.join(" | ")
+                ));
+            }
+        }
     }
     s
 }

@@ -39,3 +39,4 @@ pub use train::{
     build_agent, train, train_agent, train_agent_with, train_with, AlgoConfig, TrainHooks, TrainOptions, TrainSummary,
     POLICY_FILE,
 };
+pub use weights::NetPart;

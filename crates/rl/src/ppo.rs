@@ -26,7 +26,7 @@ use crate::linalg::resize;
 use crate::nn::{clip_grad_norm, infer_mse, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
 use crate::policy::{IndepGaussian, PolicyRegularizer};
-use crate::weights::{self, vector_spec, Group, Loaded};
+use crate::weights::{self, vector_spec, Group, Loaded, NetPart};
 use crate::{Result, RlError};
 
 const HALF_LN_2PI: f32 = 0.918_938_5;
@@ -355,6 +355,17 @@ impl Ppo {
         l.fill(&mut groups, false)?;
         self.invalidate_device();
         Ok(())
+    }
+
+    /// The parameters of `part`, as slices of `pi` and `v` (a partial reset
+    /// writes them back after [`Ppo::load_networks`]).
+    pub fn part_mut(&mut self, part: NetPart) -> Result<Vec<&mut [f32]>> {
+        let n = self.n_net();
+        Ok(match part {
+            NetPart::Actor => vec![&mut self.pi[..]],
+            NetPart::Critic => vec![&mut self.v[..]],
+            NetPart::LogStd => vec![&mut self.pi[n..]],
+        })
     }
 
     pub fn set_task(&mut self, task: usize) -> Result<()> {

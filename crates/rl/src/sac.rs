@@ -19,7 +19,7 @@ use crate::linalg::{concat_cols, resize};
 use crate::nn::{infer_mse, polyak, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
 use crate::policy::{ActorLateral, PolicyRegularizer};
-use crate::weights::{self, vector_spec, Group, Loaded};
+use crate::weights::{self, vector_spec, Group, Loaded, NetPart};
 use crate::{Result, RlError};
 
 /// SAC hyperparameters (defaults: the paper's code, FACTS.md section 1).
@@ -436,6 +436,20 @@ impl Sac {
         l.fill(&mut self.load_groups(&a, &q, false), false)?;
         self.invalidate_device();
         Ok(())
+    }
+
+    /// The parameters of `part` (a partial reset writes them back after
+    /// [`Sac::load_networks`]); SAC has no log-std parameters of its own.
+    pub fn part_mut(&mut self, part: NetPart) -> Result<Vec<&mut [f32]>> {
+        Ok(match part {
+            NetPart::Actor => vec![&mut self.actor.params[..]],
+            NetPart::Critic => vec![&mut self.q1[..], &mut self.q2[..], &mut self.q1_targ[..], &mut self.q2_targ[..]],
+            NetPart::LogStd => {
+                return Err(RlError::Config(
+                    "sac: no log-std parameters (the actor's heads output it); reset the actor instead".into(),
+                ))
+            }
+        })
     }
 
     /// The tensor groups a state file is loaded into, as (prefix, specs,

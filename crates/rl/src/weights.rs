@@ -178,3 +178,32 @@ impl<'a> Loaded<'a> {
 pub fn vector_spec(name: &str, len: usize) -> Vec<ParamSpec> {
     vec![ParamSpec { name: name.to_string(), shape: vec![len], offset: 0 }]
 }
+
+/// A part of a learner's networks. Loading another learner's networks with
+/// some parts left at this learner's own fresh initialisation is a partial
+/// reset (the paper's ablation of R&D's reset: only the actor, or only the
+/// critic, re-initialised at the task switch).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NetPart {
+    /// The policy: SAC's actor (mean and log-std heads), PPO's policy mean
+    /// network with its learned log std.
+    Actor,
+    /// The value side: SAC's two critics and their target critics; PPO's
+    /// value function (with its learned std).
+    Critic,
+    /// PPO's learned log std alone (a part of [`NetPart::Actor`]); SAC has
+    /// none (its log std is an output of the actor's heads).
+    LogStd,
+}
+
+impl NetPart {
+    /// Its name in configs (`actor`, `critic`, `log_std`).
+    pub fn name(self) -> &'static str {
+        match self {
+            NetPart::Actor => "actor",
+            NetPart::Critic => "critic",
+            NetPart::LogStd => "log_std",
+        }
+    }
+}

@@ -101,6 +101,11 @@ pub struct RawStudy {
     /// Seed of the per-pair task draw (default 0).
     #[serde(default)]
     pub pair_seed: u64,
+    /// Partial resets: each entry (a list of `actor`, `critic`, `log_std`)
+    /// runs every pair's second task once more with those parts of the first
+    /// task's networks at their fresh initialisation (default: none).
+    #[serde(default)]
+    pub resets: Vec<Vec<rl::NetPart>>,
 }
 
 /// The study's groups in a spec.
@@ -248,6 +253,7 @@ pub fn load(path: &Path, runs_dir: Option<&Path>, results_dir: Option<&Path>) ->
             }
             spec.diagonal = s.diagonal.unwrap_or(true);
             spec.pair_seed = s.pair_seed;
+            spec.resets = s.resets;
             Design::Study(spec)
         }
     };

@@ -372,3 +372,69 @@ fn progress_bar_on_a_terminal_only() {
     let err = String::from_utf8_lossy(&piped.stderr);
     assert!(piped.status.success() && !err.contains(" messages,") && !err.contains('\r'), "a bar on a pipe:\n{err}");
 }
+
+/// The two-task study's partial resets (`study.resets`) on the toy tasks: the
+/// plan adds one run per pair, seed and reset after the first task; each run
+/// records what it reset; resetting both actor and critic IS learning from
+/// scratch (every evaluation equal to the from-scratch run's, bit for bit),
+/// so a partial reset keeps exactly the fresh initialisation of the parts it
+/// names; the aggregate has a row per pair with every arm.
+#[test]
+fn study_partial_resets_on_toy_tasks() {
+    let dir = tempfile::tempdir().unwrap();
+    let (runs, out) = (dir.path().join("runs"), dir.path().join("out"));
+    let o = experiment(&spec("toy_resets.yaml"), &runs, &out, &["--plan"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    // 2 from scratch, the pair, 4 resets.
+    assert!(t.contains("7 runs"), "{t}");
+    for r in ["actor", "critic", "log_std", "actor-critic"] {
+        let line = t.lines().find(|l| l.contains(&format!("+reset-{r}_s3"))).unwrap_or_else(|| panic!("{r}: {t}"));
+        assert!(line.contains("(after scratch/toy-a_s3)"), "{line}");
+    }
+    assert!(t.contains("critic reset"), "{t}");
+    let o = experiment(&spec("toy_resets.yaml"), &runs, &out, &["--jobs", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let run = |id: &str| runs.join(id);
+    let full = run("pair/toy-a--toy-b+reset-actor-critic_s3");
+    let scratch = run("scratch/toy-b_s3");
+    let evals = |d: &Path| std::fs::read_to_string(d.join("eval.jsonl")).unwrap();
+    let weights = |d: &Path| std::fs::read(d.join("checkpoint/learner.safetensors")).unwrap();
+    assert_eq!(evals(&full), evals(&scratch), "a full reset must be the from-scratch run");
+    assert!(weights(&full) == weights(&scratch), "a full reset must end with the from-scratch run's networks");
+    let r = json(&full.join("R.json"));
+    assert_eq!(r["task_reports"][0]["init_reset"], serde_json::json!(["actor", "critic"]), "{r}");
+    assert!(r["task_reports"][0]["init_from"].as_str().unwrap().ends_with("scratch/toy-a_s3"), "{r}");
+    let ft = json(&run("pair/toy-a--toy-b_s3").join("R.json"));
+    assert!(ft["task_reports"][0].get("init_reset").is_none(), "{ft}");
+    // Starting from the first task changes the run (else nothing above tests
+    // anything), and so does a reset of one part only.
+    for id in ["pair/toy-a--toy-b_s3", "pair/toy-a--toy-b+reset-actor_s3", "pair/toy-a--toy-b+reset-critic_s3"] {
+        assert!(weights(&run(id)) != weights(&scratch), "{id}");
+    }
+    let s = json(&out.join("study.json"));
+    assert_eq!((s["finished_runs"].as_u64(), s["planned_runs"].as_u64()), (Some(7), Some(7)), "{s}");
+    let row = &s["resets"][0];
+    let arms: Vec<&str> = row["arms"].as_array().unwrap().iter().map(|a| a["arm"].as_str().unwrap()).collect();
+    assert_eq!(
+        arms,
+        ["from scratch", "fine-tuning", "reset actor", "reset critic", "reset log_std", "reset actor+critic"],
+        "{row}"
+    );
+    assert_eq!(row["arms"][0]["runs"], row["arms"][5]["runs"], "{row}");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## Partial resets at the switch") && md.contains("| toy-a -> toy-b | 3 |"), "{md}");
+    // A spec that asks for what cannot be reset is refused before anything runs.
+    let y = dir.path().join("bad.yaml");
+    let good = std::fs::read_to_string(spec("toy_resets.yaml")).unwrap();
+    for (bad, want) in [
+        (good.replace("algo: ppo", "algo: sac"), "only PPO learns a log-std vector"),
+        (good.replace("[log_std], [actor, critic]", "[log_std], [actor, log_std]"), "log_std is a part of actor"),
+        (good.replace("[log_std], [actor, critic]", "[log_std], []"), "name at least one part"),
+        (good.replace("[log_std]", "[bogus]"), "bogus"),
+    ] {
+        std::fs::write(&y, bad).unwrap();
+        let o = experiment(&y, &dir.path().join("r2"), &dir.path().join("o2"), &["--plan"]);
+        assert!(!o.status.success() && text(&o).contains(want), "{want}: {}", text(&o));
+    }
+}
