@@ -11,14 +11,44 @@ pair's and the from-scratch run's mean log-std, entropy, value loss and episodic
 over the first iterations and at the end, and both evaluation curves. The runs' metrics
 stay in the runs directory (not committed); this table is the small result.
 
+It also probes the first task's final policy on the second task (`crl env probe`, the
+binary `$CRL` or target/release/crl: the inherited policy before any training on the new
+task): return of its deterministic episode and of 5 sampled ones, and the share of states
+(of those sampled episodes) where its mean action sits at a bound of [-1, 1] (saturated),
+averaged over the 4 action dimensions.
+
+A pair run with a partial reset (`pair/<first>--<second>+reset-<parts>_s<seed>`, a study's
+`resets`) is a row of its own, its parts in the `reset` column. Optional further arguments
+keep only the pairs named `<first>--<second>`.
+
   scripts/experiments/switch_diagnostics.py ~/.cache/crl/runs/fig2_ppo_slice \
       results/fig2_ppo_slice/switch_diagnostics.csv
+  scripts/experiments/switch_diagnostics.py ~/.cache/crl/runs/fig2_ppo_slice \
+      results/fig2_partial_reset/switch_diagnostics.csv \
+      button-press--handle-press-side button-press-wall--plate-slide-side
 """
 import csv
 import functools
 import json
+import os
 import pathlib
+import subprocess
 import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+CRL = os.environ.get("CRL", str(ROOT / "target/release/crl"))
+
+
+@functools.lru_cache(maxsize=None)
+def probe(first_run, task, seed):
+    """`crl env probe` of the first task's final policy on `task` (None without the binary)."""
+    if not pathlib.Path(CRL).exists():
+        return None
+    out = subprocess.run(
+        [CRL, "env", "probe", "--weights", str(first_run / "policy.safetensors"), "--task", task,
+         "--seed", str(seed), "--episodes", "5"],
+        check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
 
 
 @functools.lru_cache(maxsize=None)
@@ -65,7 +95,7 @@ def outcome(pair, scratch):
     return "same"
 
 
-def main(runs_dir, out):
+def main(runs_dir, out, only=()):
     runs_dir = pathlib.Path(runs_dir).expanduser()
     head = 10  # PPO iterations = the first 150k env steps
     rows = []
@@ -73,7 +103,10 @@ def main(runs_dir, out):
         if not pair.is_dir() or not (pair / "summary.json").exists():
             continue
         name, seed = pair.name.rsplit("_s", 1)
-        first, second = name.split("--")
+        first, rest = name.split("--")
+        second, _, reset = rest.partition("+reset-")
+        if only and f"{first}--{second}" not in only:
+            continue
         scratch = runs_dir / "scratch" / f"{second}_s{seed}"
         first_run = runs_dir / "scratch" / f"{first}_s{seed}"
         if not all((r / "summary.json").exists() for r in (pair, scratch, first_run)):
@@ -86,9 +119,15 @@ def main(runs_dir, out):
         row = {
             "pair": f"{first} -> {second}",
             "seed": seed,
+            "reset": reset.replace("-", "+"),
             "outcome": outcome(cp, cs),
             "first_final_log_std": f[-1]["charts/mean_log_std"] if f else NAN,
         }
+        pr = probe(first_run, second, seed)
+        row["inherited_det_return"] = pr["deterministic_return"] if pr else NAN
+        row["inherited_sampled_return"] = pr["sampled_return"] if pr else NAN
+        row["inherited_mean_at_bound"] = mean(pr["mean_at_bound"]) if pr else NAN
+        row["inherited_sampled_at_bound"] = mean(pr["sampled_at_bound"]) if pr else NAN
         for tag, it, run in (("pair", p, pair), ("scratch", s, scratch)):
             if not it:
                 for k in ("log_std_it1", "log_std_150k", "log_std_end", "entropy_150k", "value_loss_it1", "return_150k"):
@@ -110,18 +149,19 @@ def main(runs_dir, out):
             w.writerow({k: (("" if v != v else f"{v:.3f}") if isinstance(v, float) else v) for k, v in r.items()})
     by = {}
     for r in rows:
-        by.setdefault(r["outcome"], []).append(r)
+        by.setdefault((r["reset"] or "none", r["outcome"]), []).append(r)
     print(f"{len(rows)} pairs -> {out}")
-    cols = ["first_final_log_std", "pair_log_std_it1", "scratch_log_std_it1", "pair_log_std_150k",
+    cols = ["first_final_log_std", "inherited_det_return", "inherited_sampled_return", "inherited_mean_at_bound",
+            "inherited_sampled_at_bound", "pair_log_std_it1", "scratch_log_std_it1", "pair_log_std_150k",
             "scratch_log_std_150k", "pair_entropy_150k", "scratch_entropy_150k", "pair_value_loss_it1",
             "scratch_value_loss_it1", "pair_return_150k", "scratch_return_150k"]
-    print("| outcome | n | " + " | ".join(cols) + " |")
-    print("|---|---|" + "---|" * len(cols))
-    for k, rs in sorted(by.items()):
-        print(f"| {k} | {len(rs)} | " + " | ".join(f"{mean([r[c] for r in rs]):.2f}" for c in cols) + " |")
+    print("| reset | outcome | n | " + " | ".join(cols) + " |")
+    print("|---|---|---|" + "---|" * len(cols))
+    for (reset, k), rs in sorted(by.items()):
+        print(f"| {reset} | {k} | {len(rs)} | " + " | ".join(f"{mean([r[c] for r in rs]):.2f}" for c in cols) + " |")
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
+    if len(sys.argv) < 3:
         sys.exit(__doc__)
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1], sys.argv[2], set(sys.argv[3:]))

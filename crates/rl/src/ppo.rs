@@ -25,7 +25,7 @@ use crate::candle_ref::OnDevice;
 use crate::linalg::resize;
 use crate::nn::{clip_grad_norm, infer_mse, InitScheme, Mlp, MlpConfig, ParamSpec, Tape};
 use crate::optim::{Adam, AdamConfig};
-use crate::policy::{IndepGaussian, PolicyRegularizer};
+use crate::policy::{GaussianPolicy, IndepGaussian, PolicyRegularizer};
 use crate::weights::{self, vector_spec, Group, Loaded, NetPart};
 use crate::{Result, RlError};
 
@@ -1042,19 +1042,10 @@ impl Agent for Ppo {
     fn set_device(&mut self, device: &candle_core::Device) -> Result<()> {
         Ppo::set_device(self, Some(device.clone()))
     }
+    /// The deployable policy in the one policy format PPO's has
+    /// ([`IndepGaussian`]'s, which `policy_from_safetensors` reads): what
+    /// `crl train` writes, and what a run's policy file holds.
     fn policy_safetensors(&self) -> Result<Vec<u8>> {
-        let nn = self.n_net();
-        let ls = vector_spec("log_std", self.cfg.log_std_groups() * self.act_dim);
-        let mut meta = BTreeMap::new();
-        meta.insert("format".to_string(), "crl-rl/ppo-policy/v1".to_string());
-        meta.insert("ppo_config".to_string(), serde_json::to_string(&self.cfg)?);
-        let specs: Vec<ParamSpec> = self.pi_net.specs().to_vec();
-        weights::to_bytes(
-            &[
-                Group { prefix: "policy", specs: &specs, values: &self.pi[..nn] },
-                Group { prefix: "policy", specs: &ls, values: &self.pi[nn..] },
-            ],
-            meta,
-        )
+        self.policy()?.to_safetensors()
     }
 }

@@ -23,6 +23,11 @@ pub enum EnvCommand {
     /// Render episodes of a task into an MP4 video (or PNG frames) offscreen: the
     /// scripted expert, or a trained policy's deterministic actions (--weights).
     Render(RenderArgs),
+    /// What a trained policy does on a task, on the fixed goal a run of that
+    /// seed trains on: success and return of its deterministic and sampled
+    /// episodes, its log std, and how often its mean action sits at the action
+    /// bounds (saturated) on the states its own exploration visits. One JSON object.
+    Probe(ProbeArgs),
     /// List the named task sets (easy, hard, random, the 8 groups, cw10, cw20, mt50).
     Sets {
         /// Seed of the Random sequence's shuffle.
@@ -32,6 +37,144 @@ pub enum EnvCommand {
     /// Per task: scripted success here vs Python (same 50 MT1 goals) and steps/s here vs
     /// Python; writes the table into a README between task-table markers.
     Report(ReportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ProbeArgs {
+    /// Policy weights: a run's `policy.safetensors` (`crl train`, `crl sequence`, `crl experiment`).
+    #[arg(long)]
+    weights: PathBuf,
+    /// Task to probe it on.
+    #[arg(long)]
+    task: String,
+    /// Seed of the run whose goal to use (a run trains and evaluates on MT50(seed)'s goal).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The head to act with (multi-head actors: the task's place in its sequence).
+    #[arg(long, default_value_t = 0)]
+    head: usize,
+    /// Sampled episodes (the policy's exploration; the deterministic one is always run).
+    #[arg(long, default_value_t = 5)]
+    episodes: usize,
+    /// Seed of the sampling noise.
+    #[arg(long, default_value_t = 0)]
+    noise_seed: u64,
+}
+
+/// How often an action component sits at a bound of [-1, 1].
+const AT_BOUND: f32 = 0.999;
+
+/// What `crl env probe` prints.
+#[derive(Debug, Serialize)]
+pub struct Probe {
+    pub task: String,
+    pub seed: u64,
+    pub weights: String,
+    pub head: usize,
+    /// The deterministic (mean) action's episode: success at any step, return.
+    pub deterministic_success: bool,
+    pub deterministic_return: f64,
+    /// Sampled episodes: success rate and mean return.
+    pub sampled_episodes: usize,
+    pub sampled_success: f64,
+    pub sampled_return: f64,
+    /// Per action dimension, over the states of the sampled episodes: the
+    /// policy's mean log std, mean |deterministic action|, the share of states
+    /// where the deterministic action is at a bound (|a| >= 0.999), and the
+    /// share of sampled actions at a bound.
+    pub log_std: Vec<f64>,
+    pub mean_abs_action: Vec<f64>,
+    pub mean_at_bound: Vec<f64>,
+    pub sampled_at_bound: Vec<f64>,
+    /// Env steps the per-dimension figures average over.
+    pub states: usize,
+}
+
+fn probe(a: ProbeArgs) -> Result<()> {
+    use continual::TaskSet as _;
+    let bytes = std::fs::read(&a.weights).with_context(|| format!("reading {}", a.weights.display()))?;
+    let mut pol =
+        rl::policy_from_safetensors(&bytes).with_context(|| format!("{}: policy weights", a.weights.display()))?;
+    let mut env = continual::MetaWorldTasks.make(&a.task, a.seed)?;
+    anyhow::ensure!(
+        pol.obs_dim() == env.obs_dim() && pol.act_dim() == env.act_dim(),
+        "{}: the policy maps {} observation values to {} actions; {} has {} and {}",
+        a.weights.display(),
+        pol.obs_dim(),
+        pol.act_dim(),
+        a.task,
+        env.obs_dim(),
+        env.act_dim()
+    );
+    anyhow::ensure!(a.head < pol.n_heads(), "--head {}: the policy has {} heads", a.head, pol.n_heads());
+    anyhow::ensure!(a.episodes > 0, "--episodes must be > 0");
+    let n = env.act_dim();
+    let horizon = continual::MetaWorldTasks.max_episode_steps();
+    let mut rng = ChaCha8Rng::seed_from_u64(a.noise_seed);
+    let mut act = vec![0f32; n];
+    let mut mean = vec![0f32; n];
+    let mut episode = |sampled: bool, acc: &mut Option<&mut [Vec<f64>; 4]>| -> Result<(bool, f64, usize)> {
+        let mut obs = env.reset(0).map_err(|e| anyhow::anyhow!("{}: reset: {e}", a.task))?;
+        let (mut success, mut ret, mut steps) = (false, 0.0, 0usize);
+        for _ in 0..horizon {
+            steps += 1;
+            pol.act_deterministic(&obs, a.head, &mut mean);
+            if let Some(acc) = acc.as_mut() {
+                let (_, log_std) = pol.gaussian(&obs, 1, a.head);
+                for j in 0..n {
+                    acc[0][j] += f64::from(log_std[j]);
+                }
+            }
+            if sampled {
+                pol.act_sampled(&obs, a.head, &mut rng, &mut act);
+            } else {
+                act.copy_from_slice(&mean);
+            }
+            if let Some(acc) = acc.as_mut() {
+                for j in 0..n {
+                    acc[1][j] += f64::from(mean[j].abs());
+                    acc[2][j] += f64::from(u8::from(mean[j].abs() >= AT_BOUND));
+                    acc[3][j] += f64::from(u8::from(act[j].abs() >= AT_BOUND));
+                }
+            }
+            let st = env.step(&act).map_err(|e| anyhow::anyhow!("{}: step: {e}", a.task))?;
+            success |= st.success;
+            ret += f64::from(st.reward);
+            obs = st.obs;
+            if st.terminated || st.truncated {
+                break;
+            }
+        }
+        Ok((success, ret, steps))
+    };
+    let (det_success, det_return, _) = episode(false, &mut None)?;
+    let mut acc: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+    let (mut wins, mut total, mut states) = (0usize, 0.0, 0usize);
+    for _ in 0..a.episodes {
+        let (w, r, steps) = episode(true, &mut Some(&mut acc))?;
+        wins += usize::from(w);
+        total += r;
+        states += steps;
+    }
+    let per_state = |v: &Vec<f64>| v.iter().map(|x| x / states as f64).collect::<Vec<f64>>();
+    let out = Probe {
+        task: a.task.clone(),
+        seed: a.seed,
+        weights: a.weights.display().to_string(),
+        head: a.head,
+        deterministic_success: det_success,
+        deterministic_return: det_return,
+        sampled_episodes: a.episodes,
+        sampled_success: wins as f64 / a.episodes as f64,
+        sampled_return: total / a.episodes as f64,
+        log_std: per_state(&acc[0]),
+        mean_abs_action: per_state(&acc[1]),
+        mean_at_bound: per_state(&acc[2]),
+        sampled_at_bound: per_state(&acc[3]),
+        states,
+    };
+    println!("{}", serde_json::to_string(&out)?);
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -165,6 +308,7 @@ pub fn run(cmd: EnvCommand) -> Result<()> {
         EnvCommand::Scripted(a) => scripted(a),
         EnvCommand::Bench(a) => bench(a),
         EnvCommand::Render(a) => render_episodes(a),
+        EnvCommand::Probe(a) => probe(a),
         EnvCommand::Sets { seed } => {
             for name in metaworld::sets::SET_NAMES.iter().chain(metaworld::sets::GROUPS.iter().map(|(g, _)| g)) {
                 let tasks = metaworld::sets::resolve(name, seed)?;
