@@ -379,6 +379,12 @@ impl Params {
         Ok(got)
     }
 
+    /// A path that may be left out: `None` when the parameter is unset or
+    /// empty (a node's optional `state_dir`, ...).
+    pub fn optional_path(&self, name: &str) -> Result<Option<std::path::PathBuf>> {
+        Ok(Some(self.string(name, "")?).filter(|s| !s.is_empty()).map(std::path::PathBuf::from))
+    }
+
     /// A string.
     pub fn string(&self, name: &str, default: &str) -> Result<String> {
         let got = match self.values.get(name) {
@@ -531,6 +537,11 @@ mod tests {
         assert_eq!(p.get("depth"), None, "node-specific override for another node");
         assert_eq!(a.params_for("/exp1/policy_node").unwrap().i64("depth", 0).unwrap(), 2);
         assert_eq!(p.f64("missing", 7.5).unwrap(), 7.5);
+        assert_eq!(p.optional_path("name").unwrap(), Some(std::path::PathBuf::from("push")));
+        assert_eq!(p.optional_path("missing").unwrap(), None);
+        assert!(p.optional_path("steps").is_err(), "an integer is not a path");
+        let empty = parse("--ros-args -p state_dir:=''").unwrap();
+        assert_eq!(empty.params_for("/n").unwrap().optional_path("state_dir").unwrap(), None);
     }
 
     #[test]

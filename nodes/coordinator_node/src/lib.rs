@@ -342,7 +342,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<RunReport> {
     let out = PathBuf::from(node.params().require_string("out")?);
     std::fs::create_dir_all(&out).with_context(|| format!("parameter out: {}", out.display()))?;
     let drivers = names::drivers(node.params())?;
-    let kept = Kept { dir: Some(node.params().string("state_dir", "")?).filter(|s| !s.is_empty()).map(PathBuf::from) };
+    let kept = Kept { dir: node.params().optional_path("state_dir")? };
     let attempts = u32::try_from(node.params().u64("task_attempts", 3)?.clamp(1, 100)).unwrap_or(3);
     let events = node.subscription::<NodeEvent>(names::LAUNCH_EVENTS, qos::latched())?;
     let g = Graph {

@@ -68,8 +68,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<DistillerStats> {
         bail!("distiller_node is R&D's; the config's method is {}", cfg.method.name());
     }
     let wait = Duration::from_secs(node.params().u64("wait_secs", 120)?);
-    let state_dir =
-        Some(node.params().string("state_dir", "")?).filter(|s| !s.is_empty()).map(std::path::PathBuf::from);
+    let state_dir = node.params().optional_path("state_dir")?;
     let mut kept = Kept::fresh(&cfg)?;
     if let Some(k) = state_dir.as_deref().and_then(Kept::newest) {
         kept = Kept::load(&cfg, state_dir.as_deref(), k)?;

@@ -606,8 +606,7 @@ pub fn run(args: &RosArgs, shutdown: &Shutdown) -> Result<LearnerStats> {
     let switch = node.server::<SwitchTask_Request, SwitchTask_Response>(names::LEARNER_SWITCH_TASK)?;
     let train =
         node.action_server::<TrainTask_Goal, TrainTask_Result, TrainTask_Feedback>(names::LEARNER_TRAIN_TASK)?;
-    let state_dir =
-        Some(node.params().string("state_dir", "")?).filter(|s| !s.is_empty()).map(std::path::PathBuf::from);
+    let state_dir = node.params().optional_path("state_dir")?;
     let mut st = LearnerState {
         m: MethodState::new(&cfg, metaworld::OBS_DIM, metaworld::ACT_DIM)?,
         cfg: cfg.clone(),
