@@ -75,6 +75,11 @@ pub struct StudySpec {
     pub cols: Vec<String>,
     /// Also run every same-group pair (the diagonal), whatever `rows` says.
     pub diagonal: bool,
+    /// Pairs given by their tasks (first, second), run besides the drawn
+    /// ones: a follow-up on chosen pairs (more seeds, partial resets). Each
+    /// task must be in one of `groups` (its row or column).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pairs: Vec<(String, String)>,
     /// Seed of the draw of each pair's two tasks (recorded in the plan).
     pub pair_seed: u64,
     /// Seeds of the runs.
@@ -127,7 +132,17 @@ impl StudySpec {
     pub fn paper(base: SequenceConfig, seeds: Vec<u64>) -> Self {
         let groups = paper_groups();
         let all: Vec<String> = groups.iter().map(|g| g.name.clone()).collect();
-        Self { groups, rows: all.clone(), cols: all, diagonal: true, pair_seed: 0, seeds, base, resets: Vec::new() }
+        Self {
+            groups,
+            rows: all.clone(),
+            cols: all,
+            diagonal: true,
+            pairs: Vec::new(),
+            pair_seed: 0,
+            seeds,
+            base,
+            resets: Vec::new(),
+        }
     }
 
     fn index(&self, name: &str, field: &str) -> Result<usize> {
@@ -177,8 +192,37 @@ impl StudySpec {
         Ok(())
     }
 
-    /// The ordered pairs to run, with their tasks, in row-major order.
+    /// The group holding `task`.
+    fn group_of(&self, task: &str, what: &str) -> Result<&str> {
+        self.groups
+            .iter()
+            .find(|g| g.tasks.iter().any(|t| t == task))
+            .map(|g| g.name.as_str())
+            .ok_or_else(|| Error::Config(format!("study.pairs: {what} task {task:?} is in none of the groups")))
+    }
+
+    /// The ordered pairs to run, with their tasks: the drawn ones in
+    /// row-major order, then the given `pairs` not drawn already.
     pub fn pairs(&self) -> Result<Vec<Pair>> {
+        let mut out = self.drawn_pairs()?;
+        for (first, second) in &self.pairs {
+            if first == second {
+                return Err(Error::Config(format!("study.pairs: {first} -> {first}: a pair needs two tasks")));
+            }
+            let p = Pair {
+                first_group: self.group_of(first, "first")?.to_string(),
+                second_group: self.group_of(second, "second")?.to_string(),
+                first: first.clone(),
+                second: second.clone(),
+            };
+            if !out.contains(&p) {
+                out.push(p);
+            }
+        }
+        Ok(out)
+    }
+
+    fn drawn_pairs(&self) -> Result<Vec<Pair>> {
         let mut out = Vec::new();
         let n = self.groups.len();
         for a in 0..n {

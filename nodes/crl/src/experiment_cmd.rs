@@ -101,6 +101,11 @@ pub struct RawStudy {
     /// Seed of the per-pair task draw (default 0).
     #[serde(default)]
     pub pair_seed: u64,
+    /// Pairs given by their tasks, `[first, second]`, run besides the drawn
+    /// ones; with `pairs`, `rows` and `cols` default to none and `diagonal`
+    /// to false (only the given pairs, their tasks from scratch).
+    #[serde(default)]
+    pub pairs: Vec<(String, String)>,
     /// Partial resets: each entry (a list of `actor`, `critic`, `log_std`)
     /// runs every pair's second task once more with those parts of the first
     /// task's networks at their fresh initialisation (default: none).
@@ -243,7 +248,8 @@ pub fn load(path: &Path, runs_dir: Option<&Path>, results_dir: Option<&Path>) ->
                     spec.groups = keep;
                 }
             }
-            spec.rows = spec.groups.iter().map(|g| g.name.clone()).collect();
+            let given = !s.pairs.is_empty();
+            spec.rows = if given { Vec::new() } else { spec.groups.iter().map(|g| g.name.clone()).collect() };
             spec.cols = spec.rows.clone();
             if let Some(r) = s.rows {
                 spec.rows = r;
@@ -251,7 +257,8 @@ pub fn load(path: &Path, runs_dir: Option<&Path>, results_dir: Option<&Path>) ->
             if let Some(c) = s.cols {
                 spec.cols = c;
             }
-            spec.diagonal = s.diagonal.unwrap_or(true);
+            spec.diagonal = s.diagonal.unwrap_or(!given);
+            spec.pairs = s.pairs;
             spec.pair_seed = s.pair_seed;
             spec.resets = s.resets;
             Design::Study(spec)

@@ -393,6 +393,20 @@ fn study_partial_resets_on_toy_tasks() {
         assert!(line.contains("(after scratch/toy-a_s3)"), "{line}");
     }
     assert!(t.contains("critic reset"), "{t}");
+    // The same pair given by its tasks plans the same runs.
+    let good = std::fs::read_to_string(spec("toy_resets.yaml")).unwrap();
+    let by_tasks =
+        good.replace("  rows: [first]\n  cols: [second]\n  diagonal: false\n", "  pairs: [[toy-a, toy-b]]\n");
+    assert_ne!(by_tasks, good);
+    let y = dir.path().join("pairs.yaml");
+    std::fs::write(&y, &by_tasks).unwrap();
+    let o = experiment(&y, &runs, &out, &["--plan"]);
+    let sorted = |t: &str| {
+        let mut l: Vec<String> = t.lines().map(str::to_string).collect();
+        l.sort();
+        l
+    };
+    assert_eq!(sorted(&text(&o)), sorted(&t), "explicit pairs");
     let o = experiment(&spec("toy_resets.yaml"), &runs, &out, &["--jobs", "2"]);
     assert!(o.status.success(), "{}", text(&o));
     let run = |id: &str| runs.join(id);
@@ -426,8 +440,9 @@ fn study_partial_resets_on_toy_tasks() {
     assert!(md.contains("## Partial resets at the switch") && md.contains("| toy-a -> toy-b | 3 |"), "{md}");
     // A spec that asks for what cannot be reset is refused before anything runs.
     let y = dir.path().join("bad.yaml");
-    let good = std::fs::read_to_string(spec("toy_resets.yaml")).unwrap();
     for (bad, want) in [
+        (by_tasks.replace("[[toy-a, toy-b]]", "[[toy-a, toy-c]]"), "second task \"toy-c\" is in none of the groups"),
+        (by_tasks.replace("[[toy-a, toy-b]]", "[[toy-b, toy-b]]"), "a pair needs two tasks"),
         (good.replace("algo: ppo", "algo: sac"), "only PPO learns a log-std vector"),
         (good.replace("[log_std], [actor, critic]", "[log_std], [actor, log_std]"), "log_std is a part of actor"),
         (good.replace("[log_std], [actor, critic]", "[log_std], []"), "name at least one part"),
