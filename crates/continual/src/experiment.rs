@@ -598,7 +598,7 @@ fn aggregate_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<E
 }
 
 /// (x, mean, min, max) over the seeds that have a value at x.
-fn band(points: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64, f64)> {
+pub(crate) fn band(points: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64, f64)> {
     let mut at: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
     for run in points {
         for &(x, y) in run {

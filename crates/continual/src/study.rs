@@ -372,9 +372,9 @@ pub struct ResetArm {
     pub arm: String,
     /// The parts reset (empty for fine-tuning and from scratch).
     pub reset: Vec<NetPart>,
-    /// Per seed: the online success at every evaluation of the second task
-    /// (the last one is the final success); `None` where not finished.
-    pub runs: Vec<Option<Vec<f64>>>,
+    /// Per seed: (env steps into the second task, online success) at every
+    /// evaluation (the last one is the final success); `None` where not finished.
+    pub runs: Vec<Option<Vec<(u64, f64)>>>,
     /// Final success over the finished seeds.
     pub stats: Option<Stats>,
 }
@@ -449,7 +449,7 @@ pub fn aggregate(spec: &StudySpec, dir_of: &dyn Fn(&str) -> PathBuf, out: &Path)
                     let curve = match final_success(&dir)? {
                         Some(v) => {
                             finals.push(v);
-                            Some(read_evals(&dir)?.iter().map(|e| e.online).collect())
+                            Some(read_evals(&dir)?.iter().map(|e| (e.task_step, e.online)).collect())
                         }
                         None => None,
                     };
@@ -500,8 +500,48 @@ pub fn aggregate(spec: &StudySpec, dir_of: &dyn Fn(&str) -> PathBuf, out: &Path)
         &groups,
         &values,
     )?;
+    if !res.resets.is_empty() {
+        plot_resets(spec, &res.resets, &out.join("partial_resets.png"))?;
+    }
     store::write_atomic(&out.join("summary.md"), summary_md(spec, &res).as_bytes())?;
     Ok(res)
+}
+
+/// `partial_resets.png` (and `.svg`): one panel per pair, one line per arm
+/// (the second task's online success over its env steps: mean and min-max
+/// band over the finished seeds).
+fn plot_resets(spec: &StudySpec, rows: &[ResetRow], png: &Path) -> Result<()> {
+    let panels: Vec<report::Panel> = rows
+        .iter()
+        .map(|r| report::Panel {
+            title: format!("{} -> {}", r.pair.first, r.pair.second),
+            series: r
+                .arms
+                .iter()
+                .filter(|a| a.runs.iter().any(Option::is_some))
+                .map(|a| {
+                    let pts: Vec<Vec<(f64, f64)>> =
+                        a.runs.iter().flatten().map(|c| c.iter().map(|&(x, y)| (x as f64, y)).collect()).collect();
+                    report::BandSeries { name: a.arm.clone(), points: crate::experiment::band(&pts) }
+                })
+                .collect(),
+        })
+        .filter(|p| !p.series.is_empty())
+        .collect();
+    if panels.is_empty() {
+        return Ok(());
+    }
+    let title = format!("{}: the second task after a partial reset (mean, min-max over seeds)", spec.base.algo.name());
+    Ok(report::panels(
+        png,
+        &title,
+        "env steps on the second task",
+        "success rate",
+        &panels,
+        2,
+        Some((-0.02, 1.02)),
+        &[],
+    )?)
 }
 
 /// `0`, `1`, else two decimals (a success rate in a curve).
@@ -555,8 +595,8 @@ fn summary_md(spec: &StudySpec, r: &StudyResult) -> String {
                     .map(|a| match &a.runs[k] {
                         Some(c) => format!(
                             "{:.2} ({})",
-                            c.last().copied().unwrap_or(f64::NAN),
-                            c.iter().map(|&v| short(v)).collect::<Vec<_>>().join(" ")
+                            c.last().map_or(f64::NAN, |p| p.1),
+                            c.iter().map(|&(_, v)| short(v)).collect::<Vec<_>>().join(" ")
                         ),
                         None => "-".into(),
                     })

@@ -436,6 +436,8 @@ fn study_partial_resets_on_toy_tasks() {
         "{row}"
     );
     assert_eq!(row["arms"][0]["runs"], row["arms"][5]["runs"], "{row}");
+    assert_eq!(row["arms"][1]["runs"][0][1][0], 2000, "(env steps into the task, success): {row}");
+    assert!(out.join("partial_resets.png").exists() && out.join("partial_resets.svg").exists());
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("## Partial resets at the switch") && md.contains("| toy-a -> toy-b | 3 |"), "{md}");
     // A spec that asks for what cannot be reset is refused before anything runs.
