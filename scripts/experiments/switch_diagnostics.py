@@ -19,14 +19,16 @@ averaged over the 4 action dimensions.
 
 A pair run with a partial reset (`pair/<first>--<second>+reset-<parts>_s<seed>`, a study's
 `resets`) is a row of its own, its parts in the `reset` column. Optional further arguments
-keep only the pairs named `<first>--<second>`.
+keep only the pairs named `<first>--<second>`; `--seeds 0,1` keeps those seeds, `--no-resets`
+leaves the partial-reset runs out.
 
   scripts/experiments/switch_diagnostics.py ~/.cache/crl/runs/fig2_ppo_slice \
-      results/fig2_ppo_slice/switch_diagnostics.csv
+      results/fig2_ppo_slice/switch_diagnostics.csv --seeds 0,1 --no-resets
   scripts/experiments/switch_diagnostics.py ~/.cache/crl/runs/fig2_ppo_slice \
       results/fig2_partial_reset/switch_diagnostics.csv \
       button-press--handle-press-side button-press-wall--plate-slide-side
 """
+import argparse
 import csv
 import functools
 import json
@@ -95,7 +97,7 @@ def outcome(pair, scratch):
     return "same"
 
 
-def main(runs_dir, out, only=()):
+def main(runs_dir, out, only=(), seeds=None, resets=True):
     runs_dir = pathlib.Path(runs_dir).expanduser()
     head = 10  # PPO iterations = the first 150k env steps
     rows = []
@@ -105,7 +107,8 @@ def main(runs_dir, out, only=()):
         name, seed = pair.name.rsplit("_s", 1)
         first, rest = name.split("--")
         second, _, reset = rest.partition("+reset-")
-        if only and f"{first}--{second}" not in only:
+        if (only and f"{first}--{second}" not in only) or (seeds is not None and seed not in seeds) \
+                or (reset and not resets):
             continue
         scratch = runs_dir / "scratch" / f"{second}_s{seed}"
         first_run = runs_dir / "scratch" / f"{first}_s{seed}"
@@ -162,6 +165,11 @@ def main(runs_dir, out, only=()):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 3:
-        sys.exit(__doc__)
-    main(sys.argv[1], sys.argv[2], set(sys.argv[3:]))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs_dir")
+    ap.add_argument("out")
+    ap.add_argument("pairs", nargs="*", help="keep only these <first>--<second> pairs")
+    ap.add_argument("--seeds", help="keep only these seeds, e.g. 0,1")
+    ap.add_argument("--no-resets", action="store_true", help="leave the partial-reset runs out")
+    a = ap.parse_args()
+    main(a.runs_dir, a.out, set(a.pairs), set(a.seeds.split(",")) if a.seeds else None, not a.no_resets)
