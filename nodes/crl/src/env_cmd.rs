@@ -113,29 +113,27 @@ fn probe(a: ProbeArgs) -> Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(a.noise_seed);
     let mut act = vec![0f32; n];
     let mut mean = vec![0f32; n];
-    let mut episode = |sampled: bool, acc: &mut Option<&mut [Vec<f64>; 4]>| -> Result<(bool, f64, usize)> {
+    // Per dimension over the sampled episodes' states: log std, |mean action|, mean at a bound, sample at a bound.
+    let mut acc: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+    let mut episode = |sampled: bool| -> Result<(bool, f64, usize)> {
         let mut obs = env.reset(0).map_err(|e| anyhow::anyhow!("{}: reset: {e}", a.task))?;
         let (mut success, mut ret, mut steps) = (false, 0.0, 0usize);
         for _ in 0..horizon {
             steps += 1;
             pol.act_deterministic(&obs, a.head, &mut mean);
-            if let Some(acc) = acc.as_mut() {
+            if sampled {
                 let (_, log_std) = pol.gaussian(&obs, 1, a.head);
                 for j in 0..n {
                     acc[0][j] += f64::from(log_std[j]);
                 }
-            }
-            if sampled {
                 pol.act_sampled(&obs, a.head, &mut rng, &mut act);
-            } else {
-                act.copy_from_slice(&mean);
-            }
-            if let Some(acc) = acc.as_mut() {
                 for j in 0..n {
                     acc[1][j] += f64::from(mean[j].abs());
                     acc[2][j] += f64::from(u8::from(mean[j].abs() >= AT_BOUND));
                     acc[3][j] += f64::from(u8::from(act[j].abs() >= AT_BOUND));
                 }
+            } else {
+                act.copy_from_slice(&mean);
             }
             let st = env.step(&act).map_err(|e| anyhow::anyhow!("{}: step: {e}", a.task))?;
             success |= st.success;
@@ -147,11 +145,10 @@ fn probe(a: ProbeArgs) -> Result<()> {
         }
         Ok((success, ret, steps))
     };
-    let (det_success, det_return, _) = episode(false, &mut None)?;
-    let mut acc: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+    let (det_success, det_return, _) = episode(false)?;
     let (mut wins, mut total, mut states) = (0usize, 0.0, 0usize);
     for _ in 0..a.episodes {
-        let (w, r, steps) = episode(true, &mut Some(&mut acc))?;
+        let (w, r, steps) = episode(true)?;
         wins += usize::from(w);
         total += r;
         states += steps;
