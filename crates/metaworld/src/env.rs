@@ -83,6 +83,29 @@ pub struct TaskSpec {
 /// on 50/50 goals instead of 47/50 (tests/env_parity.rs, tests/scripted_success.rs).
 pub const WELD_TORQUESCALE_MUJOCO_2_2: f64 = 1.0;
 
+/// The `eq_data` every weld gets at start-up (Meta-World's `reset_mocap_welds`):
+/// anchor 0, relative pose (position 0, quaternion -1 0 0 0, as Meta-World 3
+/// writes it), torquescale [`WELD_TORQUESCALE_MUJOCO_2_2`]. Meta-World v2 (the
+/// paper's) wrote the identity quaternion +1 0 0 0 with an implicit
+/// torquescale 1; on MuJoCo 2.2.2 the sign of the quaternion changes nothing
+/// (bitwise, `weld_matches_meta_world_v2_on_this_engine` in
+/// crates/metaworld/tests/env_behaviour.rs), so this weld is v2's too.
+pub const MOCAP_WELD: [f64; mujoco::NEQDATA] =
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, WELD_TORQUESCALE_MUJOCO_2_2];
+
+/// Writes `weld` into the `eq_data` of every weld of a model with mocap
+/// bodies (the others are left as they are).
+pub fn set_welds(model: &mut mujoco::Model, weld: &[f64; mujoco::NEQDATA]) {
+    if model.nmocap() == 0 {
+        return;
+    }
+    for i in 0..model.neq() {
+        if model.eq_is_weld(i) {
+            model.eq_data_mut()[i * mujoco::NEQDATA..(i + 1) * mujoco::NEQDATA].copy_from_slice(weld);
+        }
+    }
+}
+
 /// Up to two objects' (position, quaternion) for the observation's object block.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Objects {
@@ -242,20 +265,10 @@ impl EnvCore {
         Ok(core)
     }
 
-    /// Meta-World's weld set-up: the mocap body drags the hand with these
-    /// parameters (anchor 0, relative pose identity, torquescale; see
-    /// [`WELD_TORQUESCALE_MUJOCO_2_2`] for the one value that differs).
+    /// Meta-World's weld set-up: the mocap body drags the hand with the
+    /// parameters of [`MOCAP_WELD`].
     fn reset_mocap_welds(&mut self) {
-        let model = self.sim.model_mut();
-        if model.nmocap() == 0 {
-            return;
-        }
-        let weld = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, WELD_TORQUESCALE_MUJOCO_2_2];
-        for i in 0..model.neq() {
-            if model.eq_is_weld(i) {
-                model.eq_data_mut()[i * mujoco::NEQDATA..(i + 1) * mujoco::NEQDATA].copy_from_slice(&weld);
-            }
-        }
+        set_welds(self.sim.model_mut(), &MOCAP_WELD);
     }
 
     /// `do_simulation`: set the two finger controls and take `n` MuJoCo steps.

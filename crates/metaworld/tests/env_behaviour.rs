@@ -1,7 +1,7 @@
 //! Behaviour of the environment that does not need the Python oracle: bad
 //! input, determinism, truncation, goal handling.
 use metaworld::{Error, SawyerEnv};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn env(task: &str) -> SawyerEnv {
@@ -174,5 +174,59 @@ fn envs_made_from_the_compiled_model_play_like_the_first() {
         let mut e = metaworld::make("door-open").expect("make");
         e.set_goal(&goal).expect("goal");
         assert_eq!(play(&mut e), reference);
+    }
+}
+
+/// The hand's path under a fixed walk of the mocap target (Meta-World's
+/// action: at most 1 cm per step and axis, 5 substeps), from the model's start
+/// state, with every weld's `eq_data` set to `weld`.
+fn hand_path(xml: &str, weld: &[f64; mujoco::NEQDATA]) -> Vec<[f64; 3]> {
+    let path = metaworld::assets::model_path(&metaworld::assets::assets_dir(), xml).expect("assets");
+    let mut sim = mujoco::Simulation::from_xml(path).expect("model");
+    metaworld::env::set_welds(sim.model_mut(), weld);
+    sim.forward();
+    let hand = sim.model().body_id("hand").expect("hand");
+    let mocap = sim.model().body_mocap_id(sim.model().body_id("mocap").expect("mocap")).expect("mocap id");
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut target = [0.0, 0.6, 0.2];
+    let mut path = Vec::new();
+    for t in 0..300 {
+        if t >= 50 {
+            for x in &mut target {
+                *x += rng.random_range(-0.01..0.01);
+            }
+        }
+        sim.mocap_pos_mut()[3 * mocap..3 * mocap + 3].copy_from_slice(&target);
+        sim.mocap_quat_mut()[4 * mocap..4 * mocap + 4].copy_from_slice(&[1.0, 0.0, 1.0, 0.0]);
+        sim.ctrl_mut()[..2].copy_from_slice(&[-1.0, 1.0]);
+        for _ in 0..5 {
+            sim.step();
+        }
+        path.push(sim.xpos(hand));
+    }
+    path
+}
+
+/// Meta-World v2 (the paper's) wrote the weld's relative pose as the identity
+/// quaternion +1 0 0 0 (torquescale implicitly 1); Meta-World 3 writes -1 0 0 0.
+/// On this engine the sign changes nothing, bit for bit, so the arm follows the
+/// mocap as in v2; Meta-World 3's torquescale 5 (tuned for MuJoCo 3) would not.
+#[test]
+fn weld_matches_meta_world_v2_on_this_engine() {
+    use metaworld::env::MOCAP_WELD;
+    let mut v2 = MOCAP_WELD;
+    v2[6] = 1.0;
+    v2[10] = 1.0;
+    let mut mujoco3 = MOCAP_WELD;
+    mujoco3[10] = 5.0;
+    for xml in ["sawyer_push_wall_v3.xml", "sawyer_plate_slide_sideway.xml"] {
+        let ours = hand_path(xml, &MOCAP_WELD);
+        assert_eq!(ours, hand_path(xml, &v2), "{xml}: the quaternion's sign changed the hand's path");
+        let drift = ours
+            .iter()
+            .zip(hand_path(xml, &mujoco3))
+            .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt())
+            .fold(0.0, f64::max);
+        assert!(drift > 0.01, "{xml}: torquescale 5 left the path within {drift} m: is eq_data read at all?");
     }
 }
