@@ -29,39 +29,10 @@ leaves the partial-reset runs out.
       button-press--handle-press-side button-press-wall--plate-slide-side
 """
 import argparse
-import csv
-import functools
 import json
-import os
 import pathlib
-import subprocess
-import sys
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-CRL = os.environ.get("CRL", str(ROOT / "target/release/crl"))
-
-
-@functools.lru_cache(maxsize=None)
-def probe(first_run, task, seed):
-    """`crl env probe` of the first task's final policy on `task` (None without the binary)."""
-    if not pathlib.Path(CRL).exists():
-        return None
-    out = subprocess.run(
-        [CRL, "env", "probe", "--weights", str(first_run / "policy.safetensors"), "--task", task,
-         "--seed", str(seed), "--episodes", "5"],
-        check=True, capture_output=True, text=True).stdout
-    return json.loads(out)
-
-
-@functools.lru_cache(maxsize=None)
-def metric_rows(run):
-    """The run's metrics where it ran, else the updates its record keeps, else none (read once)."""
-    src = next((run / f for f in ("metrics.jsonl", "updates.jsonl") if (run / f).exists()), None)
-    return [json.loads(l) for l in open(src)] if src else []
-
-
-def iterations(run):
-    return [r for r in metric_rows(run) if "losses/entropy" in r]
+from ppo_runs import NAN, iterations, mean, metric_rows, probe, write_csv
 
 
 def episodes(run, first_steps):
@@ -72,15 +43,6 @@ def episodes(run, first_steps):
 
 def curve(run):
     return [json.loads(l)["success"][0] for l in open(run / "eval.jsonl")]
-
-
-NAN = float("nan")
-
-
-def mean(xs):
-    """Mean of the known values (NaN: not recorded)."""
-    xs = [x for x in xs if x == x]
-    return sum(xs) / len(xs) if xs else NAN
 
 
 def outcome(pair, scratch):
@@ -145,11 +107,7 @@ def main(runs_dir, out, only=(), seeds=None, resets=True):
             row[f"{tag}_return_150k"] = episodes(run, head * 15000)
             row[f"{tag}_curve"] = " ".join(f"{x:g}" for x in (cp if tag == "pair" else cs))
         rows.append(row)
-    with open(out, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (("" if v != v else f"{v:.3f}") if isinstance(v, float) else v) for k, v in r.items()})
+    write_csv(rows, out)
     by = {}
     for r in rows:
         by.setdefault((r["reset"] or "none", r["outcome"]), []).append(r)

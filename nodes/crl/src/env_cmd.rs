@@ -81,11 +81,14 @@ pub struct Probe {
     /// Per action dimension, over the states of the sampled episodes: the
     /// policy's mean log std, mean |deterministic action|, the share of states
     /// where the deterministic action is at a bound (|a| >= 0.999), and the
-    /// share of sampled actions at a bound.
+    /// share of sampled actions at a bound; and the mean |Gaussian mean|
+    /// before the squash or clip (PPO: how far past a bound a saturated mean
+    /// sits, so a mean at 5 is told from one at 1.01).
     pub log_std: Vec<f64>,
     pub mean_abs_action: Vec<f64>,
     pub mean_at_bound: Vec<f64>,
     pub sampled_at_bound: Vec<f64>,
+    pub mean_abs_pre_squash: Vec<f64>,
     /// Env steps the per-dimension figures average over.
     pub states: usize,
 }
@@ -113,8 +116,9 @@ fn probe(a: ProbeArgs) -> Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(a.noise_seed);
     let mut act = vec![0f32; n];
     let mut mean = vec![0f32; n];
-    // Per dimension over the sampled episodes' states: log std, |mean action|, mean at a bound, sample at a bound.
-    let mut acc: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+    // Per dimension over the sampled episodes' states: log std, |mean action|, mean at a bound, sample at a bound,
+    // |Gaussian mean| before the squash.
+    let mut acc: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; n]);
     let mut episode = |sampled: bool| -> Result<(bool, f64, usize)> {
         let mut obs = env.reset(0).map_err(|e| anyhow::anyhow!("{}: reset: {e}", a.task))?;
         let (mut success, mut ret, mut steps) = (false, 0.0, 0usize);
@@ -122,9 +126,10 @@ fn probe(a: ProbeArgs) -> Result<()> {
             steps += 1;
             pol.act_deterministic(&obs, a.head, &mut mean);
             if sampled {
-                let (_, log_std) = pol.gaussian(&obs, 1, a.head);
+                let (raw_mean, log_std) = pol.gaussian(&obs, 1, a.head);
                 for j in 0..n {
                     acc[0][j] += f64::from(log_std[j]);
+                    acc[4][j] += f64::from(raw_mean[j].abs());
                 }
                 pol.act_sampled(&obs, a.head, &mut rng, &mut act);
                 for j in 0..n {
@@ -168,6 +173,7 @@ fn probe(a: ProbeArgs) -> Result<()> {
         mean_abs_action: per_state(&acc[1]),
         mean_at_bound: per_state(&acc[2]),
         sampled_at_bound: per_state(&acc[3]),
+        mean_abs_pre_squash: per_state(&acc[4]),
         states,
     };
     println!("{}", serde_json::to_string(&out)?);

@@ -33,12 +33,16 @@ fn probe_reports_a_trained_policys_episodes_and_action_bounds() {
         (Some("reach"), Some(2), Some(1000)),
         "{a}"
     );
-    for k in ["log_std", "mean_abs_action", "mean_at_bound", "sampled_at_bound"] {
+    for k in ["log_std", "mean_abs_action", "mean_at_bound", "sampled_at_bound", "mean_abs_pre_squash"] {
         assert_eq!(a[k].as_array().map(|v| v.len()), Some(4), "{k}: {a}");
     }
     for k in ["mean_at_bound", "sampled_at_bound"] {
         assert!(a[k].as_array().unwrap().iter().all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap())), "{k}: {a}");
     }
+    // PPO clips its mean: |clip(m)| <= |m| in every state, so on average too.
+    let pre: Vec<f64> = a["mean_abs_pre_squash"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let post: Vec<f64> = a["mean_abs_action"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(pre.iter().zip(&post).all(|(p, q)| p + 1e-9 >= *q), "{a}");
     // PPO's log std is one learned vector: the same at every state, near its
     // initial 0 after 1000 steps.
     assert!(a["log_std"].as_array().unwrap().iter().all(|v| v.as_f64().unwrap().abs() < 0.5), "{a}");

@@ -1,0 +1,56 @@
+"""Reading PPO runs of `crl experiment` (shared by the diagnostics scripts here).
+
+A run directory holds `metrics.jsonl` (one line per episode and one per PPO iteration of
+15k env steps) where it ran; its committed record (`results/<experiment>/runs/<id>/`)
+keeps the iteration lines only, as `updates.jsonl`. `probe` runs `crl env probe` (the
+binary `$CRL` or target/release/crl) on a run's final `policy.safetensors`.
+"""
+import csv
+import functools
+import json
+import os
+import pathlib
+import subprocess
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+CRL = os.environ.get("CRL", str(ROOT / "target/release/crl"))
+NAN = float("nan")
+
+
+@functools.lru_cache(maxsize=None)
+def probe(run, task, seed, head=0, episodes=5):
+    """`crl env probe` of the run's final policy on `task` with `head` (None without the binary)."""
+    if not pathlib.Path(CRL).exists():
+        return None
+    out = subprocess.run(
+        [CRL, "env", "probe", "--weights", str(run / "policy.safetensors"), "--task", task,
+         "--seed", str(seed), "--episodes", str(episodes), "--head", str(head)],
+        check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
+@functools.lru_cache(maxsize=None)
+def metric_rows(run):
+    """The run's metrics where it ran, else the updates its record keeps, else none (read once)."""
+    src = next((run / f for f in ("metrics.jsonl", "updates.jsonl") if (run / f).exists()), None)
+    return [json.loads(l) for l in open(src)] if src else []
+
+
+def iterations(run):
+    """The PPO iteration lines (losses, log std) of a run."""
+    return [r for r in metric_rows(run) if "losses/entropy" in r]
+
+
+def mean(xs):
+    """Mean of the known values (NaN: not recorded)."""
+    xs = [x for x in xs if x == x]
+    return sum(xs) / len(xs) if xs else NAN
+
+
+def write_csv(rows, out):
+    """Rows of dicts as CSV, floats to 3 decimals, NaN as empty."""
+    with open(out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (("" if v != v else f"{v:.3f}") if isinstance(v, float) else v) for k, v in r.items()})

@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""What each task of a PPO sequence run looks like to its learner: update sizes and saturation.
+
+For every finished run (all its tasks done) of a sequence experiment (`crl experiment`, `<runs_dir>/<id>/`),
+one row per task: the PPO iterations on it, how many had an approximate KL between the
+policy that collected the data and the updated one above 1 (a step of PPO's clipped
+objective normally stays near 0.01; above 1 the update left the trust region far
+behind), the largest and the first such KL, the mean log std at the task's first and last
+iteration, the online learner's success at each evaluation of the task, and a probe
+(`crl env probe`, 5 sampled episodes) of the run's final policy on the task with the
+task's head: the share of states where its mean action sits at a bound of [-1, 1] and
+its mean |Gaussian mean| before the clip, averaged over the 4 action dimensions. The
+final policy is the deployable one (R&D: the distilled offline actor; otherwise the
+online learner after the last task), so for every task but the last it is the network
+as later tasks left it.
+
+Optional further arguments keep only those run ids.
+
+  scripts/experiments/sequence_diagnostics.py ~/.cache/crl/runs/table1_hard_ppo \
+      results/table1_hard_ppo/sequence_diagnostics.csv
+"""
+import argparse
+import json
+import pathlib
+
+from ppo_runs import NAN, iterations, mean, probe, write_csv
+
+KL_BIG = 1.0
+
+
+def main(runs_dir, out, only=()):
+    runs_dir = pathlib.Path(runs_dir).expanduser()
+    rows = []
+    for run in sorted(p for p in runs_dir.iterdir() if p.is_dir() and (p / "summary.json").exists()):
+        if only and run.name not in only:
+            continue
+        cfg = json.load(open(run / "config.json"))
+        if json.load(open(run / "summary.json")).get("completed") != len(cfg["tasks"]):
+            continue  # still running: its final policy is not the run's
+        its = iterations(run)
+        evals = [json.loads(l) for l in open(run / "eval.jsonl")]
+        for i, task in enumerate(cfg["tasks"]):
+            it = [r for r in its if r["task_index"] == i]
+            kl = [r["losses/approx_kl"] for r in it]
+            head = 0 if cfg["shared_head"] else i
+            pr = probe(run, task, cfg["seed"], head)
+            rows.append({
+                "run": run.name,
+                "method": cfg["method"],
+                "seed": cfg["seed"],
+                "task_index": i,
+                "task": task,
+                "iterations": len(it),
+                "kl_above_1": sum(k > KL_BIG for k in kl),
+                "kl_max": max(kl) if kl else NAN,
+                "kl_first": kl[0] if kl else NAN,
+                "log_std_first": it[0]["charts/mean_log_std"] if it else NAN,
+                "log_std_last": it[-1]["charts/mean_log_std"] if it else NAN,
+                "online_curve": " ".join(f"{e['online']:g}" for e in evals if e.get("task_index") == i and "online" in e),
+                "final_mean_at_bound": mean(pr["mean_at_bound"]) if pr else NAN,
+                "final_mean_abs_pre_clip": mean(pr["mean_abs_pre_squash"]) if pr else NAN,
+                "final_det_success": float(pr["deterministic_success"]) if pr else NAN,
+            })
+    write_csv(rows, out)
+    print(f"{len(rows)} rows -> {out}")
+    cols = ["iterations", "kl_above_1", "kl_max", "final_mean_at_bound", "final_mean_abs_pre_clip", "final_det_success"]
+    print("| method | tasks | " + " | ".join(cols) + " |")
+    print("|---|---|" + "---|" * len(cols))
+    for method in sorted({r["method"] for r in rows}):
+        for part, sel in (("first", lambda r: r["task_index"] == 0), ("later", lambda r: r["task_index"] > 0)):
+            rs = [r for r in rows if r["method"] == method and sel(r)]
+            if rs:
+                agg = [sum(r[c] for r in rs) if c in ("iterations", "kl_above_1") else mean([r[c] for r in rs]) for c in cols]
+                print(f"| {method} | {part} ({len(rs)}) | " + " | ".join(f"{v:.2f}" if isinstance(v, float) else str(v) for v in agg) + " |")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs_dir")
+    ap.add_argument("out")
+    ap.add_argument("runs", nargs="*", help="keep only these run ids")
+    a = ap.parse_args()
+    main(a.runs_dir, a.out, set(a.runs))
