@@ -2,7 +2,7 @@
 
 A run directory holds `metrics.jsonl` (one line per episode and one per PPO iteration of
 15k env steps) where it ran; its committed record (`results/<experiment>/runs/<id>/`)
-keeps the iteration lines only, as `updates.jsonl`. `probe` runs `crl env probe` (the
+keeps at most 400 of the iteration lines, evenly spaced, as `updates.jsonl`. `probe` runs `crl env probe` (the
 binary `$CRL` or target/release/crl) on a run's final `policy.safetensors`.
 """
 import csv

@@ -541,6 +541,33 @@ pub fn read_evals(dir: &Path) -> Result<Vec<EvalPoint>> {
     Ok(out)
 }
 
+/// The deployable policy's success on every task through a run, as
+/// (global step, success per task): every evaluation, except that a task's
+/// end (the `"row"` line of eval.jsonl, written after the task's method step:
+/// R&D's distillation, P&C's compression) replaces the in-task evaluation at
+/// the same env step, so a curve ends where its R row does.
+pub fn deployable_points(dir: &Path) -> Result<Vec<(u64, Vec<f64>)>> {
+    let p = dir.join("eval.jsonl");
+    if !p.exists() {
+        return Ok(Vec::new());
+    }
+    let text = String::from_utf8_lossy(&store::read(&p)?).into_owned();
+    let mut out: Vec<(u64, Vec<f64>)> = Vec::new();
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let v: serde_json::Value = serde_json::from_str(line)?;
+        let (Some(step), Ok(success)) =
+            (v["global_step"].as_u64(), serde_json::from_value::<Vec<f64>>(v["success"].clone()))
+        else {
+            continue;
+        };
+        match out.last_mut() {
+            Some(last) if v.get("row").is_some() && last.0 == step => last.1 = success,
+            _ => out.push((step, success)),
+        }
+    }
+    Ok(out)
+}
+
 fn aggregate_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<EntryAggregate> {
     let n = e.config.tasks.len();
     let mut res = Vec::new();
@@ -612,6 +639,15 @@ fn seed_evals(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<Vec<Eval
     seeds.iter().map(|&s| read_evals(&x.run_dir(&seq_run_id(entry, s)))).collect()
 }
 
+/// Per seed, task `j`'s deployable curve ([`deployable_points`]).
+fn task_curves(deployable: &[Vec<(u64, Vec<f64>)>], j: usize) -> Vec<Vec<(f64, f64)>> {
+    deployable.iter().map(|v| v.iter().filter_map(|(g, s)| s.get(j).map(|y| (*g as f64, *y))).collect()).collect()
+}
+
+fn seed_deployable(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<Vec<(u64, Vec<f64>)>>> {
+    seeds.iter().map(|&s| deployable_points(&x.run_dir(&seq_run_id(entry, s)))).collect()
+}
+
 /// `<id>_deployable.png` (and `.svg`, as every figure): the deployable policy's success on every task over
 /// the sequence; `<id>_online.png`: the online learner on the task it trains
 /// (for R&D: each task learned from scratch); with min-max bands over seeds.
@@ -623,19 +659,21 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
     }
     let mut csv = String::from("curve,task,global_step,mean,min,max\n");
     let mut series = Vec::new();
+    let deployable = seed_deployable(x, &e.id, seeds)?;
     for (j, t) in e.config.tasks.iter().enumerate() {
-        let pts: Vec<Vec<(f64, f64)>> = evals
-            .iter()
-            .map(|v| v.iter().filter_map(|p| p.success.get(j).map(|s| (p.global_step as f64, *s))).collect())
-            .collect();
-        let b = band(&pts);
+        let b = band(&task_curves(&deployable, j));
         for (gx, m, lo, hi) in &b {
             csv.push_str(&format!("deployable,{t},{gx},{m},{lo},{hi}\n"));
         }
         series.push(report::BandSeries { name: t.clone(), points: b });
     }
-    let title =
-        format!("{}: {} / {}, deployable policy, {}", x.name, e.id, e.config.algo.name(), over_seeds(seeds.len()));
+    let title = format!(
+        "{}: {} / {}, deployable policy, {}",
+        x.name,
+        e.id,
+        e.config.algo.name(),
+        over_seeds(&[with_curves(&evals)], seeds.len())
+    );
     let png = x.results_dir.join(format!("{}_deployable.png", e.id));
     let marks = task_marks(&e.config);
     success_chart(&png, &title, &series, &marks)?;
@@ -643,19 +681,36 @@ fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
     for (gx, m, lo, hi) in &online {
         csv.push_str(&format!("online,,{gx},{m},{lo},{hi}\n"));
     }
-    let title = format!("{}: {}, online learner on the task it trains, {}", x.name, e.id, over_seeds(seeds.len()));
+    let title = format!(
+        "{}: {}, online learner on the task it trains, {}",
+        x.name,
+        e.id,
+        over_seeds(&[with_curves(&evals)], seeds.len())
+    );
     let png = x.results_dir.join(format!("{}_online.png", e.id));
     let s = [report::BandSeries { name: e.id.clone(), points: online }];
     success_chart(&png, &title, &s, &marks)?;
     store::write_atomic(&x.results_dir.join(format!("{}_curves.csv", e.id)), csv.as_bytes())
 }
 
-/// What a figure's lines and bands are: "mean, band min-max over 3 seeds".
-fn over_seeds(n: usize) -> String {
-    match n {
-        1 => "1 seed".into(),
-        n => format!("mean, band min-max over {n} seeds"),
+/// What a figure's lines and bands are: "mean, band min-max over 3 seeds",
+/// from how many seeds each drawn entry has curves for (runs still going
+/// count: their curves so far are drawn) out of the spec's `planned`, so a
+/// figure aggregated mid-experiment says "1 seed of 3 so far".
+fn over_seeds(with_curves: &[usize], planned: usize) -> String {
+    let lo = with_curves.iter().copied().min().unwrap_or(0);
+    let hi = with_curves.iter().copied().max().unwrap_or(0);
+    let so_far = if lo < planned { format!(" of {planned} so far") } else { String::new() };
+    match (lo, hi) {
+        (1, 1) => format!("1 seed{so_far}"),
+        (lo, hi) if lo == hi => format!("mean, band min-max over {hi} seeds{so_far}"),
+        (lo, hi) => format!("mean, band min-max over {lo}-{hi} seeds{so_far}"),
     }
+}
+
+/// Seeds with at least one evaluation.
+fn with_curves(evals: &[Vec<EvalPoint>]) -> usize {
+    evals.iter().filter(|v| !v.is_empty()).count()
 }
 
 /// The x axis of every sequence figure.
@@ -673,17 +728,16 @@ fn success_chart(png: &Path, title: &str, series: &[report::BandSeries], marks: 
 /// when every entry runs the same tasks on the same budgets.
 fn plot_tasks(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64]) -> Result<()> {
     let mut panels: Vec<report::Panel> = Vec::new();
+    let mut drawn = Vec::new();
     for e in entries {
         let evals = seed_evals(x, &e.id, seeds)?;
         if evals.iter().all(|v| v.is_empty()) {
             continue;
         }
+        drawn.push(with_curves(&evals));
+        let deployable = seed_deployable(x, &e.id, seeds)?;
         for (j, t) in e.config.tasks.iter().enumerate() {
-            let pts: Vec<Vec<(f64, f64)>> = evals
-                .iter()
-                .map(|v| v.iter().filter_map(|p| p.success.get(j).map(|s| (p.global_step as f64, *s))).collect())
-                .collect();
-            let s = report::BandSeries { name: e.id.clone(), points: band(&pts) };
+            let s = report::BandSeries { name: e.id.clone(), points: band(&task_curves(&deployable, j)) };
             match panels.iter_mut().find(|p| &p.title == t) {
                 Some(p) => p.series.push(s),
                 None => panels.push(report::Panel { title: t.clone(), series: vec![s] }),
@@ -705,7 +759,7 @@ fn plot_tasks(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64]) -> Resul
         "{}: success on each task through the sequence ({}, deployable policy, {})",
         x.name,
         algos.join(", "),
-        over_seeds(seeds.len())
+        over_seeds(&drawn, seeds.len())
     );
     let png = x.results_dir.join("tasks.png");
     Ok(report::panels(&png, &title, SEQUENCE_STEPS, "success rate", &panels, 3, Some((-0.02, 1.02)), &marks)?)
@@ -735,16 +789,19 @@ fn online_band(evals: &[Vec<EvalPoint>]) -> Vec<(f64, f64, f64, f64)> {
 /// (the paper's Figure 1 (c), with R&D's reset learners beside fine-tuning).
 fn plot_online_overlay(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64]) -> Result<()> {
     let mut series = Vec::new();
+    let mut drawn = Vec::new();
     for e in entries {
-        let b = online_band(&seed_evals(x, &e.id, seeds)?);
+        let evals = seed_evals(x, &e.id, seeds)?;
+        let b = online_band(&evals);
         if !b.is_empty() {
+            drawn.push(with_curves(&evals));
             series.push(report::BandSeries { name: e.id.clone(), points: b });
         }
     }
     if series.is_empty() {
         return Ok(());
     }
-    let title = format!("{}: online learner on the task being trained, {}", x.name, over_seeds(seeds.len()));
+    let title = format!("{}: online learner on the task being trained, {}", x.name, over_seeds(&drawn, seeds.len()));
     let marks = entries.first().map(|e| task_marks(&e.config)).unwrap_or_default();
     success_chart(&x.results_dir.join("online.png"), &title, &series, &marks)?;
     Ok(())
@@ -817,7 +874,34 @@ pub fn describe(run: &PlannedRun) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::thin;
+    use super::{deployable_points, over_seeds, thin};
+
+    #[test]
+    fn a_tasks_end_replaces_the_evaluation_at_its_step() {
+        let dir = tempfile::tempdir().unwrap();
+        let lines = [
+            r#"{"global_step":5,"online":1.0,"success":[1.0,0.0],"task_index":0,"task_step":5}"#,
+            r#"{"global_step":10,"online":1.0,"success":[0.0,0.0],"task_index":0,"task_step":10}"#,
+            r#"{"global_step":10,"row":0,"success":[1.0,0.0]}"#,
+            r#"{"global_step":15,"online":0.0,"success":[1.0,0.0],"task_index":1,"task_step":5}"#,
+            r#"{"global_step":20,"online":1.0,"success":[1.0,0.0],"task_index":1,"task_step":10}"#,
+            r#"{"global_step":20,"row":1,"success":[1.0,1.0]}"#,
+        ];
+        std::fs::write(dir.path().join("eval.jsonl"), lines.join("\n") + "\n").unwrap();
+        let p = deployable_points(dir.path()).unwrap();
+        let want = vec![(5, vec![1.0, 0.0]), (10, vec![1.0, 0.0]), (15, vec![1.0, 0.0]), (20, vec![1.0, 1.0])];
+        assert_eq!(p, want);
+        assert!(deployable_points(&dir.path().join("none")).unwrap().is_empty());
+    }
+
+    #[test]
+    fn figure_titles_count_the_seeds_drawn() {
+        assert_eq!(over_seeds(&[3, 3], 3), "mean, band min-max over 3 seeds");
+        assert_eq!(over_seeds(&[1], 1), "1 seed");
+        assert_eq!(over_seeds(&[1, 1], 3), "1 seed of 3 so far");
+        assert_eq!(over_seeds(&[2], 3), "mean, band min-max over 2 seeds of 3 so far");
+        assert_eq!(over_seeds(&[1, 2, 2], 3), "mean, band min-max over 1-2 seeds of 3 so far");
+    }
 
     #[test]
     fn thin_keeps_short_lists_and_spaces_long_ones_keeping_both_ends() {

@@ -203,6 +203,27 @@ fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
     ] {
         assert!(res_a.join(f).exists(), "{f}");
     }
+    // Each task's deployable curve ends at the R row after the last task (R&D: after
+    // the last distillation, which the in-task evaluation at the same step precedes).
+    let curves = std::fs::read_to_string(res_a.join("rnd_curves.csv")).unwrap();
+    let r_last: Vec<Vec<f64>> = [1, 2]
+        .iter()
+        .map(|s| {
+            let r = json(&runs_a.join(format!("rnd_s{s}/R.json")))["R"].clone();
+            let rows = r.as_array().unwrap();
+            rows.last().unwrap().as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+        })
+        .collect();
+    let tasks = json(&runs_a.join("rnd_s1/config.json"))["tasks"].clone();
+    for (j, t) in tasks.as_array().unwrap().iter().enumerate() {
+        let end = curves
+            .lines()
+            .filter(|l| l.starts_with(&format!("deployable,{},", t.as_str().unwrap())))
+            .last()
+            .unwrap_or_else(|| panic!("no curve for {t}: {curves}"));
+        let mean: f64 = end.split(',').nth(3).unwrap().parse().unwrap();
+        assert!((mean - (r_last[0][j] + r_last[1][j]) / 2.0).abs() < 1e-12, "{t}: {end} vs {r_last:?}");
+    }
     assert!(res_a.join("runs/finetune_s2/R.json").exists() && res_a.join("runs/finetune_s2/provenance.json").exists());
     // The record keeps the learner's updates (metrics.jsonl's lines with losses), not its episodes.
     let metrics = std::fs::read_to_string(runs_a.join("finetune_s2/metrics.jsonl")).unwrap();
