@@ -756,7 +756,7 @@ fn plot_tasks(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64]) -> Resul
     let algos: Vec<&str> =
         entries.iter().map(|e| e.config.algo.name()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
     let title = format!(
-        "{}: success on each task through the sequence ({}, deployable policy, {})",
+        "{}: the deployable policy's success on each task ({}; {})",
         x.name,
         algos.join(", "),
         over_seeds(&drawn, seeds.len())
