@@ -224,6 +224,11 @@ fn draw_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Chart) -> s
         .draw()
         .map_err(err_str)?;
     let grey = RGBColor(110, 110, 110);
+    // A mark's label goes on the first of up to 3 rows under the top where it
+    // clears the labels before it (width estimated from the font size), so the
+    // names of short tasks in a long sequence stay readable.
+    let mut row_ends: [i32; 3] = [i32::MIN; 3];
+    let row_height = (y1 - y0) * (f64::from(fk) * 1.2) / f64::from(chart.plotting_area().dim_in_pixel().1.max(1));
     for (x, label) in c.marks.iter().map(|(x, l)| (x / sc.div, l)).filter(|(x, _)| (x0..=x1).contains(x)) {
         let steps = 40;
         let dashes = (0..steps).step_by(2).map(|k| {
@@ -232,8 +237,14 @@ fn draw_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Chart) -> s
             PathElement::new(vec![(x, a), (x, b)], grey.stroke_width(1))
         });
         chart.draw_series(dashes).map_err(err_str)?;
-        let text =
-            Text::new(format!(" {label}"), (x, y1 - (y1 - y0) * 0.005), ("sans-serif", fk).into_font().color(&grey));
+        let left = chart.backend_coord(&(x, y1)).0;
+        let width = (f64::from(fk) * 0.55 * (label.chars().count() + 1) as f64) as i32;
+        let row = (0..row_ends.len())
+            .find(|&r| left > row_ends[r] + 2)
+            .unwrap_or_else(|| (0..row_ends.len()).min_by_key(|&r| row_ends[r]).unwrap_or(0));
+        row_ends[row] = left + width;
+        let y = y1 - (y1 - y0) * 0.005 - row_height * row as f64;
+        let text = Text::new(format!(" {label}"), (x, y), ("sans-serif", fk).into_font().color(&grey));
         chart.draw_series(std::iter::once(text)).map_err(err_str)?;
     }
     // Bands first, so every line is drawn over every band.
