@@ -527,45 +527,48 @@ fn read_json(p: &Path) -> Result<serde_json::Value> {
     Ok(serde_json::from_slice(&store::read(p)?)?)
 }
 
-/// The evaluations of a run (its `eval.jsonl`, rows of R left out).
-pub fn read_evals(dir: &Path) -> Result<Vec<EvalPoint>> {
+/// A run's `eval.jsonl`, read once.
+#[derive(Debug, Default)]
+pub struct RunEvals {
+    /// The evaluations during its tasks (rows of R left out).
+    pub evals: Vec<EvalPoint>,
+    /// The deployable policy's success on every task through the run, as
+    /// (global step, success per task): every evaluation, except that a task's
+    /// end (the `"row"` line, written after the task's method step: R&D's
+    /// distillation, P&C's compression) replaces the in-task evaluation at the
+    /// same env step, so a curve ends where its R row does.
+    pub deployable: Vec<(u64, Vec<f64>)>,
+}
+
+/// Reads a run's `eval.jsonl` (nothing when it has none yet).
+pub fn read_run_evals(dir: &Path) -> Result<RunEvals> {
     let p = dir.join("eval.jsonl");
+    let mut out = RunEvals::default();
     if !p.exists() {
-        return Ok(Vec::new());
+        return Ok(out);
     }
     let text = String::from_utf8_lossy(&store::read(&p)?).into_owned();
-    let mut out = Vec::new();
-    for line in text.lines().filter(|l| l.contains("\"task_index\"")) {
-        out.push(serde_json::from_str(line)?);
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let v: serde_json::Value = serde_json::from_str(line)?;
+        if v.get("task_index").is_some() {
+            let e: EvalPoint = serde_json::from_value(v)?;
+            out.deployable.push((e.global_step, e.success.clone()));
+            out.evals.push(e);
+        } else if let (Some(step), Ok(success)) =
+            (v["global_step"].as_u64(), serde_json::from_value::<Vec<f64>>(v["success"].clone()))
+        {
+            match out.deployable.last_mut() {
+                Some(last) if last.0 == step => last.1 = success,
+                _ => out.deployable.push((step, success)),
+            }
+        }
     }
     Ok(out)
 }
 
-/// The deployable policy's success on every task through a run, as
-/// (global step, success per task): every evaluation, except that a task's
-/// end (the `"row"` line of eval.jsonl, written after the task's method step:
-/// R&D's distillation, P&C's compression) replaces the in-task evaluation at
-/// the same env step, so a curve ends where its R row does.
-pub fn deployable_points(dir: &Path) -> Result<Vec<(u64, Vec<f64>)>> {
-    let p = dir.join("eval.jsonl");
-    if !p.exists() {
-        return Ok(Vec::new());
-    }
-    let text = String::from_utf8_lossy(&store::read(&p)?).into_owned();
-    let mut out: Vec<(u64, Vec<f64>)> = Vec::new();
-    for line in text.lines().filter(|l| !l.trim().is_empty()) {
-        let v: serde_json::Value = serde_json::from_str(line)?;
-        let (Some(step), Ok(success)) =
-            (v["global_step"].as_u64(), serde_json::from_value::<Vec<f64>>(v["success"].clone()))
-        else {
-            continue;
-        };
-        match out.last_mut() {
-            Some(last) if v.get("row").is_some() && last.0 == step => last.1 = success,
-            _ => out.push((step, success)),
-        }
-    }
-    Ok(out)
+/// The evaluations of a run during its tasks ([`RunEvals::evals`]).
+pub fn read_evals(dir: &Path) -> Result<Vec<EvalPoint>> {
+    Ok(read_run_evals(dir)?.evals)
 }
 
 fn aggregate_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<EntryAggregate> {
@@ -635,17 +638,13 @@ pub(crate) fn band(points: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64, f64)> {
     at.into_iter().filter_map(|(x, v)| Stats::of(&v).map(|s| (x as f64, s.mean, s.min, s.max))).collect()
 }
 
-fn seed_evals(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<Vec<EvalPoint>>> {
-    seeds.iter().map(|&s| read_evals(&x.run_dir(&seq_run_id(entry, s)))).collect()
+fn seed_evals(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<RunEvals>> {
+    seeds.iter().map(|&s| read_run_evals(&x.run_dir(&seq_run_id(entry, s)))).collect()
 }
 
-/// Per seed, task `j`'s deployable curve ([`deployable_points`]).
-fn task_curves(deployable: &[Vec<(u64, Vec<f64>)>], j: usize) -> Vec<Vec<(f64, f64)>> {
-    deployable.iter().map(|v| v.iter().filter_map(|(g, s)| s.get(j).map(|y| (*g as f64, *y))).collect()).collect()
-}
-
-fn seed_deployable(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<Vec<(u64, Vec<f64>)>>> {
-    seeds.iter().map(|&s| deployable_points(&x.run_dir(&seq_run_id(entry, s)))).collect()
+/// Per seed, task `j`'s deployable curve ([`RunEvals::deployable`]).
+fn task_curves(runs: &[RunEvals], j: usize) -> Vec<Vec<(f64, f64)>> {
+    runs.iter().map(|r| r.deployable.iter().filter_map(|(g, s)| s.get(j).map(|y| (*g as f64, *y))).collect()).collect()
 }
 
 /// `<id>_deployable.png` (and `.svg`, as every figure): the deployable policy's success on every task over
@@ -654,14 +653,13 @@ fn seed_deployable(x: &Experiment, entry: &str, seeds: &[u64]) -> Result<Vec<Vec
 /// `curves.csv` rows go to `<id>_curves.csv`.
 fn plot_entry(x: &Experiment, e: &SequenceEntry, seeds: &[u64]) -> Result<()> {
     let evals = seed_evals(x, &e.id, seeds)?;
-    if evals.iter().all(|v| v.is_empty()) {
+    if evals.iter().all(|r| r.evals.is_empty()) {
         return Ok(());
     }
     let mut csv = String::from("curve,task,global_step,mean,min,max\n");
     let mut series = Vec::new();
-    let deployable = seed_deployable(x, &e.id, seeds)?;
     for (j, t) in e.config.tasks.iter().enumerate() {
-        let b = band(&task_curves(&deployable, j));
+        let b = band(&task_curves(&evals, j));
         for (gx, m, lo, hi) in &b {
             csv.push_str(&format!("deployable,{t},{gx},{m},{lo},{hi}\n"));
         }
@@ -709,8 +707,8 @@ fn over_seeds(with_curves: &[usize], planned: usize) -> String {
 }
 
 /// Seeds with at least one evaluation.
-fn with_curves(evals: &[Vec<EvalPoint>]) -> usize {
-    evals.iter().filter(|v| !v.is_empty()).count()
+fn with_curves(runs: &[RunEvals]) -> usize {
+    runs.iter().filter(|r| !r.evals.is_empty()).count()
 }
 
 /// The x axis of every sequence figure.
@@ -731,13 +729,12 @@ fn plot_tasks(x: &Experiment, entries: &[SequenceEntry], seeds: &[u64]) -> Resul
     let mut drawn = Vec::new();
     for e in entries {
         let evals = seed_evals(x, &e.id, seeds)?;
-        if evals.iter().all(|v| v.is_empty()) {
+        if evals.iter().all(|r| r.evals.is_empty()) {
             continue;
         }
         drawn.push(with_curves(&evals));
-        let deployable = seed_deployable(x, &e.id, seeds)?;
         for (j, t) in e.config.tasks.iter().enumerate() {
-            let s = report::BandSeries { name: e.id.clone(), points: band(&task_curves(&deployable, j)) };
+            let s = report::BandSeries { name: e.id.clone(), points: band(&task_curves(&evals, j)) };
             match panels.iter_mut().find(|p| &p.title == t) {
                 Some(p) => p.series.push(s),
                 None => panels.push(report::Panel { title: t.clone(), series: vec![s] }),
@@ -779,9 +776,9 @@ fn task_marks(c: &crate::config::SequenceConfig) -> Vec<(f64, String)> {
         .collect()
 }
 
-fn online_band(evals: &[Vec<EvalPoint>]) -> Vec<(f64, f64, f64, f64)> {
+fn online_band(runs: &[RunEvals]) -> Vec<(f64, f64, f64, f64)> {
     let pts: Vec<Vec<(f64, f64)>> =
-        evals.iter().map(|v| v.iter().map(|p| (p.global_step as f64, p.online)).collect()).collect();
+        runs.iter().map(|r| r.evals.iter().map(|p| (p.global_step as f64, p.online)).collect()).collect();
     band(&pts)
 }
 
@@ -874,7 +871,7 @@ pub fn describe(run: &PlannedRun) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{deployable_points, over_seeds, thin};
+    use super::{over_seeds, read_run_evals, thin};
 
     #[test]
     fn a_tasks_end_replaces_the_evaluation_at_its_step() {
@@ -888,10 +885,14 @@ mod tests {
             r#"{"global_step":20,"row":1,"success":[1.0,1.0]}"#,
         ];
         std::fs::write(dir.path().join("eval.jsonl"), lines.join("\n") + "\n").unwrap();
-        let p = deployable_points(dir.path()).unwrap();
+        let r = read_run_evals(dir.path()).unwrap();
         let want = vec![(5, vec![1.0, 0.0]), (10, vec![1.0, 0.0]), (15, vec![1.0, 0.0]), (20, vec![1.0, 1.0])];
-        assert_eq!(p, want);
-        assert!(deployable_points(&dir.path().join("none")).unwrap().is_empty());
+        assert_eq!(r.deployable, want);
+        let during: Vec<(u64, Vec<f64>)> = r.evals.iter().map(|e| (e.global_step, e.success.clone())).collect();
+        assert_eq!(during[1], (10, vec![0.0, 0.0]), "the evaluations during the tasks are kept as they were");
+        assert_eq!(during.len(), 4);
+        let none = read_run_evals(&dir.path().join("none")).unwrap();
+        assert!(none.evals.is_empty() && none.deployable.is_empty());
     }
 
     #[test]
