@@ -102,6 +102,7 @@ pub fn save_distiller(d: &Distiller, dir: &Path, extra: &mut TensorFile) -> Resu
     extra.add("distill_opt.m", vec![d.opt.m.len()], &d.opt.m);
     extra.add("distill_opt.v", vec![d.opt.v.len()], &d.opt.v);
     extra.meta.insert("distill_opt.t".into(), d.opt.t.to_string());
+    extra.meta.insert("distill_opt.head_t".into(), serde_json::to_string(&d.opt.head_t)?);
     Ok(())
 }
 
@@ -121,6 +122,12 @@ pub fn load_distiller(d: &mut Distiller, dir: &Path, extra: &rl::weights::Loaded
         d.opt.m = m;
         d.opt.v = v;
         d.opt.t = t.parse().map_err(|_| Error::State("distill_opt.t".into()))?;
+        // Checkpoints from before the per-head step counts: every head took every step.
+        let head_t = match extra.meta("distill_opt.head_t") {
+            Ok(h) => Some(serde_json::from_str(h).map_err(|_| Error::State("distill_opt.head_t".into()))?),
+            Err(_) => None,
+        };
+        d.opt.set_head_steps_or_shared(head_t).map_err(|e| Error::State(format!("distill_opt.head_t: {e}")))?;
     }
     Ok(())
 }

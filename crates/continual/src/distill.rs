@@ -137,7 +137,7 @@ impl Distiller {
             ));
         }
         let expert = ExpertBuffer::new(offline.obs_dim(), offline.act_dim(), cfg.expert_states_per_task);
-        let opt = Adam::new(AdamConfig::with_lr(cfg.lr), offline.params().len());
+        let opt = Adam::with_heads(AdamConfig::with_lr(cfg.lr), offline.params().len(), &offline.head_ranges());
         Ok(Self {
             batch_size: cfg.batch_size.unwrap_or(default_batch),
             cfg,
@@ -213,6 +213,7 @@ impl Distiller {
             let (mut obs, mut tm, mut tls) = (Vec::new(), Vec::new(), Vec::new());
             let (mut dm, mut dls) = (Vec::new(), Vec::new());
             let mut groups: Vec<HeadBatch> = Vec::new();
+            let mut reached = rl::Heads::none();
             let started = std::time::Instant::now();
             for epoch in 0..self.cfg.epochs {
                 if epoch > 0 {
@@ -262,7 +263,10 @@ impl Distiller {
                     );
                     self.offline.backward(&dm, &dls, &mut grads);
                     let mut bc = 0.0;
+                    reached.clear();
+                    reached.add(head);
                     if self.cfg.bc_weight > 0.0 && !self.expert.is_empty() {
+                        crate::regularizers::bc_reaches(self.offline.n_heads(), &mut reached);
                         self.expert.sample(b, rng, &mut groups);
                         bc = bc_step(
                             self.offline.as_mut(),
@@ -279,7 +283,7 @@ impl Distiller {
                             "distill: non-finite loss (kl {kl}, bc {bc}) in epoch {epoch}"
                         )));
                     }
-                    self.opt.step(self.offline.params_mut(), &grads);
+                    self.opt.step_heads(self.offline.params_mut(), &grads, &reached);
                     kl_sum += f64::from(kl);
                     bc_sum += f64::from(bc);
                     count += 1;

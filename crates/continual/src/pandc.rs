@@ -83,7 +83,11 @@ impl KnowledgeBase {
             kb: active_actor.clone(),
             ewc: None,
             lateral: PandcLateral::Adaptors,
-            opt: Some(Adam::new(AdamConfig::with_lr(cfg.lr), active_actor.params.len())),
+            opt: Some(Adam::with_heads(
+                AdamConfig::with_lr(cfg.lr),
+                active_actor.params.len(),
+                &active_actor.net.head_ranges(),
+            )),
             adaptors: Some(Arc::new(Mutex::new(adaptors))),
         })
     }
@@ -124,6 +128,9 @@ impl KnowledgeBase {
             v.push(("kb_opt.m".to_string(), o.m.clone()));
             v.push(("kb_opt.v".to_string(), o.v.clone()));
             c.push(("kb_opt.t".to_string(), o.t));
+            for (k, t) in o.head_t.iter().enumerate() {
+                c.push((format!("kb_opt.head_t.{k}"), *t));
+            }
         }
         if let Some(a) = &self.adaptors {
             let a = a.lock().map_err(|_| Error::State("pandc: adaptor lock poisoned".into()))?;
@@ -154,6 +161,10 @@ impl KnowledgeBase {
             o.m = get("kb_opt.m", o.m.len())?;
             o.v = get("kb_opt.v", o.v.len())?;
             o.t = count("kb_opt.t")?;
+            // Checkpoints from before the per-head step counts: every head took every step.
+            let head_t: Option<Vec<u64>> =
+                (0..o.head_t.len()).map(|k| counter(&format!("kb_opt.head_t.{k}"))).collect();
+            o.set_head_steps_or_shared(head_t)?;
         }
         if let Some(a) = &self.adaptors {
             let mut a = a.lock().map_err(|_| Error::State("pandc: adaptor lock poisoned".into()))?;
@@ -182,7 +193,7 @@ impl KnowledgeBase {
         if len == 0 {
             return Err(Error::State("pandc: the active column's buffer is empty".into()));
         }
-        let mut fresh = Adam::new(AdamConfig::with_lr(cfg.lr), self.kb.params.len());
+        let mut fresh = Adam::with_heads(AdamConfig::with_lr(cfg.lr), self.kb.params.len(), &self.kb.net.head_ranges());
         let opt = match self.opt.as_mut() {
             Some(kept) => kept,
             None => &mut fresh,
@@ -194,6 +205,7 @@ impl KnowledgeBase {
         let mut st = CompressStats { head, steps: cfg.compression_steps, ..Default::default() };
         let window = (cfg.compression_steps / 10).max(1);
         let mut dummy_rng = rand_chacha::ChaCha8Rng::from_rng(&mut *rng);
+        let mut reached = rl::Heads::none();
         for step in 0..cfg.compression_steps {
             aug.clear();
             raw.clear();
@@ -224,13 +236,15 @@ impl KnowledgeBase {
             grads.fill(0.0);
             self.kb.backward_gaussian(&dm, &dls, None, &mut grads);
             let mut pen = 0.0;
+            reached.clear();
+            reached.add(head);
             if let Some(ewc) = self.ewc.as_mut() {
-                pen = ewc.add_loss_grad(&mut self.kb, &mut grads, &mut dummy_rng)?;
+                pen = ewc.add_loss_grad(&mut self.kb, &mut grads, &mut reached, &mut dummy_rng)?;
             }
             if !kl.is_finite() || !pen.is_finite() {
                 return Err(Error::State(format!("pandc: non-finite compression loss at step {step}")));
             }
-            opt.step(&mut self.kb.params, &grads);
+            opt.step_heads(&mut self.kb.params, &grads, &reached);
             if step < window {
                 st.kl_start += f64::from(kl) / window as f64;
             }

@@ -77,14 +77,27 @@ impl rl::PolicyRegularizer for BcRegularizer {
         &mut self,
         policy: &mut dyn GaussianPolicy,
         grads: &mut [f32],
+        reached: &mut rl::Heads,
         rng: &mut ChaCha8Rng,
     ) -> rl::Result<f32> {
         if self.buffer.is_empty() || self.weight == 0.0 {
             return Ok(0.0);
         }
         self.buffer.sample(self.batch_size, rng, &mut self.groups);
+        bc_reaches(policy.n_heads(), reached);
         Ok(bc_step(policy, &self.groups, self.weight, self.space, grads, &mut self.dm, &mut self.dls))
     }
+}
+
+/// The heads a BC minibatch reaches: EVERY head. On Meta-World the official
+/// code draws one batch over all stored tasks (`multi_input: False`,
+/// `algo_factory.py`; `bc.py` l.47-49, `rnd.py` l.169-172) and picks each
+/// row's head with a tensor index over `torch.stack` of every head's output
+/// (`gaussian_mlp_module.py` l.193-202), so every head's parameters get a
+/// gradient (zero for a head no row picked) and Adam steps them all, the
+/// heads of tasks not seen yet included.
+pub fn bc_reaches(n_heads: usize, reached: &mut rl::Heads) {
+    reached.add_all(n_heads);
 }
 
 /// EWC: `coefficient * sum_i F_i (theta_i - theta*_i)^2`, without the usual
@@ -118,8 +131,12 @@ impl rl::PolicyRegularizer for Ewc {
         &mut self,
         policy: &mut dyn GaussianPolicy,
         grads: &mut [f32],
+        reached: &mut rl::Heads,
         _rng: &mut ChaCha8Rng,
     ) -> rl::Result<f32> {
+        // The penalty sums over every parameter (ewc.py l.26-31:
+        // `named_parameters()`), so every head gets a gradient.
+        reached.add_all(policy.n_heads());
         let p = policy.params();
         if p.len() != self.fisher.len() || grads.len() != p.len() {
             return Err(rl::RlError::Config(format!("ewc: {} parameters, Fisher has {}", p.len(), self.fisher.len())));
@@ -140,11 +157,12 @@ impl rl::PolicyRegularizer for Sum {
         &mut self,
         policy: &mut dyn GaussianPolicy,
         grads: &mut [f32],
+        reached: &mut rl::Heads,
         rng: &mut ChaCha8Rng,
     ) -> rl::Result<f32> {
         let mut total = 0.0;
         for r in &mut self.0 {
-            total += r.add_loss_grad(policy, grads, rng)?;
+            total += r.add_loss_grad(policy, grads, reached, rng)?;
         }
         Ok(total)
     }
@@ -233,13 +251,15 @@ mod tests {
         let mut ewc = Ewc { fisher: f.clone(), anchor: actor.params.clone(), coefficient: 1.0 };
         actor.params[nb - 4] += 0.1;
         let mut g = vec![0.0f32; nb];
-        let loss = ewc.add_loss_grad(&mut actor, &mut g, &mut rng).unwrap();
+        let loss = ewc.add_loss_grad(&mut actor, &mut g, &mut rl::Heads::none(), &mut rng).unwrap();
         // No 1/2 (the paper's code): loss F d^2, gradient 2 F d.
         assert!((loss - f[nb - 4] * 0.01).abs() < 1e-5);
         assert!((g[nb - 4] - 2.0 * f[nb - 4] * 0.1).abs() < 1e-5);
         assert!(g.iter().enumerate().all(|(i, v)| i == nb - 4 || *v == 0.0));
         let wrong = Ewc { fisher: vec![0.0; 3], anchor: vec![0.0; 3], coefficient: 1.0 };
-        assert!(Sum(vec![Box::new(wrong)]).add_loss_grad(&mut actor, &mut g, &mut rng).is_err());
+        assert!(Sum(vec![Box::new(wrong)])
+            .add_loss_grad(&mut actor, &mut g, &mut rl::Heads::none(), &mut rng)
+            .is_err());
     }
 
     /// The BC term is a reverse KL: its gradient moves the policy's mean and
@@ -269,14 +289,24 @@ mod tests {
         let mut bc = BcRegularizer::new(buf, 64, 1.0, KlSpace::SquashedMean);
         let mut opt = rl::Adam::new(rl::AdamConfig::with_lr(1e-2), actor.params.len());
         let mut g = vec![0.0f32; actor.params.len()];
-        let first = bc.add_loss_grad(&mut actor, &mut g, &mut rng).unwrap();
+        let mut reached = rl::Heads::only(0);
+        let first = bc.add_loss_grad(&mut actor, &mut g, &mut reached, &mut rng).unwrap();
+        // One batch over the stored tasks reaches EVERY head (the official
+        // code picks rows' heads from a stack of all heads), not only head 1.
+        assert_eq!(reached, rl::Heads::all(2));
+        // EWC's penalty is over every parameter (ewc.py l.26-31): every head too.
+        let n = actor.params.len();
+        let mut ewc = Ewc { fisher: vec![0.0; n], anchor: actor.params.clone(), coefficient: 1.0 };
+        let mut by_ewc = rl::Heads::none();
+        ewc.add_loss_grad(&mut actor, &mut vec![0.0; n], &mut by_ewc, &mut rng).unwrap();
+        assert_eq!(by_ewc, rl::Heads::all(2));
         for _ in 0..300 {
             g.fill(0.0);
-            bc.add_loss_grad(&mut actor, &mut g, &mut rng).unwrap();
+            bc.add_loss_grad(&mut actor, &mut g, &mut rl::Heads::none(), &mut rng).unwrap();
             opt.step(&mut actor.params, &g);
         }
         g.fill(0.0);
-        let last = bc.add_loss_grad(&mut actor, &mut g, &mut rng).unwrap();
+        let last = bc.add_loss_grad(&mut actor, &mut g, &mut rl::Heads::none(), &mut rng).unwrap();
         assert!(last < 0.05 * first && last < 0.02, "BC loss {first} -> {last}");
         Actor::gaussian(&mut actor, &obs[..3], 1, 1);
         assert!((actor.mean[0] - 0.5).abs() < 0.1 && (actor.log_std[0] + 1.0).abs() < 0.1);

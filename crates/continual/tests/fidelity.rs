@@ -65,6 +65,10 @@ fn distiller_adam_state_is_kept_across_tasks() {
     assert_eq!(t_after[0], (0, 0));
     assert_eq!(t_after[1], (10, 10));
     assert_eq!(t_after[2], (20, 10), "Adam's step count restarted: the state was not kept");
+    // Every distillation step's BC term reaches every head (the official
+    // batch over all stored tasks picks heads from a stack of all of them),
+    // so every head's Adam count is the shared one: one Adam, as before.
+    assert_eq!(d.opt.head_t, vec![20; 3]);
     let mut r = cfg(Algo::Sac);
     r.distill.reset_optimizer_per_task = true;
     let mut d2 = Distiller::for_sequence(&r, 4, 2).unwrap();

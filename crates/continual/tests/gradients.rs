@@ -49,7 +49,7 @@ fn ewc_penalty_gradient_matches_finite_differences() {
     let anchor: Vec<f32> = actor.params.iter().zip(randn(&mut r, n)).map(|(p, d)| p + 0.1 * d).collect();
     let mut ewc = Ewc { fisher, anchor, coefficient: 0.7 };
     let mut g = vec![0.0f32; n];
-    let loss = ewc.add_loss_grad(&mut actor, &mut g, &mut rng(0)).unwrap();
+    let loss = ewc.add_loss_grad(&mut actor, &mut g, &mut rl::Heads::none(), &mut rng(0)).unwrap();
     assert!((loss - ewc.penalty(&actor.params)).abs() <= 1e-6 * loss.abs().max(1.0));
     let mut p = actor.params.clone();
     check_fd("ewc penalty", &mut p, &g, |x| ewc.penalty(x), 200, 3);

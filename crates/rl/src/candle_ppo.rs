@@ -10,7 +10,7 @@
 use candle_core::{DType, Device, Tensor, Var, D};
 
 use crate::candle_ref::{flat, grads_of, split_into, CandleAdam, CandleMlp};
-use crate::optim::Adam;
+use crate::optim::{Adam, Heads};
 use crate::ppo::{AdvNorm, PpoConfig, ValueLoss};
 use crate::Result;
 
@@ -153,7 +153,8 @@ impl CandlePpo {
                 if let Some(mg) = cfg.max_grad_norm {
                     clip_norm(&mut grads, mg)?;
                 }
-                self.pi_opt.step(&self.pi_vars, &grads)?;
+                // The loss reaches the task's head only (PyTorch's Adam skips the others).
+                self.pi_opt.step_heads(&self.pi_vars, &grads, &Heads::only(it.head))?;
                 let r = ratio.detach();
                 kl_sum = (kl_sum + ((&r - 1.0)? - log_ratio.detach())?.sum_all()?)?;
                 clip_sum = (clip_sum + (&r - 1.0)?.abs()?.gt(c)?.to_dtype(DType::F32)?.sum_all()?)?;
@@ -207,8 +208,8 @@ impl CandlePpo {
             &mut [host.pi, &mut host.pi_opt.m, &mut host.pi_opt.v, host.v, &mut host.v_opt.m, &mut host.v_opt.v],
         );
         debug_assert!(rest.is_empty());
-        host.pi_opt.t = self.pi_opt.t;
-        host.v_opt.t = self.v_opt.t;
+        self.pi_opt.counts_to_host(host.pi_opt);
+        self.v_opt.counts_to_host(host.v_opt);
         Ok(())
     }
 }

@@ -7,7 +7,7 @@ use candle_core::{backprop::GradStore, DType, Device, Tensor, Var, D};
 
 use crate::actor::Actor;
 use crate::nn::{Activation, LayerNormMode, Mlp};
-use crate::optim::{Adam, AdamConfig};
+use crate::optim::{corrections, Adam, AdamConfig, Group, Heads};
 use crate::Result;
 
 /// Indices into [`CandleMlp::vars`] of one hidden layer: weight, bias and the
@@ -172,14 +172,20 @@ pub(crate) fn grads_of(vars: &[Var], grads: &GradStore) -> Result<Vec<Tensor>> {
 
 /// Adam on candle variables whose concatenation is one host parameter vector:
 /// PyTorch's bias-corrected update, written as [`Adam::step`] (same
-/// operation order), moments on the device.
+/// operation order), moments on the device, and the host's groups (a
+/// multi-head network's heads keep their own step counts and are skipped
+/// when a loss does not reach them: [`Adam::step_heads`]).
 #[derive(Debug)]
 pub(crate) struct CandleAdam {
     cfg: AdamConfig,
-    /// Steps taken.
+    /// Steps taken by the shared group.
     pub(crate) t: u64,
+    /// Steps taken by each head's group.
+    pub(crate) head_t: Vec<u64>,
     m: Vec<Tensor>,
     v: Vec<Tensor>,
+    /// Per variable: its groups as ranges of its flattened elements.
+    segments: Vec<Vec<(std::ops::Range<usize>, Group)>>,
 }
 
 impl CandleAdam {
@@ -199,22 +205,82 @@ impl CandleAdam {
                 })
                 .collect()
         };
-        Ok(Self { cfg: opt.cfg, t: opt.t, m: split(&opt.m)?, v: split(&opt.v)? })
+        let mut segments = Vec::with_capacity(vars.len());
+        let mut off = 0;
+        for var in vars {
+            let r = off..off + var.elem_count();
+            off = r.end;
+            let local = opt
+                .segments()
+                .iter()
+                .filter(|(s, _)| s.start < r.end && s.end > r.start)
+                .map(|(s, g)| (s.start.max(r.start) - r.start..s.end.min(r.end) - r.start, *g))
+                .collect();
+            segments.push(local);
+        }
+        Ok(Self { cfg: opt.cfg, t: opt.t, head_t: opt.head_t.clone(), m: split(&opt.m)?, v: split(&opt.v)?, segments })
     }
 
-    /// One update of `vars` with `grads` (one per variable).
+    /// One update of every group of `vars` with `grads` (one per variable).
     pub(crate) fn step(&mut self, vars: &[Var], grads: &[Tensor]) -> Result<()> {
+        let all = Heads::all(self.head_t.len());
+        self.step_heads(vars, grads, &all)
+    }
+
+    /// One update of the shared group and of the heads in `heads`.
+    pub(crate) fn step_heads(&mut self, vars: &[Var], grads: &[Tensor], heads: &Heads) -> Result<()> {
         self.t += 1;
-        let AdamConfig { lr, beta1, beta2, eps } = self.cfg;
-        let bc1 = 1.0 - beta1.powi(self.t.min(i32::MAX as u64) as i32);
-        let bc2 = 1.0 - beta2.powi(self.t.min(i32::MAX as u64) as i32);
-        let step = (lr / bc1) as f64;
-        let bc2_sqrt = bc2.sqrt() as f64;
-        for (((var, g), m), v) in vars.iter().zip(grads).zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
-            *m = ((&*m * beta1 as f64)? + (g * (1.0 - beta1) as f64)?)?;
-            *v = ((&*v * beta2 as f64)? + (g.sqr()? * (1.0 - beta2) as f64)?)?;
-            let denom = ((v.sqrt()? / bc2_sqrt)? + eps as f64)?;
-            var.set(&(var.as_tensor() - ((&*m * step)? / denom)?)?)?;
+        for (k, t) in self.head_t.iter_mut().enumerate() {
+            if heads.contains(k) {
+                *t += 1;
+            }
+        }
+        let steps = |g: Group| -> Option<u64> {
+            match g {
+                Group::Shared => Some(self.t),
+                Group::Head(k) if heads.contains(k) => Some(self.head_t[k]),
+                Group::Head(_) => None,
+            }
+        };
+        let cfg = self.cfg;
+        for ((((var, g), m), v), segs) in
+            vars.iter().zip(grads).zip(self.m.iter_mut()).zip(self.v.iter_mut()).zip(&self.segments)
+        {
+            if let [(_, group)] = segs.as_slice() {
+                // One group: the whole variable, as PyTorch's per-tensor update.
+                if let Some(t) = steps(*group) {
+                    let (p, nm, nv) = adam_update(cfg, t, var.as_tensor(), g, m, v)?;
+                    (*m, *v) = (nm, nv);
+                    var.set(&p)?;
+                }
+                continue;
+            }
+            // Several groups in one variable (the heads of a stacked head
+            // tensor): each reached range updated at its own step, the rest kept.
+            let shape = var.shape().clone();
+            let (pf, gf, mf, vf) =
+                (var.as_tensor().flatten_all()?, g.flatten_all()?, m.flatten_all()?, v.flatten_all()?);
+            let (mut ps, mut ms, mut vs) = (Vec::new(), Vec::new(), Vec::new());
+            for (r, group) in segs {
+                let cut = |x: &Tensor| x.narrow(0, r.start, r.len());
+                let (p, mm, vv) = (cut(&pf)?, cut(&mf)?, cut(&vf)?);
+                match steps(*group) {
+                    Some(t) => {
+                        let (p, mm, vv) = adam_update(cfg, t, &p, &cut(&gf)?, &mm, &vv)?;
+                        ps.push(p);
+                        ms.push(mm);
+                        vs.push(vv);
+                    }
+                    None => {
+                        ps.push(p);
+                        ms.push(mm);
+                        vs.push(vv);
+                    }
+                }
+            }
+            *m = Tensor::cat(&ms, 0)?.reshape(&shape)?;
+            *v = Tensor::cat(&vs, 0)?.reshape(&shape)?;
+            var.set(&Tensor::cat(&ps, 0)?.reshape(&shape)?)?;
         }
         Ok(())
     }
@@ -226,6 +292,32 @@ impl CandleAdam {
         };
         Ok((f(&self.m)?, f(&self.v)?))
     }
+
+    /// Writes the step counts back to the host optimiser (the moments go with
+    /// [`CandleAdam::flat`]).
+    pub(crate) fn counts_to_host(&self, opt: &mut Adam) {
+        opt.t = self.t;
+        opt.head_t.clone_from(&self.head_t);
+    }
+}
+
+/// PyTorch's Adam update of one tensor at its step `t`: (parameters, first
+/// moments, second moments) after the step.
+fn adam_update(
+    cfg: AdamConfig,
+    t: u64,
+    p: &Tensor,
+    g: &Tensor,
+    m: &Tensor,
+    v: &Tensor,
+) -> Result<(Tensor, Tensor, Tensor)> {
+    let AdamConfig { beta1, beta2, eps, .. } = cfg;
+    let (step, bc2_sqrt) = corrections(cfg, t);
+    let m = ((m * beta1 as f64)? + (g * (1.0 - beta1) as f64)?)?;
+    let v = ((v * beta2 as f64)? + (g.sqr()? * (1.0 - beta2) as f64)?)?;
+    let denom = ((v.sqrt()? / bc2_sqrt as f64)? + eps as f64)?;
+    let p = (p - ((&m * step as f64)? / denom)?)?;
+    Ok((p, m, v))
 }
 
 /// A learner's candle device and what its updates keep there (networks,

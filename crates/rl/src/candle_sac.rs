@@ -14,7 +14,7 @@ use crate::actor::Actor;
 use crate::buffer::Batch;
 use crate::candle_ref::{grads_of, split_into, CandleActor, CandleAdam, CandleMlp};
 use crate::nn::Mlp;
-use crate::optim::Adam;
+use crate::optim::{Adam, Heads};
 use crate::Result;
 
 const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
@@ -154,7 +154,8 @@ impl CandleSac {
             let loss = ((&lp * inp.alpha as f64)? - q1.minimum(&q2)?)?.mean_all()?;
             // Only the actor steps: the critics' gradients of this loss are dropped.
             let grads = grads_of(self.actor.net.vars(), &loss.backward()?)?;
-            self.actor_opt.step(self.actor.net.vars(), &grads)?;
+            // The loss reaches the task's head only (PyTorch's Adam skips the others).
+            self.actor_opt.step_heads(self.actor.net.vars(), &grads, &Heads::only(inp.task))?;
             st.actor = Some((loss.to_scalar()?, lp.mean_all()?.to_scalar()?));
         }
 
@@ -177,10 +178,10 @@ impl CandleSac {
         }
         let all: Vec<f32> = Tensor::cat(&parts, 0)?.to_vec1()?;
         let mut rest = split_into(&all, &mut [&mut host.actor.params, &mut host.actor_opt.m, &mut host.actor_opt.v]);
-        host.actor_opt.t = self.actor_opt.t;
+        self.actor_opt.counts_to_host(host.actor_opt);
         for (c, (p, t, o)) in self.critics.iter().zip(host.critics.iter_mut()) {
             rest = split_into(rest, &mut [p, t, &mut o.m, &mut o.v]);
-            o.t = c.opt.t;
+            c.opt.counts_to_host(o);
         }
         debug_assert!(rest.is_empty());
         Ok(())

@@ -31,8 +31,11 @@ pub use env::{Env, EnvError, Envs, PointMass, PointMassConfig, Step, VecEnv};
 pub use error::{Result, RlError};
 pub use eval::{evaluate, evaluate_all, evaluate_vec, EvalResult};
 pub use nn::{Activation, InitScheme, LayerNormMode, Mlp, MlpConfig, ParamSpec, Tape};
-pub use optim::{Adam, AdamConfig};
-pub use policy::{policy_from_safetensors, ActorLateral, GaussianPolicy, IndepGaussian, PolicyRegularizer, Squash};
+pub use optim::{Adam, AdamConfig, Group, Heads};
+pub use policy::{
+    indep_gaussian_head_ranges, policy_from_safetensors, ActorLateral, GaussianPolicy, IndepGaussian,
+    PolicyRegularizer, Squash,
+};
 pub use ppo::{AdvNorm, LogStdMode, Ppo, PpoConfig, SurrogateStats, ValueLoss, ValueTarget};
 pub use sac::{Sac, SacConfig, SacStats};
 pub use train::{

@@ -249,6 +249,20 @@ impl Mlp {
         self.layers.last().map(|l| l.out).unwrap_or(self.in_dim)
     }
 
+    /// The ranges of the parameter vector only output head `head` uses (its
+    /// weights and its biases); one entry per head for [`crate::Adam::with_heads`].
+    pub fn head_ranges(&self) -> Vec<Vec<std::ops::Range<usize>>> {
+        let (d, o) = (self.last_width(), self.out_dim);
+        (0..self.n_heads)
+            .map(|k| {
+                vec![
+                    self.head_w + k * d * o..self.head_w + (k + 1) * d * o,
+                    self.head_b + k * o..self.head_b + (k + 1) * o,
+                ]
+            })
+            .collect()
+    }
+
     /// Copies output head `from` onto head `to` inside the parameter vector `p`.
     pub fn copy_head(&self, p: &mut [f32], from: usize, to: usize) {
         assert!(from < self.n_heads && to < self.n_heads, "mlp: head out of range");

@@ -80,6 +80,11 @@ pub trait GaussianPolicy: std::fmt::Debug + Send {
     }
     /// Copies head `from`'s parameters onto head `to`.
     fn copy_head(&mut self, from: usize, to: usize);
+    /// The ranges of [`GaussianPolicy::params`] only head `k` uses, per head
+    /// (the groups of [`crate::Adam::with_heads`]).
+    fn head_ranges(&self) -> Vec<Vec<std::ops::Range<usize>>> {
+        self.mlp().head_ranges()
+    }
     /// A boxed copy.
     fn clone_box(&self) -> Box<dyn GaussianPolicy>;
 }
@@ -104,11 +109,15 @@ pub trait ActorLateral: std::fmt::Debug + Send {
 /// penalty, a behavioural-cloning KL, ...). Called in every actor update
 /// after the algorithm's own gradient is in `grads` and before the step.
 pub trait PolicyRegularizer: std::fmt::Debug + Send {
-    /// Adds this term's gradient into `grads`; returns its loss value.
+    /// Adds this term's gradient into `grads` and marks in `reached` the
+    /// policy heads the term reached (those whose parameters get a gradient
+    /// in PyTorch, so Adam steps them: [`crate::Adam::step_heads`]); returns
+    /// its loss value.
     fn add_loss_grad(
         &mut self,
         policy: &mut dyn GaussianPolicy,
         grads: &mut [f32],
+        reached: &mut crate::Heads,
         rng: &mut ChaCha8Rng,
     ) -> Result<f32>;
 }
@@ -312,6 +321,9 @@ impl GaussianPolicy for IndepGaussian {
         self.params = p;
         Ok(())
     }
+    fn head_ranges(&self) -> Vec<Vec<std::ops::Range<usize>>> {
+        indep_gaussian_head_ranges(&self.net, self.params.len())
+    }
     fn copy_head(&mut self, from: usize, to: usize) {
         let nn = self.net.n_params();
         let a = self.act_dim;
@@ -322,6 +334,22 @@ impl GaussianPolicy for IndepGaussian {
     fn clone_box(&self) -> Box<dyn GaussianPolicy> {
         Box::new(self.clone())
     }
+}
+
+/// The per-head ranges of an [`IndepGaussian`] layout of `len` parameters
+/// (network, then log stds): the network's head ranges, plus each head's own
+/// log std when there is one per head (a shared log std is reached by every
+/// loss). PPO's policy vector has this layout.
+pub fn indep_gaussian_head_ranges(net: &Mlp, len: usize) -> Vec<Vec<std::ops::Range<usize>>> {
+    let (nn, a) = (net.n_params(), net.out_dim());
+    let per_head = net.n_heads() > 1 && len == nn + net.n_heads() * a;
+    let mut r = net.head_ranges();
+    if per_head {
+        for (k, h) in r.iter_mut().enumerate() {
+            h.push(nn + k * a..nn + (k + 1) * a);
+        }
+    }
+    r
 }
 
 /// A deployable policy from safetensors bytes of either kind, by the

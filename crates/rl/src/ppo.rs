@@ -288,7 +288,11 @@ impl Ppo {
         Ok(Self {
             obs_dim,
             act_dim,
-            pi_opt: Adam::new(AdamConfig::with_lr(cfg.policy_lr), pi.len()),
+            pi_opt: Adam::with_heads(
+                AdamConfig::with_lr(cfg.policy_lr),
+                pi.len(),
+                &crate::policy::indep_gaussian_head_ranges(&pi_net, pi.len()),
+            ),
             v_opt: Adam::new(AdamConfig::with_lr(cfg.value_lr), v.len()),
             g_pi: vec![0.0; pi.len()],
             g_v: vec![0.0; v.len()],
@@ -732,6 +736,9 @@ impl Ppo {
         let (mut obs, mut act, mut lp_old, mut adv, mut ret) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let head = self.task;
+        // The heads this iteration's policy steps reach: the task's, and what
+        // the regulariser reaches (PyTorch's Adam skips a head without a gradient).
+        let mut reached = crate::Heads::none();
         let (mut sum_pg, mut sum_v, mut sum_kl, mut sum_clip) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut count_pi, mut count_v, mut samples) = (0usize, 0usize, 0usize);
         let (mut sum_reg, mut sum_infer) = (0.0f64, 0.0f64);
@@ -750,6 +757,8 @@ impl Ppo {
                     adv.push(adv_all[i]);
                 }
                 let (st, infer) = self.policy_loss_grad(&obs, &act, &lp_old, &mut adv, head, true);
+                reached.clear();
+                reached.add(head);
                 let pg = st.loss;
                 sum_kl += st.approx_kl_sum;
                 sum_clip += st.clipped as f64;
@@ -762,12 +771,12 @@ impl Ppo {
                         }
                         None => self.reg_view.insert(IndepGaussian::new(self.pi_net.clone(), self.pi.clone())?),
                     };
-                    sum_reg += reg.add_loss_grad(view, &mut self.g_pi, &mut self.rng)? as f64;
+                    sum_reg += reg.add_loss_grad(view, &mut self.g_pi, &mut reached, &mut self.rng)? as f64;
                 }
                 if let Some(mg) = self.cfg.max_grad_norm {
                     clip_grad_norm(&mut self.g_pi, mg);
                 }
-                self.pi_opt.step(&mut self.pi, &self.g_pi);
+                self.pi_opt.step_heads(&mut self.pi, &self.g_pi, &reached);
                 sum_pg += pg as f64;
                 samples += b;
                 count_pi += 1;
@@ -831,6 +840,10 @@ struct PpoState {
     iterations: u64,
     task: usize,
     adam_t: [u64; 2],
+    /// The policy Adam's per-head step counts (absent in checkpoints from
+    /// before them: every head had taken every step).
+    #[serde(default)]
+    policy_head_t: Option<Vec<u64>>,
     rng: RngState,
     /// Steps of the partly collected rollout saved with the state (0: none).
     #[serde(default)]
@@ -971,6 +984,7 @@ impl Agent for Ppo {
             iterations: self.iterations,
             task: self.task,
             adam_t: [self.pi_opt.t, self.v_opt.t],
+            policy_head_t: Some(self.pi_opt.head_t.clone()),
             rng: RngState::capture(&self.rng),
             rollout_len: self.rollout.len(),
             rollout_slots: slots,
@@ -1033,6 +1047,7 @@ impl Agent for Ppo {
         self.iterations = st.iterations;
         self.task = st.task;
         [self.pi_opt.t, self.v_opt.t] = st.adam_t;
+        self.pi_opt.set_head_steps_or_shared(st.policy_head_t)?;
         self.rng = st.rng.restore()?;
         self.rollout = ro;
         self.pending.clear();

@@ -162,6 +162,8 @@ struct Scratch {
     t1: Tape,
     t2: Tape,
     t_init: Tape,
+    /// The heads the last actor step reached.
+    reached: crate::Heads,
 }
 
 /// A SAC learner.
@@ -248,7 +250,7 @@ impl Sac {
         Ok(Self {
             obs_dim,
             act_dim,
-            actor_opt: Adam::new(AdamConfig::with_lr(cfg.actor_lr), na),
+            actor_opt: Adam::with_heads(AdamConfig::with_lr(cfg.actor_lr), na, &actor.net.head_ranges()),
             q1_opt: Adam::new(AdamConfig::with_lr(cfg.critic_lr), nq),
             q2_opt: Adam::new(AdamConfig::with_lr(cfg.critic_lr), nq),
             alpha_opt: Adam::new(AdamConfig::with_lr(cfg.alpha_lr), 1),
@@ -551,10 +553,16 @@ impl Sac {
             st.actor_loss = loss - infer;
             st.log_pi = log_pi;
             st.infer_loss += infer;
+            // The actor loss reaches the task's head (and the InFeR heads, which
+            // are shared); a regulariser may reach more.
+            let mut reached = std::mem::take(&mut self.sc.reached);
+            reached.clear();
+            reached.add(self.task);
             if let Some(reg) = self.regularizer.as_mut() {
-                st.reg_loss = reg.add_loss_grad(&mut self.actor, &mut self.g_actor, &mut self.rng)?;
+                st.reg_loss = reg.add_loss_grad(&mut self.actor, &mut self.g_actor, &mut reached, &mut self.rng)?;
             }
-            self.actor_opt.step(&mut self.actor.params, &self.g_actor);
+            self.actor_opt.step_heads(&mut self.actor.params, &self.g_actor, &reached);
+            self.sc.reached = reached;
             if let Some(l) = self.lateral.as_mut() {
                 l.step()?;
             }
@@ -755,6 +763,10 @@ struct SacState {
     updates: u64,
     task: usize,
     adam_t: [u64; 4],
+    /// The actor Adam's per-head step counts (absent in checkpoints from
+    /// before them: every head had taken every step).
+    #[serde(default)]
+    actor_head_t: Option<Vec<u64>>,
     alpha_m: f32,
     alpha_v: f32,
     rng: RngState,
@@ -883,6 +895,7 @@ impl Agent for Sac {
             updates: self.updates,
             task: self.task,
             adam_t: [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t],
+            actor_head_t: Some(self.actor_opt.head_t.clone()),
             alpha_m: self.alpha_opt.m[0],
             alpha_v: self.alpha_opt.v[0],
             rng: RngState::capture(&self.rng),
@@ -924,6 +937,7 @@ impl Agent for Sac {
         self.task = st.task;
         self.task_start_steps = st.task_start_steps;
         [self.actor_opt.t, self.q1_opt.t, self.q2_opt.t, self.alpha_opt.t] = st.adam_t;
+        self.actor_opt.set_head_steps_or_shared(st.actor_head_t)?;
         self.alpha_opt.m[0] = st.alpha_m;
         self.alpha_opt.v[0] = st.alpha_v;
         self.rng = rng;

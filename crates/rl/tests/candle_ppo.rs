@@ -162,3 +162,24 @@ fn candle_ppo_loads_reach_the_device() {
     b.load_networks(&t2).unwrap();
     iteration_no_load(&mut a, &mut b, 9, "an iteration after loading networks");
 }
+
+/// Across a task switch on a multi-head policy both paths keep PyTorch's
+/// per-head Adam state the same way: the new head's step count starts at its
+/// first gradient, the old head is not stepped (the states, counts included,
+/// agree after each iteration, each started from the fused path's state).
+#[test]
+fn candle_ppo_keeps_per_head_adam_state_across_a_switch() {
+    let c = small(PpoConfig::default());
+    let mut a = Ppo::new(c.clone(), OBS, ACT, 2).unwrap();
+    let mut b = Ppo::new(c, OBS, ACT, 3).unwrap();
+    b.set_device(Some(device())).unwrap();
+    iteration(&mut a, &mut b, 20, "task 0");
+    for ppo in [&mut a, &mut b] {
+        ppo.set_task(1).unwrap();
+    }
+    iteration(&mut a, &mut b, 21, "task 1, first iteration");
+    iteration(&mut a, &mut b, 22, "task 1, second iteration");
+    let (_, st) = a.save_state().unwrap();
+    let per_iteration = (a.cfg.steps_per_iteration / a.cfg.minibatch_size * a.cfg.epochs) as u64;
+    assert_eq!(st["policy_head_t"], serde_json::json!([per_iteration, 2 * per_iteration, 0]));
+}

@@ -53,6 +53,54 @@ fn ppo_log_std_is_shared_and_carried_across_tasks() {
     assert_eq!(v.log_std(1), &[0.0, 0.0]);
 }
 
+/// The (shared, per-head) step counts of the policy's Adam, from the state a
+/// checkpoint carries.
+fn policy_adam_counts(ppo: &Ppo) -> (u64, Vec<u64>) {
+    let (_, st) = ppo.save_state().unwrap();
+    let heads = st["policy_head_t"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    (st["adam_t"][0].as_u64().unwrap(), heads)
+}
+
+/// PyTorch's per-parameter Adam state on a multi-head policy. garage sets
+/// every gradient to None before a minibatch (`zero_optim_grads`) and a
+/// task's loss reaches only its head, so a head's Adam state starts at its
+/// first gradient: after a switch the new head's first step is Adam's FIRST
+/// (`lr` per parameter, not the ~3.2 lr of a step with the network's step
+/// count and zero moments), the old head does not move, the trunk and the
+/// shared log std keep one count. A checkpoint carries the counts; one from
+/// before them loads with every head at the shared count (what that
+/// optimiser had done).
+#[test]
+fn ppo_new_head_starts_its_adam_state_at_its_first_gradient() {
+    // One Adam step per iteration: 32 steps, one minibatch of 32, one epoch.
+    let cfg = PpoConfig { steps_per_iteration: 32, epochs: 1, minibatch_size: 32, ..small_ppo(3) };
+    let lr = cfg.policy_lr;
+    let mut ppo = Ppo::new(cfg, 3, 2, 0).unwrap();
+    let heads = ppo.pi_net.head_ranges();
+    let head = |p: &Ppo, k: usize| -> Vec<f32> { heads[k].iter().flat_map(|r| p.pi[r.clone()].to_vec()).collect() };
+    for i in 0..96 {
+        step(&mut ppo, &[0.1 * (i % 7) as f32, 0.2, -0.3], i % 50 == 49);
+    }
+    assert_eq!(policy_adam_counts(&ppo), (3, vec![3, 0, 0]));
+    let (head0, head1) = (head(&ppo, 0), head(&ppo, 1));
+    ppo.set_task(1).unwrap();
+    for i in 0..32 {
+        step(&mut ppo, &[0.1 * (i % 5) as f32, -0.2, 0.3], false);
+    }
+    assert_eq!(policy_adam_counts(&ppo), (4, vec![3, 1, 0]));
+    assert_eq!(head(&ppo, 0), head0, "the earlier head does not move");
+    let moved = head1.iter().zip(head(&ppo, 1)).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(moved > 0.5 * lr && moved <= lr * 1.001, "a head's first Adam step is lr: {moved} vs lr {lr}");
+    // Checkpoints carry the counts; an older one (no per-head counts) gets the shared count.
+    let (t, mut st) = ppo.save_state().unwrap();
+    let mut back = Ppo::new(ppo.cfg.clone(), 3, 2, 9).unwrap();
+    back.load_state(&t, &st).unwrap();
+    assert_eq!(policy_adam_counts(&back), (4, vec![3, 1, 0]));
+    st.as_object_mut().unwrap().remove("policy_head_t");
+    back.load_state(&t, &st).unwrap();
+    assert_eq!(policy_adam_counts(&back), (4, vec![4, 4, 4]));
+}
+
 /// garage's PPO defaults: no gradient clipping, advantages normalised once
 /// per iteration by the variance, Gaussian-NLL value function on
 /// Monte-Carlo returns, no bootstrap at the time-limit cut, Xavier-uniform
@@ -130,6 +178,24 @@ fn sac_task_change_resyncs_targets_keeps_adam_resets_alpha() {
     assert_eq!(sac.optimizer_steps(), [steps[0], steps[1], steps[2], 0]);
     assert_eq!(sac.log_alpha[0], 0.0);
     assert!(sac.buffer.is_empty());
+    // The actor's heads keep their own Adam step counts (PyTorch's
+    // per-parameter state): head 1 starts at its first gradient and head 0
+    // does not move while task 1 trains.
+    let head0: Vec<f32> =
+        sac.actor.net.head_ranges()[0].iter().flat_map(|r| sac.actor.params[r.clone()].to_vec()).collect();
+    for i in 0..64 {
+        step(&mut sac, &[0.1 * (i % 5) as f32, -0.2, 0.1], i % 20 == 19);
+    }
+    let head_t = |s: &Sac| -> Vec<u64> {
+        let (_, st) = s.save_state().unwrap();
+        st["actor_head_t"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect()
+    };
+    let now = sac.optimizer_steps()[0];
+    assert!(now > steps[0]);
+    assert_eq!(head_t(&sac), vec![steps[0], now - steps[0]]);
+    let after: Vec<f32> =
+        sac.actor.net.head_ranges()[0].iter().flat_map(|r| sac.actor.params[r.clone()].to_vec()).collect();
+    assert_eq!(after, head0, "the earlier head does not move");
 }
 
 /// garage's initialisation: Xavier-uniform actor (mean and log-std heads as
