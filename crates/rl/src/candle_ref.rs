@@ -264,19 +264,13 @@ impl CandleAdam {
             for (r, group) in segs {
                 let cut = |x: &Tensor| x.narrow(0, r.start, r.len());
                 let (p, mm, vv) = (cut(&pf)?, cut(&mf)?, cut(&vf)?);
-                match steps(*group) {
-                    Some(t) => {
-                        let (p, mm, vv) = adam_update(cfg, t, &p, &cut(&gf)?, &mm, &vv)?;
-                        ps.push(p);
-                        ms.push(mm);
-                        vs.push(vv);
-                    }
-                    None => {
-                        ps.push(p);
-                        ms.push(mm);
-                        vs.push(vv);
-                    }
-                }
+                let (p, mm, vv) = match steps(*group) {
+                    Some(t) => adam_update(cfg, t, &p, &cut(&gf)?, &mm, &vv)?,
+                    None => (p, mm, vv),
+                };
+                ps.push(p);
+                ms.push(mm);
+                vs.push(vv);
             }
             *m = Tensor::cat(&ms, 0)?.reshape(&shape)?;
             *v = Tensor::cat(&vs, 0)?.reshape(&shape)?;

@@ -189,24 +189,22 @@ impl Adam {
     /// One update of every group with `grads` (a loss that reaches every
     /// parameter, or a network without head groups).
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
-        let n = self.head_t.len();
-        self.step_where(params, grads, |_| true, n);
+        self.step_where(params, grads, |_| true);
     }
 
     /// One update of the shared group and of the heads in `heads`; the
     /// other heads' parameters, moments and step counts stay as they are.
     pub fn step_heads(&mut self, params: &mut [f32], grads: &[f32], heads: &Heads) {
-        let n = self.head_t.len();
-        self.step_where(params, grads, |k| heads.contains(k), n);
+        self.step_where(params, grads, |k| heads.contains(k));
     }
 
-    fn step_where(&mut self, params: &mut [f32], grads: &[f32], reached: impl Fn(usize) -> bool, n_heads: usize) {
+    fn step_where(&mut self, params: &mut [f32], grads: &[f32], reached: impl Fn(usize) -> bool) {
         assert_eq!(params.len(), self.m.len(), "adam: parameter length");
         assert_eq!(grads.len(), self.m.len(), "adam: gradient length");
         self.t += 1;
-        for k in 0..n_heads {
+        for (k, t) in self.head_t.iter_mut().enumerate() {
             if reached(k) {
-                self.head_t[k] += 1;
+                *t += 1;
             }
         }
         let cfg = self.cfg;
