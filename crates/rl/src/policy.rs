@@ -225,8 +225,7 @@ impl IndepGaussian {
 
     /// Offset of head `head`'s log std in `params`.
     fn log_std_at(&self, head: usize) -> usize {
-        let per_head = self.params.len() == self.net.n_params() + self.net.n_heads() * self.act_dim;
-        self.net.n_params() + if per_head { head * self.act_dim } else { 0 }
+        indep_gaussian_log_std_at(&self.net, self.params.len(), head)
     }
 
     /// A freshly initialised policy (log stds at `init_log_std`).
@@ -341,15 +340,30 @@ impl GaussianPolicy for IndepGaussian {
 /// log std when there is one per head (a shared log std is reached by every
 /// loss). PPO's policy vector has this layout.
 pub fn indep_gaussian_head_ranges(net: &Mlp, len: usize) -> Vec<Vec<std::ops::Range<usize>>> {
-    let (nn, a) = (net.n_params(), net.out_dim());
-    let per_head = net.n_heads() > 1 && len == nn + net.n_heads() * a;
+    let a = net.out_dim();
     let mut r = net.head_ranges();
-    if per_head {
+    if log_std_per_head(net, len) {
         for (k, h) in r.iter_mut().enumerate() {
-            h.push(nn + k * a..nn + (k + 1) * a);
+            let o = indep_gaussian_log_std_at(net, len, k);
+            h.push(o..o + a);
         }
     }
     r
+}
+
+/// Whether an [`IndepGaussian`] layout of `len` parameters over `net` has
+/// one log-std vector per head (and more than one head); otherwise every head
+/// samples with the one after the network's parameters. The one copy of the
+/// layout rule: [`IndepGaussian`], its head ranges and PPO's policy vector
+/// all read it.
+fn log_std_per_head(net: &Mlp, len: usize) -> bool {
+    net.n_heads() > 1 && len == net.n_params() + net.n_heads() * net.out_dim()
+}
+
+/// Offset of head `head`'s log std in an [`IndepGaussian`] layout of `len`
+/// parameters over `net` (see [`log_std_per_head`]).
+pub(crate) fn indep_gaussian_log_std_at(net: &Mlp, len: usize, head: usize) -> usize {
+    net.n_params() + if log_std_per_head(net, len) { head * net.out_dim() } else { 0 }
 }
 
 /// A deployable policy from safetensors bytes of either kind, by the
@@ -370,6 +384,27 @@ mod tests {
     use super::*;
     use crate::actor::ActorSpec;
     use rand::SeedableRng;
+
+    #[test]
+    fn log_std_layout_is_read_the_same_by_sampling_and_by_the_head_ranges() {
+        let net = Mlp::new(4, 3, 2, &MlpConfig::relu(&[6])).unwrap();
+        let (nn, a) = (net.n_params(), 3);
+        // One log std per head: head k's sits at nn + k*a, and only head k's range holds it.
+        let per = nn + 2 * a;
+        assert_eq!([0, 1].map(|k| indep_gaussian_log_std_at(&net, per, k)), [nn, nn + a]);
+        let r = indep_gaussian_head_ranges(&net, per);
+        assert_eq!(r[0].last(), Some(&(nn..nn + a)));
+        assert_eq!(r[1].last(), Some(&(nn + a..nn + 2 * a)));
+        // One shared by every head (the paper's PPO): every head samples at nn, and no
+        // head range holds it (every loss reaches it, so it is in the shared group).
+        let shared = nn + a;
+        assert_eq!([0, 1].map(|k| indep_gaussian_log_std_at(&net, shared, k)), [nn, nn]);
+        assert_eq!(indep_gaussian_head_ranges(&net, shared), net.head_ranges());
+        let mut p = IndepGaussian::new(net.clone(), (0..shared).map(|i| i as f32).collect()).unwrap();
+        assert!(p.shared_log_std());
+        p.copy_head(0, 1);
+        assert_eq!(&p.params[nn..], &(nn..shared).map(|i| i as f32).collect::<Vec<_>>()[..]);
+    }
 
     #[test]
     fn either_format_loads_back_with_the_same_actions() {

@@ -325,10 +325,7 @@ impl Ppo {
     }
     /// Offset of head `head`'s log std in `pi`.
     fn log_std_at(&self, head: usize) -> usize {
-        match self.cfg.log_std {
-            LogStdMode::Shared => self.n_net(),
-            LogStdMode::PerHead => self.n_net() + head * self.act_dim,
-        }
+        crate::policy::indep_gaussian_log_std_at(&self.pi_net, self.pi.len(), head)
     }
     /// The log std head `head` samples with.
     pub fn log_std(&self, head: usize) -> &[f32] {
