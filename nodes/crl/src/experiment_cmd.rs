@@ -480,19 +480,32 @@ fn print_status(l: &Loaded, plan: &[PlannedRun], jobs: usize) -> Result<()> {
     Ok(())
 }
 
-/// Machine and build facts recorded with every run and result.
+/// Machine and build facts recorded with every run and result. Runs are
+/// compared across machines (`reproduced.json`) and machines of one name have
+/// come with different CPUs (an "AMD EPYC" with AVX2 only, another with
+/// AVX-512), so the CPU's family, model and vector extensions are kept beside
+/// its name.
 fn machine() -> serde_json::Value {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into());
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    // The first processor's block: every core of these machines is the same.
+    let field = |name: &str| {
+        cpuinfo
+            .lines()
+            .take_while(|l| !l.trim().is_empty())
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+            .map(|l| l.split_once(':').map_or("", |(_, v)| v).trim().to_string())
+    };
+    let flags = field("flags").unwrap_or_default();
+    let simd: Vec<&str> = ["sse4_2", "avx", "fma", "avx2", "avx512f"]
+        .into_iter()
+        .filter(|f| flags.split_whitespace().any(|x| x == *f))
+        .collect();
     let host = std::fs::read_to_string("/etc/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
     serde_json::json!({
-        "cpu": cpu,
+        "cpu": field("model name").unwrap_or_else(|| "unknown".into()),
+        "cpu_family": field("cpu family"),
+        "cpu_model": field("model"),
+        "simd": simd,
         "cores": std::thread::available_parallelism().map_or(1, |n| n.get()),
         "host": host,
         "commit": env!("CRL_GIT_COMMIT"),
