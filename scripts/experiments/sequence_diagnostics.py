@@ -14,12 +14,16 @@ final policy is the deployable one (R&D: the distilled offline actor; otherwise 
 online learner after the last task), so for every task but the last it is the network
 as later tasks left it.
 
-Optional further arguments keep only those run ids.
+Optional further arguments keep only those run ids. A run brought back from its committed
+record on another machine (`restored` in `crl experiment --status`) has no final policy
+here: its rows are kept from the CSV already at OUT when it has them (they were probed
+where the run's policy was), else written with the probe columns empty.
 
   scripts/experiments/sequence_diagnostics.py ~/.cache/crl/runs/table1_hard_ppo \
       results/table1_hard_ppo/sequence_diagnostics.csv
 """
 import argparse
+import csv
 import json
 import pathlib
 
@@ -30,6 +34,11 @@ KL_BIG = 1.0
 
 def main(runs_dir, out, only=()):
     runs_dir = pathlib.Path(runs_dir).expanduser()
+    earlier = {}
+    if pathlib.Path(out).exists():
+        with open(out, newline="") as fh:
+            for r in csv.DictReader(fh):
+                earlier.setdefault(r["run"], []).append(r)
     rows = []
     for run in sorted(p for p in runs_dir.iterdir() if p.is_dir() and (p / "summary.json").exists()):
         if only and run.name not in only:
@@ -37,13 +46,16 @@ def main(runs_dir, out, only=()):
         cfg = json.load(open(run / "config.json"))
         if json.load(open(run / "summary.json")).get("completed") != len(cfg["tasks"]):
             continue  # still running: its final policy is not the run's
+        if not (run / "policy.safetensors").exists() and run.name in earlier:
+            rows += [{k: typed(v) for k, v in r.items()} for r in earlier[run.name]]
+            continue  # restored from its record: probed where its policy was
         its = iterations(run)
         evals = [json.loads(l) for l in open(run / "eval.jsonl")]
         for i, task in enumerate(cfg["tasks"]):
             it = [r for r in its if r["task_index"] == i]
             kl = [r["losses/approx_kl"] for r in it]
             head = 0 if cfg["shared_head"] else i
-            pr = probe(run, task, cfg["seed"], head)
+            pr = probe(run, task, cfg["seed"], head) if (run / "policy.safetensors").exists() else None
             rows.append({
                 "run": run.name,
                 "method": cfg["method"],
@@ -72,6 +84,18 @@ def main(runs_dir, out, only=()):
             if rs:
                 agg = [sum(r[c] for r in rs) if c in ("iterations", "kl_above_1") else mean([r[c] for r in rs]) for c in cols]
                 print(f"| {method} | {part} ({len(rs)}) | " + " | ".join(f"{v:.2f}" if isinstance(v, float) else str(v) for v in agg) + " |")
+
+
+def typed(v):
+    """A CSV cell back as the number it was written from (empty: NaN), else the string."""
+    if v == "":
+        return NAN
+    for t in (int, float):
+        try:
+            return t(v)
+        except ValueError:
+            pass
+    return v
 
 
 if __name__ == "__main__":
