@@ -14,7 +14,8 @@ final policy is the deployable one (R&D: the distilled offline actor; otherwise 
 online learner after the last task), so for every task but the last it is the network
 as later tasks left it.
 
-Optional further arguments keep only those run ids. A run brought back from its committed
+Optional further arguments probe only those run ids; the other runs' rows already at OUT
+stay. A run brought back from its committed
 record on another machine (`restored` in `crl experiment --status`) has no final policy
 here: its rows are kept from the CSV already at OUT when it has them (they were probed
 where the run's policy was), else written with the probe columns empty.
@@ -42,7 +43,8 @@ def main(runs_dir, out, only=()):
     rows = []
     for run in sorted(p for p in runs_dir.iterdir() if p.is_dir() and (p / "summary.json").exists()):
         if only and run.name not in only:
-            continue
+            rows += [{k: typed(v) for k, v in r.items()} for r in earlier.get(run.name, [])]
+            continue  # not asked for: its rows already at OUT stay as they are
         cfg = json.load(open(run / "config.json"))
         if json.load(open(run / "summary.json")).get("completed") != len(cfg["tasks"]):
             continue  # still running: its final policy is not the run's
