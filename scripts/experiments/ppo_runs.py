@@ -54,3 +54,23 @@ def write_csv(rows, out):
         w.writeheader()
         for r in rows:
             w.writerow({k: (("" if v != v else f"{v:.3f}") if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def read_csv_by_run(path):
+    """What `write_csv` wrote, back as rows grouped by their `run` (numbers as numbers,
+    empty as NaN); {} where there is no file yet."""
+    def typed(v):
+        if v == "":
+            return NAN
+        for t in (int, float):
+            try:
+                return t(v)
+            except ValueError:
+                pass
+        return v
+    by_run = {}
+    if pathlib.Path(path).exists():
+        with open(path, newline="") as fh:
+            for r in csv.DictReader(fh):
+                by_run.setdefault(r["run"], []).append({k: typed(v) for k, v in r.items()})
+    return by_run

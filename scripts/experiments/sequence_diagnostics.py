@@ -15,8 +15,7 @@ online learner after the last task), so for every task but the last it is the ne
 as later tasks left it.
 
 Optional further arguments probe only those run ids; the other runs' rows already at OUT
-stay. A run brought back from its committed
-record on another machine (`restored` in `crl experiment --status`) has no final policy
+stay. A run brought back from its committed record on another machine (`restored` in `crl experiment --status`) has no final policy
 here: its rows are kept from the CSV already at OUT when it has them (they were probed
 where the run's policy was), else written with the probe columns empty.
 
@@ -24,32 +23,28 @@ where the run's policy was), else written with the probe columns empty.
       results/table1_hard_ppo/sequence_diagnostics.csv
 """
 import argparse
-import csv
 import json
 import pathlib
 
-from ppo_runs import NAN, iterations, mean, probe, write_csv
+from ppo_runs import NAN, iterations, mean, probe, read_csv_by_run, write_csv
 
 KL_BIG = 1.0
 
 
 def main(runs_dir, out, only=()):
     runs_dir = pathlib.Path(runs_dir).expanduser()
-    earlier = {}
-    if pathlib.Path(out).exists():
-        with open(out, newline="") as fh:
-            for r in csv.DictReader(fh):
-                earlier.setdefault(r["run"], []).append(r)
+    earlier = read_csv_by_run(out)
     rows = []
     for run in sorted(p for p in runs_dir.iterdir() if p.is_dir() and (p / "summary.json").exists()):
         if only and run.name not in only:
-            rows += [{k: typed(v) for k, v in r.items()} for r in earlier.get(run.name, [])]
+            rows += earlier.get(run.name, [])
             continue  # not asked for: its rows already at OUT stay as they are
         cfg = json.load(open(run / "config.json"))
         if json.load(open(run / "summary.json")).get("completed") != len(cfg["tasks"]):
             continue  # still running: its final policy is not the run's
-        if not (run / "policy.safetensors").exists() and run.name in earlier:
-            rows += [{k: typed(v) for k, v in r.items()} for r in earlier[run.name]]
+        has_policy = (run / "policy.safetensors").exists()
+        if not has_policy and run.name in earlier:
+            rows += earlier[run.name]
             continue  # restored from its record: probed where its policy was
         its = iterations(run)
         evals = [json.loads(l) for l in open(run / "eval.jsonl")]
@@ -57,7 +52,7 @@ def main(runs_dir, out, only=()):
             it = [r for r in its if r["task_index"] == i]
             kl = [r["losses/approx_kl"] for r in it]
             head = 0 if cfg["shared_head"] else i
-            pr = probe(run, task, cfg["seed"], head) if (run / "policy.safetensors").exists() else None
+            pr = probe(run, task, cfg["seed"], head) if has_policy else None
             rows.append({
                 "run": run.name,
                 "method": cfg["method"],
@@ -86,18 +81,6 @@ def main(runs_dir, out, only=()):
             if rs:
                 agg = [sum(r[c] for r in rs) if c in ("iterations", "kl_above_1") else mean([r[c] for r in rs]) for c in cols]
                 print(f"| {method} | {part} ({len(rs)}) | " + " | ".join(f"{v:.2f}" if isinstance(v, float) else str(v) for v in agg) + " |")
-
-
-def typed(v):
-    """A CSV cell back as the number it was written from (empty: NaN), else the string."""
-    if v == "":
-        return NAN
-    for t in (int, float):
-        try:
-            return t(v)
-        except ValueError:
-            pass
-    return v
 
 
 if __name__ == "__main__":
