@@ -87,6 +87,6 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs_dir")
     ap.add_argument("out")
-    ap.add_argument("runs", nargs="*", help="keep only these run ids")
+    ap.add_argument("runs", nargs="*", help="probe only these run ids (the other runs' rows at OUT stay)")
     a = ap.parse_args()
     main(a.runs_dir, a.out, set(a.runs))
