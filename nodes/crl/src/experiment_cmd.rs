@@ -311,8 +311,13 @@ pub struct ExperimentArgs {
     /// Where `--emit` writes (default: `<runs_dir>/slurm`).
     #[arg(long, requires = "emit")]
     emit_dir: Option<PathBuf>,
-    /// Internal: run this one run in this process.
-    #[arg(long, hide = true)]
+    /// Run only this run (an id from `--plan`), here in this process, and
+    /// exit: what the driver starts for each run and a Slurm array task
+    /// calls. It resumes from the run's checkpoints, refuses a run that
+    /// another process holds or whose first task (`after`) has not finished,
+    /// and does not aggregate (run `--aggregate` after). Use it to choose
+    /// which runs a machine's cores get, one invocation per core.
+    #[arg(long, value_name = "ID", conflicts_with_all = ["status", "plan", "aggregate", "emit"])]
     run: Option<String>,
 }
 

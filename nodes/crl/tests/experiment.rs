@@ -143,6 +143,12 @@ fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
         args.extend_from_slice(extra);
         experiment(&s, &runs_b, &res_b, &args)
     };
+    // --run names one planned run: another id is refused by name, and it
+    // does not combine with the whole-experiment modes.
+    let o = experiment(&s, &runs_b, &res_b, &["--run", "rnd_s9"]);
+    assert!(!o.status.success() && text(&o).contains("no run \"rnd_s9\""), "{}", text(&o));
+    let o = run_again(&["--status"]);
+    assert!(!o.status.success() && text(&o).contains("cannot be used with"), "{}", text(&o));
     let o = run_again(&[]);
     assert!(!o.status.success() && text(&o).contains("ewc.fisher_batch"), "{}", text(&o));
     let o = run_again(&["--upgrade-configs"]);
