@@ -15,9 +15,10 @@ online learner after the last task), so for every task but the last it is the ne
 as later tasks left it.
 
 Optional further arguments probe only those run ids; the other runs' rows already at OUT
-stay. A run brought back from its committed record on another machine (`restored` in `crl experiment --status`) has no final policy
-here: its rows are kept from the CSV already at OUT when it has them (they were probed
-where the run's policy was), else written with the probe columns empty.
+stay. A run brought back from its committed record on another machine (`restored` in
+`crl experiment --status`) has no final policy here: its rows are kept from the CSV
+already at OUT when it has them (they were probed where the run's policy was), else
+written with the probe columns empty.
 
   scripts/experiments/sequence_diagnostics.py ~/.cache/crl/runs/table1_hard_ppo \
       results/table1_hard_ppo/sequence_diagnostics.csv
