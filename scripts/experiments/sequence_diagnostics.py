@@ -18,7 +18,8 @@ Optional further arguments probe only those run ids; the other runs' rows alread
 stay. A run brought back from its committed record on another machine (`restored` in
 `crl experiment --status`) has no final policy here: its rows are kept from the CSV
 already at OUT when it has them (they were probed where the run's policy was), else
-written with the probe columns empty.
+written with the probe columns empty; rows at OUT of runs with no directory here at all
+stay as they are.
 
   scripts/experiments/sequence_diagnostics.py ~/.cache/crl/runs/table1_hard_ppo \
       results/table1_hard_ppo/sequence_diagnostics.csv
@@ -71,6 +72,9 @@ def main(runs_dir, out, only=()):
                 "final_mean_abs_pre_clip": mean(pr["mean_abs_pre_squash"]) if pr else NAN,
                 "final_det_success": float(pr["deterministic_success"]) if pr else NAN,
             })
+    seen = {r["run"] for r in rows} | {p.name for p in runs_dir.iterdir() if p.is_dir()}
+    for name in sorted(set(earlier) - seen):
+        rows += earlier[name]  # its run directory is not here (another machine's): its rows stay
     write_csv(rows, out)
     print(f"{len(rows)} rows -> {out}")
     cols = ["iterations", "kl_above_1", "kl_max", "final_mean_at_bound", "final_mean_abs_pre_clip", "final_det_success"]
