@@ -1,7 +1,7 @@
-"""Reading PPO runs of `crl experiment` (shared by the diagnostics scripts here).
+"""Reading PPO and SAC runs of `crl experiment` (shared by the diagnostics scripts here).
 
 A run directory holds `metrics.jsonl` (one line per episode and one per PPO iteration of
-15k env steps) where it ran; its committed record (`results/<experiment>/runs/<id>/`)
+15k env steps or per 500 SAC updates) where it ran; its committed record (`results/<experiment>/runs/<id>/`)
 keeps at most 400 of the iteration lines, evenly spaced, as `updates.jsonl`. `probe` runs `crl env probe` (the
 binary `$CRL` or target/release/crl) on a run's final `policy.safetensors`.
 """
@@ -39,6 +39,16 @@ def metric_rows(run):
 def iterations(run):
     """The PPO iteration lines (losses, log std) of a run."""
     return [r for r in metric_rows(run) if "losses/entropy" in r]
+
+
+def sac_updates(run):
+    """The SAC update lines (one per 500 updates: losses, alpha, log pi, Q values) of a run."""
+    return [r for r in metric_rows(run) if "losses/alpha" in r]
+
+
+def episodes(run):
+    """The training episode lines (return, success of the sampled-action episode) of a run."""
+    return [r for r in metric_rows(run) if "charts/episodic_return" in r]
 
 
 def mean(xs):
