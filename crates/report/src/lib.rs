@@ -191,6 +191,16 @@ fn err_str<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
+/// The largest font size, from `size` down to 10, at which `text` fits `width`
+/// pixels on `area`: a long title (a partial aggregate's "... over 2 seeds of 3 so
+/// far") is drawn smaller instead of running off both edges.
+fn fitting_size<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, text: &str, size: u32, width: u32) -> u32 {
+    (10..=size.max(10))
+        .rev()
+        .find(|&s| area.estimate_text_size(text, &("sans-serif", s).into_font().into()).is_ok_and(|(w, _)| w <= width))
+        .unwrap_or(10)
+}
+
 fn draw_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Chart) -> std::result::Result<(), String> {
     let (x0, x1, sc) = c.x;
     let (x0, x1) = (x0 / sc.div, x1 / sc.div);
@@ -201,9 +211,11 @@ fn draw_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &Chart) -> s
         (a - pad, b + pad)
     });
     let (ft, fl, fk) = c.fonts;
+    const MARGIN: u32 = 12;
+    let ft = fitting_size(area, c.title, ft, area.dim_in_pixel().0.saturating_sub(2 * MARGIN));
     let mut chart = ChartBuilder::on(area)
         .caption(c.title, ("sans-serif", ft))
-        .margin(12)
+        .margin(MARGIN)
         .x_label_area_size(fl * 3)
         .y_label_area_size(fl * 4)
         .build_cartesian_2d(x0..x1, y0..y1)
@@ -352,7 +364,8 @@ pub fn panels(
     let rows = panels.len().div_ceil(cols);
     let (w, h) = (430 * cols as u32, 340 * rows as u32 + 50);
     png_and_svg!(path, (w, h), |root: &DrawingArea<_, Shift>| -> std::result::Result<(), String> {
-        let root = root.titled(title, ("sans-serif", 24)).map_err(err_str)?;
+        let size = fitting_size(root, title, 24, w.saturating_sub(24));
+        let root = root.titled(title, ("sans-serif", size)).map_err(err_str)?;
         let areas = root.split_evenly((rows, cols));
         for (k, (p, area)) in panels.iter().zip(areas.iter()).enumerate() {
             let c = Chart {
@@ -464,6 +477,22 @@ mod tests {
         for want in ["success", "env steps (thousands)", "success rate", "sac", "80"] {
             assert!(t.iter().any(|x| x == want), "{want} missing from {t:?}");
         }
+    }
+
+    #[test]
+    fn a_long_title_is_drawn_smaller_to_fit_and_a_short_one_is_not() {
+        ensure_font().expect("font");
+        let mut buf = vec![0u8; 900 * 560 * 3];
+        let area = BitMapBackend::with_buffer(&mut buf, (900, 560)).into_drawing_area();
+        let width = |t: &str, s: u32| area.estimate_text_size(t, &("sans-serif", s).into_font().into()).expect("size").0;
+        let short = "fig1_ppo: online learner, over 3 seeds";
+        assert_eq!(fitting_size(&area, short, 22, 876), 22);
+        let long = "fig1_sac: online learner on the task being trained, mean, band min-max over 2 seeds of 3 so far";
+        assert!(width(long, 22) > 876, "the case must overflow at 22 to test anything");
+        let s = fitting_size(&area, long, 22, 876);
+        assert!(s < 22 && width(long, s) <= 876 && width(long, s + 1) > 876, "size {s}");
+        // Nothing fits: the floor, not a vanishing title.
+        assert_eq!(fitting_size(&area, long, 22, 5), 10);
     }
 
     #[test]
