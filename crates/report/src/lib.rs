@@ -484,7 +484,8 @@ mod tests {
         ensure_font().expect("font");
         let mut buf = vec![0u8; 900 * 560 * 3];
         let area = BitMapBackend::with_buffer(&mut buf, (900, 560)).into_drawing_area();
-        let width = |t: &str, s: u32| area.estimate_text_size(t, &("sans-serif", s).into_font().into()).expect("size").0;
+        let width =
+            |t: &str, s: u32| area.estimate_text_size(t, &("sans-serif", s).into_font().into()).expect("size").0;
         let short = "fig1_ppo: online learner, over 3 seeds";
         assert_eq!(fitting_size(&area, short, 22, 876), 22);
         let long = "fig1_sac: online learner on the task being trained, mean, band min-max over 2 seeds of 3 so far";
