@@ -543,7 +543,8 @@ mod tests {
     #[test]
     fn empty_input_is_an_error() {
         let dir = tempfile::tempdir().expect("tmp");
-        let err = line_chart(&dir.path().join("x.png"), "t", "x", "y", &[], None).unwrap_err();
+        let err =
+            line_chart(&dir.path().join("x.png"), "t", "x", "y", &[], None).expect_err("an empty chart is refused");
         assert!(matches!(err, Error::Empty(_)));
     }
 }
