@@ -34,7 +34,7 @@ import argparse
 import json
 import pathlib
 
-from ppo_runs import NAN, episodes, iterations, mean, probe, read_csv_by_run, sac_updates, write_csv
+from run_records import NAN, episodes, iterations, mean, probe, read_csv_by_run, sac_updates, write_csv
 
 KL_BIG = 1.0
 
@@ -100,13 +100,14 @@ def main(runs_dir, out, only=()):
                 "final_det_success": float(pr["deterministic_success"]) if pr else NAN,
             })
             rows.append(row)
-    seen = {r["run"] for r in rows} | {p.name for p in runs_dir.iterdir() if p.is_dir()}
-    for name in sorted(set(earlier) - seen):
+    here = {p.name for p in runs_dir.iterdir() if p.is_dir()}
+    for name in sorted(set(earlier) - here):
         rows += earlier[name]  # its run directory is not here (another machine's): its rows stay
+    if not rows:
+        print(f"no finished run in {runs_dir} and no rows at {out}: nothing written")
+        return
     write_csv(rows, out)
     print(f"{len(rows)} rows -> {out}")
-    if not rows:
-        return
     learner = (["update_lines", "alpha_last", "log_pi_first", "log_pi_last", "q_first", "q_last"] if "alpha_first" in rows[0]
                else ["iterations", "kl_above_1", "kl_max"])
     cols = learner + ["final_mean_at_bound", "final_mean_abs_pre_clip", "final_det_success"]

@@ -32,7 +32,7 @@ import argparse
 import json
 import pathlib
 
-from ppo_runs import NAN, iterations, mean, metric_rows, probe, write_csv
+from run_records import NAN, iterations, mean, metric_rows, probe, write_csv
 
 
 def episodes(run, first_steps):
