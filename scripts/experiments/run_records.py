@@ -36,16 +36,19 @@ def metric_rows(run):
     return [json.loads(l) for l in open(src)] if src else []
 
 
+@functools.lru_cache(maxsize=None)
 def iterations(run):
     """The PPO iteration lines (losses, log std) of a run."""
     return [r for r in metric_rows(run) if "losses/entropy" in r]
 
 
+@functools.lru_cache(maxsize=None)
 def sac_updates(run):
     """The SAC update lines (one per 500 updates: losses, alpha, log pi, Q values) of a run."""
     return [r for r in metric_rows(run) if "losses/alpha" in r]
 
 
+@functools.lru_cache(maxsize=None)
 def episodes(run):
     """The training episode lines (return, success of the sampled-action episode) of a run."""
     return [r for r in metric_rows(run) if "charts/episodic_return" in r]
