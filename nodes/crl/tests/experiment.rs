@@ -245,10 +245,11 @@ fn runs_skips_finished_resumes_after_sigkill_and_aggregates() {
     // The CPU beyond its name (machines of one name have had AVX2 only or AVX-512).
     let m = &prov[0]["machine"];
     assert!(m["simd"].as_array().is_some_and(|a| a.iter().all(|f| f.is_string())), "{prov}");
-    if std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|c| c.contains("cpu family")) {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    if cpuinfo.contains("cpu family") {
         assert!(m["cpu_family"].is_string() && m["cpu_model"].is_string(), "{prov}");
     }
-    if std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|c| c.split_whitespace().any(|w| w == "avx2")) {
+    if cpuinfo.split_whitespace().any(|w| w == "avx2") {
         assert!(m["simd"].as_array().is_some_and(|a| a.iter().any(|f| f == "avx2")), "{prov}");
     }
 }
