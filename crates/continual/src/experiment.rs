@@ -13,11 +13,12 @@
 //! The results directory (committed) is the durable record of every finished
 //! run; the runs directory holds checkpoints and may be lost (a new machine).
 //! [`Experiment::restore_recorded`] brings a recorded run back as finished
-//! when its checkpoint is gone, unless another run starts from its networks
-//! (then it runs again, and [`check_reproduction`] compares the new results
-//! with the record: the same seed must give the same bits on any machine).
+//! when its checkpoint is gone, unless a run still to run starts from its
+//! networks (then it runs again, and [`check_reproduction`] compares the new
+//! results with the record: the same seed must give the same bits on any
+//! machine; `--rerun-recorded` runs everything again for that check).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
@@ -144,25 +145,58 @@ impl Experiment {
     /// Brings back as finished, from the results directory, every run whose
     /// run directory has no state (its checkpoints are gone: another machine,
     /// a cleaned cache) and that the record holds finished with exactly the
-    /// planned config. Runs another run starts from (a study's first tasks)
-    /// are never restored: their networks are not recorded, so they run
-    /// again. Writes `restored.json` in each restored run's directory and
-    /// returns their ids.
+    /// planned config. A run another run starts from (a study's first task)
+    /// is restored only when every run starting from it is finished here or
+    /// restored too: its networks are not recorded, so while one of those
+    /// still has to run it runs again (and is compared with its record,
+    /// [`check_reproduction`]). Writes `restored.json` in each restored
+    /// run's directory and returns their ids.
     pub fn restore_recorded(&self, runs: &[PlannedRun]) -> Result<Vec<String>> {
-        let mut out = Vec::new();
+        // The runs the record could bring back, before asking who needs whom.
+        let mut back = BTreeSet::new();
         for r in runs {
             let dir = self.run_dir(&r.id);
             let rec = self.recorded_dir(&r.id);
-            let needed = runs.iter().any(|x| x.after.as_deref() == Some(r.id.as_str()));
-            if needed
-                || dir.join(STATE).exists()
+            if !(dir.join(STATE).exists()
                 || dir.join(RESTORED).exists()
                 || final_success(&rec)?.is_none()
                 || is_locked(&dir)?
-                || !same_config(&rec, &r.config)?
+                || !same_config(&rec, &r.config)?)
             {
-                continue;
+                back.insert(r.id.clone());
             }
+        }
+        // Drop the first tasks that a run still to run starts from, until
+        // none is left (a run dropped may itself be another's first task).
+        let mut finished_here = BTreeSet::new();
+        for r in runs {
+            if final_success(&self.run_dir(&r.id))?.is_some() {
+                finished_here.insert(r.id.clone());
+            }
+        }
+        loop {
+            let needed: Vec<String> = back
+                .iter()
+                .filter(|id| {
+                    runs.iter().any(|x| {
+                        x.after.as_deref() == Some(id.as_str())
+                            && !back.contains(&x.id)
+                            && !finished_here.contains(&x.id)
+                    })
+                })
+                .cloned()
+                .collect();
+            if needed.is_empty() {
+                break;
+            }
+            for id in needed {
+                back.remove(&id);
+            }
+        }
+        let mut out = Vec::new();
+        for r in runs.iter().filter(|r| back.contains(&r.id)) {
+            let dir = self.run_dir(&r.id);
+            let rec = self.recorded_dir(&r.id);
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
             for f in RECORD_FILES {
                 let src = rec.join(f);
@@ -303,7 +337,7 @@ impl RunProgress {
 }
 
 /// A run's checkpointed state, relative to its directory.
-const STATE: &str = "checkpoint/runner.json";
+pub const STATE: &str = "checkpoint/runner.json";
 /// Marks a run brought back from the results directory.
 pub const RESTORED: &str = "restored.json";
 /// A rerun's comparison with its record.

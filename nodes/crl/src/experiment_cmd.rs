@@ -610,6 +610,17 @@ fn run_one(l: &Loaded, plan: &[PlannedRun], id: &str, upgrade: bool) -> Result<(
         println!("{id}: already finished");
         return Ok(());
     }
+    // A first task brought back from its record has no networks to start from.
+    if let Some(after) = &r.after {
+        let first = l.exp.run_dir(after);
+        if first.join(experiment::RESTORED).exists() && !dir.join(experiment::STATE).exists() {
+            bail!(
+                "run {id} starts from {after}'s networks, but {after} was brought back from its record, which keeps \
+                 none: remove {} and run again (it reruns {after})",
+                first.display()
+            );
+        }
+    }
     let mut opts = continual::RunOptions::new(&dir);
     // The reference run may run beside this one and have no results yet: the
     // run's own summary then has no R_single; the aggregation (which reads

@@ -297,11 +297,8 @@ fn study_smoke_on_two_metaworld_groups() {
     assert!(from.ends_with(&format!("scratch/{}_s0", pair["first"].as_str().unwrap())), "{from}");
 
     // A new machine: the results directory (committed) is all that is left.
-    // Runs it records come back as they are, except the first tasks, whose
-    // networks the pairs would need: those run again and must give the
-    // recorded bits; the matrix is unchanged.
-    let firsts: std::collections::BTreeSet<String> =
-        s["pairs"].as_array().unwrap().iter().map(|p| format!("scratch/{}_s0", p["first"].as_str().unwrap())).collect();
+    // Every run it records comes back as it is: nothing runs again, and the
+    // matrix is unchanged.
     // `crl experiment SPEC ARGS` in the test's directory with its own runs directory (a machine).
     let on_machine = |spec: &str, runs: &str, args: &[&str]| {
         crl()
@@ -314,24 +311,33 @@ fn study_smoke_on_two_metaworld_groups() {
             .output()
             .unwrap()
     };
+    let o = on_machine("smoke.yaml", "runs-status", &["--status"]);
+    assert!(o.status.success() && text(&o).contains("8 restored"), "{}", text(&o));
     let o = on_machine("smoke.yaml", "runs-new-machine", &["--jobs", "2"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
-    assert!(t.contains(&format!("{} finished run(s) brought back", 8 - firsts.len())), "{t}");
-    for f in &firsts {
-        let log = std::fs::read_to_string(dir.path().join("runs-new-machine/smoke").join(format!("{f}.log"))).unwrap();
-        assert!(log.contains(&format!("{f}: reproduces its record bit for bit")), "{f}: {log}");
-        let rep = json(&dir.path().join("results/smoke/runs").join(f).join("reproduced.json"));
-        assert_eq!(rep["identical"], true, "{rep}");
-    }
-    assert!(t.contains(&format!("{} identical to their record, 0 differ", firsts.len())), "{t}");
-    assert!(t.contains(&format!("{} restored", 8 - firsts.len())), "{t}");
+    assert!(t.contains("8 finished run(s) brought back") && !t.contains("reruns of recorded runs"), "{t}");
     let again = json(&dir.path().join("results/smoke/study.json"));
-    assert_eq!(again["matrix"], s["matrix"]);
-    assert_eq!(again["scratch"], s["scratch"]);
-    // A recorded run that differs from the plan is not brought back.
-    let o = on_machine("smoke.yaml", "runs-third", &["--status"]);
-    assert!(text(&o).contains(&format!("{} restored", 8 - firsts.len())), "{}", text(&o));
+    assert_eq!((&again["matrix"], &again["scratch"]), (&s["matrix"], &s["scratch"]));
+    // A pair whose record is gone must run again, from its first task's
+    // networks, which are not recorded: that first task runs again too and
+    // must give its recorded bits; every other run comes back.
+    let first = format!("scratch/{}_s0", pair["first"].as_str().unwrap());
+    let drop_pair_record = || std::fs::remove_dir_all(dir.path().join("results/smoke/runs").join(&id)).unwrap();
+    drop_pair_record();
+    let o = on_machine("smoke.yaml", "runs-status-2", &["--status"]);
+    assert!(text(&o).contains("6 restored") && text(&o).contains("2 pending"), "{}", text(&o));
+    let o = on_machine("smoke.yaml", "runs-second", &["--jobs", "2"]);
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("6 finished run(s) brought back"), "{t}");
+    let log = std::fs::read_to_string(dir.path().join("runs-second/smoke").join(format!("{first}.log"))).unwrap();
+    assert!(log.contains(&format!("{first}: reproduces its record bit for bit")), "{first}: {log}");
+    let rep = json(&dir.path().join("results/smoke/runs").join(&first).join("reproduced.json"));
+    assert_eq!(rep["identical"], true, "{rep}");
+    assert!(t.contains("1 identical to their record, 0 differ"), "{t}");
+    let again = json(&dir.path().join("results/smoke/study.json"));
+    assert_eq!((&again["matrix"], &again["scratch"]), (&s["matrix"], &s["scratch"]));
     // Aggregating where nothing has been rerun yet takes every run from the
     // record, the first tasks included: the same matrix and top row.
     let o = on_machine("smoke.yaml", "runs-sixth", &["--aggregate"]);
@@ -339,20 +345,30 @@ fn study_smoke_on_two_metaworld_groups() {
     let agg = json(&dir.path().join("results/smoke/study.json"));
     assert_eq!((&agg["matrix"], &agg["scratch"]), (&s["matrix"], &s["scratch"]));
     assert_eq!(agg["finished_runs"], 8, "{agg}");
+    // A recorded run that differs from the plan is not brought back.
     let y = std::fs::read_to_string(dir.path().join("smoke.yaml")).unwrap();
     std::fs::write(dir.path().join("other.yaml"), y.replace("eval_episodes: 2", "eval_episodes: 3")).unwrap();
     let o = on_machine("other.yaml", "runs-fourth", &["--status"]);
     let t = text(&o);
     assert!(o.status.success() && !t.contains("restored") && t.contains("8 pending"), "{t}");
+    // A pair to run after its first task was brought back (no networks):
+    // a clear error, nothing run.
+    let o = on_machine("smoke.yaml", "runs-third", &["--status"]);
+    assert!(text(&o).contains("8 restored"), "{}", text(&o));
+    std::fs::remove_dir_all(dir.path().join("runs-third/smoke").join(&id)).unwrap();
+    drop_pair_record();
+    let o = on_machine("smoke.yaml", "runs-third", &["--run", id.as_str()]);
+    let t = text(&o);
+    assert!(!o.status.success() && t.contains("was brought back from its record") && t.contains("remove"), "{t}");
+    assert!(!dir.path().join("runs-third/smoke").join(&id).join("R.json").exists());
     // A rerun that does not give its record's bits is reported by name.
-    let f = firsts.iter().next().unwrap();
-    let rec = dir.path().join("results/smoke/runs").join(f).join("eval.jsonl");
+    let rec = dir.path().join("results/smoke/runs").join(&first).join("eval.jsonl");
     let evals = std::fs::read_to_string(&rec).unwrap();
     std::fs::write(&rec, evals.replacen("\"task_step\":", "\"task_step\":1", 1)).unwrap();
     let o = on_machine("smoke.yaml", "runs-fifth", &["--jobs", "2"]);
     let t = text(&o);
-    assert!(o.status.success() && t.contains(&format!("1 differ: {f}")), "{t}");
-    let rep = json(&dir.path().join("runs-fifth/smoke").join(f).join("reproduced.json"));
+    assert!(o.status.success() && t.contains(&format!("1 differ: {first}")), "{t}");
+    let rep = json(&dir.path().join("runs-fifth/smoke").join(&first).join("reproduced.json"));
     assert_eq!(rep["identical"], false, "{rep}");
     assert!(rep["recorded"]["evals"][0]["task_step"] != rep["now"]["evals"][0]["task_step"], "{rep}");
 }
