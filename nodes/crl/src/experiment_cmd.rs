@@ -533,13 +533,15 @@ fn write_provenance(l: &Loaded, plan: &[PlannedRun]) -> Result<()> {
         "aggregated_at": now_utc(),
     });
     std::fs::write(l.exp.results_dir.join("experiment.json"), serde_json::to_string_pretty(&v)?)?;
-    // The small files of every run (never checkpoints), with the machine they ran on.
+    // The small files of every run (never checkpoints), with the machine they ran on;
+    // a run brought back from a record is recorded only where this results directory
+    // lacks it (a runs directory shared with another spec, restored from that one's).
     for r in plan {
         let src = l.exp.run_dir(&r.id);
-        if !src.join("R.json").exists() || src.join(experiment::RESTORED).exists() {
+        let dst = l.exp.recorded_dir(&r.id);
+        if !src.join("R.json").exists() || (src.join(experiment::RESTORED).exists() && dst.join("R.json").exists()) {
             continue;
         }
-        let dst = l.exp.recorded_dir(&r.id);
         std::fs::create_dir_all(&dst)?;
         experiment::write_updates(&src)?;
         for f in experiment::RECORD_FILES {

@@ -319,6 +319,14 @@ fn study_smoke_on_two_metaworld_groups() {
     assert!(t.contains("8 finished run(s) brought back") && !t.contains("reruns of recorded runs"), "{t}");
     let again = json(&dir.path().join("results/smoke/study.json"));
     assert_eq!((&again["matrix"], &again["scratch"]), (&s["matrix"], &s["scratch"]));
+    // A run brought back is recorded again where its record has gone (a runs
+    // directory shared by two specs restores from the other's record).
+    let pair_record = dir.path().join("results/smoke/runs").join(&id);
+    let eval = std::fs::read(pair_record.join("eval.jsonl")).unwrap();
+    std::fs::remove_dir_all(&pair_record).unwrap();
+    let o = on_machine("smoke.yaml", "runs-new-machine", &["--aggregate"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(std::fs::read(pair_record.join("eval.jsonl")).unwrap(), eval);
     // A pair whose record is gone must run again, from its first task's
     // networks, which are not recorded: that first task runs again too and
     // must give its recorded bits; every other run comes back.
