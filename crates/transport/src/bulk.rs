@@ -189,13 +189,31 @@ pub struct AssemblerConfig {
     pub max_payload_bytes: u64,
     /// Largest chunk accepted.
     pub max_chunk_bytes: usize,
-    /// Quiet time (no new chunk) after which missing chunks are requested again.
+    /// Quiet time (no new chunk) after which missing chunks are requested
+    /// again. Each further re-request in a row (no chunk arriving in between)
+    /// waits twice as long as the one before, up to `max_missing_timeout`: a
+    /// reliable DDS writer repairing a 1 MB sample fragment by fragment on a
+    /// loaded machine can take seconds, and asking for the same megabytes
+    /// every half second only adds to what it has to repair.
     pub missing_timeout: Duration,
+    /// The longest quiet period between two re-requests.
+    pub max_missing_timeout: Duration,
     /// Quiet-period re-requests in a row (no chunk arriving in between)
-    /// before the transfer is given up as incomplete.
+    /// before the transfer is given up as incomplete; with the defaults,
+    /// after about 35 s in which no chunk arrived (0.5 + 1 + 2 + 4 x 8).
     pub max_rerequests: u32,
     /// Most chunk indices listed in one request (the rest follow in the next one).
     pub max_missing_per_request: usize,
+}
+
+impl AssemblerConfig {
+    /// How long the assembler waits, without a new chunk, after `rerequests`
+    /// quiet-period re-requests in a row before the next one (or, after
+    /// `max_rerequests`, before giving up).
+    pub fn quiet_period(&self, rerequests: u32) -> Duration {
+        let doubled = self.missing_timeout.saturating_mul(1u32.checked_shl(rerequests).unwrap_or(u32::MAX));
+        doubled.min(self.max_missing_timeout.max(self.missing_timeout))
+    }
 }
 
 impl Default for AssemblerConfig {
@@ -204,6 +222,7 @@ impl Default for AssemblerConfig {
             max_payload_bytes: 1 << 30,
             max_chunk_bytes: MAX_CHUNK_BYTES,
             missing_timeout: Duration::from_millis(500),
+            max_missing_timeout: Duration::from_secs(4),
             max_rerequests: 10,
             max_missing_per_request: 4096,
         }
@@ -524,9 +543,11 @@ impl Assembler {
     ///   gives up a lost sample once later ones pile up); asking at once
     ///   instead of after the quiet period also tells the sender to slow down
     ///   while the rest is still on its way;
-    /// - or `missing_timeout` passed without a new chunk: every missing chunk;
-    ///   after `max_rerequests` of these in a row with no chunk arriving in
-    ///   between, the transfer is given up as [`BulkError::Incomplete`].
+    /// - or a quiet period passed without a new chunk: every missing chunk;
+    ///   the quiet period starts at `missing_timeout` and doubles with each
+    ///   such request in a row ([`AssemblerConfig::quiet_period`]); after
+    ///   `max_rerequests` of these with no chunk arriving in between, the
+    ///   transfer is given up as [`BulkError::Incomplete`].
     pub fn poll(&mut self, now: Instant) -> Result<Option<BulkRequest>, BulkError> {
         let Some(p) = self.current.as_mut() else {
             return Ok(None);
@@ -552,7 +573,7 @@ impl Assembler {
                 }));
             }
         }
-        if now.saturating_duration_since(p.last_progress) < self.cfg.missing_timeout {
+        if now.saturating_duration_since(p.last_progress) < self.cfg.quiet_period(p.rerequests) {
             return Ok(None);
         }
         if p.rerequests >= self.cfg.max_rerequests {
@@ -760,6 +781,18 @@ mod tests {
     }
 
     #[test]
+    fn quiet_periods_double_up_to_the_cap() {
+        let cfg = AssemblerConfig::default();
+        let ms = |k: u32| cfg.quiet_period(k).as_millis();
+        assert_eq!((0..6).map(ms).collect::<Vec<_>>(), [500, 1000, 2000, 4000, 4000, 4000]);
+        assert_eq!(ms(40), 4000, "no overflow for a long silence");
+        let silence: Duration = (0..=cfg.max_rerequests).map(|k| cfg.quiet_period(k)).sum();
+        assert_eq!(silence, Duration::from_millis(35_500), "what the default gives up after");
+        let below = AssemblerConfig { max_missing_timeout: Duration::from_millis(1), ..Default::default() };
+        assert_eq!(below.quiet_period(3), below.missing_timeout, "a cap below the first period does not shorten it");
+    }
+
+    #[test]
     fn missing_chunks_are_requested_then_given_up() {
         let t = Splitter::new(100).unwrap().split("t1", "k", "", payload(1000, 3)).unwrap();
         let cfg =
@@ -783,10 +816,13 @@ mod tests {
         // The re-sent chunk 2 arrives; 7 is still missing.
         assert_eq!(a.push(t.chunk(2).unwrap(), t0 + Duration::from_millis(150)), Ok(Accepted::Stored));
         assert_eq!(a.poll(t0 + Duration::from_millis(200)), Ok(None), "progress restarts the quiet period");
-        // The arrival reset the give-up count: two more quiet re-requests in a row, then it gives up.
+        // The arrival reset the give-up count and the quiet period: two more
+        // quiet re-requests in a row, each waiting twice as long, then it gives up.
         assert_eq!(a.poll(t0 + Duration::from_millis(250)).unwrap().unwrap().missing, vec![7]);
-        assert_eq!(a.poll(t0 + Duration::from_millis(350)).unwrap().unwrap().missing, vec![7]);
-        let e = a.poll(t0 + Duration::from_millis(450)).unwrap_err();
+        assert_eq!(a.poll(t0 + Duration::from_millis(350)), Ok(None), "the second quiet period is 200 ms");
+        assert_eq!(a.poll(t0 + Duration::from_millis(450)).unwrap().unwrap().missing, vec![7]);
+        assert_eq!(a.poll(t0 + Duration::from_millis(849)), Ok(None), "the third is 400 ms");
+        let e = a.poll(t0 + Duration::from_millis(850)).unwrap_err();
         assert_eq!(e, BulkError::Incomplete { transfer_id: "t1".into(), missing: 1, count: 10, rerequests: 2 });
         assert!(a.in_progress().is_none());
         assert_eq!(a.stats().rerequests, 4, "one gap request and three after quiet periods");

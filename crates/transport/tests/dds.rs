@@ -84,6 +84,9 @@ fn rx_config() -> BulkReceiverConfig {
         assembler: AssemblerConfig {
             max_payload_bytes: 256 << 20,
             missing_timeout: Duration::from_millis(500),
+            // Gives up after 15.5 s without a chunk (0.5 + 1 + 2 x 7): the
+            // cut-off transfer below takes that long.
+            max_missing_timeout: Duration::from_secs(2),
             max_rerequests: 8,
             ..Default::default()
         },

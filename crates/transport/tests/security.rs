@@ -17,6 +17,16 @@ use transport::{
     names, qos, security, BulkEvent, BulkReceiver, BulkReceiverConfig, BulkSender, BulkSenderConfig, Node, RosArgs,
 };
 
+/// The tests of this file take turns: each starts secured participants
+/// (handshakes signed and verified on 2 cores), and the bulk test's
+/// secured / unsecured ratio would otherwise be measured against the other
+/// test's traffic in one of its halves only.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn init_logs() {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
@@ -41,6 +51,7 @@ fn action(source: &str, step: u32) -> Action {
 
 #[test]
 fn secured_nodes_talk_outsiders_are_shut_out_and_permissions_hold() {
+    let _turn = one_at_a_time();
     init_logs();
     assert!(std::env::var(security::ENABLE_ENV).is_err(), "the test process itself runs unsecured");
     let dir = tempfile::tempdir().unwrap();
@@ -95,6 +106,7 @@ fn secured_nodes_talk_outsiders_are_shut_out_and_permissions_hold() {
 /// timings on a shared CI machine).
 #[test]
 fn secured_bulk_transfer_and_its_cost() {
+    let _turn = one_at_a_time();
     init_logs();
     let dir = tempfile::tempdir().unwrap();
     let ks = dir.path().join("keystore");
