@@ -4,7 +4,8 @@
 //!   are rejected while the previous payload stays current, a late joiner gets
 //!   the latest transfer by asking for it, a receiver that missed the start of
 //!   a transfer asks for what it missed and completes, a receiver that stops
-//!   reading holds the sender back (flow control) until it times out;
+//!   reading holds the sender back (flow control) until it times out, a
+//!   chunk that comes only after a long stall still completes its transfer;
 //! - services: a round trip under both service mappings;
 //! - topics: remapped names meet, QoS profiles match.
 
@@ -224,6 +225,45 @@ fn a_receiver_that_missed_the_start_asks_for_the_gap_and_completes() {
         let stats = rx.stats().assembler;
         assert!(stats.rerequests >= 1, "the chunks sent before it matched were asked for: {stats:?}");
         eprintln!("joined mid-transfer: {stats:?}");
+    });
+}
+
+/// A chunk that takes 8 s to come (a writer still repairing it on a loaded
+/// machine: what CI saw) does not fail the transfer with the default
+/// receiver: its quiet-period re-requests back off (0.5, 1, 2, 4 s) and it
+/// gives up only after ~35 s without a chunk. The old fixed 500 ms period
+/// gave up after 5 s.
+#[test]
+fn a_chunk_that_comes_after_a_long_stall_still_completes_the_transfer() {
+    init_logs();
+    block_on(async {
+        let args = RosArgs::default();
+        let topic = names::LEARNER_DISTILL_DATA;
+        let mut tx_node = Node::new("stall_tx", &args, Some(69)).unwrap();
+        let mut rx_node = Node::new("stall_rx", &args, Some(69)).unwrap();
+        let raw = tx_node.publisher::<msg::BulkChunk>(topic, qos::bulk_chunks()).unwrap();
+        let rx = BulkReceiver::new(&mut rx_node, topic, BulkReceiverConfig::default()).unwrap();
+        with_timeout(WAIT, raw.wait_for_subscription(&tx_node)).await.expect("chunk reader matched");
+        with_timeout(WAIT, rx.chunk_subscription().wait_for_publisher(&rx_node)).await.expect("chunk writer matched");
+        let data = payload(2_500_000, 31);
+        let t = Splitter::default().split("stalled-1", "distill/buffer", "", data.clone()).unwrap();
+        for c in t.chunks().filter(|c| c.index != 1) {
+            raw.publish(c).unwrap();
+        }
+        let stall = Duration::from_secs(8);
+        let t0 = Instant::now();
+        let late = async {
+            async_io::Timer::after(stall).await;
+            raw.publish(t.chunk(1).unwrap()).unwrap();
+        };
+        let ((), event) = future::join(late, next_event(&rx)).await;
+        let BulkEvent::Complete(got) = event else { panic!("a chunk {stall:?} late failed the transfer: {event:?}") };
+        assert!(t0.elapsed() >= stall);
+        assert!(got.data == data, "the payload arrived changed");
+        let stats = rx.stats().assembler;
+        // The gap at once, then after 0.5, 1.5, 3.5 and 7.5 s of quiet (not 16 times).
+        assert!((3..=6).contains(&stats.rerequests), "re-requests backed off: {stats:?}");
+        eprintln!("completed after a {stall:?} stall: {stats:?}");
     });
 }
 
